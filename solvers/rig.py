@@ -1,0 +1,242 @@
+"""A humanoid rig as plain arrays: rest pose, hierarchy, role map, and forward kinematics.
+
+The conventions follow Blender's armature space so that the Blender side converts nothing but
+container types: a bone's rest matrix has its local +Y along head→tail, and a pose bone's local
+rotation (the quaternion that gets keyed) is relative to its rest orientation, as in
+``pose = parent_pose @ inv(parent_rest) @ rest @ basis``.
+Quaternions are stored scalar-first (w, x, y, z), as Blender keys them.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy.spatial.transform import Rotation
+
+# Roles the strike needs; a rig maps each to one of its bone names.
+REQUIRED_ROLES: tuple[str, ...] = (
+    "pelvis",
+    "spine_01",
+    "neck",
+    "head",
+    *(f"{part}_{side}" for side in ("l", "r") for part in ("clavicle", "upperarm", "lowerarm", "hand")),
+    *(f"{part}_{side}" for side in ("l", "r") for part in ("thigh", "calf", "foot", "ball")),
+)
+# Roles a rig may lack: extra spine bones, a root bone at the feet, a weapon socket at the hand.
+OPTIONAL_ROLES: tuple[str, ...] = ("root", "spine_02", "spine_03", "weapon_r", "weapon_l")
+ALL_ROLES: tuple[str, ...] = REQUIRED_ROLES + OPTIONAL_ROLES
+
+MIN_BONE_LENGTH = 1e-5  # metres; shorter bones have no defined direction
+
+
+def _finite(name: str, value: np.ndarray) -> None:
+    if not np.all(np.isfinite(value)):
+        raise ValueError(f"{name} must be finite (no NaN or inf); allowed range: any finite number")
+
+
+def normalized(v: np.ndarray, axis: int = -1, fallback: np.ndarray | None = None) -> np.ndarray:
+    """Unit vectors along ``axis``; zero vectors become ``fallback`` (default +Z) instead of NaN."""
+    v = np.asarray(v, dtype=float)
+    n = np.linalg.norm(v, axis=axis, keepdims=True)
+    safe = n > 1e-12
+    out = np.where(safe, v / np.where(safe, n, 1.0), 0.0)
+    if fallback is None:
+        fallback = np.array([0.0, 0.0, 1.0])
+    return np.where(safe, out, np.broadcast_to(fallback, v.shape))
+
+
+def rest_matrix_from_axes(head: np.ndarray, tail: np.ndarray, z_hint: np.ndarray) -> np.ndarray:
+    """Rest rotation (…, 3, 3) with +Y along head→tail and +Z toward ``z_hint`` (Blender's align_roll)."""
+    y = normalized(np.asarray(tail, float) - np.asarray(head, float))
+    hint = np.asarray(z_hint, dtype=float)
+    z = hint - np.sum(hint * y, axis=-1, keepdims=True) * y
+    z = normalized(z)
+    x = np.cross(y, z)
+    return np.stack([x, y, z], axis=-1)
+
+
+@dataclass(frozen=True)
+class Rig:
+    """A rest pose in armature space (metres) with a role map.
+
+    ``parents[i]`` is the index of bone i's parent, or -1; parents come before children.
+    ``rest_rotations[i]`` is the bone's rest orientation (columns = local X, Y, Z in armature space).
+    """
+
+    names: tuple[str, ...]
+    parents: np.ndarray  # (B,) int
+    heads: np.ndarray  # (B, 3)
+    tails: np.ndarray  # (B, 3)
+    rest_rotations: np.ndarray  # (B, 3, 3)
+    roles: Mapping[str, str] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        names = tuple(self.names)
+        object.__setattr__(self, "names", names)
+        count = len(names)
+        if count == 0:
+            raise ValueError("rig.names must list at least one bone; allowed range: 1 or more bones")
+        if len(set(names)) != count:
+            raise ValueError("rig.names must be unique")
+        parents = np.asarray(self.parents, dtype=int).reshape(-1)
+        heads = np.asarray(self.heads, dtype=float).reshape(-1, 3)
+        tails = np.asarray(self.tails, dtype=float).reshape(-1, 3)
+        rest = np.asarray(self.rest_rotations, dtype=float).reshape(-1, 3, 3)
+        for label, arr in (("rig.parents", parents), ("rig.heads", heads), ("rig.tails", tails)):
+            if len(arr) != count:
+                raise ValueError(f"{label} must have one entry per bone ({count})")
+        if len(rest) != count:
+            raise ValueError(f"rig.rest_rotations must have one entry per bone ({count})")
+        for label, arr in (("rig.heads", heads), ("rig.tails", tails), ("rig.rest_rotations", rest)):
+            _finite(label, arr)
+        for i, p in enumerate(parents):
+            if not -1 <= p < i:
+                raise ValueError(
+                    f"rig.parents[{i}] = {p}: a parent must come before its child; allowed range: -1 to {i - 1}"
+                )
+        lengths = np.linalg.norm(tails - heads, axis=1)
+        short = np.flatnonzero(lengths < MIN_BONE_LENGTH)
+        if short.size:
+            raise ValueError(f"bone '{names[short[0]]}' has zero length; allowed range: length >= {MIN_BONE_LENGTH} m")
+        ortho = np.abs(np.einsum("bji,bjk->bik", rest, rest) - np.eye(3)).max(axis=(1, 2))
+        if np.any(ortho > 1e-4) or np.any(np.linalg.det(rest) < 0):
+            bad = names[int(np.argmax(ortho))]
+            raise ValueError(f"rig.rest_rotations of '{bad}' must be a rotation matrix (orthonormal, det +1)")
+        roles = dict(self.roles)
+        missing = [r for r in REQUIRED_ROLES if r not in roles]
+        if missing:
+            raise ValueError(f"rig.roles is missing {', '.join(missing)}; every required role must map to a bone")
+        unknown = [r for r in roles if r not in ALL_ROLES]
+        if unknown:
+            raise ValueError(f"rig.roles has unknown roles {unknown}; allowed: {', '.join(ALL_ROLES)}")
+        for role, bone in roles.items():
+            if bone not in names:
+                raise ValueError(f"rig.roles['{role}'] names bone '{bone}', which the rig does not have")
+        object.__setattr__(self, "parents", parents)
+        object.__setattr__(self, "heads", heads)
+        object.__setattr__(self, "tails", tails)
+        object.__setattr__(self, "rest_rotations", rest)
+        object.__setattr__(self, "roles", roles)
+
+    @property
+    def bone_count(self) -> int:
+        return len(self.names)
+
+    @property
+    def lengths(self) -> np.ndarray:
+        return np.linalg.norm(self.tails - self.heads, axis=1)
+
+    def index(self, role_or_name: str) -> int:
+        """Bone index of a role (if mapped) or of a bone name."""
+        name = self.roles.get(role_or_name, role_or_name)
+        try:
+            return self.names.index(name)
+        except ValueError:
+            raise ValueError(f"the rig has no bone or role '{role_or_name}'") from None
+
+    def has_role(self, role: str) -> bool:
+        return role in self.roles
+
+    def parent_relative_rest(self) -> tuple[np.ndarray, np.ndarray]:
+        """Each bone's rest rotation and head offset relative to its parent's rest frame."""
+        rot = self.rest_rotations.copy()
+        off = self.heads.copy()
+        for i, p in enumerate(self.parents):
+            if p >= 0:
+                rot[i] = self.rest_rotations[p].T @ self.rest_rotations[i]
+                off[i] = self.rest_rotations[p].T @ (self.heads[i] - self.heads[p])
+        return rot, off
+
+
+@dataclass(frozen=True)
+class Pose:
+    """Armature-space result of forward kinematics, per frame (leading dims) and bone."""
+
+    rotations: np.ndarray  # (..., B, 3, 3)
+    heads: np.ndarray  # (..., B, 3)
+    tails: np.ndarray  # (..., B, 3)
+
+
+def forward_kinematics(rig: Rig, local_quats: np.ndarray, local_locations: np.ndarray | None = None) -> Pose:
+    """Pose bones from local rotations (…, B, 4; w, x, y, z) and optional local locations (…, B, 3).
+
+    Blender's rule: pose = parent_pose @ inv(parent_rest) @ rest @ basis, with the basis location
+    expressed in the bone's rest frame.
+    """
+    q = np.asarray(local_quats, dtype=float)
+    if q.shape[-2:] != (rig.bone_count, 4):
+        raise ValueError(f"local_quats must have shape (..., {rig.bone_count}, 4); got {q.shape}")
+    lead = q.shape[:-2]
+    basis = Rotation.from_quat(q.reshape(-1, 4)[:, [1, 2, 3, 0]]).as_matrix().reshape(*lead, rig.bone_count, 3, 3)
+    loc = np.zeros((*lead, rig.bone_count, 3)) if local_locations is None else np.asarray(local_locations, float)
+    rel_rot, rel_off = rig.parent_relative_rest()
+    rots = np.empty((*lead, rig.bone_count, 3, 3))
+    heads = np.empty((*lead, rig.bone_count, 3))
+    for i, p in enumerate(rig.parents):
+        local_rest = rel_rot[i]
+        offset = rel_off[i] + np.einsum("ij,...j->...i", local_rest, loc[..., i, :])
+        if p < 0:
+            rots[..., i, :, :] = local_rest @ basis[..., i, :, :]
+            heads[..., i, :] = offset
+        else:
+            parent_rot = rots[..., p, :, :]
+            rots[..., i, :, :] = parent_rot @ local_rest @ basis[..., i, :, :]
+            heads[..., i, :] = heads[..., p, :] + np.einsum("...ij,...j->...i", parent_rot, offset)
+    tails = heads + rots[..., :, :, 1] * rig.lengths[:, None]
+    return Pose(rotations=rots, heads=heads, tails=tails)
+
+
+def local_quats_from_world(rig: Rig, world_rotations: np.ndarray) -> np.ndarray:
+    """Invert forward kinematics for rotations: armature-space rotations (…, B, 3, 3) → local quats."""
+    world = np.asarray(world_rotations, dtype=float)
+    rel_rot, _ = rig.parent_relative_rest()
+    basis = np.empty_like(world)
+    for i, p in enumerate(rig.parents):
+        parent = np.eye(3) if p < 0 else world[..., p, :, :]
+        basis[..., i, :, :] = rel_rot[i].T @ np.swapaxes(parent, -1, -2) @ world[..., i, :, :]
+    lead = world.shape[:-3]
+    xyzw = Rotation.from_matrix(basis.reshape(-1, 3, 3)).as_quat()
+    wxyz = xyzw[:, [3, 0, 1, 2]]
+    wxyz = np.where(wxyz[:, :1] < 0, -wxyz, wxyz)  # one hemisphere, so keys interpolate the short way
+    return wxyz.reshape(*lead, rig.bone_count, 4)
+
+
+def identity_quats(*lead: int, bones: int) -> np.ndarray:
+    q = np.zeros((*lead, bones, 4))
+    q[..., 0] = 1.0
+    return q
+
+
+def rig_from_arrays(
+    names: Sequence[str],
+    parents: Sequence[int],
+    heads: np.ndarray,
+    tails: np.ndarray,
+    rest_rotations: np.ndarray,
+    roles: Mapping[str, str],
+) -> Rig:
+    """Build a :class:`Rig`, reordering bones so that parents come first (Blender lists any order)."""
+    names = list(names)
+    parents = list(parents)
+    order: list[int] = []
+    placed: set[int] = set()
+    while len(order) < len(names):
+        progressed = False
+        for i, p in enumerate(parents):
+            if i not in placed and (p < 0 or p in placed):
+                order.append(i)
+                placed.add(i)
+                progressed = True
+        if not progressed:
+            raise ValueError("rig.parents contains a cycle")
+    new_index = {old: new for new, old in enumerate(order)}
+    return Rig(
+        names=tuple(names[i] for i in order),
+        parents=np.array([new_index[parents[i]] if parents[i] >= 0 else -1 for i in order]),
+        heads=np.asarray(heads, float)[order],
+        tails=np.asarray(tails, float)[order],
+        rest_rotations=np.asarray(rest_rotations, float)[order],
+        roles=roles,
+    )
