@@ -1,0 +1,17 @@
+"""The Blender side of Flail Strike: settings, operators and the sidebar panel."""
+
+from __future__ import annotations
+
+from . import operators, properties, ui
+
+_modules = (properties, operators, ui)
+
+
+def register() -> None:
+    for module in _modules:
+        module.register()
+
+
+def unregister() -> None:
+    for module in reversed(_modules):
+        module.unregister()
