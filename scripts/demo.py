@@ -1,7 +1,7 @@
 """The main job: build the built-in fighter, bake the default strike, write the .blend and a preview.
 
-    python scripts/demo.py [--out DIR]
-    blender -b -P scripts/demo.py -- [--out DIR]
+python scripts/demo.py [--out DIR]
+blender -b -P scripts/demo.py -- [--out DIR]
 """
 
 from __future__ import annotations

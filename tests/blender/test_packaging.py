@@ -9,7 +9,11 @@ import sys
 import textwrap
 import zipfile
 
-from .conftest import MODULE, run_blender_ext
+import pytest
+
+pytest.importorskip("bpy")
+
+from tests.blender.ext_tools import MODULE, run_blender_ext  # noqa: E402
 
 CYCLE = textwrap.dedent(
     """
