@@ -1,0 +1,106 @@
+"""Writing and reading keyframes on Blender 4.2 (``Action.fcurves``) and 4.4+ (layered actions).
+
+Blender 4.4 introduced layered actions (slots, layers, keyframe strips, channelbags) and 5.0 removed
+``Action.fcurves``; everything here goes through the one API each version has. Keys are written in
+bulk (``keyframe_points.add`` + ``foreach_set``), never one ``keyframe_insert`` at a time.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable
+from dataclasses import dataclass
+
+import bpy
+import numpy as np
+
+LAYERED_ACTIONS = bpy.app.version >= (4, 4, 0)
+
+
+@dataclass(frozen=True)
+class Channel:
+    """One F-curve's worth of keys: ``values[k]`` at ``frames[k]``."""
+
+    data_path: str
+    index: int
+    group: str
+    frames: np.ndarray
+    values: np.ndarray
+
+
+def assign_new_action(id_owner, name: str) -> bpy.types.Action:
+    """Give ``id_owner`` a brand-new action; a previous one is kept (fake user), never edited."""
+    animation = id_owner.animation_data or id_owner.animation_data_create()
+    previous = animation.action
+    if previous is not None:
+        previous.use_fake_user = True
+    action = bpy.data.actions.new(name)
+    animation.action = action
+    return action
+
+
+def _ensure_fcurve(action, id_owner, data_path: str, index: int, group: str):
+    if LAYERED_ACTIONS:
+        return action.fcurve_ensure_for_datablock(id_owner, data_path, index=index, group_name=group)
+    fcurve = action.fcurves.find(data_path, index=index)
+    return fcurve or action.fcurves.new(data_path, index=index, action_group=group)
+
+
+def write_channels(action, id_owner, channels: Iterable[Channel]) -> int:
+    """Write every channel into ``action`` (already assigned to ``id_owner``); returns the key count."""
+    total = 0
+    for channel in channels:
+        frames = np.asarray(channel.frames, dtype=np.float32)
+        values = np.asarray(channel.values, dtype=np.float32)
+        fcurve = _ensure_fcurve(action, id_owner, channel.data_path, channel.index, channel.group)
+        points = fcurve.keyframe_points
+        if len(points):
+            points.clear()
+        points.add(len(frames))
+        points.foreach_set("co", np.column_stack([frames, values]).ravel())
+        points.foreach_set("interpolation", np.full(len(frames), 1, dtype=np.int32))  # LINEAR: keys every frame
+        fcurve.update()
+        total += len(frames)
+    return total
+
+
+def action_fcurves(action, id_owner=None) -> list:
+    """All F-curves of ``action`` (for ``id_owner``'s slot where there are several)."""
+    if not LAYERED_ACTIONS:
+        return list(action.fcurves)
+    slot = None
+    if id_owner is not None and id_owner.animation_data is not None:
+        slot = id_owner.animation_data.action_slot
+    curves = []
+    for layer in action.layers:
+        for strip in layer.strips:
+            for bag in strip.channelbags:
+                if slot is None or bag.slot == slot:
+                    curves.extend(bag.fcurves)
+    return curves
+
+
+def pose_bone_channels(
+    bone_names: Iterable[str],
+    frames: np.ndarray,
+    quats: np.ndarray | None = None,
+    locations: np.ndarray | None = None,
+) -> list[Channel]:
+    """Channels for pose bones: ``quats`` (F, B, 4) w-first and ``locations`` (F, B, 3) per bone."""
+    channels = []
+    for b, name in enumerate(bone_names):
+        base = f'pose.bones["{bpy.utils.escape_identifier(name)}"]'
+        if quats is not None:
+            for i in range(4):
+                channels.append(Channel(f"{base}.rotation_quaternion", i, name, frames, quats[:, b, i]))
+        if locations is not None:
+            for i in range(3):
+                channels.append(Channel(f"{base}.location", i, name, frames, locations[:, b, i]))
+    return channels
+
+
+def object_channels(frames: np.ndarray, locations: np.ndarray, quats: np.ndarray) -> list[Channel]:
+    """Channels for an object's own transform: ``locations`` (F, 3) and ``quats`` (F, 4) w-first."""
+    group = "Object Transforms"
+    return [Channel("location", i, group, frames, locations[:, i]) for i in range(3)] + [
+        Channel("rotation_quaternion", i, group, frames, quats[:, i]) for i in range(4)
+    ]
