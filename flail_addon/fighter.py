@@ -6,14 +6,13 @@ data-blocks from those arrays.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import bpy
 import numpy as np
 from mathutils import Matrix, Vector
 
 from ..solvers import meshes
 from ..solvers.fighter_rig import fighter_bones
+from ..solvers.params import Weapon
 
 ROLE = "flail_role"
 INDEX = "flail_index"
@@ -21,15 +20,6 @@ INDEX = "flail_index"
 TARGET_DISTANCE = 1.5  # metres in front of the fighter: inside striking distance of the default flail
 TARGET_HALF_HEIGHT = 0.9
 TARGET_RADIUS = 0.3
-
-
-@dataclass(frozen=True)
-class FlailSize:
-    handle_length: float = 0.5
-    chain_length: float = 0.4
-    link_count: int = 10
-    head_radius: float = 0.04
-    head_mass: float = 1.5
 
 
 def _mesh(name: str, data: meshes.MeshData) -> bpy.types.Mesh:
@@ -93,7 +83,7 @@ def _build_body(collection, prefix: str, armature: bpy.types.Object, height: flo
     return obj
 
 
-def _build_flail(context, collection, prefix: str, armature: bpy.types.Object, size: FlailSize) -> list:
+def _build_flail(context, collection, prefix: str, armature: bpy.types.Object, size: Weapon) -> list:
     socket = armature.data.bones["weapon_r"]
     world = armature.matrix_world
     socket_rot = np.array(socket.matrix_local.to_3x3())
@@ -145,9 +135,9 @@ def _build_target(collection, prefix: str, location: Vector) -> bpy.types.Object
     return target
 
 
-def build_fighter(context, height: float = 1.8, size: FlailSize | None = None) -> dict[str, bpy.types.Object]:
+def build_fighter(context, height: float = 1.8, size: Weapon | None = None) -> dict[str, bpy.types.Object]:
     """Create a new collection holding the fighter at the 3D cursor, its flail and a target in front."""
-    size = size or FlailSize()
+    size = size or Weapon()
     collection = bpy.data.collections.new("Fighter")
     context.collection.children.link(collection)
     prefix = collection.name  # "Fighter", "Fighter.001", …: unique, so a second fighter does not clash
@@ -158,9 +148,4 @@ def build_fighter(context, height: float = 1.8, size: FlailSize | None = None) -
     body = _build_body(collection, prefix, armature, height)
     flail = _build_flail(context, collection, prefix, armature, size)
     target = _build_target(collection, prefix, cursor + Vector((0.0, -TARGET_DISTANCE, 0.0)))
-    armature["flail_handle_length"] = size.handle_length
-    armature["flail_chain_length"] = size.chain_length
-    armature["flail_link_count"] = size.link_count
-    armature["flail_head_radius"] = size.head_radius
-    armature["flail_head_mass"] = size.head_mass
     return {"collection": collection, "armature": armature, "body": body, "flail": flail, "target": target}

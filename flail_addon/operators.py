@@ -5,7 +5,9 @@ from __future__ import annotations
 import bpy
 from bpy.props import FloatProperty, IntProperty
 
-from .fighter import FlailSize, build_fighter
+from ..solvers.params import Weapon
+from .fighter import build_fighter
+from .properties import set_weapon
 
 
 class FLAIL_OT_add_fighter(bpy.types.Operator):
@@ -27,14 +29,21 @@ class FLAIL_OT_add_fighter(bpy.types.Operator):
         return context.mode == "OBJECT"
 
     def execute(self, context):
-        size = FlailSize(self.handle_length, self.chain_length, self.link_count, self.head_radius, self.head_mass)
         try:
+            size = Weapon(
+                handle_length=self.handle_length,
+                chain_length=self.chain_length,
+                link_count=self.link_count,
+                head_radius=self.head_radius,
+                head_mass=self.head_mass,
+            )
             parts = build_fighter(context, self.height, size)
         except (ValueError, RuntimeError) as error:
             self.report({"ERROR"}, f"Could not add the fighter: {error}")
             return {"CANCELLED"}
         armature = parts["armature"]
         armature.flail_strike.target = parts["target"]
+        set_weapon(armature.flail_strike, size)
         for obj in context.view_layer.objects:
             obj.select_set(False)
         armature.select_set(True)
