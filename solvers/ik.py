@@ -109,31 +109,42 @@ def _norm(v: np.ndarray) -> np.ndarray:
     return np.sqrt(_dot(v, v))
 
 
-def _unit_or(v: np.ndarray, fallback: np.ndarray, scale: np.ndarray | float) -> np.ndarray:
-    """``v / |v|`` where ``|v| > _REL_EPS * scale``, else ``fallback`` (already unit), without NaN."""
+def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """``a x b`` over the last axis; np.cross's axis handling costs ~5x the arithmetic on small arrays."""
+    a0, a1, a2 = a[..., 0], a[..., 1], a[..., 2]
+    b0, b1, b2 = b[..., 0], b[..., 1], b[..., 2]
+    return np.stack([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0], axis=-1)
+
+
+def _unit_or(v: np.ndarray, fallback: np.ndarray | Callable[[], np.ndarray], scale: np.ndarray | float) -> np.ndarray:
+    """``v / |v|`` where ``|v| > _REL_EPS * scale``, else ``fallback`` (unit; a callable is only
+    evaluated when some item needs it), without NaN."""
     n = _norm(v)
     ok = n > _REL_EPS * scale
+    if ok.all():
+        return v / n[..., None]
+    fb = fallback() if callable(fallback) else fallback
     safe = np.where(ok, n, 1.0)[..., None]
-    return np.where(ok[..., None], v / safe, fallback)
+    return np.where(ok[..., None], v / safe, fb)
 
 
 def _any_perpendicular(u: np.ndarray) -> np.ndarray:
     """A deterministic unit vector perpendicular to unit ``u``: ``u x e_k`` for its smallest axis k."""
     k = np.argmin(np.abs(u), axis=-1)
     axis = np.eye(3)[k]
-    return _unit_or(np.cross(u, axis), np.broadcast_to(_X_AXIS, u.shape), 1.0)
+    return _unit_or(_cross(u, axis), np.broadcast_to(_X_AXIS, u.shape), 1.0)
 
 
 def _angle_between(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """Unsigned angle in [0, pi]; atan2 form is accurate near 0 and pi, and 0 for a zero vector."""
-    return np.arctan2(_norm(np.cross(a, b)), _dot(a, b))
+    return np.arctan2(_norm(_cross(a, b)), _dot(a, b))
 
 
 def _signed_angle(a: np.ndarray, b: np.ndarray, axis: np.ndarray) -> np.ndarray:
     """Signed angle from ``a`` to ``b`` about unit ``axis`` (both seen projected onto its plane)."""
     a_p = a - _dot(a, axis)[..., None] * axis
     b_p = b - _dot(b, axis)[..., None] * axis
-    return np.arctan2(_dot(axis, np.cross(a_p, b_p)), _dot(a_p, b_p))
+    return np.arctan2(_dot(axis, _cross(a_p, b_p)), _dot(a_p, b_p))
 
 
 def _matvec(R: np.ndarray, v: np.ndarray) -> np.ndarray:
@@ -541,10 +552,13 @@ def _ccd_limit_correction(
 def _ball_correction(parent: np.ndarray, bone: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> Rotation:
     """Smallest turn of ``bone`` (about the pivot) putting its angle to ``parent`` into ``[lo, hi]``."""
     beta = _angle_between(parent, bone)
-    fallback = _any_perpendicular(_unit_or(parent, _X_AXIS, 1.0))
+
+    def fallback() -> np.ndarray:
+        return _any_perpendicular(_unit_or(parent, _X_AXIS, 1.0))
+
     # Positive turns about bone x parent move the bone toward the parent; if they are (anti)parallel
     # any perpendicular axis does.
-    toward = _unit_or(np.cross(bone, parent), fallback, _norm(bone) * _norm(parent))
+    toward = _unit_or(_cross(bone, parent), fallback, _norm(bone) * _norm(parent))
     amount = np.where(beta > hi, beta - hi, np.where(beta < lo, beta - lo, 0.0))
     return Rotation.from_rotvec(toward * amount[:, None])
 
@@ -572,12 +586,12 @@ def _ccd_step(
                 phi = _closest_in_range(_wrap(theta + phi), lo[:, i], hi[:, i]) - theta
             rot = Rotation.from_rotvec(a * phi[:, None])
         else:
-            cross = np.cross(e, t)
+            cross = _cross(e, t)
             sin_part = _norm(cross)
             cos_part = _dot(e, t)
             phi = np.arctan2(sin_part, cos_part)
             # e and t antiparallel: any axis perpendicular to e turns it by pi onto t.
-            axis = _unit_or(cross, _any_perpendicular(_unit_or(e, _X_AXIS, 1.0)), _norm(e) * _norm(t))
+            axis = _unit_or(cross, lambda e=e: _any_perpendicular(_unit_or(e, _X_AXIS, 1.0)), _norm(e) * _norm(t))
             rot = Rotation.from_rotvec(axis * phi[:, None])
             if lo is not None:
                 bone = rot.apply(P[:, i + 1] - pivot)
@@ -679,7 +693,7 @@ def _jacobian(P: np.ndarray) -> np.ndarray:
     """Position Jacobian ``(m, 3, 3n)``: column (joint i, axis k) is ``e_k x (end - p_i)``."""
     m, n1, _ = P.shape
     rel = P[:, -1:] - P[:, :-1]  # (m, n, 3)
-    cols = np.cross(np.eye(3)[None, None], rel[:, :, None, :])  # (m, n, k, 3)
+    cols = _cross(np.broadcast_to(np.eye(3), rel.shape[:2] + (3, 3)), rel[:, :, None, :])  # (m, n, k, 3)
     return cols.transpose(0, 3, 1, 2).reshape(m, 3, 3 * (n1 - 1))
 
 
