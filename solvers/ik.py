@@ -42,7 +42,7 @@ __all__ = [
 _MIN_BONE = 1e-12  # shortest bone accepted, metres; below it a direction is not defined
 _REL_EPS = 1e-12  # relative size under which a vector is treated as zero (degenerate geometry)
 _X_AXIS = np.array([1.0, 0.0, 0.0])
-_FABRIK_HANDOFF = 12  # batch size below which the scalar FABRIK kernel beats numpy (measured, ~2-core Xeon)
+_FABRIK_HANDOFF = 16  # below this many chains the scalar kernel wins: numpy step ~85 µs, scalar ~5 µs per chain
 
 
 @dataclass(frozen=True)
@@ -295,7 +295,11 @@ def _iterate(
     def take(a: np.ndarray | None, sel: np.ndarray) -> np.ndarray | None:
         if a is None:
             return None
-        return a[..., sel] if batch_last else a[sel]
+        # np.take, not a[..., sel]: fancy indexing on the last axis returns a non-contiguous array,
+        # which makes every later per-joint slice strided and ~4x slower
+        if batch_last:
+            return np.take(a, np.flatnonzero(sel) if sel.dtype == bool else sel, axis=-1)
+        return a[sel]
 
     iterations = np.zeros(error0.shape[0], dtype=np.int64)
     err = error0.copy()
@@ -353,7 +357,7 @@ def _fabrik_place(P: np.ndarray, moving: int, anchor: int, length: np.ndarray, s
     kernel; the fast path lets them turn into NaN, which ``_fabrik_step`` detects and redoes.
     """
     d = P[moving] - P[anchor]
-    r = np.sqrt((d * d).sum(axis=0))  # sums rows in order, like the scalar kernel
+    r = np.sqrt(np.add.reduce(d * d, axis=0))  # sums rows in order, like the scalar kernel
     if safe:
         flat = r <= _MIN_BONE
         d[:, flat] = _X_AXIS[:, None]
