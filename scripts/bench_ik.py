@@ -59,9 +59,11 @@ def parse_args(argv: list[str]) -> argparse.Namespace:
     parser.add_argument("--targets", type=int, default=1000, help="random reachable targets (default 1000)")
     parser.add_argument("--seed", type=int, default=2011, help="random seed for the targets")
     parser.add_argument("--repeats", type=int, default=3, help="timing repeats, median reported")
-    parser.add_argument("--subset", type=int, default=100, help="targets in FABRIK's single-solve loop")
-    parser.add_argument("--slow-subset", type=int, default=10, help="targets in the other single-solve loops")
-    parser.add_argument("--ikpy-subset", type=int, default=10, help="targets solved with ikpy")
+    parser.add_argument(
+        "--subset", type=int, default=1000, help="targets in FABRIK's single-solve loop (default: all, up to 1000)"
+    )
+    parser.add_argument("--slow-subset", type=int, default=20, help="targets in the other single-solve loops")
+    parser.add_argument("--ikpy-subset", type=int, default=20, help="targets solved with ikpy")
     parser.add_argument("--cap", type=int, default=1000, help="max iterations for CCD and the Jacobian methods")
     parser.add_argument("--fabrik-cap", type=int, default=100, help="max iterations for FABRIK (its default)")
     parser.add_argument("--json", type=Path, default=None, help="write the figures to this file")
