@@ -12,8 +12,8 @@ Conventions shared by every solver:
   against the target's;
 - bone lengths are taken from the input chain and preserved (to rounding) by every solver;
 - a target at or beyond the chain's reach gets the exact answer, the straight chain pointing at it
-  (FABRIK does this by design; for CCD without limits and the Jacobian family it is the limit of
-  their iteration, given directly instead of iterated towards);
+  (FABRIK does this by design; for CCD on free ball joints, no limits or hinges, and for the Jacobian
+  family it is the limit of their iteration, given directly instead of iterated towards);
 - results are deterministic: the same inputs give bit-identical outputs, and each batch item is
   computed independently of the others.
 """
@@ -649,7 +649,8 @@ def ccd(
 
     The input pose is first projected into the limits (root outwards), then each step clamps its own
     joint only: a rigid turn of the tail leaves every other joint's angle unchanged, so the limits
-    hold at every joint of the output. Unreachable targets without limits give the straight chain.
+    hold at every joint of the output. Unreachable targets without limits or hinges give the straight
+    chain; with them CCD iterates as far as they allow.
     """
     tol = _check_tol(tol)
     max_iter = _check_max_iter(max_iter)

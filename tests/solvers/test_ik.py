@@ -395,6 +395,20 @@ def test_ccd_hinge_keeps_plane_and_signed_limits() -> None:
     assert res.converged.mean() > 0.5
 
 
+def test_ccd_hinge_axes_turn_with_the_bones_above() -> None:
+    """Root hinge about z, second hinge about x in the input pose: after the root turns by α about z,
+    the second axis is Rz(α)·x, so bone 1 keeps its angle to that turned axis."""
+    chain = np.array([[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [1.0, 1.0, 0.0]])
+    axes = np.array([[0.0, 0.0, 1.0], [1.0, 0.0, 0.0]])
+    res = ik.ccd(chain, np.array([0.3, 1.2, 0.6]), hinge_axes=axes, max_iter=50)
+    b0, b1 = np.diff(res.joints, axis=0)
+    assert abs(b0[2]) < 1e-12  # bone 0 only turned about z
+    alpha = np.arctan2(b0[1], b0[0])
+    turned_x = np.array([np.cos(alpha), np.sin(alpha), 0.0])
+    np.testing.assert_allclose(b1 @ turned_x, (chain[2] - chain[1]) @ axes[1], atol=1e-12)
+    assert abs(b1 @ np.array([1.0, 0.0, 0.0])) > 0.05  # and the axis really did turn away from x
+
+
 def test_ccd_hinge_out_of_plane_target_stays_planar() -> None:
     chain = arc_chain(3)
     res = ik.ccd(chain, np.array([1.0, 1.0, 2.0]), hinge_axes=np.array([0.0, 0.0, 1.0]), max_iter=50)
