@@ -240,3 +240,64 @@ def rig_from_arrays(
         rest_rotations=np.asarray(rest_rotations, float)[order],
         roles=roles,
     )
+
+
+def heads_from_world(
+    rig: Rig, world_rotations: np.ndarray, located: Mapping[int, np.ndarray] | None = None
+) -> np.ndarray:
+    """Bone heads (…, B, 3) implied by world rotations (…, B, 3, 3); bones in ``located`` get the given heads.
+
+    A bone without a location key sits where its parent's pose puts its rest offset, so only the
+    located bones (root, pelvis) need heads; the rest follow, as Blender poses them.
+    """
+    world = np.asarray(world_rotations, dtype=float)
+    located = {} if located is None else located
+    _, rel_off = rig.parent_relative_rest()
+    heads = np.empty((*world.shape[:-3], rig.bone_count, 3))
+    for i, p in enumerate(rig.parents):
+        if i in located:
+            heads[..., i, :] = located[i]
+        elif p < 0:
+            heads[..., i, :] = rig.heads[i]
+        else:
+            heads[..., i, :] = heads[..., p, :] + np.einsum("...ij,j->...i", world[..., p, :, :], rel_off[i])
+    return heads
+
+
+def local_locations_from_world(rig: Rig, world_rotations: np.ndarray, world_heads: np.ndarray) -> np.ndarray:
+    """Invert forward kinematics for locations: heads (…, B, 3) → basis locations in each bone's rest frame."""
+    world = np.asarray(world_rotations, dtype=float)
+    heads = np.asarray(world_heads, dtype=float)
+    rel_rot, rel_off = rig.parent_relative_rest()
+    loc = np.empty_like(heads)
+    for i, p in enumerate(rig.parents):
+        if p < 0:
+            offset = heads[..., i, :]
+        else:
+            offset = np.einsum("...ji,...j->...i", world[..., p, :, :], heads[..., i, :] - heads[..., p, :])
+        loc[..., i, :] = (offset - rel_off[i]) @ rel_rot[i]
+    return loc
+
+
+def continuous_hemisphere(quats: np.ndarray, axis: int = 0) -> np.ndarray:
+    """Flip quaternion signs along ``axis`` (frames) so consecutive keys never jump hemispheres.
+
+    The first key keeps w >= 0; each later key takes the sign that makes its dot with the previous one
+    non-negative, so Blender's per-channel F-curve interpolation stays on the short arc.
+    """
+    q = np.moveaxis(np.asarray(quats, dtype=float), axis, 0)
+    first = np.where(q[:1, ..., :1] < 0, -1.0, 1.0)
+    dots = np.sum(q[1:] * q[:-1], axis=-1, keepdims=True)
+    steps = np.where(dots < 0, -1.0, 1.0)
+    signs = np.concatenate([first, first * np.cumprod(steps, axis=0)], axis=0)
+    return np.moveaxis(q * signs, 0, axis)
+
+
+def is_ancestor(rig: Rig, ancestor: int, bone: int) -> bool:
+    """Whether ``ancestor`` lies on the parent chain above ``bone``."""
+    p = int(rig.parents[bone])
+    while p >= 0:
+        if p == ancestor:
+            return True
+        p = int(rig.parents[p])
+    return False

@@ -1,0 +1,160 @@
+"""solvers.rig: forward kinematics, its inverse for rotations and locations, validation."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from scipy.spatial.transform import Rotation
+
+from solvers.fighter_rig import fighter_rig
+from solvers.rig import (
+    Rig,
+    continuous_hemisphere,
+    forward_kinematics,
+    heads_from_world,
+    identity_quats,
+    is_ancestor,
+    local_locations_from_world,
+    local_quats_from_world,
+    normalized,
+    rest_matrix_from_axes,
+    rig_from_arrays,
+)
+
+RIG = fighter_rig()
+
+
+def _random_quats(seed: int, frames: int, bones: int) -> np.ndarray:
+    xyzw = Rotation.random(frames * bones, random_state=seed).as_quat()
+    return xyzw[:, [3, 0, 1, 2]].reshape(frames, bones, 4)
+
+
+def test_identity_pose_is_the_rest_pose() -> None:
+    pose = forward_kinematics(RIG, identity_quats(bones=RIG.bone_count))
+    np.testing.assert_allclose(pose.heads, RIG.heads, atol=1e-12)
+    np.testing.assert_allclose(pose.tails, RIG.tails, atol=1e-12)
+    np.testing.assert_allclose(pose.rotations, RIG.rest_rotations, atol=1e-12)
+
+
+@settings(max_examples=20, deadline=None)
+@given(st.integers(0, 2**31 - 1))
+def test_fk_inverse_round_trip_rotations_and_locations(seed: int) -> None:
+    q = _random_quats(seed, 3, RIG.bone_count)
+    loc = np.random.default_rng(seed).normal(scale=0.2, size=(3, RIG.bone_count, 3))
+    pose = forward_kinematics(RIG, q, loc)
+    q_back = local_quats_from_world(RIG, pose.rotations)
+    same = np.minimum(np.abs(q_back - q).max(-1), np.abs(q_back + q).max(-1))
+    assert same.max() < 1e-9
+    assert np.all(q_back[..., 0] >= 0)
+    loc_back = local_locations_from_world(RIG, pose.rotations, pose.heads)
+    np.testing.assert_allclose(loc_back, loc, atol=1e-9)
+    heads = heads_from_world(RIG, pose.rotations, {i: pose.heads[:, i] for i in range(RIG.bone_count)})
+    np.testing.assert_allclose(heads, pose.heads, atol=1e-12)
+
+
+def test_fk_preserves_bone_lengths_and_rigid_offsets() -> None:
+    q = _random_quats(7, 4, RIG.bone_count)
+    pose = forward_kinematics(RIG, q)
+    np.testing.assert_allclose(
+        np.linalg.norm(pose.tails - pose.heads, axis=-1), np.broadcast_to(RIG.lengths, (4, RIG.bone_count))
+    )
+    for i, p in enumerate(RIG.parents):
+        if p >= 0:
+            rest = np.linalg.norm(RIG.heads[i] - RIG.heads[p])
+            np.testing.assert_allclose(np.linalg.norm(pose.heads[:, i] - pose.heads[:, p], axis=-1), rest, atol=1e-12)
+
+
+def test_heads_from_world_without_locations_matches_fk() -> None:
+    q = _random_quats(3, 2, RIG.bone_count)
+    pose = forward_kinematics(RIG, q)
+    np.testing.assert_allclose(heads_from_world(RIG, pose.rotations), pose.heads, atol=1e-12)
+
+
+def test_rest_matrix_from_axes_points_y_along_bone_and_z_to_hint() -> None:
+    m = rest_matrix_from_axes(np.zeros(3), np.array([0.0, 0.0, 2.0]), np.array([0.0, -1.0, 0.3]))
+    np.testing.assert_allclose(m[:, 1], [0.0, 0.0, 1.0])
+    np.testing.assert_allclose(m[:, 2], [0.0, -1.0, 0.0], atol=1e-12)
+    assert np.linalg.det(m) == pytest.approx(1.0)
+
+
+def test_normalized_never_returns_nan() -> None:
+    out = normalized(np.array([[0.0, 0.0, 0.0], [3.0, 0.0, 4.0]]))
+    np.testing.assert_allclose(out, [[0.0, 0.0, 1.0], [0.6, 0.0, 0.8]])
+
+
+def test_continuous_hemisphere_removes_sign_jumps() -> None:
+    angles = np.linspace(0.0, 4 * np.pi, 50)  # two full turns: w changes sign along the way
+    q = np.stack([np.cos(angles / 2), np.zeros(50), np.zeros(50), np.sin(angles / 2)], axis=1)
+    q = np.where(q[:, :1] < 0, -q, q)  # the per-frame w >= 0 choice jumps
+    out = continuous_hemisphere(q[:, None, :])[:, 0]
+    assert out[0, 0] >= 0
+    assert np.all(np.sum(out[1:] * out[:-1], axis=-1) > 0)
+    same = np.minimum(np.abs(out - q).max(-1), np.abs(out + q).max(-1))
+    assert same.max() < 1e-12
+
+
+def test_is_ancestor() -> None:
+    assert is_ancestor(RIG, RIG.index("upperarm_r"), RIG.index("hand_r"))
+    assert not is_ancestor(RIG, RIG.index("hand_r"), RIG.index("upperarm_r"))
+    assert not is_ancestor(RIG, RIG.index("thigh_l"), RIG.index("hand_r"))
+
+
+def _fields() -> dict:
+    return dict(
+        names=RIG.names,
+        parents=RIG.parents.copy(),
+        heads=RIG.heads.copy(),
+        tails=RIG.tails.copy(),
+        rest_rotations=RIG.rest_rotations.copy(),
+        roles=dict(RIG.roles),
+    )
+
+
+def test_validation_errors_name_the_problem() -> None:
+    f = _fields()
+    f["tails"][5] = f["heads"][5]
+    with pytest.raises(ValueError, match="zero length"):
+        Rig(**f)
+    f = _fields()
+    f["heads"][2, 1] = np.nan
+    with pytest.raises(ValueError, match="rig.heads must be finite"):
+        Rig(**f)
+    f = _fields()
+    del f["roles"]["hand_r"]
+    with pytest.raises(ValueError, match="missing hand_r"):
+        Rig(**f)
+    f = _fields()
+    f["roles"]["elbow"] = "lowerarm_r"
+    with pytest.raises(ValueError, match="unknown roles"):
+        Rig(**f)
+    f = _fields()
+    f["parents"][3] = 10
+    with pytest.raises(ValueError, match="parent must come before"):
+        Rig(**f)
+    f = _fields()
+    f["rest_rotations"][4] *= 2.0
+    with pytest.raises(ValueError, match="rotation matrix"):
+        Rig(**f)
+    f = _fields()
+    f["roles"]["pelvis"] = "nope"
+    with pytest.raises(ValueError, match="does not have"):
+        Rig(**f)
+    with pytest.raises(ValueError, match="local_quats must have shape"):
+        forward_kinematics(RIG, np.zeros((2, 3, 4)))
+
+
+def test_rig_from_arrays_reorders_parents_first() -> None:
+    order = np.random.default_rng(1).permutation(RIG.bone_count)
+    inverse = np.argsort(order)
+    parents = [int(inverse[RIG.parents[i]]) if RIG.parents[i] >= 0 else -1 for i in order]
+    rig = rig_from_arrays(
+        [RIG.names[i] for i in order], parents, RIG.heads[order], RIG.tails[order], RIG.rest_rotations[order], RIG.roles
+    )
+    for name in RIG.names:
+        np.testing.assert_array_equal(rig.heads[rig.index(name)], RIG.heads[RIG.index(name)])
+    for i, p in enumerate(rig.parents):
+        assert p < i
+    with pytest.raises(ValueError, match="cycle"):
+        rig_from_arrays(["a", "b"], [1, 0], np.zeros((2, 3)), np.ones((2, 3)), np.stack([np.eye(3)] * 2), {})
