@@ -406,7 +406,9 @@ def _fabrik_single(
     tx, ty, tz = t
     rx, ry, rz = xs[0], ys[0], zs[0]
     sqrt = math.sqrt
+    min_bone = _MIN_BONE  # locals: global lookups are ~10% of this loop
     backward = range(n - 1, -1, -1)
+    forward = [(i, i + 1) for i in range(n)]
     it = 0
     while it < max_iter:
         ex, ey, ez = xs[n] - tx, ys[n] - ty, zs[n] - tz
@@ -417,18 +419,17 @@ def _fabrik_single(
         for i in backward:
             dx, dy, dz = xs[i] - ax, ys[i] - ay, zs[i] - az
             r = sqrt(dx * dx + dy * dy + dz * dz)
-            if r <= _MIN_BONE:
+            if r <= min_bone:
                 dx, dy, dz, r = 1.0, 0.0, 0.0, 1.0
             s = lengths[i] / r
             ax, ay, az = ax + dx * s, ay + dy * s, az + dz * s
             xs[i], ys[i], zs[i] = ax, ay, az
         ax, ay, az = rx, ry, rz
         xs[0], ys[0], zs[0] = ax, ay, az
-        for i in range(n):
-            j = i + 1
+        for i, j in forward:
             dx, dy, dz = xs[j] - ax, ys[j] - ay, zs[j] - az
             r = sqrt(dx * dx + dy * dy + dz * dz)
-            if r <= _MIN_BONE:
+            if r <= min_bone:
                 dx, dy, dz, r = 1.0, 0.0, 0.0, 1.0
             s = lengths[i] / r
             ax, ay, az = ax + dx * s, ay + dy * s, az + dz * s
