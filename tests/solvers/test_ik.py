@@ -219,6 +219,7 @@ def test_reachable_targets_reached_lengths_kept(name: str) -> None:
     assert np.all(res.error[res.converged] <= 1e-3)
     assert res.converged.mean() >= 0.9
     assert np.all(res.iterations <= 400)
+    assert np.all(res.iterations[~res.converged] == 400)  # only the cap stops an unconverged item
 
 
 @pytest.mark.parametrize("name", list(ITERATIVE))
