@@ -1,0 +1,273 @@
+"""The release zip carries scipy: it installs and works in a Blender whose Python has no scipy.
+
+A desktop Blender ships numpy but not scipy, while this suite's own environment has scipy installed, so
+the check runs in a second virtual environment with only ``bpy`` and numpy, at the same versions as the
+running interpreter (bpy 5.0.1 + numpy 1.26.4, or bpy 4.2.x + numpy 1.24.3 under ``.venv-42``). The zip
+is built by ``scripts/build_packages.py`` for linux-x64; the wheel download is cached in ``wheels/``.
+"""
+
+from __future__ import annotations
+
+import importlib.metadata
+import importlib.util
+import json
+import os
+import shutil
+import subprocess
+import sys
+import textwrap
+import tomllib
+import zipfile
+from pathlib import Path
+
+import pytest
+
+pytest.importorskip("bpy")
+
+from tests.blender.ext_tools import MODULE, ROOT  # noqa: E402
+
+SCRIPT = ROOT / "scripts" / "build_packages.py"
+BPY_VERSION = importlib.metadata.version("bpy")
+NUMPY_VERSION = importlib.metadata.version("numpy")
+# One environment per Blender version, so the 5.0 and 4.2 runs never rebuild each other's (.venv-* is ignored).
+NOSCIPY_VENV = ROOT / f".venv-noscipy-bpy{BPY_VERSION}"
+
+
+def _build_packages():
+    """The build script as a module, for its constants (it lives outside any package)."""
+    spec = importlib.util.spec_from_file_location("flail_build_packages", SCRIPT)
+    module = importlib.util.module_from_spec(spec)
+    sys.modules[spec.name] = module
+    spec.loader.exec_module(module)
+    return module
+
+
+build_packages = _build_packages()
+
+
+def _run(command: list, timeout: float, **kwargs) -> subprocess.CompletedProcess:
+    try:
+        return subprocess.run([str(c) for c in command], capture_output=True, text=True, timeout=timeout, **kwargs)
+    except subprocess.TimeoutExpired as error:
+        pytest.fail(f"timed out after {timeout:.0f} s: {' '.join(map(str, command))}\n{error.stdout}{error.stderr}")
+
+
+def _skip_if_offline(proc: subprocess.CompletedProcess, what: str) -> None:
+    output = proc.stdout + proc.stderr
+    if proc.returncode != 0 and build_packages.NETWORK_ERROR.search(output):
+        pytest.skip(f"PyPI unreachable, cannot {what}: {output.strip().splitlines()[-1]}")
+
+
+def _venv_versions(python: Path) -> tuple[str, str] | None:
+    if not python.exists():
+        return None
+    proc = _run([python, "-I", "-c", "import importlib.metadata as m; print(m.version('bpy'), m.version('numpy'))"], 60)
+    return tuple(proc.stdout.split()) if proc.returncode == 0 else None
+
+
+@pytest.fixture(scope="session")
+def noscipy_python() -> Path:
+    """A venv with this run's bpy and numpy and no scipy: what a desktop Blender's Python offers.
+
+    Built once (pip's cache makes a rebuild take seconds) and reused while its stamp matches.
+    """
+    python = NOSCIPY_VENV / "bin" / "python"
+    stamp = NOSCIPY_VENV / f".stamp-bpy{BPY_VERSION}-numpy{NUMPY_VERSION}"
+    if not (stamp.exists() and _venv_versions(python) == (BPY_VERSION, NUMPY_VERSION)):
+        shutil.rmtree(NOSCIPY_VENV, ignore_errors=True)
+        proc = _run([sys.executable, "-m", "venv", "--without-pip", NOSCIPY_VENV], 120)
+        assert proc.returncode == 0, proc.stdout + proc.stderr
+        install = [sys.executable, "-m", "pip", "--python", python, "install", "--disable-pip-version-check"]
+        options = ["--only-binary=:all:", "--timeout", "60", "--retries", "2"]
+        proc = _run([*install, *options, f"bpy=={BPY_VERSION}", f"numpy=={NUMPY_VERSION}"], 900)
+        _skip_if_offline(proc, f"install bpy {BPY_VERSION}")
+        assert proc.returncode == 0, proc.stdout + proc.stderr
+        stamp.touch()
+    assert _venv_versions(python) == (BPY_VERSION, NUMPY_VERSION)
+    return python
+
+
+@pytest.fixture(scope="module")
+def linux_zip(tmp_path_factory) -> Path:
+    out = tmp_path_factory.mktemp("release")
+    command = [sys.executable, SCRIPT, "--out", out, "--wheels-dir", ROOT / "wheels", "--platforms", "linux-x64"]
+    proc = _run(command, 900)
+    if proc.returncode == build_packages.EXIT_NETWORK:
+        pytest.skip(f"PyPI unreachable, cannot download scipy: {proc.stderr.strip()}")
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    zips = sorted(out.glob("*.zip"))
+    assert [z.name for z in zips] == [f"flail_strike-{manifest()['version']}-linux_x64.zip"], proc.stdout
+    assert str(zips[0]) in proc.stdout  # the script reports what it made
+    return zips[0]
+
+
+def manifest() -> dict:
+    return tomllib.loads((ROOT / "blender_manifest.toml").read_text(encoding="utf-8"))
+
+
+# Runs inside the no-scipy venv: argv = zip, module, user resources folder, venv prefix.
+PROBE = textwrap.dedent(
+    """
+    import json, sys, traceback
+    import bpy, addon_utils, numpy
+
+    zip_path, module, user_dir, venv = sys.argv[1:5]
+    report = {"errors": {}}
+
+    def step(name, fn):
+        try:
+            report[name] = fn()
+        except Exception:
+            report[name] = None
+            report["errors"][name] = traceback.format_exc()
+
+    def scipy_before():
+        try:
+            import scipy  # noqa: F401
+        except ModuleNotFoundError as error:
+            return "missing: " + str(error)
+        return "present: " + scipy.__file__
+
+    step("scipy_before", scipy_before)
+    step("install", lambda: sorted(bpy.ops.extensions.package_install_files(
+        filepath=zip_path, repo="user_default", enable_on_install=True)))
+    report["enabled"] = addon_utils.check(module)[1]
+
+    def scipy_after():
+        import scipy, scipy.linalg
+        from scipy.linalg import _flapack
+        a = numpy.array([[4.0, 1.0, 0.0], [1.0, 3.0, 1.0], [0.0, 1.0, 2.0]])
+        b = numpy.array([1.0, 2.0, 3.0])
+        return {"version": scipy.__version__, "file": scipy.__file__, "flapack": _flapack.__file__,
+                "solve_error": float(abs(scipy.linalg.solve(a, b) - numpy.linalg.solve(a, b)).max())}
+
+    step("scipy", scipy_after)
+    report["numpy"] = {"version": numpy.__version__, "file": numpy.__file__}
+
+    def round_trip():
+        import importlib
+        rig = importlib.import_module(module + ".solvers.rig")
+        fighter_rig = importlib.import_module(module + ".solvers.fighter_rig")
+        r = fighter_rig.fighter_rig()
+        q = numpy.random.default_rng(7).normal(size=(6, r.bone_count, 4))
+        q /= numpy.linalg.norm(q, axis=-1, keepdims=True)
+        q = numpy.where(q[..., :1] < 0, -q, q)
+        back = rig.local_quats_from_world(r, rig.forward_kinematics(r, q).rotations)
+        return {"bones": r.bone_count, "max_error": float(abs(back - q).max()),
+                "rotation_module": sys.modules["scipy.spatial.transform._rotation"].__file__}
+
+    step("round_trip", round_trip)
+    step("add_fighter", lambda: sorted(bpy.ops.flail.add_fighter()))
+    armature = bpy.context.view_layer.objects.active
+    report["active"] = armature.type if armature else None
+
+    def bake():
+        if "bake_strike" not in dir(bpy.ops.flail):
+            return None  # the operator is not part of this build yet
+        result = sorted(bpy.ops.flail.bake_strike())
+        data = armature.animation_data
+        return {"result": result, "action": data.action.name if data and data.action else None}
+
+    step("bake", bake)
+    # Disable before exit: a process that exits with add-on classes registered crashes on Blender 4.2.
+    bpy.ops.preferences.addon_disable(module=module)
+    print("RESULT" + json.dumps(report))
+    """
+)
+
+
+@pytest.fixture(scope="module")
+def report(noscipy_python, linux_zip, tmp_path_factory) -> dict:
+    user = tmp_path_factory.mktemp("noscipy-user")
+    env = {k: v for k, v in os.environ.items() if not k.startswith("PYTHON")}
+    env["BLENDER_USER_RESOURCES"] = str(user)
+    proc = _run([noscipy_python, "-I", "-c", PROBE, linux_zip, MODULE, user, NOSCIPY_VENV], 300, env=env)
+    lines = [line for line in proc.stdout.splitlines() if line.startswith("RESULT")]
+    assert lines, f"exit {proc.returncode}\n{proc.stdout[-4000:]}\n{proc.stderr[-4000:]}"
+    result = json.loads(lines[-1][len("RESULT") :])
+    result["user"] = str(user.resolve())
+    return result
+
+
+def errors(report: dict) -> str:
+    """The probe's tracebacks as plain text, so a failure shows its cause in full."""
+    return "\n".join(f"[{step}]\n{text}" for step, text in report["errors"].items()) or "no errors recorded"
+
+
+def _under(path: str, folder: Path | str) -> bool:
+    return Path(path).resolve().is_relative_to(Path(folder).resolve())
+
+
+def test_numpy_check_holds_scipy_to_every_supported_blender(tmp_path):
+    satisfies = build_packages.satisfies
+    assert satisfies("1.24.3", "<2.3,>=1.23.5") and satisfies("1.26.4", "<2.3,>=1.23.5")
+    assert not satisfies("2.3.0", "<2.3,>=1.23.5")
+    assert not satisfies("1.24.3", ">=1.25.2,<2.6")  # scipy 1.16's floor: too new for Blender 4.2
+    wheel = tmp_path / "scipy-1.16.3-cp311-cp311-manylinux_2_17_x86_64.whl"
+    with zipfile.ZipFile(wheel, "w") as archive:
+        archive.writestr("scipy-1.16.3.dist-info/METADATA", "Requires-Dist: numpy<2.6,>=1.25.2\n")
+    with pytest.raises(build_packages.BuildError, match=r"excludes Blender 4\.2 \(numpy 1\.24\.3\)"):
+        build_packages.check_numpy({"linux-x64": wheel})
+
+
+def test_staged_manifest_adds_wheels_and_platforms_and_keeps_the_rest():
+    text = (ROOT / "blender_manifest.toml").read_text(encoding="utf-8")
+    staged = build_packages.staged_manifest(text, ["./wheels/a.whl", "./wheels/b.whl"], ["linux-x64", "macos-x64"])
+    parsed = tomllib.loads(staged)
+    assert parsed.pop("wheels") == ["./wheels/a.whl", "./wheels/b.whl"]
+    assert parsed.pop("platforms") == ["linux-x64", "macos-x64"]
+    assert parsed == manifest()
+    with pytest.raises(build_packages.BuildError, match="wheel-less"):
+        build_packages.staged_manifest(staged, ["./wheels/a.whl"], ["linux-x64"])
+
+
+def test_zip_carries_only_the_linux_scipy_wheel(linux_zip):
+    with zipfile.ZipFile(linux_zip) as archive:
+        wheels = [n for n in archive.namelist() if n.endswith(".whl")]
+        packaged = tomllib.loads(archive.read("blender_manifest.toml").decode())
+    expected = f"wheels/scipy-{build_packages.SCIPY_VERSION}-cp311-cp311-manylinux_2_17_x86_64.manylinux2014_x86_64.whl"
+    assert wheels == [expected]
+    assert packaged["wheels"] == ["./" + expected]
+    assert packaged["build"]["generated"]["platforms"] == ["linux-x64"]
+    # The committed manifest stays wheel-less, so the development build needs no download.
+    assert "wheels" not in manifest() and "platforms" not in manifest()
+
+
+def test_the_environment_has_this_blender_and_no_scipy(noscipy_python):
+    assert _venv_versions(noscipy_python) == (BPY_VERSION, NUMPY_VERSION)
+    proc = _run([noscipy_python, "-I", "-c", "import scipy"], 60)
+    assert proc.returncode != 0 and "No module named 'scipy'" in proc.stderr, proc.stderr
+
+
+def test_scipy_imports_from_the_extensions_site_packages(report):
+    assert report["scipy_before"].startswith("missing"), report["scipy_before"]
+    assert report["install"] == ["FINISHED"], errors(report)
+    scipy_info = report["scipy"]
+    assert scipy_info is not None, errors(report)
+    assert scipy_info["version"] == build_packages.SCIPY_VERSION
+    site = Path(report["user"]) / "extensions" / ".local"
+    assert _under(scipy_info["file"], site), scipy_info["file"]
+    assert _under(scipy_info["flapack"], site), scipy_info["flapack"]
+    assert not _under(scipy_info["file"], NOSCIPY_VENV)
+    assert scipy_info["solve_error"] < 1e-12
+    # numpy stays Blender's own: the wheel brings scipy only.
+    assert report["numpy"]["version"] == NUMPY_VERSION
+    assert _under(report["numpy"]["file"], NOSCIPY_VENV)
+
+
+def test_the_addon_works_on_the_bundled_scipy(report):
+    assert report["install"] == ["FINISHED"] and report["enabled"], errors(report)
+    assert report["add_fighter"] == ["FINISHED"], errors(report)
+    assert report["active"] == "ARMATURE"
+    trip = report["round_trip"]
+    assert trip is not None, errors(report)
+    assert trip["bones"] > 20 and trip["max_error"] < 1e-9
+    assert _under(trip["rotation_module"], Path(report["user"]) / "extensions" / ".local")
+
+
+def test_bake_strike_on_the_bundled_scipy(report):
+    if report["bake"] is None and "bake" not in report["errors"]:
+        pytest.skip("flail.bake_strike is not registered in this build yet; nothing to bake")
+    assert report["bake"] is not None, errors(report)
+    assert report["bake"]["result"] == ["FINISHED"]
+    assert report["bake"]["action"], "bake_strike finished but the armature has no action"
