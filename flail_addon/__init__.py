@@ -2,9 +2,9 @@
 
 from __future__ import annotations
 
-from . import operators, properties, ui
+from . import chain_operators, operators, properties, ui
 
-_modules = (properties, operators, ui)
+_modules = (properties, operators, chain_operators, ui)
 
 
 def register() -> None:

@@ -1,0 +1,128 @@
+"""Operators for the Rigid Body chain mode: build the rigid-body flail, bake it to keys, free the bake."""
+
+from __future__ import annotations
+
+import bpy
+from bpy.props import EnumProperty, IntProperty
+
+from .rigid_chain import (
+    QUALITY,
+    bake_actions,
+    bake_rigid_chain,
+    build_rigid_chain,
+    find_armature,
+    flail_parts,
+    free_rigid_chain_bake,
+)
+
+QUALITY_ITEMS = [
+    (name, name.title(), f"{substeps} substeps per frame × {iterations} solver iterations")
+    for name, (substeps, iterations) in QUALITY.items()
+]
+NO_ARMATURE = "Select a fighter's armature, or a part of its flail"
+
+
+def _fighter(operator: bpy.types.Operator, context) -> bpy.types.Object | None:
+    """The armature to work on, or None after reporting why there is none."""
+    armature = find_armature(context)
+    if armature is None:
+        operator.report({"ERROR"}, NO_ARMATURE)
+        return None
+    try:
+        flail_parts(armature)
+    except ValueError as error:
+        operator.report({"ERROR"}, str(error))
+        return None
+    return armature
+
+
+class FLAIL_OT_build_rigid_chain(bpy.types.Operator):
+    """Make the flail a chain of Blender rigid bodies hanging from the handle, which follows the hand"""
+
+    bl_idname = "flail.build_rigid_chain"
+    bl_label = "Build Rigid-Body Chain"
+    bl_options = {"REGISTER", "UNDO"}
+
+    quality: EnumProperty(name="Quality", items=QUALITY_ITEMS, default="MEDIUM")
+    frame_start: IntProperty(name="Start Frame", default=1, description="First frame of the strike")
+    frame_end: IntProperty(name="End Frame", default=250, description="Last frame of the strike")
+
+    def execute(self, context):
+        armature = _fighter(self, context)
+        if armature is None:
+            return {"CANCELLED"}
+        # Unless given, take the fighter's chain quality and the scene's frame range.
+        settings = getattr(armature, "flail_strike", None)
+        if not self.properties.is_property_set("quality") and getattr(settings, "chain_quality", None) in QUALITY:
+            self.quality = settings.chain_quality
+        if not self.properties.is_property_set("frame_start"):
+            self.frame_start = context.scene.frame_start
+        if not self.properties.is_property_set("frame_end"):
+            self.frame_end = context.scene.frame_end
+        try:
+            built = build_rigid_chain(context, armature, self.quality, self.frame_start, self.frame_end)
+        except (ValueError, RuntimeError) as error:
+            self.report({"ERROR"}, f"Could not build the rigid-body chain: {error}")
+            return {"CANCELLED"}
+        self.report(
+            {"INFO"},
+            f"{len(built['bodies'])} rigid bodies, {len(built['joints'])} joints, frames "
+            f"{built['frame_start']}-{built['frame_end']} at {built['substeps']}×{built['iterations']}",
+        )
+        return {"FINISHED"}
+
+
+class FLAIL_OT_bake_rigid_chain(bpy.types.Operator):
+    """Simulate the rigid-body chain over its frames and key the links and the head, so the keys drive them"""
+
+    bl_idname = "flail.bake_rigid_chain"
+    bl_label = "Bake Rigid-Body Chain"
+    bl_options = {"REGISTER", "UNDO"}
+
+    def execute(self, context):
+        armature = _fighter(self, context)
+        if armature is None:
+            return {"CANCELLED"}
+        frame_start, frame_end = armature.get("flail_rigid_frames", (0, 0))
+        wm = context.window_manager
+        wm.progress_begin(0, max(frame_end - frame_start + 1, 1))
+        try:
+            baked = bake_rigid_chain(context, armature, progress=wm.progress_update)
+        except (ValueError, RuntimeError) as error:
+            self.report({"ERROR"}, f"Could not bake the rigid-body chain: {error}")
+            return {"CANCELLED"}
+        finally:
+            wm.progress_end()
+        gap_mm = 1000 * baked["max_gap"]
+        self.report(
+            {"INFO"},
+            f"Baked {len(baked['frames'])} frames of {len(baked['actions'])} parts; joints opened up to "
+            f"{gap_mm:.1f} mm; {baked['ms_per_frame']:.1f} ms per frame",
+        )
+        seg = armature.get("flail_rigid_segment", 0.0)
+        if seg and baked["max_gap"] > 0.25 * seg:
+            self.report({"WARNING"}, f"The chain stretched by {gap_mm:.0f} mm at a joint: build it at a higher quality")
+        return {"FINISHED"}
+
+
+class FLAIL_OT_free_rigid_chain(bpy.types.Operator):
+    """Delete the rigid-body chain's baked keys and let the simulation move the chain again"""
+
+    bl_idname = "flail.free_rigid_chain"
+    bl_label = "Free Rigid-Body Bake"
+    bl_options = {"REGISTER", "UNDO"}
+
+    def execute(self, context):
+        armature = _fighter(self, context)
+        if armature is None:
+            return {"CANCELLED"}
+        if not bake_actions(armature):
+            self.report({"ERROR"}, f"{armature.name}'s rigid-body chain has no bake to free")
+            return {"CANCELLED"}
+        freed = free_rigid_chain_bake(context, armature)
+        self.report({"INFO"}, f"Freed {len(freed['removed'])} baked actions: the simulation drives the chain again")
+        return {"FINISHED"}
+
+
+classes = (FLAIL_OT_build_rigid_chain, FLAIL_OT_bake_rigid_chain, FLAIL_OT_free_rigid_chain)
+register, unregister = bpy.utils.register_classes_factory(classes)
