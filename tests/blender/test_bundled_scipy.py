@@ -105,13 +105,14 @@ def manifest() -> dict:
     return tomllib.loads((ROOT / "blender_manifest.toml").read_text(encoding="utf-8"))
 
 
-# Runs inside the no-scipy venv: argv = zip, module, user resources folder, venv prefix.
+MARK = "FLAIL_PROBE_RESULT="  # the probe's report line
+# Runs inside the no-scipy venv: argv = zip, module, report marker.
 PROBE = textwrap.dedent(
     """
     import json, sys, traceback
     import bpy, addon_utils, numpy
 
-    zip_path, module, user_dir, venv = sys.argv[1:5]
+    zip_path, module, MARK = sys.argv[1:4]
     report = {"errors": {}}
 
     def step(name, fn):
@@ -171,7 +172,8 @@ PROBE = textwrap.dedent(
     step("bake", bake)
     # Disable before exit: a process that exits with add-on classes registered crashes on Blender 4.2.
     bpy.ops.preferences.addon_disable(module=module)
-    print("RESULT" + json.dumps(report))
+    sys.stdout.flush()  # Blender's own messages may leave a line open; start the report on a fresh one
+    print("\\n" + MARK + json.dumps(report), flush=True)
     """
 )
 
@@ -181,10 +183,10 @@ def report(noscipy_python, linux_zip, tmp_path_factory) -> dict:
     user = tmp_path_factory.mktemp("noscipy-user")
     env = {k: v for k, v in os.environ.items() if not k.startswith("PYTHON")}
     env["BLENDER_USER_RESOURCES"] = str(user)
-    proc = _run([noscipy_python, "-I", "-c", PROBE, linux_zip, MODULE, user, NOSCIPY_VENV], 300, env=env)
-    lines = [line for line in proc.stdout.splitlines() if line.startswith("RESULT")]
+    proc = _run([noscipy_python, "-I", "-c", PROBE, linux_zip, MODULE, MARK], 300, env=env)
+    lines = [line for line in proc.stdout.splitlines() if line.startswith(MARK)]
     assert lines, f"exit {proc.returncode}\n{proc.stdout[-4000:]}\n{proc.stderr[-4000:]}"
-    result = json.loads(lines[-1][len("RESULT") :])
+    result = json.loads(lines[-1][len(MARK) :])
     result["user"] = str(user.resolve())
     return result
 
