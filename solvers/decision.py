@@ -1,0 +1,205 @@
+"""What the fighter does about the target (flowchart fig. 4.1, steps 2–4) and where it is (section 3.4).
+
+All in the solve frame (metres, +Z up, the fighter's rest forward −Y, left +X). Distances are
+horizontal, from the fighter's centre (the pelvis over the ground) to the target capsule's *surface*
+(centre distance minus its radius): that is what the flail's head has to touch.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .frame import FORWARD
+from .params import StrikeParams, Weapon
+from .rig import Rig
+from .trajectory import end_point_height
+
+DECISIONS: tuple[str, ...] = ("out_of_reach", "lunge", "step_back", "in_place")
+ZONES: tuple[str, ...] = ("front", "left", "right", "behind")
+
+ARM_USE = 0.95  # share of the straight arm used at impact: a locked elbow would be an IK singularity
+CLOSE_ARM_USE = 0.3  # too close: even with the arm drawn in to 30 % ...
+CLOSE_WEAPON_USE = 0.7  # ... and the chain swung short to 70 % of the weapon, the head passes beyond
+LUNGE_SHARE = 0.8  # one lunge step covers 80 % of the leg length (thigh + shin)
+PREFERRED_SHARE = 0.7  # after a lunge or step back the target sits 70 % of the way from too-close to strike
+
+
+@dataclass(frozen=True)
+class Radii:
+    """Horizontal distances to the target's surface (m) that split the decision (fig. 4.1)."""
+
+    too_close: float  # closer: step back (the thesis's "no hit zone")
+    strike: float  # up to here: strike in place (the "hit zone")
+    lunge: float  # up to here: one lunge, then strike; beyond: out of reach
+    lunge_length: float  # how far one lunge moves the body
+    preferred: float  # where a lunge or step back leaves the target
+
+
+@dataclass(frozen=True)
+class Plan:
+    """The decision and everything the later steps need from it (solve frame)."""
+
+    decision: str  # one of DECISIONS
+    zone: str  # one of ZONES
+    angle: float  # signed angle forward → target, degrees, left positive (formula 3.4 with atan2's sign)
+    distance: float  # horizontal distance to the target's surface, m
+    radii: Radii
+    displacement: np.ndarray  # (2,) planned pelvis/feet move on the ground (lunge, step back), m
+    turn_yaw: float  # degrees the body turns (behind zone) before the blow; footwork animates it
+    reason: str  # human-readable why
+    target: np.ndarray = field(default_factory=lambda: np.zeros(3))  # capsule base, solve frame
+    impact_height: float = 0.0  # z of the aimed point, formula 3.2 (solve frame)
+    centre: np.ndarray = field(default_factory=lambda: np.zeros(2))  # fighter's centre on the ground
+
+    @property
+    def strike_angle(self) -> float:
+        """Target direction relative to the body after the planned turn, degrees (left positive)."""
+        return float(_wrap_deg(self.angle - self.turn_yaw))
+
+
+def _wrap_deg(a: float) -> float:
+    return (a + 180.0) % 360.0 - 180.0
+
+
+def signed_angle(forward: np.ndarray, to_target: np.ndarray) -> float:
+    """Formula 3.4 (cos a = a·b / |a||b|) with its sign from the cross product: degrees, left (+X) positive.
+
+    atan2(cross, dot) gives the same magnitude as arccos of 3.4 but is exact near 0 and 180 degrees.
+    """
+    a = np.asarray(forward, dtype=float)[:2]
+    b = np.asarray(to_target, dtype=float)[:2]
+    cross = a[0] * b[1] - a[1] * b[0]
+    return float(np.degrees(np.arctan2(cross, a @ b)))
+
+
+def cos_angle(forward: np.ndarray, to_target: np.ndarray) -> float:
+    """Formula 3.4 literally: the cosine of the (unsigned) angle between forward and target vectors."""
+    a = np.asarray(forward, dtype=float)
+    b = np.asarray(to_target, dtype=float)
+    return float(a @ b / (np.linalg.norm(a) * np.linalg.norm(b)))
+
+
+def classify_zone(angle: float, params: StrikeParams) -> str:
+    """Section 3.4's four positions: front [−20, 30], left (30, 90), right (−80, −20), behind otherwise."""
+    if params.front_min_angle <= angle <= params.front_max_angle:
+        return "front"
+    if params.front_max_angle < angle < params.left_max_angle:
+        return "left"
+    if params.right_min_angle < angle < params.front_min_angle:
+        return "right"
+    return "behind"
+
+
+def arm_reach(rig: Rig, side: str) -> float:
+    """Shoulder → wrist → grip with the arm straight (m); the grip is the weapon socket or mid-hand."""
+    sh = rig.heads[rig.index(f"upperarm_{side}")]
+    el = rig.heads[rig.index(f"lowerarm_{side}")]
+    wr = rig.heads[rig.index(f"hand_{side}")]
+    return float(np.linalg.norm(el - sh) + np.linalg.norm(wr - el) + grip_offset(rig, side))
+
+
+def grip_offset(rig: Rig, side: str) -> float:
+    """Wrist → grip distance (m): the weapon socket's head if the rig has one, else half the hand bone."""
+    hand = rig.index(f"hand_{side}")
+    if rig.has_role(f"weapon_{side}"):
+        return float(np.linalg.norm(rig.heads[rig.index(f"weapon_{side}")] - rig.heads[hand]))
+    return float(0.5 * rig.lengths[hand])
+
+
+def leg_length(rig: Rig) -> float:
+    """Mean hip → knee → ankle length of both legs (m)."""
+    total = 0.0
+    for side in ("l", "r"):
+        hip, knee, ankle = (rig.heads[rig.index(f"{b}_{side}")] for b in ("thigh", "calf", "foot"))
+        total += np.linalg.norm(knee - hip) + np.linalg.norm(ankle - knee)
+    return float(total / 2.0)
+
+
+def centre_of(rig: Rig) -> np.ndarray:
+    """The fighter's centre on the ground: the rest pelvis head's horizontal position (solve frame)."""
+    return rig.heads[rig.index("pelvis"), :2].copy()
+
+
+def derive_radii(rig: Rig, weapon: Weapon, params: StrikeParams, impact_height: float) -> Radii:
+    """Radii from the rig and weapon, each replaced by its override in ``params`` when set.
+
+    Both radii are the horizontal part of a 3D reach from the shoulder at the height difference to
+    the aimed point: striking = nearly straight arm + the whole weapon; too close = the arm drawn in
+    and the chain swung short (closer than that the head would wrap past the target).
+    """
+    side = params.strike_side
+    shoulder_z = rig.heads[rig.index(f"upperarm_{side}"), 2] - params.crouch * leg_length(rig)
+    arm = arm_reach(rig, side)
+    dz = shoulder_z - impact_height
+
+    def horizontal(reach: float) -> float:
+        return math.sqrt(max(reach * reach - dz * dz, 0.0))
+
+    strike = horizontal(ARM_USE * arm + weapon.length)
+    if params.strike_radius is not None:
+        strike = params.strike_radius
+    if params.too_close_radius is not None:
+        too_close = params.too_close_radius
+    else:  # derived; kept below an overridden striking distance
+        too_close = min(horizontal(CLOSE_ARM_USE * arm + CLOSE_WEAPON_USE * weapon.length), 0.9 * strike)
+    lunge_length = LUNGE_SHARE * leg_length(rig)
+    lunge = params.lunge_radius if params.lunge_radius is not None else strike + lunge_length
+    if too_close >= strike and strike > 0.0:  # strike 0: the aimed height is out of reach (plan says so)
+        raise ValueError(
+            f"StrikeParams.too_close_radius = {too_close:.3f} m must be below the striking distance "
+            f"{strike:.3f} m; allowed range: 0 to {strike:.3f} m"
+        )
+    if lunge < strike:
+        raise ValueError(
+            f"StrikeParams.lunge_radius = {lunge:.3f} m must be at least the striking distance "
+            f"{strike:.3f} m; allowed range: {strike:.3f} to 15 m"
+        )
+    preferred = too_close + PREFERRED_SHARE * (strike - too_close)
+    return Radii(too_close, strike, lunge, lunge - strike, preferred)
+
+
+def plan(
+    rig: Rig,
+    weapon: Weapon,
+    target_base: np.ndarray,
+    half_height: float,
+    target_radius: float,
+    params: StrikeParams,
+) -> Plan:
+    """Decide (fig. 4.1 steps 2–4) and locate (section 3.4) for a target capsule standing on ``target_base``.
+
+    ``rig`` is the solve-frame rig, ``target_base`` the capsule's base in the solve frame.
+    """
+    base = np.asarray(target_base, dtype=float)
+    impact_height = float(base[2] + half_height + end_point_height(half_height, params.k))
+    radii = derive_radii(rig, weapon, params, impact_height)
+    centre = centre_of(rig)
+    to_target = base[:2] - centre
+    centre_distance = float(np.linalg.norm(to_target))
+    distance = centre_distance - target_radius
+    angle = signed_angle(FORWARD, to_target) if centre_distance > 1e-9 else 0.0
+    zone = classify_zone(angle, params)
+    direction = to_target / centre_distance if centre_distance > 1e-9 else FORWARD[:2].copy()
+    turn = angle if zone == "behind" else 0.0
+    common = dict(
+        zone=zone, angle=angle, distance=distance, radii=radii, target=base, impact_height=impact_height, centre=centre
+    )
+    if radii.strike <= 0.0:
+        reason = f"the aimed height {impact_height:.2f} m is beyond the arm and weapon's reach from the shoulder"
+        return Plan(decision="out_of_reach", displacement=np.zeros(2), turn_yaw=0.0, reason=reason, **common)
+    if distance > radii.lunge:
+        reason = f"target is {distance:.2f} m away; one lunge reaches {radii.lunge:.2f} m"
+        return Plan(decision="out_of_reach", displacement=np.zeros(2), turn_yaw=0.0, reason=reason, **common)
+    if distance > radii.strike:
+        move = (distance - radii.preferred) * direction
+        reason = f"target at {distance:.2f} m is past the striking distance {radii.strike:.2f} m: lunge"
+        return Plan(decision="lunge", displacement=move, turn_yaw=turn, reason=reason, **common)
+    if distance < radii.too_close:
+        move = -(radii.preferred - distance) * direction
+        reason = f"target at {distance:.2f} m is inside the too-close radius {radii.too_close:.2f} m: step back"
+        return Plan(decision="step_back", displacement=move, turn_yaw=turn, reason=reason, **common)
+    reason = f"target at {distance:.2f} m is within the striking distance {radii.strike:.2f} m"
+    return Plan(decision="in_place", displacement=np.zeros(2), turn_yaw=turn, reason=reason, **common)

@@ -1,0 +1,184 @@
+"""Decision (fig. 4.1) and zone (section 3.4, formula 3.4): both sides of every radius and boundary."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from solvers.decision import (
+    ARM_USE,
+    Plan,
+    arm_reach,
+    classify_zone,
+    cos_angle,
+    derive_radii,
+    grip_offset,
+    leg_length,
+    plan,
+    signed_angle,
+)
+from solvers.fighter_rig import fighter_rig
+from solvers.params import StrikeParams, Weapon
+from solvers.trajectory import end_point_height
+
+RIG = fighter_rig()
+WEAPON = Weapon()
+PARAMS = StrikeParams()
+EPS = 1e-6
+
+
+def target_at(distance_to_surface: float, angle_deg: float, radius: float = 0.3) -> np.ndarray:
+    """Capsule base whose surface is ``distance_to_surface`` from the fighter's centre at ``angle_deg``."""
+    d = distance_to_surface + radius
+    a = math.radians(angle_deg)
+    centre = RIG.heads[RIG.index("pelvis"), :2]
+    return np.array([centre[0] + d * math.sin(a), centre[1] - d * math.cos(a), 0.0])
+
+
+def decide(distance: float, angle: float = 0.0, params: StrikeParams = PARAMS) -> Plan:
+    return plan(RIG, WEAPON, target_at(distance, angle), 0.9, 0.3, params)
+
+
+def test_formula_3_4_cosine_and_the_sign_from_atan2() -> None:
+    forward = np.array([0.0, -1.0, 0.0])
+    assert cos_angle(forward, np.array([1.0, -1.0, 0.0])) == pytest.approx(1 / math.sqrt(2))
+    assert signed_angle(forward, np.array([1.0, -1.0, 0.0])) == pytest.approx(45.0)  # left (+X) is positive
+    assert signed_angle(forward, np.array([-1.0, -1.0, 0.0])) == pytest.approx(-45.0)
+    assert signed_angle(forward, np.array([0.0, 1.0, 0.0])) == pytest.approx(180.0)
+    for b in np.random.default_rng(0).normal(size=(20, 3)):
+        assert math.cos(math.radians(signed_angle(forward, b * [1, 1, 0]))) == pytest.approx(
+            cos_angle(forward, b * [1, 1, 0])
+        )
+
+
+@pytest.mark.parametrize(
+    ("angle", "zone"),
+    [
+        (0.0, "front"),
+        (-20.0, "front"),
+        (-20.0 - EPS, "right"),
+        (30.0, "front"),
+        (30.0 + EPS, "left"),
+        (90.0 - EPS, "left"),
+        (90.0, "behind"),
+        (-80.0 + EPS, "right"),
+        (-80.0, "behind"),
+        (179.0, "behind"),
+        (-179.0, "behind"),
+    ],
+)
+def test_zone_both_sides_of_every_boundary(angle: float, zone: str) -> None:
+    assert classify_zone(angle, PARAMS) == zone
+    assert decide(1.2, angle).zone == zone
+
+
+def test_zone_boundaries_are_parameters() -> None:
+    p = StrikeParams(front_min_angle=-5.0, front_max_angle=5.0, left_max_angle=120.0, right_min_angle=-120.0)
+    assert classify_zone(10.0, p) == "left"
+    assert classify_zone(-10.0, p) == "right"
+    assert classify_zone(100.0, p) == "left"
+    assert classify_zone(-100.0, p) == "right"
+
+
+def test_radii_from_rig_and_weapon_by_hand() -> None:
+    arm = 0.29 + 0.27 + 0.07  # upper arm + forearm + wrist→weapon socket of the fighter
+    assert arm_reach(RIG, "r") == pytest.approx(arm)
+    assert grip_offset(RIG, "r") == pytest.approx(0.07)
+    assert leg_length(RIG) == pytest.approx(0.42 + 0.425)
+    impact_z = 0.9 + end_point_height(0.9, PARAMS.k)  # formula 3.2 above the capsule centre
+    shoulder_z = 1.43 - PARAMS.crouch * (0.42 + 0.425)
+    reach = ARM_USE * arm + WEAPON.length
+    expected = math.sqrt(reach**2 - (shoulder_z - impact_z) ** 2)
+    radii = derive_radii(RIG, WEAPON, PARAMS, impact_z)
+    assert radii.strike == pytest.approx(expected)
+    assert radii.lunge - radii.strike == pytest.approx(0.8 * (0.42 + 0.425))
+    assert 0.0 < radii.too_close < radii.preferred < radii.strike < radii.lunge
+
+
+def test_decision_on_both_sides_of_every_radius() -> None:
+    r = decide(1.0).radii
+    assert decide(r.too_close - EPS).decision == "step_back"
+    assert decide(r.too_close + EPS).decision == "in_place"
+    assert decide(r.strike - EPS).decision == "in_place"
+    assert decide(r.strike + EPS).decision == "lunge"
+    assert decide(r.lunge - EPS).decision == "lunge"
+    far = decide(r.lunge + EPS)
+    assert far.decision == "out_of_reach"
+    assert "lunge reaches" in far.reason and f"{r.lunge:.2f}" in far.reason
+
+
+def test_overridden_radii_are_used() -> None:
+    p = StrikeParams(strike_radius=1.0, too_close_radius=0.5, lunge_radius=1.5)
+    assert decide(0.49, params=p).decision == "step_back"
+    assert decide(0.51, params=p).decision == "in_place"
+    assert decide(1.01, params=p).decision == "lunge"
+    assert decide(1.51, params=p).decision == "out_of_reach"
+    only_strike = StrikeParams(strike_radius=0.4)  # a derived too-close radius stays below it
+    radii = decide(0.3, params=only_strike).radii
+    assert radii.too_close < radii.strike == 0.4
+
+
+def test_inconsistent_override_names_the_field() -> None:
+    with pytest.raises(ValueError, match="too_close_radius"):
+        decide(1.0, params=StrikeParams(too_close_radius=4.0))
+    with pytest.raises(ValueError, match="lunge_radius"):
+        decide(1.0, params=StrikeParams(lunge_radius=0.5))
+
+
+@pytest.mark.parametrize("angle", [0.0, 50.0, -60.0, 150.0])
+def test_lunge_and_step_back_displacements_leave_the_preferred_distance(angle: float) -> None:
+    r = decide(1.0).radii
+    for distance, kind in ((r.strike + 0.2, "lunge"), (r.too_close - 0.3, "step_back")):
+        p = decide(distance, angle)
+        assert p.decision == kind
+        after = p.target[:2] - (p.centre + p.displacement)
+        assert np.linalg.norm(after) - 0.3 == pytest.approx(r.preferred)
+        toward = (p.target[:2] - p.centre) @ p.displacement
+        assert (toward > 0) == (kind == "lunge")
+    assert np.all(decide(1.2, angle).displacement == 0.0)
+
+
+def test_behind_plans_a_turn_and_then_strikes_as_if_in_front() -> None:
+    p = decide(1.2, 150.0)
+    assert p.zone == "behind"
+    assert p.turn_yaw == pytest.approx(150.0)
+    assert p.strike_angle == pytest.approx(0.0, abs=1e-9)
+    side = decide(1.2, 60.0)
+    assert side.turn_yaw == 0.0 and side.strike_angle == pytest.approx(60.0)
+
+
+def test_target_on_top_of_the_fighter_steps_back_without_nan() -> None:
+    centre = RIG.heads[RIG.index("pelvis")] * [1, 1, 0]
+    p = plan(RIG, WEAPON, centre, 0.9, 0.3, PARAMS)
+    assert p.decision == "step_back" and p.zone == "front"
+    assert np.all(np.isfinite(p.displacement))
+
+
+def test_unreachable_height_is_out_of_reach() -> None:
+    high = target_at(1.0, 0.0) + [0.0, 0.0, 2.5]  # aimed 2.5 m above our ground: beyond arm + weapon
+    p = plan(RIG, WEAPON, high, 0.9, 0.3, PARAMS)
+    assert p.decision == "out_of_reach" and "height" in p.reason
+
+
+@settings(max_examples=80, deadline=None)
+@given(st.floats(-0.5, 4.0), st.floats(-180.0, 180.0), st.floats(-0.3, 0.3))
+def test_decisions_follow_the_radii_everywhere(distance: float, angle: float, ground: float) -> None:
+    p = plan(RIG, WEAPON, target_at(distance, angle) + [0, 0, ground], 0.9, 0.3, PARAMS)
+    r = p.radii
+    assert np.isfinite([p.angle, p.distance, *p.displacement, p.turn_yaw]).all()
+    expected = (
+        "out_of_reach"
+        if p.distance > r.lunge
+        else "lunge"
+        if p.distance > r.strike
+        else "step_back"
+        if p.distance < r.too_close
+        else "in_place"
+    )
+    assert p.decision == expected
+    assert -180.0 <= p.angle <= 180.0
+    assert p.zone == classify_zone(p.angle, PARAMS)
