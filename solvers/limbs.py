@@ -1,0 +1,244 @@
+"""Joint positions from IK → bone rotations, with hinge elbows and knees that never bend backwards.
+
+A two-bone limb (upper arm, forearm, hand; thigh, shin, foot) bends about one hinge axis fixed in the
+upper bone. The axis comes from the rest pose: the side the limb's end is bent toward at rest, or,
+for a straight rest limb, the anatomical bend side given as a hint in the solve frame (arms flex
+forward, knees bring the foot backward). Names never enter. Given new mid and end joints, the upper
+bone rolls so its hinge axis is normal to the new bend and the lower bone turns about that axis only,
+so flexion is ≥ 0 by construction and its upper limit is enforced on the IK target's distance.
+Everything is vectorised over leading (frame) dimensions.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.spatial.transform import Rotation
+
+from .ik import two_bone_ik
+from .rig import Rig, normalized
+
+STRAIGHT_REST = math.radians(3.0)  # a rest limb bent less than this counts as straight (use the hint)
+MAX_FLEXION = math.radians(150.0)  # elbow and knee flexion limit
+MIN_ARM_FLEXION = math.radians(8.0)  # the striking arm never locks fully straight (IK singularity)
+
+
+def axis_angle_matrix(axis: np.ndarray, angle: np.ndarray) -> np.ndarray:
+    """Rotation matrices (…, 3, 3) about unit ``axis`` (…, 3 or 3,) by ``angle`` (…) radians (Rodrigues)."""
+    axis = np.asarray(axis, float)
+    angle = np.asarray(angle, float)
+    shape = np.broadcast_shapes(axis.shape[:-1], angle.shape)
+    k = np.broadcast_to(axis, (*shape, 3))
+    c = np.cos(angle)[..., None, None]
+    s = np.sin(angle)[..., None, None]
+    cross = np.zeros((*shape, 3, 3))
+    cross[..., 0, 1], cross[..., 0, 2] = -k[..., 2], k[..., 1]
+    cross[..., 1, 0], cross[..., 1, 2] = k[..., 2], -k[..., 0]
+    cross[..., 2, 0], cross[..., 2, 1] = -k[..., 1], k[..., 0]
+    outer = k[..., :, None] * k[..., None, :]
+    return c * np.eye(3) + s * cross + (1.0 - c) * outer
+
+
+def any_perpendicular(v: np.ndarray) -> np.ndarray:
+    """A deterministic unit vector ⟂ unit ``v`` (…, 3): v × the axis of v's smallest component."""
+    v = np.asarray(v, float)
+    axis = np.eye(3)[np.argmin(np.abs(v), axis=-1)]
+    return normalized(np.cross(v, axis))
+
+
+def frame_from_two(primary: np.ndarray, secondary: np.ndarray) -> np.ndarray:
+    """Orthonormal frames (…, 3, 3), columns: primary, secondary ⟂ primary, their cross product."""
+    p = normalized(primary)
+    q = normalized(secondary - np.sum(secondary * p, axis=-1, keepdims=True) * p)
+    return np.stack([p, q, np.cross(p, q)], axis=-1)
+
+
+@dataclass(frozen=True)
+class Limb:
+    """A two-bone limb of the rig: bone indices, segment lengths, the rest hinge and rest relations."""
+
+    upper: int
+    lower: int
+    end: int
+    length_upper: float  # |mid − root| at rest
+    length_lower: float  # |end − mid| at rest
+    hinge_local: np.ndarray  # hinge axis in the upper bone's rest frame; +rotation = flexion
+    segment_local: np.ndarray  # root→mid direction in the upper bone's frame
+    rest_flexion: float  # flexion of the rest pose (radians; 0 for a straight rest limb)
+    lower_relative: np.ndarray  # upper rest⁻¹ · lower rest
+    end_relative: np.ndarray  # lower rest⁻¹ · end rest
+    rest_mid_offset: np.ndarray  # mid − root at rest (solve frame)
+    rest_end_offset: np.ndarray  # end − mid at rest (solve frame)
+
+    @property
+    def max_reach(self) -> float:
+        return self.length_upper + self.length_lower
+
+    def reach_at(self, flexion: float) -> float:
+        """Root→end distance at a flexion angle (law of cosines)."""
+        a, b = self.length_upper, self.length_lower
+        return math.sqrt(max(a * a + b * b + 2 * a * b * math.cos(flexion), 0.0))
+
+
+def limb_from_rig(rig: Rig, upper_role: str, lower_role: str, end_role: str, bend_hint: np.ndarray) -> Limb:
+    """Measure a limb in ``rig``'s rest pose; ``bend_hint`` is the side its end swings to when it flexes."""
+    iu, il, ie = rig.index(upper_role), rig.index(lower_role), rig.index(end_role)
+    r0, m0, e0 = rig.heads[iu], rig.heads[il], rig.heads[ie]
+    s1, s2 = m0 - r0, e0 - m0
+    l1, l2 = float(np.linalg.norm(s1)), float(np.linalg.norm(s2))
+    if l1 < 1e-6 or l2 < 1e-6:
+        raise ValueError(
+            f"rig: the {upper_role}→{lower_role}→{end_role} joints coincide; allowed range: segments >= 1e-6 m"
+        )
+    y1 = s1 / l1
+    hint = np.asarray(bend_hint, float)
+    hint_perp = hint - (hint @ y1) * y1
+    if np.linalg.norm(hint_perp) < 1e-9:
+        hint_perp = np.cross(y1, [1.0, 0.0, 0.0]) if abs(y1[0]) < 0.9 else np.cross(y1, [0.0, 1.0, 0.0])
+    bend = s2 - (s2 @ y1) * y1
+    bent = np.linalg.norm(bend) / l2 > math.sin(STRAIGHT_REST)
+    if bent and bend @ hint_perp >= 0.0:
+        side = normalized(bend)
+    else:  # straight, or bent against the anatomy (hyperextended rest): trust the hint
+        side = normalized(hint_perp)
+    axis = normalized(np.cross(y1, side))
+    flex0 = float(np.arctan2(np.cross(s1, s2) @ axis, s1 @ s2))
+    upper_rest, lower_rest, end_rest = (rig.rest_rotations[i] for i in (iu, il, ie))
+    return Limb(
+        upper=iu,
+        lower=il,
+        end=ie,
+        length_upper=l1,
+        length_lower=l2,
+        hinge_local=upper_rest.T @ axis,
+        segment_local=upper_rest.T @ y1,
+        rest_flexion=flex0,
+        lower_relative=upper_rest.T @ lower_rest,
+        end_relative=lower_rest.T @ end_rest,
+        rest_mid_offset=s1,
+        rest_end_offset=s2,
+    )
+
+
+@dataclass(frozen=True)
+class LimbPose:
+    """A solved limb per frame: joints, world rotations of the upper and lower bone, flexion."""
+
+    mid: np.ndarray  # (…, 3)
+    end: np.ndarray  # (…, 3)
+    upper_rotation: np.ndarray  # (…, 3, 3)
+    lower_rotation: np.ndarray  # (…, 3, 3)
+    flexion: np.ndarray  # (…,) radians, >= 0
+    target_error: np.ndarray  # (…,) distance from the asked target to the reached end
+
+
+def limb_rotations(limb: Limb, root: np.ndarray, mid: np.ndarray, end: np.ndarray, pole: np.ndarray) -> LimbPose:
+    """World rotations for new joint positions (…, 3): +Y of each segment along it, hinge about the rest axis.
+
+    The upper bone is rolled so its hinge axis is normal to the plane (root, mid, end) on the side that
+    makes the bend a flexion; for a straight limb the pole decides that plane (the mid joint's side).
+    """
+    y1 = normalized(mid - root)
+    s2 = end - mid
+    y2 = normalized(s2)
+    bend = s2 - np.sum(s2 * y1, axis=-1, keepdims=True) * y1
+    toward_pole = pole - root
+    away = -(toward_pole - np.sum(toward_pole * y1, axis=-1, keepdims=True) * y1)  # the end swings off the pole
+    straight = np.linalg.norm(bend, axis=-1, keepdims=True) < 1e-9 * limb.length_lower
+    bend = np.where(straight, away, bend)
+    raw = np.cross(y1, bend)
+    raw = np.where(np.linalg.norm(raw, axis=-1, keepdims=True) > 1e-12, raw, any_perpendicular(y1))
+    axis = normalized(raw)
+    flexion = np.arctan2(np.sum(np.cross(y1, y2) * axis, axis=-1), np.sum(y1 * y2, axis=-1))
+    local = frame_from_two(limb.segment_local, limb.hinge_local)
+    world = frame_from_two(y1, axis)
+    upper = world @ local.T
+    hinge = axis_angle_matrix(limb.hinge_local, flexion - limb.rest_flexion)
+    lower = upper @ hinge @ limb.lower_relative
+    return LimbPose(mid, end, upper, lower, flexion, np.zeros(flexion.shape))
+
+
+def solve_limb(
+    limb: Limb,
+    root: np.ndarray,
+    target: np.ndarray,
+    pole: np.ndarray,
+    min_flexion: float = 0.0,
+    max_flexion: float = MAX_FLEXION,
+) -> LimbPose:
+    """Two-bone IK toward ``target`` (…, 3) with the flexion kept in [min, max] by clamping the distance.
+
+    The clamp runs along the root→target line, so an unreachable or too-near target gives the nearest
+    allowed end; ``target_error`` reports how far that is from what was asked.
+    """
+    root = np.asarray(root, float)
+    target = np.asarray(target, float)
+    lo, hi = limb.reach_at(max_flexion), limb.reach_at(min_flexion)
+    offset = target - root
+    dist = np.linalg.norm(offset, axis=-1, keepdims=True)
+    direction = normalized(offset, fallback=normalized(limb.rest_mid_offset + limb.rest_end_offset))
+    reach = np.clip(dist, lo, hi)
+    goal = root + direction * reach
+    mid_guess = root + limb.rest_mid_offset
+    end_guess = mid_guess + limb.rest_end_offset
+    mid, end = two_bone_ik(root, mid_guess, end_guess, goal, pole)
+    pose = limb_rotations(limb, root, mid, end, pole)
+    error = np.linalg.norm(end - target, axis=-1)
+    return LimbPose(pose.mid, pose.end, pose.upper_rotation, pose.lower_rotation, pose.flexion, error)
+
+
+def swing_twist_clamp(local: np.ndarray, cone: float, twist_limit: float) -> np.ndarray:
+    """Clamp rotations (…, 3, 3) to a cone about local +Y (swing ≤ ``cone``) and a twist about +Y.
+
+    Decomposed as swing · twist with the twist about Y: each part keeps its axis, its angle is capped.
+    """
+    shape = local.shape[:-2]
+    rot = Rotation.from_matrix(local.reshape(-1, 3, 3))
+    x, y, z, w = rot.as_quat().T
+    twist_angle = 2.0 * np.arctan2(y, w)
+    twist_angle = np.arctan2(np.sin(twist_angle), np.cos(twist_angle))
+    twist = Rotation.from_rotvec(np.stack([np.zeros_like(y), twist_angle, np.zeros_like(y)], axis=-1))
+    swing = rot * twist.inv()
+    sv = swing.as_rotvec()
+    s_angle = np.linalg.norm(sv, axis=-1, keepdims=True)
+    sv = np.where(s_angle > cone, sv * (cone / np.maximum(s_angle, 1e-12)), sv)
+    t_clamped = np.clip(twist_angle, -twist_limit, twist_limit)
+    out = Rotation.from_rotvec(sv) * Rotation.from_rotvec(
+        np.stack([np.zeros_like(y), t_clamped, np.zeros_like(y)], axis=-1)
+    )
+    return out.as_matrix().reshape(*shape, 3, 3)
+
+
+def end_rotation(
+    limb: Limb, lower_rotation: np.ndarray, wanted: np.ndarray, cone: float, twist_limit: float
+) -> np.ndarray:
+    """The end bone's (hand's) world rotation: ``wanted`` (…, 3, 3) limited to a cone off the forearm."""
+    follow = lower_rotation @ limb.end_relative  # the hand with no wrist motion
+    basis = np.swapaxes(follow, -1, -2) @ wanted
+    return follow @ swing_twist_clamp(basis, cone, twist_limit)
+
+
+def rotate_toward(
+    rotation: np.ndarray, direction: np.ndarray, goal: np.ndarray, share: float, max_angle: float
+) -> np.ndarray:
+    """Turn world rotations (…, 3, 3) so ``direction`` moves ``share`` of the way toward ``goal`` (capped).
+
+    Used for the clavicle's slight follow of the hand.
+    """
+    d = normalized(direction)
+    g = normalized(goal)
+    axis = np.cross(d, g)
+    sin = np.linalg.norm(axis, axis=-1)
+    angle = np.arctan2(sin, np.sum(d * g, axis=-1))
+    turn = np.minimum(share * angle, max_angle)
+    axis = normalized(axis, fallback=np.array([1.0, 0.0, 0.0]))
+    return axis_angle_matrix(axis, np.where(sin > 1e-12, turn, 0.0)) @ rotation
+
+
+def hip_positions(rig: Rig, pelvis_rotation: np.ndarray, pelvis_head: np.ndarray, side: str) -> np.ndarray:
+    """Where the thigh's head is (…, 3) for a posed pelvis, the thigh hanging rigidly below it."""
+    ip, it = rig.index("pelvis"), rig.index(f"thigh_{side}")
+    offset = rig.rest_rotations[ip].T @ (rig.heads[it] - rig.heads[ip])
+    return pelvis_head + np.einsum("...ij,j->...i", pelvis_rotation, offset)

@@ -1,0 +1,118 @@
+"""Torso twist toward the target (thesis section 3.4, formula 3.5), as FK rotations about world up.
+
+The thesis turns the pelvis by a per-zone amount (front −90°, left −20°, right −150°, behind none);
+those are Unreal bone-space numbers on the Mannequin, whose pelvis rest is turned −90°, so relative to
+the stance they are 0°, +70° and −60°: the chest turns to face the target. We use that reading
+continuously: the chest's turn at the impact is the target's yaw relative to the body (left positive)
+plus a drive past it for the striking side, after a counter-twist away from it in the wind-up; all
+clamped to ``twist_limit`` and spread over pelvis and spine_01..03 by the normalised shares of 3.5.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from scipy.interpolate import CubicHermiteSpline, PchipInterpolator
+
+from .params import StrikeParams
+from .rig import Rig
+from .trajectory import Phases, phase_curve
+
+TWIST_ROLES: tuple[str, ...] = ("pelvis", "spine_01", "spine_02", "spine_03")
+FOLLOW_HOLD = 0.85  # share of the peak twist still held at the end of the follow-through
+LOOK_LIMIT = 80.0  # degrees the head turns toward the target at most, relative to the body
+UP = np.array([0.0, 0.0, 1.0])
+
+
+def zone_pelvis_turn(zone: str) -> float:
+    """The thesis's per-zone pelvis turn converted from Unreal bone space to ours (degrees, left positive).
+
+    Kept for reference and tests: the continuous twist of :func:`twist_keys` equals these at the zones'
+    typical angles; it just has no jumps at the zone boundaries.
+    """
+    ue = {"front": -90.0, "left": -20.0, "right": -150.0}
+    return 0.0 if zone not in ue else ue[zone] + 90.0
+
+
+def share_weights(rig: Rig, params: StrikeParams) -> dict[str, float]:
+    """Formula 3.5's shares over the torso bones the rig has, normalised to sum to 1.
+
+    0.6·α + 0.4·α + 0.3·α + 0.2·α sums to 1.5·α, so read literally the chest would over-turn by half;
+    dividing by the sum makes the chest's total turn α. A rig without spine_02/03 renormalises over the
+    rest.
+    """
+    weights = dict(zip(TWIST_ROLES, params.twist_shares, strict=True))
+    present = {r: w for r, w in weights.items() if rig.has_role(r)}
+    total = sum(present.values())
+    if total <= 0.0:
+        raise ValueError(
+            "StrikeParams.twist_shares: the shares of the torso bones this rig has sum to 0; "
+            "allowed range: each 0 to 1 with a positive sum over the rig's bones"
+        )
+    return {r: w / total for r, w in present.items()}
+
+
+def twist_keys(strike_angle: float, params: StrikeParams) -> tuple[float, float]:
+    """The chest's turn (degrees, left positive) at the end of the wind-up and at the impact."""
+    side = 1.0 if params.strike_side == "r" else -1.0  # a right-hand blow drives the chest to the left
+    limit = params.twist_limit
+    windup = float(np.clip(-side * params.windup_twist, -limit, limit))
+    peak = float(np.clip(strike_angle + side * params.drive_twist, -limit, limit))
+    return windup, peak
+
+
+def twist_curve(strike_angle: float, phases: Phases, params: StrikeParams) -> np.ndarray:
+    """Total chest turn per frame (radians): 0 in the stance, the counter-twist at the strike's start, the
+    peak at the impact (nearly in sync with the arm), most of it held through the follow-through, 0 again
+    at the end of the recovery. C¹: a cubic Hermite with PCHIP slopes (no overshoot) and rest at the ends.
+    """
+    windup, peak = twist_keys(strike_angle, params)
+    knots = phases.times
+    values = np.radians([0.0, windup, peak, FOLLOW_HOLD * peak, 0.0])
+    if not params.return_to_stance:
+        knots, values = knots[:4], values[:4]
+    slopes = PchipInterpolator(knots, values).derivative()(knots)
+    slopes[0] = slopes[-1] = 0.0
+    t = np.arange(phases.frame_count) / phases.fps
+    return CubicHermiteSpline(knots, values, slopes)(t)
+
+
+def look_curve(strike_angle: float, phases: Phases, params: StrikeParams) -> np.ndarray:
+    """Head turn toward the target per frame (radians): on by the strike's start, off after the recovery."""
+    look = math.radians(float(np.clip(strike_angle, -LOOK_LIMIT, LOOK_LIMIT)))
+    t = np.arange(phases.frame_count) / phases.fps
+    return phase_curve(phases, np.array([0.0, look, look, look, 0.0 if params.return_to_stance else look]), t)
+
+
+def rot_z(angle: np.ndarray) -> np.ndarray:
+    """Rotations (…, 3, 3) about +Z by ``angle`` radians."""
+    a = np.asarray(angle, dtype=float)
+    c, s = np.cos(a), np.sin(a)
+    out = np.zeros((*a.shape, 3, 3))
+    out[..., 0, 0] = c
+    out[..., 0, 1] = -s
+    out[..., 1, 0] = s
+    out[..., 1, 1] = c
+    out[..., 2, 2] = 1.0
+    return out
+
+
+def torso_world_rotations(rig: Rig, twist: np.ndarray, look: np.ndarray, params: StrikeParams) -> dict[str, np.ndarray]:
+    """World rotations (F, 3, 3) in the body frame for the torso roles, neck and head.
+
+    Each torso bone adds its share of the twist to what its parent carries (formula 3.5), so bone i
+    turns by the cumulative share; the neck and head turn on from the chest to the look direction.
+    """
+    shares = share_weights(rig, params)
+    out: dict[str, np.ndarray] = {}
+    cumulative = 0.0
+    for role in TWIST_ROLES:
+        if role not in shares:
+            continue
+        cumulative += shares[role]
+        out[role] = rot_z(cumulative * twist) @ rig.rest_rotations[rig.index(role)]
+    neck_yaw = twist + 0.5 * (look - twist)
+    out["neck"] = rot_z(neck_yaw) @ rig.rest_rotations[rig.index("neck")]
+    out["head"] = rot_z(look) @ rig.rest_rotations[rig.index("head")]
+    return out

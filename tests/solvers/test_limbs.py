@@ -1,0 +1,197 @@
+"""Limbs: IK joints → bone rotations with hinge elbows and knees that never bend backwards."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from scipy.spatial.transform import Rotation
+
+from solvers.fighter_rig import fighter_rig
+from solvers.limbs import (
+    MAX_FLEXION,
+    axis_angle_matrix,
+    end_rotation,
+    limb_from_rig,
+    limb_rotations,
+    rotate_toward,
+    solve_limb,
+    swing_twist_clamp,
+)
+from solvers.rig import Rig, forward_kinematics, local_quats_from_world, rest_matrix_from_axes
+
+RIG = fighter_rig()
+FORWARD = np.array([0.0, -1.0, 0.0])
+BACK = -FORWARD
+ARM = limb_from_rig(RIG, "upperarm_r", "lowerarm_r", "hand_r", FORWARD)
+LEG = limb_from_rig(RIG, "thigh_l", "calf_l", "foot_l", BACK)
+
+
+def pose_limb(rig: Rig, limb, upper: np.ndarray, lower: np.ndarray):
+    """FK of the rig with only this limb's two bones turned (world rotations given)."""
+    rel, _ = rig.parent_relative_rest()
+    frames = upper.shape[0]
+    world = np.empty((frames, rig.bone_count, 3, 3))
+    for i, p in enumerate(rig.parents):
+        if i == limb.upper:
+            world[:, i] = upper
+        elif i == limb.lower:
+            world[:, i] = lower
+        elif p < 0:
+            world[:, i] = rig.rest_rotations[i]
+        else:
+            world[:, i] = world[:, p] @ rel[i]
+    q = local_quats_from_world(rig, world)
+    return q, forward_kinematics(rig, q)
+
+
+def test_fighter_hinges_are_local_x_with_positive_flexion() -> None:
+    """The fighter's convention: +rotation about local X is flexion, for elbows and knees, both sides."""
+    for side in ("l", "r"):
+        for parts, hint in ((("upperarm", "lowerarm", "hand"), FORWARD), (("thigh", "calf", "foot"), BACK)):
+            limb = limb_from_rig(RIG, *(f"{p}_{side}" for p in parts), hint)
+            np.testing.assert_allclose(limb.hinge_local, [1.0, 0.0, 0.0], atol=1e-9)
+            assert limb.rest_flexion == pytest.approx(0.0, abs=1e-9)  # straight rest limbs: the hint decides
+
+
+def test_bent_rest_limb_takes_its_hinge_from_the_geometry() -> None:
+    """A rest arm already bent forward (like Rigify's) gets the same hinge whatever the hint's length."""
+    heads = RIG.heads.copy()
+    tails = RIG.tails.copy()
+    el = RIG.index("lowerarm_r")
+    heads[el] += [0.0, 0.04, 0.0]  # elbow back: the forearm now bends forward
+    tails[RIG.index("upperarm_r")] = heads[el]
+    hints = np.broadcast_to([0.0, -1.0, 0.0], heads.shape)
+    rest = rest_matrix_from_axes(heads, tails, hints)
+    rig = Rig(RIG.names, RIG.parents, heads, tails, rest, RIG.roles)
+    limb = limb_from_rig(rig, "upperarm_r", "lowerarm_r", "hand_r", FORWARD)
+    assert limb.rest_flexion > math.radians(3.0)
+    # against the anatomy (bent backward at rest): the hint wins and the rest flexion is negative
+    heads[el] -= [0.0, 0.08, 0.0]
+    tails[RIG.index("upperarm_r")] = heads[el]
+    rig2 = Rig(RIG.names, RIG.parents, heads, tails, rest_matrix_from_axes(heads, tails, hints), RIG.roles)
+    back = limb_from_rig(rig2, "upperarm_r", "lowerarm_r", "hand_r", FORWARD)
+    assert back.rest_flexion < -math.radians(3.0)
+
+
+def test_zero_length_segment_is_an_error() -> None:
+    heads = RIG.heads.copy()
+    heads[RIG.index("lowerarm_r")] = heads[RIG.index("upperarm_r")]
+    tails = RIG.tails.copy()
+    rig = Rig(RIG.names, RIG.parents, heads, tails, RIG.rest_rotations, RIG.roles)
+    with pytest.raises(ValueError, match="coincide"):
+        limb_from_rig(rig, "upperarm_r", "lowerarm_r", "hand_r", FORWARD)
+
+
+@settings(max_examples=30, deadline=None)
+@given(st.integers(0, 2**31 - 1))
+def test_rotations_reproduce_the_joints_and_bend_only_about_the_hinge(seed: int) -> None:
+    rng = np.random.default_rng(seed)
+    root = RIG.heads[ARM.upper]
+    targets = root + rng.normal(scale=0.35, size=(64, 3))
+    poles = root + rng.normal(scale=0.5, size=(64, 3))
+    sol = solve_limb(ARM, np.broadcast_to(root, targets.shape), targets, poles)
+    q, pose = pose_limb(RIG, ARM, sol.upper_rotation, sol.lower_rotation)
+    np.testing.assert_allclose(pose.heads[:, ARM.lower], sol.mid, atol=1e-9)
+    np.testing.assert_allclose(pose.heads[:, ARM.end], sol.end, atol=1e-9)
+    # the forearm's key is a pure rotation about local X: the hinge
+    np.testing.assert_allclose(q[:, ARM.lower, 2:], 0.0, atol=1e-9)
+    angle = 2.0 * np.arctan2(q[:, ARM.lower, 1], q[:, ARM.lower, 0])
+    np.testing.assert_allclose(angle, sol.flexion, atol=1e-9)
+    assert np.all(sol.flexion >= -1e-12) and np.all(sol.flexion <= MAX_FLEXION + 1e-12)  # never backwards
+    reach = np.linalg.norm(targets - root, axis=1)
+    inside = (reach > ARM.reach_at(MAX_FLEXION) + 1e-6) & (reach < ARM.max_reach - 1e-6)
+    assert np.all(sol.target_error[inside] < 1e-9)  # reachable targets are met exactly
+    assert np.all(sol.target_error[~inside] >= -1e-12)
+    np.testing.assert_allclose(np.linalg.norm(sol.mid - root, axis=1), ARM.length_upper, atol=1e-9)
+
+
+def test_elbow_points_at_the_pole_side() -> None:
+    root = RIG.heads[ARM.upper]
+    target = root + np.array([0.0, -0.35, 0.0])
+    for pole_dir in ([0.0, 0.0, -1.0], [-1.0, 0.0, 0.0], [0.0, 0.0, 1.0]):
+        pole = root + np.array(pole_dir)
+        sol = solve_limb(ARM, root[None], target[None], pole[None])
+        offset = sol.mid[0] - 0.5 * (root + target)
+        assert offset @ np.array(pole_dir) > 0.05
+        assert sol.flexion[0] > 0.5
+
+
+def test_straight_limb_uses_the_pole_for_its_plane() -> None:
+    root = RIG.heads[ARM.upper]
+    direction = np.array([0.0, -1.0, 0.0])
+    mid = root + ARM.length_upper * direction
+    end = mid + ARM.length_lower * direction
+    pole = root + np.array([0.0, 0.0, -1.0])
+    pose = limb_rotations(ARM, root[None], mid[None], end[None], pole[None])
+    assert np.all(np.isfinite(pose.upper_rotation)) and pose.flexion[0] == pytest.approx(0.0, abs=1e-12)
+    hinge = pose.upper_rotation[0] @ ARM.hinge_local
+    # flexing from here would swing the end away from the pole (the elbow toward it)
+    bent = axis_angle_matrix(hinge, np.array(0.3)) @ direction
+    assert bent @ np.array([0.0, 0.0, -1.0]) < 0.0
+
+
+def test_min_flexion_keeps_the_arm_off_straight() -> None:
+    root = RIG.heads[ARM.upper]
+    far = root + np.array([[0.0, -2.0, 0.0]])
+    sol = solve_limb(ARM, root[None], far, root[None] + [0.0, 0.3, -0.5], min_flexion=math.radians(8.0))
+    assert sol.flexion[0] == pytest.approx(math.radians(8.0), abs=1e-9)
+    assert sol.target_error[0] > 1.0
+
+
+def test_legs_bend_knees_forward() -> None:
+    hip = RIG.heads[LEG.upper]
+    ankle = RIG.heads[LEG.end] + [0.0, 0.0, 0.06]  # crouch: the knee must bend
+    pole = 0.5 * (hip + ankle) + FORWARD
+    sol = solve_limb(LEG, hip[None], ankle[None], pole[None])
+    assert sol.flexion[0] > 0.2
+    assert (sol.mid[0] - 0.5 * (hip + ankle)) @ FORWARD > 0.0  # the knee goes forward
+    assert sol.target_error[0] < 1e-9
+
+
+def test_swing_twist_clamp() -> None:
+    small = Rotation.from_rotvec([0.2, 0.3, 0.1]).as_matrix()
+    np.testing.assert_allclose(swing_twist_clamp(small[None], 1.0, 1.0)[0], small, atol=1e-12)
+    big = Rotation.from_rotvec([1.2, 0.0, 0.0]).as_matrix()[None]  # pure swing of 1.2 rad about X
+    out = swing_twist_clamp(big, 0.5, 1.0)
+    np.testing.assert_allclose(Rotation.from_matrix(out).as_rotvec(), [[0.5, 0.0, 0.0]], atol=1e-12)
+    twist = Rotation.from_rotvec([0.0, 2.0, 0.0]).as_matrix()[None]
+    out = swing_twist_clamp(twist, 0.5, 1.0)
+    np.testing.assert_allclose(Rotation.from_matrix(out).as_rotvec(), [[0.0, 1.0, 0.0]], atol=1e-12)
+
+
+@settings(max_examples=20, deadline=None)
+@given(st.integers(0, 2**31 - 1), st.floats(0.0, 1.5))
+def test_the_hand_stays_within_its_cone(seed: int, cone: float) -> None:
+    lower = Rotation.random(16, random_state=seed).as_matrix()
+    wanted = Rotation.random(16, random_state=seed + 1).as_matrix()
+    hand = end_rotation(ARM, lower, wanted, cone, math.radians(90.0))
+    follow = lower @ ARM.end_relative
+    dev = np.degrees(np.arccos(np.clip(np.sum(hand[:, :, 1] * follow[:, :, 1], axis=1), -1.0, 1.0)))
+    assert np.all(dev <= math.degrees(cone) + 1e-6)
+    np.testing.assert_allclose(np.linalg.det(hand), 1.0, atol=1e-9)
+
+
+def test_rotate_toward_turns_a_share_capped() -> None:
+    rot = np.eye(3)[None]
+    d = np.array([[1.0, 0.0, 0.0]])
+    goal = np.array([[0.0, 1.0, 0.0]])
+    out = rotate_toward(rot, d, goal, 0.2, math.radians(45.0))
+    assert math.degrees(math.atan2(out[0, 1, 0], out[0, 0, 0])) == pytest.approx(18.0)
+    capped = rotate_toward(rot, d, goal, 0.9, math.radians(10.0))
+    assert math.degrees(math.atan2(capped[0, 1, 0], capped[0, 0, 0])) == pytest.approx(10.0)
+    same = rotate_toward(rot, d, d, 0.5, 1.0)
+    np.testing.assert_allclose(same, rot)
+
+
+def test_batches_of_any_leading_shape() -> None:
+    root = np.broadcast_to(RIG.heads[ARM.upper], (3, 5, 3))
+    targets = root + np.random.default_rng(4).normal(scale=0.3, size=(3, 5, 3))
+    poles = root + [0.0, 0.3, -0.5]
+    sol = solve_limb(ARM, root, targets, poles)
+    assert sol.upper_rotation.shape == (3, 5, 3, 3) and sol.flexion.shape == (3, 5)
+    flat = solve_limb(ARM, root.reshape(-1, 3), targets.reshape(-1, 3), poles.reshape(-1, 3))
+    np.testing.assert_allclose(flat.lower_rotation.reshape(3, 5, 3, 3), sol.lower_rotation, atol=1e-12)
