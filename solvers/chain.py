@@ -81,6 +81,18 @@ _HEAD_FIX_MARGIN = 1e-7  # m; the head fix aims this far outside a surface so th
 _LOOP_CUMSUM_MIN_BATCH = 48  # from this many characters a loop of adds beats np.cumsum(axis=0)
 
 
+def _dot(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Dot product over the last axis. Not einsum: its SIMD/FMA kernels depend on the memory layout, so
+    a character's result could depend on the batch size; a product then a 3-term sum cannot."""
+    return np.add.reduce(a * b, axis=-1)
+
+
+def _seq_sum(a: np.ndarray, axis: int) -> np.ndarray:
+    """Sum along ``axis`` strictly in index order (np.sum may switch to pairwise order depending on the
+    array's shape, which would make a character's result depend on the batch)."""
+    return np.take(np.add.accumulate(a, axis=axis), -1, axis=axis)
+
+
 def _check_range(name: str, value: object, lo: float, hi: float, *, lo_open: bool = False) -> float:
     """Return ``value`` as a float or raise ValueError naming the parameter and its allowed range."""
     msg = f"{name} must be a finite number in {'(' if lo_open else '['}{lo}, {hi}], got {value!r}"
@@ -318,13 +330,13 @@ def _project_lengths(
         d = np.empty(x[1:].shape)
         ln = np.empty(d.shape[:-1])
     np.subtract(x[1:], x[:-1], out=d)
-    np.einsum("...i,...i->...", d, d, out=ln)
+    np.add.reduce(d * d, axis=-1, out=ln)
     np.sqrt(ln, out=ln)
     if ln.min() > _TINY:
         d /= ln[..., None]
     else:
         fb = fallback[1:] - fallback[:-1]
-        fl = np.sqrt(np.einsum("...i,...i->...", fb, fb))
+        fl = np.sqrt(_dot(fb, fb))
         down = np.array([0.0, 0.0, -1.0])
         fb = np.where((fl > _TINY)[..., None], fb / np.maximum(fl, _TINY)[..., None], down)
         d[...] = np.where((ln > _TINY)[..., None], d / np.maximum(ln, _TINY)[..., None], fb)
@@ -350,10 +362,16 @@ def _ground_project(x: np.ndarray, seg: float, floor: np.ndarray) -> None:
     heading. That recursion is a max-plus scan, so it vectorises: with ``S_i = L sum_{j<=i} uz_j``,
     ``z_i = S_i + max(z_0, max_{k<=i} floor_k - S_k)`` (a prefix sum and a prefix max). Each link's
     horizontal part is then rescaled so its length stays exactly L. A rise steeper than one link
-    (anchor under the ground) is clipped: lengths win.
+    (anchor under the ground) is clipped: lengths win. Only characters with a low particle are touched
+    (recomputing the others would change their last bits, and so a batched run).
     """
-    u = (x[1:] - x[:-1]) / seg
-    z0 = x[0, :, 2]
+    low = (x[1:, :, 2] < floor).any(axis=0)
+    if not low.any():
+        return
+    idx = np.nonzero(low)[0]
+    xs = x[:, idx]
+    u = (xs[1:] - xs[:-1]) / seg
+    z0 = xs[0, :, 2]
     s = u[..., 2] * seg
     np.cumsum(s, axis=0, out=s)
     z = np.maximum.accumulate(floor - s, axis=0)
@@ -369,9 +387,19 @@ def _ground_project(x: np.ndarray, seg: float, floor: np.ndarray) -> None:
         dxy[..., 0] = np.where(flat, np.sqrt(np.maximum(seg * seg - dz * dz, 0.0)), dxy[..., 0])
         dxy[..., 1] = np.where(flat, 0.0, dxy[..., 1])
     _prefix_sum(dxy)
-    x[1:, :, :2] = x[:1, :, :2] + dxy
+    xs[1:, :, :2] = xs[:1, :, :2] + dxy
     _prefix_sum(dz)
-    x[1:, :, 2] = z0 + dz
+    xs[1:, :, 2] = z0 + dz
+    x[:, idx] = xs
+
+
+def _solve_blocks(diag: np.ndarray, off: np.ndarray, rhs: np.ndarray, n: int) -> None:
+    """Solve each character's tridiagonal block alone (rare path, after the batched call reported a
+    non-positive-definite block); a block that fails gets lambda = 0 (no correction this substep, the
+    exact pass still holds the lengths), the others the same bits as in the batched call."""
+    for k in range(rhs.shape[0]):
+        sol, info = _dptsv(diag[k * n : (k + 1) * n], off[k, :-1], rhs[k])[2:]
+        rhs[k] = sol if info == 0 else 0.0
 
 
 def _segment_closest(
@@ -379,10 +407,10 @@ def _segment_closest(
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Points p against segments a + t ab (broadcasting): (t, d = p - closest point, |d|)."""
     ap = p - a
-    t = np.einsum("...i,...i->...", ap, ab) * inv_ab2
+    t = _dot(ap, ab) * inv_ab2
     np.clip(t, 0.0, 1.0, out=t)
     d = ap - t[..., None] * ab
-    return t, d, np.sqrt(np.einsum("...i,...i->...", d, d))
+    return t, d, np.sqrt(_dot(d, d))
 
 
 def _safe_normals(d: np.ndarray, dist: np.ndarray, fallback: Callable[[], np.ndarray], ab: np.ndarray) -> np.ndarray:
@@ -393,13 +421,13 @@ def _safe_normals(d: np.ndarray, dist: np.ndarray, fallback: Callable[[], np.nda
     bad = dist <= 1e-9
     if bad.any():
         fb = np.broadcast_to(fallback(), d.shape)
-        fl = np.sqrt(np.einsum("...i,...i->...", fb, fb))
+        fl = np.sqrt(_dot(fb, fb))
         ax = np.broadcast_to(ab, d.shape)
         p1 = np.cross(ax, np.array([1.0, 0.0, 0.0]))
         p2 = np.cross(ax, np.array([0.0, 1.0, 0.0]))
-        use2 = np.einsum("...i,...i->...", p1, p1) < np.einsum("...i,...i->...", p2, p2)
+        use2 = _dot(p1, p1) < _dot(p2, p2)
         perp = np.where(use2[..., None], p2, p1)
-        pl = np.sqrt(np.einsum("...i,...i->...", perp, perp))
+        pl = np.sqrt(_dot(perp, perp))
         alt = np.where((pl > 1e-9)[..., None], perp / np.maximum(pl, _TINY)[..., None], np.array([0.0, 0.0, 1.0]))
         alt = np.where((fl > 1e-9)[..., None], fb / np.maximum(fl, _TINY)[..., None], alt)
         n = np.where(bad[..., None], alt, n)
@@ -437,7 +465,7 @@ class _CapsuleTrack:
             a = self.a[frame] + u * self.da[frame]
             b = self.b[frame] + u * self.db[frame]
         ab = b - a
-        return a, ab, 1.0 / np.maximum(np.einsum("...i,...i->...", ab, ab), _TINY)
+        return a, ab, 1.0 / np.maximum(_dot(ab, ab), _TINY)
 
     def point_velocity(self, frame: int, t: np.ndarray, fps: float) -> np.ndarray:
         """Velocity (C, K, 3) of the axis points at parameter t (C, K) during the interval ``frame``."""
@@ -487,27 +515,27 @@ def _head_target(
                 p[:, 1 + slot] = pen[rows, k]
                 nrm[:, 1 + slot] = _safe_normals(d[rows, k], dist[rows, k], lambda h=h: x0 - h, ab[rows, k])
         rv = h - x0
-        rl = np.sqrt(np.einsum("...i,...i->...", rv, rv))
+        rl = np.sqrt(_dot(rv, rv))
         nrm[:, -1] = -rv / np.maximum(rl, _TINY)[:, None]
         p[:, -1] = rl - reach
         if p.max() <= 0.0:
             break
         act = p > 0.0
-        gram = np.einsum("mik,mjk->mij", nrm, nrm)
+        gram = _dot(nrm[:, :, None, :], nrm[:, None, :, :])
         for _round in range(2):
             both = act[:, :, None] & act[:, None, :]
             g = np.where(both, gram, np.eye(nc)) + reg
             coef = np.linalg.solve(g, np.where(act, p, 0.0)[..., None])[..., 0]
-            step = np.einsum("mi,mik->mk", np.where(act, coef, 0.0), nrm)
-            broken = ~act & (p - np.einsum("mik,mk->mi", nrm, step) > 1e-12)
+            step = _seq_sum(np.where(act, coef, 0.0)[..., None] * nrm, axis=1)
+            broken = ~act & (p - _dot(nrm, step[:, None, :]) > 1e-12)
             if not broken.any():
                 break
             act |= broken
-        sl = np.sqrt(np.einsum("...i,...i->...", step, step))
+        sl = np.sqrt(_dot(step, step))
         step *= np.minimum(1.0, 0.5 * reach / np.maximum(sl, _TINY))[:, None]
         h = h + step
         rv = h - x0
-        rl = np.sqrt(np.einsum("...i,...i->...", rv, rv))
+        rl = np.sqrt(_dot(rv, rv))
         h = np.where((rl > reach)[:, None], x0 + rv * (reach / np.maximum(rl, _TINY))[:, None], h)
     return h
 
@@ -517,7 +545,7 @@ def _place(xs: np.ndarray, i: int, j: int, seg: float, floor: np.ndarray | None)
     (heights per particle) tilt the link up, at the same length, if it would end below particle i's
     floor. Bearings of coincident particles default to -Z, horizontal ones to +X."""
     dv = xs[i] - xs[j]
-    dl = np.sqrt(np.einsum("...i,...i->...", dv, dv))
+    dl = np.sqrt(_dot(dv, dv))
     dv = np.where((dl > _TINY)[:, None], dv / np.maximum(dl, _TINY)[:, None], np.array([0.0, 0.0, -1.0]))
     new = xs[j] + seg * dv
     if floor is not None and i > 0:
@@ -547,37 +575,50 @@ def _reach_ik(xs: np.ndarray, seg: float, target: np.ndarray, floor: np.ndarray)
     n = xs.shape[0] - 1
     x0 = xs[0].copy()
     tv = target - x0
-    tl = np.sqrt(np.einsum("...i,...i->...", tv, tv))
+    tl = np.sqrt(_dot(tv, tv))
+
+    def missed() -> np.ndarray:
+        return np.abs(target - xs[-1]).max(axis=1) > _REACH_TOL
+
+    # every step below touches only the characters that still need it, so that a batched run stays
+    # bit-identical to single runs
     full = tl >= seg * n * (1.0 - 1e-6)
     if full.any():  # at full reach the answer is the straight chain (FABRIK converges slowly there)
-        line = x0 + (np.arange(n + 1) * seg)[:, None, None] * (tv / np.maximum(tl, _TINY)[:, None])[None]
-        xs[:, full] = line[:, full]
+        f = np.nonzero(full)[0]
+        ys = x0[f] + (np.arange(n + 1) * seg)[:, None, None] * (tv[f] / tl[f, None])[None]
         for i in range(1, n + 1):  # a joint of a straight chain can only be low if the anchor is
-            _place(xs, i, i - 1, seg, floor)
+            _place(ys, i, i - 1, seg, floor)
+        xs[:, f] = ys
     eye = np.eye(3)
+    todo = ~full & missed()
     for _ in range(_GN_ITERS):
-        err = target - xs[-1]
-        if np.abs(err).max() <= _REACH_TOL:
+        if not todo.any():
             break
-        u = (xs[1:] - xs[:-1]) / seg
-        mat = (1.0 + 1e-6) * n * eye - (u[..., :, None] * u[..., None, :]).sum(axis=0)
-        lam = np.linalg.solve(mat, err[..., None] / seg)[..., 0]
-        u += lam[None] - (u * lam[None]).sum(axis=-1)[..., None] * u
-        u /= np.sqrt((u * u).sum(axis=-1))[..., None]
+        g = np.nonzero(todo)[0]
+        ys = xs[:, g]
+        u = (ys[1:] - ys[:-1]) / seg
+        mat = (1.0 + 1e-6) * n * eye - _seq_sum(u[..., :, None] * u[..., None, :], axis=0)
+        lam = np.linalg.solve(mat, (target[g] - ys[-1])[..., None] / seg)[..., 0]
+        u += lam[None] - _dot(u, lam[None])[..., None] * u
+        u /= np.sqrt(_dot(u, u))[..., None]
         _prefix_sum(u)
-        xs[1:] = xs[:1] + seg * u
-    below = (xs[1:, :, 2] < floor[1:, None]).any()
-    if np.abs(target - xs[-1]).max() <= _REACH_TOL and not below:
-        return
+        ys[1:] = ys[:1] + seg * u
+        xs[:, g] = ys
+        todo[g] = np.abs(target[g] - ys[-1]).max(axis=1) > _REACH_TOL
+    todo = missed() | (xs[1:, :, 2] < floor[1:, None]).any(axis=0)
     for _ in range(_FABRIK_ITERS):
-        xs[-1] = target
-        for i in range(n - 1, -1, -1):
-            _place(xs, i, i + 1, seg, floor)
-        xs[0] = x0
-        for i in range(1, n + 1):
-            _place(xs, i, i - 1, seg, floor)
-        if np.abs(target - xs[-1]).max() <= _REACH_TOL:
+        if not todo.any():
             return
+        g = np.nonzero(todo)[0]
+        ys = xs[:, g]
+        ys[-1] = target[g]
+        for i in range(n - 1, -1, -1):
+            _place(ys, i, i + 1, seg, floor)
+        ys[0] = x0[g]
+        for i in range(1, n + 1):
+            _place(ys, i, i - 1, seg, floor)
+        xs[:, g] = ys
+        todo[g] = np.abs(target[g] - ys[-1]).max(axis=1) > _REACH_TOL
 
 
 def _fix_head(
@@ -627,7 +668,7 @@ def _record_contact(cpen, nrm, dd, tt, x, xp, inv_h, track, f, fps, out_f, out) 
     contact[ci, out_f] = True
     c_point[ci, out_f] = head - dd[-1, ci, kk] + track.radius[kk][:, None] * nh
     c_normal[ci, out_f] = nh
-    c_speed[ci, out_f] = np.maximum(0.0, -(vrel * nh).sum(axis=-1))
+    c_speed[ci, out_f] = np.maximum(0.0, -_dot(vrel, nh))
     c_index[ci, out_f] = kk
 
 
@@ -697,13 +738,12 @@ def simulate_chain(
     if initial is None:
         x = _initial_state(anc[:, 0], spec, floor)
     else:
-        x = np.ascontiguousarray(init.transpose(1, 0, 2))
+        x = np.array(init.transpose(1, 0, 2), order="C")  # a copy: init may be a broadcast view
     x[0] = anc[:, 0]
     hang = x[:1] - (np.arange(pcount) * seg)[:, None, None] * np.array([0.0, 0.0, 1.0])
     _project_lengths(x, seg, hang)
     cap_now = track.at(0, 0.0) if track is not None else None
-    if (x[1:, :, 2] < floor1[:, None]).any():
-        _ground_project(x, seg, floor1[:, None])
+    _ground_project(x, seg, floor1[:, None])
     _fix_head(x, seg, spec.head_radius, floor, track, cap_now)
 
     pos_out = np.empty((c, f_out, pcount, 3))
@@ -724,6 +764,8 @@ def simulate_chain(
     floor_col = floor1[:, None]
     d = np.empty((n, c, 3))
     d_a, d_b = d[:-1], d[1:]
+    sq = np.empty((n, c, 3))
+    sq_a = sq[:-1]
     ln = np.empty((n, c))
     ln3 = ln[..., None]
     g = np.zeros((n + 1, c, 3))  # lambda_j n_j, with a zero row past the head
@@ -755,25 +797,26 @@ def simulate_chain(
             x_anchor[...] = sub[f * substeps + s]
             # one zero-compliance XPBD iteration, solved directly: (J W J^T) lambda = -C
             np.subtract(x_dyn, x_tail, out=d)
-            np.einsum("...i,...i->...", d, d, out=ln)
+            np.add.reduce(np.multiply(d, d, out=sq), axis=-1, out=ln)
             np.sqrt(ln, out=ln)
             np.subtract(seg, ln, out=rhs_t)
             np.maximum(ln, _TINY, out=ln)
             d /= ln3
-            np.einsum("...i,...i->...", d_a, d_b, out=off_t)
+            np.add.reduce(np.multiply(d_a, d_b, out=sq_a), axis=-1, out=off_t)
             off_t *= neg_wmid
-            if _dptsv(diag, off_flat, rhs_flat, overwrite_b=1)[3] == 0:  # else degenerate: projection only
-                np.multiply(d, lam3, out=g_j)
-                np.subtract(g_j, g_next, out=corr)  # x_i += w_i (lambda_{i-1} n_{i-1} - lambda_i n_i)
-                corr *= w_col
-                x_dyn += corr
+            if _dptsv(diag, off_flat, rhs_flat, overwrite_b=1)[3] != 0:
+                _solve_blocks(diag, off, rhs, n)  # a degenerate block: solve them one by one
+            np.multiply(d, lam3, out=g_j)
+            np.subtract(g_j, g_next, out=corr)  # x_i += w_i (lambda_{i-1} n_{i-1} - lambda_i n_i)
+            corr *= w_col
+            x_dyn += corr
             # ground: push-out with Coulomb friction
             if x_z.min() < floor_max:
                 np.subtract(floor_col, x_z, out=pen)
                 np.maximum(pen, 0.0, out=pen)
                 if mu > 0.0:
                     dxy = x[1:, :, :2] - xp[1:, :, :2]
-                    dl = np.sqrt(np.einsum("...i,...i->...", dxy, dxy))
+                    dl = np.sqrt(_dot(dxy, dxy))
                     frac = np.minimum(1.0, mu * pen / np.maximum(dl, _TINY))
                     x[1:, :, :2] -= dxy * frac[..., None]
                 x_z += pen
@@ -786,10 +829,10 @@ def simulate_chain(
                     nrm = _safe_normals(dd, dist, lambda dd=dd, x=x: (xp - x)[1:, :, None, :] + dd, ab)
                     if track.target_idx.size and out_f >= 1:
                         _record_contact(cpen, nrm, dd, tt, x, xp, inv_h, track, f, fps, out_f, contact_out)
-                    x_dyn += (np.where(cpen > 0.0, cpen, 0.0)[..., None] * nrm).sum(axis=2)
+                    x_dyn += _seq_sum(np.where(cpen > 0.0, cpen, 0.0)[..., None] * nrm, axis=2)
             # exact inextensibility (inlined _project_lengths: this loop is the hot path)
             np.subtract(x_dyn, x_tail, out=d)
-            np.einsum("...i,...i->...", d, d, out=ln)
+            np.add.reduce(np.multiply(d, d, out=sq), axis=-1, out=ln)
             np.sqrt(ln, out=ln)
             if ln.min() > _TINY:
                 d /= ln3
@@ -802,7 +845,7 @@ def simulate_chain(
                 np.add(d, x_anchor_row, out=x_dyn)
             else:
                 _project_lengths(x, seg, xp, d, ln)
-            if x_z.min() < floor_max and (x_z < floor_col).any():
+            if x_z.min() < floor_max:
                 _ground_project(x, seg, floor_col)
             np.subtract(x, xp, out=dx)
         if out_f >= 0:
@@ -813,7 +856,7 @@ def simulate_chain(
             np.multiply(dx.transpose(1, 0, 2), inv_h, out=vel_out[:, out_f])
 
     head_v = vel_out[:, :, n]
-    head_speed = np.sqrt(np.einsum("...i,...i->...", head_v, head_v))
+    head_speed = np.sqrt(_dot(head_v, head_v))
 
     def sq(arr: np.ndarray) -> np.ndarray:
         return arr if batched else arr[0]
@@ -858,7 +901,7 @@ def link_frames(motion: ChainMotion | np.ndarray) -> tuple[np.ndarray, np.ndarra
     pp = pos.reshape((-1, f, p, 3))
     mid = 0.5 * (pp[:, :, :-1] + pp[:, :, 1:])
     y = pp[:, :, 1:] - pp[:, :, :-1]
-    ln = np.sqrt(np.einsum("...i,...i->...", y, y))
+    ln = np.sqrt(_dot(y, y))
     y = y / np.maximum(ln, _TINY)[..., None]
     bad = ln <= _TINY
     if bad.any():  # a zero-length link keeps the previous frame's direction (-Z at frame 0)
@@ -868,23 +911,23 @@ def link_frames(motion: ChainMotion | np.ndarray) -> tuple[np.ndarray, np.ndarra
     ex, ey = np.array([1.0, 0.0, 0.0]), np.array([0.0, 1.0, 0.0])
 
     def perpendicular(ref: np.ndarray, yy: np.ndarray) -> np.ndarray:
-        return ref - np.einsum("...i,...i->...", ref, yy)[..., None] * yy
+        return ref - _dot(ref, yy)[..., None] * yy
 
     def unit(v: np.ndarray) -> np.ndarray:
-        return v / np.sqrt(np.einsum("...i,...i->...", v, v))[..., None]
+        return v / np.sqrt(_dot(v, v))[..., None]
 
     rot = np.empty(y.shape + (3,))
     xa, xb = perpendicular(np.broadcast_to(ex, y[:, 0].shape), y[:, 0]), perpendicular(ey, y[:, 0])
-    xr = unit(np.where((np.einsum("...i,...i->...", xa, xa) > 1e-6)[..., None], xa, xb))
+    xr = unit(np.where((_dot(xa, xa) > 1e-6)[..., None], xa, xb))
     rot[:, 0, ..., 0], rot[:, 0, ..., 1], rot[:, 0, ..., 2] = xr, y[:, 0], np.cross(xr, y[:, 0])
     for i in range(1, f):  # transport over time, vectorised over characters and links
         yp, yn = y[:, i - 1], y[:, i]
         ax = np.cross(yp, yn)
-        cth = np.einsum("...i,...i->...", yp, yn)
-        scale = np.einsum("...i,...i->...", ax, xr) / np.maximum(1.0 + cth, 1e-9)
+        cth = _dot(yp, yn)
+        scale = _dot(ax, xr) / np.maximum(1.0 + cth, 1e-9)
         xt = xr * cth[..., None] + np.cross(ax, xr) + ax * scale[..., None]
         xt = perpendicular(np.where((1.0 + cth <= 1e-9)[..., None], xr, xt), yn)  # 180 deg: keep the axis
         fallback = np.where((np.abs(yn[..., :1]) < 0.9), perpendicular(ex, yn), perpendicular(ey, yn))
-        xr = unit(np.where((np.einsum("...i,...i->...", xt, xt) > 1e-18)[..., None], xt, fallback))
+        xr = unit(np.where((_dot(xt, xt) > 1e-18)[..., None], xt, fallback))
         rot[:, i, ..., 0], rot[:, i, ..., 1], rot[:, i, ..., 2] = xr, yn, np.cross(xr, yn)
     return mid.reshape(lead + (f, p - 1, 3)), rot.reshape(lead + (f, p - 1, 3, 3))
