@@ -25,7 +25,7 @@ def installed_addon(extension_zip):
             filepath=str(extension_zip), repo="user_default", enable_on_install=True
         )
         assert result == {"FINISHED"}
-    assert hasattr(bpy.ops.flail, "add_fighter") and hasattr(bpy.types, "FLAIL_PT_main")
+    assert "add_fighter" in dir(bpy.ops.flail) and hasattr(bpy.types, "FLAIL_PT_main")
     yield MODULE
     bpy.ops.preferences.addon_disable(module=MODULE)
 
