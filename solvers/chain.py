@@ -82,9 +82,21 @@ _LOOP_CUMSUM_MIN_BATCH = 48  # from this many characters a loop of adds beats np
 
 
 def _dot(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Dot product over the last axis. Not einsum: its SIMD/FMA kernels depend on the memory layout, so
-    a character's result could depend on the batch size; a product then a 3-term sum cannot."""
-    return np.add.reduce(a * b, axis=-1)
+    """Dot product of 3-vectors over the last axis, always as (p0 + p1) + p2 with separate roundings.
+    Not einsum (its SIMD/FMA kernels depend on the memory layout) nor add.reduce (its order depends on
+    the shape, and it is slow for a short last axis): either would let a character's result depend on
+    the batch it is in."""
+    p = a * b
+    out = p[..., 0] + p[..., 1]
+    out += p[..., 2]
+    return out
+
+
+def _dot_into(a: np.ndarray, b: np.ndarray, prod: np.ndarray, out: np.ndarray) -> None:
+    """``_dot`` into preallocated buffers (the hot loop)."""
+    np.multiply(a, b, out=prod)
+    np.add(prod[..., 0], prod[..., 1], out=out)
+    out += prod[..., 2]
 
 
 def _seq_sum(a: np.ndarray, axis: int) -> np.ndarray:
@@ -330,7 +342,7 @@ def _project_lengths(
         d = np.empty(x[1:].shape)
         ln = np.empty(d.shape[:-1])
     np.subtract(x[1:], x[:-1], out=d)
-    np.add.reduce(d * d, axis=-1, out=ln)
+    ln[...] = _dot(d, d)
     np.sqrt(ln, out=ln)
     if ln.min() > _TINY:
         d /= ln[..., None]
@@ -797,12 +809,12 @@ def simulate_chain(
             x_anchor[...] = sub[f * substeps + s]
             # one zero-compliance XPBD iteration, solved directly: (J W J^T) lambda = -C
             np.subtract(x_dyn, x_tail, out=d)
-            np.add.reduce(np.multiply(d, d, out=sq), axis=-1, out=ln)
+            _dot_into(d, d, sq, ln)
             np.sqrt(ln, out=ln)
             np.subtract(seg, ln, out=rhs_t)
             np.maximum(ln, _TINY, out=ln)
             d /= ln3
-            np.add.reduce(np.multiply(d_a, d_b, out=sq_a), axis=-1, out=off_t)
+            _dot_into(d_a, d_b, sq_a, off_t)
             off_t *= neg_wmid
             if _dptsv(diag, off_flat, rhs_flat, overwrite_b=1)[3] != 0:
                 _solve_blocks(diag, off, rhs, n)  # a degenerate block: solve them one by one
@@ -832,7 +844,7 @@ def simulate_chain(
                     x_dyn += _seq_sum(np.where(cpen > 0.0, cpen, 0.0)[..., None] * nrm, axis=2)
             # exact inextensibility (inlined _project_lengths: this loop is the hot path)
             np.subtract(x_dyn, x_tail, out=d)
-            np.add.reduce(np.multiply(d, d, out=sq), axis=-1, out=ln)
+            _dot_into(d, d, sq, ln)
             np.sqrt(ln, out=ln)
             if ln.min() > _TINY:
                 d /= ln3
@@ -858,21 +870,21 @@ def simulate_chain(
     head_v = vel_out[:, :, n]
     head_speed = np.sqrt(_dot(head_v, head_v))
 
-    def sq(arr: np.ndarray) -> np.ndarray:
+    def unbatch(arr: np.ndarray) -> np.ndarray:
         return arr if batched else arr[0]
 
     return ChainMotion(
-        positions=sq(pos_out),
-        velocities=sq(vel_out),
+        positions=unbatch(pos_out),
+        velocities=unbatch(vel_out),
         head_index=n,
         fps=fps,
         spec=spec,
-        head_speed=sq(head_speed),
-        contact=sq(contact_out[0]),
-        contact_point=sq(contact_out[1]),
-        contact_normal=sq(contact_out[2]),
-        contact_speed=sq(contact_out[3]),
-        contact_capsule=sq(contact_out[4]),
+        head_speed=unbatch(head_speed),
+        contact=unbatch(contact_out[0]),
+        contact_point=unbatch(contact_out[1]),
+        contact_normal=unbatch(contact_out[2]),
+        contact_speed=unbatch(contact_out[3]),
+        contact_capsule=unbatch(contact_out[4]),
         substeps=substeps,
         batched=batched,
     )
