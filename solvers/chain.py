@@ -82,13 +82,14 @@ _LOOP_CUMSUM_MIN_BATCH = 48  # from this many characters a loop of adds beats np
 
 
 def _dot(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Dot product of 3-vectors over the last axis, always as (p0 + p1) + p2 with separate roundings.
+    """Dot product over the last axis (3-vectors, or 2 for ground friction), always as (p0 + p1) + p2.
     Not einsum (its SIMD/FMA kernels depend on the memory layout) nor add.reduce (its order depends on
     the shape, and it is slow for a short last axis): either would let a character's result depend on
     the batch it is in."""
     p = a * b
-    out = p[..., 0] + p[..., 1]
-    out += p[..., 2]
+    out = p[..., 0].copy()
+    for i in range(1, p.shape[-1]):
+        out += p[..., i]
     return out
 
 
