@@ -57,7 +57,12 @@ def frame_from_two(primary: np.ndarray, secondary: np.ndarray) -> np.ndarray:
 
 @dataclass(frozen=True)
 class Limb:
-    """A two-bone limb of the rig: bone indices, segment lengths, the rest hinge and rest relations."""
+    """A two-bone limb of the rig: bone indices, segment lengths, the rest hinge and rest relations.
+
+    The lower segment may lean out of the hinge plane by a fixed *carrying angle* ε (a rest limb that
+    is almost straight but not quite, or a real elbow's carrying angle): the hinge stays a pure rotation
+    about ``hinge_local`` and the upper bone's roll absorbs ε, so positions stay exact.
+    """
 
     upper: int
     lower: int
@@ -66,7 +71,8 @@ class Limb:
     length_lower: float  # |end − mid| at rest
     hinge_local: np.ndarray  # hinge axis in the upper bone's rest frame; +rotation = flexion
     segment_local: np.ndarray  # root→mid direction in the upper bone's frame
-    rest_flexion: float  # flexion of the rest pose (radians; 0 for a straight rest limb)
+    rest_flexion: float  # in-plane flexion of the rest pose (radians; 0 straight, < 0 hyperextended)
+    carry_sin: float  # sin ε: the rest lower segment's component along the hinge axis
     lower_relative: np.ndarray  # upper rest⁻¹ · lower rest
     end_relative: np.ndarray  # lower rest⁻¹ · end rest
     rest_mid_offset: np.ndarray  # mid − root at rest (solve frame)
@@ -77,13 +83,18 @@ class Limb:
         return self.length_upper + self.length_lower
 
     def reach_at(self, flexion: float) -> float:
-        """Root→end distance at a flexion angle (law of cosines)."""
+        """Root→end distance at an in-plane flexion angle (law of cosines, with the carrying angle)."""
         a, b = self.length_upper, self.length_lower
-        return math.sqrt(max(a * a + b * b + 2 * a * b * math.cos(flexion), 0.0))
+        cos_eps = math.sqrt(max(1.0 - self.carry_sin**2, 0.0))
+        return math.sqrt(max(a * a + b * b + 2 * a * b * cos_eps * math.cos(flexion), 0.0))
 
 
 def limb_from_rig(rig: Rig, upper_role: str, lower_role: str, end_role: str, bend_hint: np.ndarray) -> Limb:
-    """Measure a limb in ``rig``'s rest pose; ``bend_hint`` is the side its end swings to when it flexes."""
+    """Measure a limb in ``rig``'s rest pose; ``bend_hint`` is the side its end swings to when it flexes.
+
+    A rest limb bent by more than STRAIGHT_REST toward the hint's side takes its hinge from that bend
+    (exactly planar); otherwise (straight, or bent against the anatomy) the hint sets the hinge plane.
+    """
     iu, il, ie = rig.index(upper_role), rig.index(lower_role), rig.index(end_role)
     r0, m0, e0 = rig.heads[iu], rig.heads[il], rig.heads[ie]
     s1, s2 = m0 - r0, e0 - m0
@@ -104,7 +115,8 @@ def limb_from_rig(rig: Rig, upper_role: str, lower_role: str, end_role: str, ben
     else:  # straight, or bent against the anatomy (hyperextended rest): trust the hint
         side = normalized(hint_perp)
     axis = normalized(np.cross(y1, side))
-    flex0 = float(np.arctan2(np.cross(s1, s2) @ axis, s1 @ s2))
+    v0 = s2 / l2
+    in_plane = np.cross(axis, y1)  # where +flexion swings the lower segment
     upper_rest, lower_rest, end_rest = (rig.rest_rotations[i] for i in (iu, il, ie))
     return Limb(
         upper=iu,
@@ -114,7 +126,8 @@ def limb_from_rig(rig: Rig, upper_role: str, lower_role: str, end_role: str, ben
         length_lower=l2,
         hinge_local=upper_rest.T @ axis,
         segment_local=upper_rest.T @ y1,
-        rest_flexion=flex0,
+        rest_flexion=float(np.arctan2(v0 @ in_plane, v0 @ y1)),
+        carry_sin=float(np.clip(v0 @ axis, -1.0, 1.0)),
         lower_relative=upper_rest.T @ lower_rest,
         end_relative=lower_rest.T @ end_rest,
         rest_mid_offset=s1,
@@ -130,32 +143,42 @@ class LimbPose:
     end: np.ndarray  # (…, 3)
     upper_rotation: np.ndarray  # (…, 3, 3)
     lower_rotation: np.ndarray  # (…, 3, 3)
-    flexion: np.ndarray  # (…,) radians, >= 0
+    flexion: np.ndarray  # (…,) radians, >= 0 (in the hinge plane)
     target_error: np.ndarray  # (…,) distance from the asked target to the reached end
 
 
 def limb_rotations(limb: Limb, root: np.ndarray, mid: np.ndarray, end: np.ndarray, pole: np.ndarray) -> LimbPose:
-    """World rotations for new joint positions (…, 3): +Y of each segment along it, hinge about the rest axis.
+    """World rotations for new joint positions (…, 3): each segment exactly along its bone, hinge about the rest axis.
 
-    The upper bone is rolled so its hinge axis is normal to the plane (root, mid, end) on the side that
-    makes the bend a flexion; for a straight limb the pole decides that plane (the mid joint's side).
+    The flexion θ ≥ 0 follows from the angle between the segments (cos = cos ε·cos θ); the upper bone
+    is then turned so that its segment and its lower segment at θ land on the new ones, so the elbow
+    bends the way the hinge allows and never backwards. For a straight limb the pole picks the plane
+    (the mid joint's side: the end would swing away from it).
     """
     y1 = normalized(mid - root)
-    s2 = end - mid
-    y2 = normalized(s2)
-    bend = s2 - np.sum(s2 * y1, axis=-1, keepdims=True) * y1
+    y2 = normalized(end - mid)
+    cos_eps = math.sqrt(max(1.0 - limb.carry_sin**2, 0.0))
+    c = np.sum(y1 * y2, axis=-1)
+    # cos θ = c / cos ε and cos ε·sin θ = sqrt(|y1 × y2|² − sin² ε): atan2 keeps θ exact near straight
+    cross2 = np.sum(np.cross(y1, y2) ** 2, axis=-1)
+    flexion = np.arctan2(np.sqrt(np.maximum(cross2 - limb.carry_sin**2, 0.0)), c)
+    # the lower segment at θ in the upper bone's frame, and its part off the upper segment
+    s = limb.segment_local
+    a = limb.hinge_local
+    b = np.cross(a, s)
+    v_perp = cos_eps * np.sin(flexion)[..., None] * b + limb.carry_sin * a
+    v_perp = np.where(np.linalg.norm(v_perp, axis=-1, keepdims=True) > 1e-12, v_perp, b)
+    # the same in the world: the new lower segment's part off the new upper segment
+    w_perp = y2 - c[..., None] * y1
     toward_pole = pole - root
-    away = -(toward_pole - np.sum(toward_pole * y1, axis=-1, keepdims=True) * y1)  # the end swings off the pole
-    straight = np.linalg.norm(bend, axis=-1, keepdims=True) < 1e-9 * limb.length_lower
-    bend = np.where(straight, away, bend)
-    raw = np.cross(y1, bend)
-    raw = np.where(np.linalg.norm(raw, axis=-1, keepdims=True) > 1e-12, raw, any_perpendicular(y1))
-    axis = normalized(raw)
-    flexion = np.arctan2(np.sum(np.cross(y1, y2) * axis, axis=-1), np.sum(y1 * y2, axis=-1))
-    local = frame_from_two(limb.segment_local, limb.hinge_local)
-    world = frame_from_two(y1, axis)
-    upper = world @ local.T
-    hinge = axis_angle_matrix(limb.hinge_local, flexion - limb.rest_flexion)
+    away = -(toward_pole - np.sum(toward_pole * y1, axis=-1, keepdims=True) * y1)
+    straight = np.linalg.norm(w_perp, axis=-1, keepdims=True) < 1e-9
+    w_perp = np.where(straight, away, w_perp)
+    w_perp = np.where(np.linalg.norm(w_perp, axis=-1, keepdims=True) > 1e-12, w_perp, any_perpendicular(y1))
+    local = frame_from_two(np.broadcast_to(s, v_perp.shape), v_perp)
+    world = frame_from_two(y1, w_perp)
+    upper = world @ np.swapaxes(local, -1, -2)
+    hinge = axis_angle_matrix(a, flexion - limb.rest_flexion)
     lower = upper @ hinge @ limb.lower_relative
     return LimbPose(mid, end, upper, lower, flexion, np.zeros(flexion.shape))
 

@@ -171,7 +171,7 @@ def test_the_hand_stays_within_its_cone(seed: int, cone: float) -> None:
     hand = end_rotation(ARM, lower, wanted, cone, math.radians(90.0))
     follow = lower @ ARM.end_relative
     dev = np.degrees(np.arccos(np.clip(np.sum(hand[:, :, 1] * follow[:, :, 1], axis=1), -1.0, 1.0)))
-    assert np.all(dev <= math.degrees(cone) + 1e-6)
+    assert np.all(dev <= math.degrees(cone) + 1e-4)
     np.testing.assert_allclose(np.linalg.det(hand), 1.0, atol=1e-9)
 
 

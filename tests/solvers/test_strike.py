@@ -2,15 +2,24 @@
 
 from __future__ import annotations
 
+import math
+import re
+from dataclasses import replace
+from pathlib import Path
+
 import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 from scipy.spatial.transform import Rotation
 
-from solvers.fighter_rig import fighter_rig
+from solvers import bone_maps
+from solvers.fighter_rig import fighter_bones, fighter_rig
 from solvers.frame import SolveFrame, decompose_world_matrix, transform_rig
-from solvers.rig import Rig, forward_kinematics, identity_quats
+from solvers.params import StrikeParams, Target, Weapon
+from solvers.quality import pose_violations
+from solvers.rig import Rig, forward_kinematics, identity_quats, rest_matrix_from_axes, rig_from_arrays
+from solvers.strike import FootworkRequest, FootworkResult, plan_strike, planted_legs, strike_keys
 
 FIGHTER = fighter_rig()
 Y_UP = Rotation.from_euler("x", 90, degrees=True).as_matrix()
@@ -140,3 +149,364 @@ def test_identity_keys_give_the_rest_pose_in_world() -> None:
     frame = SolveFrame.from_armature(m, armature_for(m))
     pose = frame.pose_to_world(forward_kinematics(frame.rig, identity_quats(bones=FIGHTER.bone_count)))
     np.testing.assert_allclose(pose.heads, FIGHTER.heads, atol=1e-9)  # armature_for(m) stands as the fighter
+
+
+# --------------------------------------------------------------------------------------------------
+# the strike pipeline
+
+WEAPON = Weapon()
+
+
+def target_toward(angle: float, distance: float, origin=(0.0, 0.0, 0.0), yaw: float = 0.0) -> Target:
+    """A target ``distance`` m from the fighter's centre at ``angle`` (left +), the fighter standing at
+    ``origin`` turned by ``yaw`` degrees."""
+    a = math.radians(angle + yaw)
+    return Target(position=tuple(np.asarray(origin, float) + [distance * math.sin(a), -distance * math.cos(a), 0.0]))
+
+
+def located_indices(rig: Rig) -> tuple[int, ...]:
+    return tuple(rig.index(r) for r in ("root", "pelvis") if rig.has_role(r))
+
+
+def test_in_place_strike_outputs() -> None:
+    s = plan_strike(FIGHTER, WEAPON, Target(position=(0.0, -1.6, 0.0)), np.eye(4))
+    assert s.decision == "in_place" and s.plan.zone == "front" and s.warnings == []
+    f = s.frame_count
+    assert f == s.phases["recovery_end"] + 1 == 49 and s.fps == 30.0
+    assert list(s.phases) == ["windup_start", "strike_start", "impact", "follow_end", "recovery_end"]
+    b = len(s.bone_names)
+    assert s.local_quats.shape == (f, b, 4) and s.local_locations.shape == (f, b, 3)
+    assert "weapon_r" not in s.bone_names and "hand_r" in s.bone_names
+    np.testing.assert_allclose(np.linalg.norm(s.local_quats, axis=-1), 1.0, atol=1e-12)
+    assert np.all(s.local_quats[0, :, 0] >= 0)
+    assert np.all(np.sum(s.local_quats[1:] * s.local_quats[:-1], axis=-1) >= 0)  # hemisphere-continuous
+    moving = [n for i, n in enumerate(s.bone_names) if np.any(s.local_locations[:, i] != 0)]
+    assert set(moving) <= {"root", "pelvis"}
+    for arr, shape in ((s.hand_path, (f, 3)), (s.socket_path, (f, 3)), (s.socket_rotation, (f, 3, 3))):
+        assert arr.shape == shape and np.all(np.isfinite(arr))
+    np.testing.assert_allclose(s.handle_tip - s.socket_path, WEAPON.handle_length * s.socket_rotation[:, :, 1])
+    assert s.impact_hand_error < 1e-3
+    assert s.chain is None and s.miss_m is None and s.contact_point is None
+    chained = replace(s, impact_frame=22, head_speed=12.0, miss_m=0.01)
+    assert chained.head_speed == 12.0 and chained.bone_names == s.bone_names
+
+
+def test_keys_reproduce_the_world_paths_through_the_armature() -> None:
+    """FK of (armature rig, keys) mapped by the world matrix = the Strike's world outputs; lengths kept."""
+    m = world_matrix(yaw_deg=40.0, scale=0.01, y_up=True, offset=(2.0, 1.0, 0.0))
+    arm = armature_for(m)
+    s = plan_strike(arm, WEAPON, target_toward(20.0, 1.6, m[:3, 3]), m)
+    quats = np.zeros((s.frame_count, arm.bone_count, 4))
+    quats[..., 0] = 1.0
+    locs = np.zeros((s.frame_count, arm.bone_count, 3))
+    for b, name in enumerate(s.bone_names):
+        quats[:, arm.index(name)] = s.local_quats[:, b]
+        locs[:, arm.index(name)] = s.local_locations[:, b]
+    pose = forward_kinematics(arm, quats, locs)
+    world = pose.heads @ m[:3, :3].T + m[:3, 3]
+    np.testing.assert_allclose(world[:, arm.index("hand_r")], s.hand_path, atol=1e-9)
+    np.testing.assert_allclose(world[:, arm.index("weapon_r")], s.socket_path, atol=1e-9)
+    lengths = np.linalg.norm(pose.tails - pose.heads, axis=-1)
+    assert np.max(np.abs(lengths - arm.lengths) / arm.lengths) < 1e-6
+    assert np.max(np.abs(s.local_locations)) > 1.0  # armature units: centimetres here
+
+
+def test_the_same_strike_in_any_world_placement() -> None:
+    ref = plan_strike(FIGHTER, WEAPON, Target(position=(0.4, -1.5, 0.0)), np.eye(4))
+    for yaw, scale, y_up in ((90.0, 1.0, False), (-35.0, 0.01, True), (170.0, 3.0, True)):
+        m = world_matrix(yaw_deg=yaw, scale=scale, y_up=y_up, offset=(-1.0, 4.0, 0.0))
+        arm = armature_for(m, yaw_deg=yaw)
+        t = Rotation.from_euler("z", yaw, degrees=True).as_matrix() @ np.array([0.4, -1.5, 0.0]) + m[:3, 3]
+        s = plan_strike(arm, WEAPON, Target(position=tuple(t)), m)
+        assert s.bone_names == ref.bone_names and s.phases == ref.phases
+        np.testing.assert_allclose(s.local_quats, ref.local_quats, atol=1e-9)
+        np.testing.assert_allclose(s.local_locations * scale, ref.local_locations, atol=1e-9)
+        np.testing.assert_allclose(s.frame.to_solve(s.hand_path), ref.hand_path, atol=1e-9)
+
+
+def test_same_inputs_give_bit_identical_outputs() -> None:
+    m = world_matrix(30.0, 0.01, True)
+    args = (armature_for(m), WEAPON, Target(position=(0.5, -1.4, 0.1)), m)
+    a = plan_strike(*args, StrikeParams(strike_type="overhead"))
+    b = plan_strike(*args, StrikeParams(strike_type="overhead"))
+    for field_name in ("local_quats", "local_locations", "hand_path", "socket_path", "socket_rotation", "handle_tip"):
+        assert np.array_equal(getattr(a, field_name), getattr(b, field_name)), field_name
+
+
+def test_out_of_reach_gives_no_frames_and_the_reason() -> None:
+    s = plan_strike(FIGHTER, WEAPON, Target(position=(0.0, -6.0, 0.0)), np.eye(4))
+    assert s.decision == "out_of_reach" and s.frame_count == 0
+    assert s.local_quats.shape[0] == 0 and s.hand_path.shape == (0, 3)
+    assert "lunge reaches" in s.plan.reason and s.warnings == [s.plan.reason]
+    assert list(strike_keys(s)) == []
+
+
+def test_without_footwork_a_lunge_is_reported_not_animated() -> None:
+    s = plan_strike(FIGHTER, WEAPON, Target(position=(0.0, -2.3, 0.0)), np.eye(4))
+    assert s.decision == "lunge"
+    assert any("no footwork" in w for w in s.warnings)
+    assert any("short" in w for w in s.warnings)  # the head cannot reach from where it stands
+    root = s.bone_names.index("root")
+    assert np.all(s.local_locations[:, root] == 0.0)
+
+
+def _gliding_footwork(request: FootworkRequest) -> FootworkResult:
+    """A test footwork: the body glides to the plan's displacement and turn by the impact, feet planted
+    under the moving pelvis (enough to check the hook's contract)."""
+    frames = request.phases.frame_count
+    t = np.clip(np.arange(frames) / request.phases.impact, 0.0, 1.0)
+    s = t * t * (3 - 2 * t)
+    tf = np.broadcast_to(np.eye(4), (frames, 4, 4)).copy()
+    yaw = np.radians(request.plan.turn_yaw) * s
+    c = np.array([*request.plan.centre, 0.0])
+    rz = Rotation.from_euler("z", yaw).as_matrix()
+    tf[:, :3, :3] = rz
+    move = np.concatenate([request.plan.displacement, [0.0]])
+    tf[:, :3, 3] = c - np.einsum("fij,j->fi", rz, c) + s[:, None] * move
+    pelvis_rot = np.einsum("fij,fjk->fik", rz, request.pelvis_rotation)
+    pelvis_head = np.einsum("fij,fj->fi", rz, request.pelvis_head) + tf[:, :3, 3]
+    feet = {}
+    for side in ("l", "r"):
+        ankle = request.rig.heads[request.rig.index(f"foot_{side}")]
+        feet[side] = np.einsum("fij,j->fi", rz, ankle) + tf[:, :3, 3]
+    legs = planted_legs(request.rig, pelvis_rot, pelvis_head, feet)
+    for side in ("l", "r"):
+        legs[f"foot_{side}"] = np.einsum(
+            "fij,jk->fik", rz, request.rig.rest_rotations[request.rig.index(f"foot_{side}")]
+        )
+    return FootworkResult(body_transform=tf, leg_rotations=legs)
+
+
+@pytest.mark.parametrize(("angle", "distance"), [(0.0, 2.2), (160.0, 1.5), (20.0, 0.6)])
+def test_footwork_hook_carries_the_body_and_the_blow_lands(angle: float, distance: float) -> None:
+    s = plan_strike(
+        FIGHTER, WEAPON, Target(position=target_toward(angle, distance).position), np.eye(4), footwork=_gliding_footwork
+    )
+    assert s.decision in ("lunge", "in_place", "step_back")
+    assert not any("no footwork" in w for w in s.warnings)
+    assert s.impact_hand_error < 1e-3
+    root = s.bone_names.index("root")
+    if s.decision != "in_place" or s.plan.turn_yaw:
+        assert np.abs(s.local_locations[:, root]).max() > 0.05 or abs(s.plan.turn_yaw) > 0
+    rig = s.frame.rig
+    assert pose_violations(rig, s.pose, StrikeParams().twist_limit, located_indices(rig)) == []
+    if s.decision == "lunge":  # the body travelled to the plan's spot: the target is at the preferred distance
+        pelvis = s.pose.heads[s.phases["impact"], rig.index("pelvis"), :2]
+        left = np.linalg.norm(s.plan.target[:2] - pelvis) - 0.3
+        assert left == pytest.approx(s.plan.radii.preferred, abs=0.05)
+
+
+def test_bad_footwork_results_are_named() -> None:
+    def wrong(request: FootworkRequest) -> FootworkResult:
+        return FootworkResult(body_transform=np.eye(4), leg_rotations={})
+
+    with pytest.raises(ValueError, match="body_transform"):
+        plan_strike(FIGHTER, WEAPON, Target(position=(0.0, -1.6, 0.0)), np.eye(4), footwork=wrong)
+
+    def bad_role(request: FootworkRequest) -> FootworkResult:
+        frames = request.phases.frame_count
+        return FootworkResult(np.broadcast_to(np.eye(4), (frames, 4, 4)), {"hand_r": np.zeros((frames, 3, 3))})
+
+    with pytest.raises(ValueError, match="leg_rotations has role 'hand_r'"):
+        plan_strike(FIGHTER, WEAPON, Target(position=(0.0, -1.6, 0.0)), np.eye(4), footwork=bad_role)
+
+
+def test_invalid_inputs_raise_before_solving() -> None:
+    target = Target(position=(0.0, -1.6, 0.0))
+    with pytest.raises(ValueError, match="params must be"):
+        plan_strike(FIGHTER, WEAPON, target, np.eye(4), params={"fps": 30})
+    with pytest.raises(ValueError, match="weapon must be"):
+        plan_strike(FIGHTER, None, target, np.eye(4))
+    with pytest.raises(ValueError, match="target must be"):
+        plan_strike(FIGHTER, WEAPON, (0.0, -1.6, 0.0), np.eye(4))
+    with pytest.raises(ValueError, match="rig must be"):
+        plan_strike("fighter", WEAPON, target, np.eye(4))
+    with pytest.raises(ValueError, match="footwork"):
+        plan_strike(FIGHTER, WEAPON, target, np.eye(4), footwork=3)
+    with pytest.raises(ValueError, match="uniform scale"):
+        plan_strike(FIGHTER, WEAPON, target, np.diag([1.0, 1.0, 2.0, 1.0]))
+    broken = dict(FIGHTER.roles)
+    broken["hand_r"] = "hand_l"  # the right hand's role on a bone that does not hang below lowerarm_r
+    rig = Rig(FIGHTER.names, FIGHTER.parents, FIGHTER.heads, FIGHTER.tails, FIGHTER.rest_rotations, broken)
+    with pytest.raises(ValueError, match="hand_r .* must hang below lowerarm_r"):
+        plan_strike(rig, WEAPON, target, np.eye(4))
+    missing = {r: b for r, b in FIGHTER.roles.items() if r != "calf_l"}
+    with pytest.raises(ValueError, match="missing calf_l"):
+        Rig(FIGHTER.names, FIGHTER.parents, FIGHTER.heads, FIGHTER.tails, FIGHTER.rest_rotations, missing)
+
+
+def test_a_rig_without_socket_or_root_still_strikes() -> None:
+    roles = {r: b for r, b in FIGHTER.roles.items() if not r.startswith("weapon") and r != "root"}
+    rig = Rig(FIGHTER.names, FIGHTER.parents, FIGHTER.heads, FIGHTER.tails, FIGHTER.rest_rotations, roles)
+    s = plan_strike(rig, WEAPON, Target(position=(0.0, -1.6, 0.0)), np.eye(4))
+    assert "root" not in s.bone_names
+    hand = s.pose.heads[:, rig.index("hand_r")]
+    grip = np.linalg.norm(s.frame.to_solve(s.socket_path) - hand, axis=1)
+    np.testing.assert_allclose(grip, 0.5 * rig.lengths[rig.index("hand_r")], atol=1e-9)
+    np.testing.assert_allclose(np.linalg.det(s.socket_rotation), 1.0, atol=1e-9)
+    # at the stance the handle points forward across the fist, as the fighter's socket does
+    assert s.frame.directions_to_solve(s.socket_rotation[0, :, 1]) @ [0.0, -1.0, 0.0] > 0.0
+
+
+def test_strike_keys_list_rotations_and_the_moving_locations() -> None:
+    s = plan_strike(FIGHTER, WEAPON, Target(position=(0.0, -1.6, 0.0)), np.eye(4))
+    keys = list(strike_keys(s))
+    rotations = [k for k in keys if k.data_path == "rotation_quaternion"]
+    locations = [k for k in keys if k.data_path == "location"]
+    assert [k.bone for k in rotations] == list(s.bone_names)
+    assert {k.bone for k in locations} == {"pelvis"}  # crouch; the root stays without footwork
+    assert all(k.values.shape == (s.frame_count, 4) for k in rotations)
+
+
+# -- other rigs -------------------------------------------------------------------------------------
+
+RIGIFY_HUMAN = Path("/tmp/venv50/lib/python3.11/site-packages/bpy/5.0/scripts/addons_core/rigify/metarigs/human.py")
+
+
+def blender_rest_matrix(head: np.ndarray, tail: np.ndarray, roll: float) -> np.ndarray:
+    """Blender's vec_roll_to_mat3: the bone matrix from its direction and roll (for reading metarigs)."""
+    x, y, z = (tail - head) / np.linalg.norm(tail - head)
+    if 1.0 + y > 1e-9:
+        t = x * x + z * z
+        if t > 1e-12:
+            b = np.array(
+                [
+                    [(x * x * y + z * z) / t, x, x * z * (y - 1) / t],
+                    [x * (y * y - 1) / t, y, z * (y * y - 1) / t],
+                    [x * z * (y - 1) / t, z, (x * x + z * z * y) / t],
+                ]
+            )
+        else:
+            b = np.eye(3)
+    else:
+        b = np.diag([-1.0, -1.0, 1.0])
+    r = Rotation.from_rotvec(roll * np.array([x, y, z])).as_matrix()
+    return r @ b
+
+
+def rigify_metarig() -> Rig:
+    text = RIGIFY_HUMAN.read_text()
+    bones: dict[str, dict] = {}
+    order: list[str] = []
+    current = None
+    for line in text.splitlines():
+        if m := re.match(r"\s*bone = arm\.edit_bones\.new\('([^']+)'\)", line):
+            current = m.group(1)
+            order.append(current)
+            bones[current] = {"parent": None}
+        elif current and (m := re.match(r"\s*bone\.(head|tail) = (.+)", line)):
+            bones[current][m.group(1)] = np.array([float(v) for v in m.group(2).split(",")])
+        elif current and (m := re.match(r"\s*bone\.roll = (.+)", line)):
+            bones[current]["roll"] = float(m.group(1))
+        elif current and (m := re.match(r"\s*bone\.parent = arm\.edit_bones\[bones\['([^']+)'\]\]", line)):
+            bones[current]["parent"] = m.group(1)
+        elif "bpy.ops.object.mode_set(mode='OBJECT')" in line and order:
+            break
+    heads = np.array([bones[n]["head"] for n in order])
+    tails = np.array([bones[n]["tail"] for n in order])
+    rest = np.array([blender_rest_matrix(bones[n]["head"], bones[n]["tail"], bones[n]["roll"]) for n in order])
+    parents = [order.index(bones[n]["parent"]) if bones[n]["parent"] else -1 for n in order]
+    roles = bone_maps.require(bone_maps.RIGIFY, order)
+    return rig_from_arrays(order, parents, heads, tails, rest, roles)
+
+
+@pytest.mark.skipif(not RIGIFY_HUMAN.exists(), reason="Rigify's metarig source is not installed here")
+@pytest.mark.parametrize("kind", ["side_swing", "overhead"])
+def test_rigify_human_metarig_strikes_cleanly(kind: str) -> None:
+    rig = rigify_metarig()
+    res = bone_maps.resolve(bone_maps.RIGIFY, rig.names)
+    assert res.complete and set(res.missing_optional) == {"root", "weapon_r", "weapon_l"}
+    for angle in (0.0, 50.0, -40.0):
+        s = plan_strike(rig, WEAPON, target_toward(angle, 1.6), np.eye(4), StrikeParams(strike_type=kind))
+        srig = s.frame.rig
+        assert pose_violations(srig, s.pose, 70.0, located_indices(srig)) == []
+        assert s.impact_hand_error < 1e-3
+        assert np.all(np.isfinite(s.local_quats))
+
+
+def test_bone_maps_resolve_prefixes_and_report_missing() -> None:
+    names = [n.replace("mixamorig:", "mixamorig7:") for n in bone_maps.MIXAMO.values()]
+    res = bone_maps.resolve(bone_maps.MIXAMO, names)
+    assert res.complete and res.roles["pelvis"] == "mixamorig7:Hips"
+    bare = bone_maps.resolve(bone_maps.MIXAMO, [n.split(":")[1] for n in bone_maps.MIXAMO.values()])
+    assert bare.complete and bare.roles["hand_l"] == "LeftHand"
+    partial = bone_maps.resolve(bone_maps.RIGIFY, ["spine", "spine.001", "hand.L"])
+    assert "thigh_l" in partial.missing_required and "pelvis" not in partial.missing_required
+    with pytest.raises(ValueError, match="required roles"):
+        bone_maps.require(bone_maps.RIGIFY, ["spine"])
+    assert bone_maps.resolve(bone_maps.FIGHTER, FIGHTER.names).roles == dict(FIGHTER.roles)
+    for preset in bone_maps.PRESETS.values():
+        assert set(preset) >= set(REQUIRED)
+
+
+REQUIRED = ("pelvis", "spine_01", "neck", "head", "hand_l", "hand_r", "ball_l", "ball_r")
+
+
+def test_mixamo_named_fighter_strikes() -> None:
+    inverse = {FIGHTER.roles[r]: bone_maps.MIXAMO[r] for r in bone_maps.MIXAMO}
+    names = tuple(inverse.get(n, n) for n in FIGHTER.names)
+    roles = bone_maps.require(bone_maps.MIXAMO, names)
+    rig = Rig(names, FIGHTER.parents, FIGHTER.heads, FIGHTER.tails, FIGHTER.rest_rotations, roles)
+    s = plan_strike(rig, WEAPON, Target(position=(0.0, -1.6, 0.0)), np.eye(4))
+    assert "mixamorig:RightHand" in s.bone_names and s.impact_hand_error < 1e-3
+
+
+# -- generated rigs, placements, targets and parameters -----------------------------------------------
+
+
+def perturbed_fighter(height: float, seed: int, strength: float) -> Rig:
+    """The fighter at ``height``, its rest pose bent by a small smooth random deformation of space."""
+    rng = np.random.default_rng(seed)
+    specs = fighter_bones(height)
+    lin = np.eye(3) + strength * rng.normal(size=(3, 3)) * [[1, 0.3, 0.3], [0.3, 1, 0.3], [0.3, 0.3, 1]]
+    quad = strength * rng.normal(size=3) / height
+
+    def warp(p: tuple) -> np.ndarray:
+        v = np.asarray(p, float)
+        return lin @ v + quad * v[2] * v[2] * [1.0, 1.0, 0.0]
+
+    names = [b.name for b in specs]
+    heads = np.array([warp(b.head) for b in specs])
+    tails = np.array([warp(b.tail) for b in specs])
+    rest = rest_matrix_from_axes(heads, tails, np.array([b.z_hint for b in specs], float))
+    parents = [names.index(b.parent) if b.parent else -1 for b in specs]
+    return Rig(tuple(names), np.array(parents), heads, tails, rest, FIGHTER.roles)
+
+
+@settings(max_examples=30, deadline=None)
+@given(
+    height=st.floats(1.4, 2.2),
+    seed=st.integers(0, 2**31 - 1),
+    strength=st.floats(0.0, 0.05),
+    yaw=st.floats(-180.0, 180.0),
+    scale=st.sampled_from([0.01, 1.0, 2.0]),
+    y_up=st.booleans(),
+    angle=st.floats(-180.0, 180.0),
+    distance=st.floats(0.0, 3.5),
+    ground=st.floats(-0.2, 0.2),
+    kind=st.sampled_from(["side_swing", "overhead"]),
+    side=st.sampled_from(["r", "l"]),
+    fps=st.sampled_from([24.0, 30.0, 60.0]),
+)
+def test_generated_cases_are_finite_and_within_every_limit(
+    height, seed, strength, yaw, scale, y_up, angle, distance, ground, kind, side, fps
+) -> None:
+    world_rig = perturbed_fighter(height, seed, strength)
+    m = world_matrix(yaw_deg=yaw, scale=scale, y_up=y_up, offset=(1.0, -0.5, ground))
+    arm = armature_for(m, world_rig, yaw_deg=yaw)
+    a = math.radians(angle + yaw)
+    centre = Rotation.from_euler("z", yaw, degrees=True).as_matrix() @ (
+        world_rig.heads[world_rig.index("pelvis")] * [1, 1, 0]
+    )
+    base = m[:3, 3] + centre + np.array([distance * math.sin(a), -distance * math.cos(a), 0.0])
+    params = StrikeParams(strike_type=kind, strike_side=side, fps=fps)
+    s = plan_strike(arm, WEAPON, Target(position=tuple(base)), m, params)
+    if s.frame_count == 0:
+        assert s.decision == "out_of_reach" and s.plan.reason
+        return
+    for arr in (s.local_quats, s.local_locations, s.hand_path, s.socket_path, s.socket_rotation, s.handle_tip):
+        assert np.all(np.isfinite(arr))
+    rig = s.frame.rig
+    assert pose_violations(rig, s.pose, params.twist_limit, located_indices(rig)) == []
+    if not any("short" in w or "misses" in w for w in s.warnings):
+        assert s.impact_hand_error < 1e-3

@@ -1,0 +1,534 @@
+"""One strike, end to end: validate, decide, plan the hand, twist the torso, solve the arms, key the bones.
+
+The pipeline follows the thesis's final flowchart (fig. 4.1): measure the target (decision.py), move
+the feet if needed (the footwork hook), twist the torso and wind the arm up (torso.py), plan the hand
+(trajectory.py), strike and follow through, recover. All planning runs in the solve frame
+(frame.py); the upper body is planned in the *body frame* — the fighter as it stands at the impact —
+and carried by the footwork's per-frame body transform, so a lunge or a turn moves everything above
+the legs rigidly while the legs come from the footwork itself.
+
+``plan_strike`` returns a frozen :class:`Strike` with keys ready for Blender (bone-local quaternions,
+armature-unit locations) and world-space paths for the chain solver.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Iterator, Mapping
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .decision import ARM_USE, FORWARD, Plan, arm_reach, grip_offset, leg_length, plan, signed_angle
+from .frame import SolveFrame
+from .limbs import (
+    MAX_FLEXION,
+    MIN_ARM_FLEXION,
+    Limb,
+    end_rotation,
+    hip_positions,
+    limb_from_rig,
+    rotate_toward,
+    solve_limb,
+)
+from .params import StrikeParams, Target, Weapon
+from .rig import (
+    Pose,
+    Rig,
+    continuous_hemisphere,
+    forward_kinematics,
+    heads_from_world,
+    is_ancestor,
+    local_locations_from_world,
+    local_quats_from_world,
+    normalized,
+)
+from .torso import TWIST_ROLES, look_curve, rot_z, torso_world_rotations, twist_curve
+from .trajectory import (
+    AimTarget,
+    ArmSetup,
+    BodyCylinder,
+    HandTrajectory,
+    Phases,
+    body_vector,
+    guard_hand,
+    hand_trajectory,
+    phase_frames,
+    yaw_vectors,
+)
+
+UP = np.array([0.0, 0.0, 1.0])
+BACK = -FORWARD
+CLAVICLE_SHARE = 0.15  # the clavicle turns this share of the way toward the hand ...
+CLAVICLE_MAX = math.radians(12.0)  # ... but no more than this
+OFF_CLAVICLE_SHARE = 0.08
+HAND_TWIST_LIMIT = math.radians(90.0)  # forearm pronation/supination carried by the hand's roll
+GUARD_BRACE = 0.03  # m the guard hand pulls in toward the chest at the impact
+TORSO_SHARE_OF_SHOULDERS = 0.9  # torso radius as a share of half the shoulder width
+HAND_CLEARANCE = 0.06  # m kept between a hand's path and the torso
+IMPACT_TOLERANCE = 1e-3  # m: the hand reaches the planned impact point within this, or a warning says why
+LEG_ROLES = tuple(f"{p}_{s}" for s in ("l", "r") for p in ("thigh", "calf", "foot", "ball"))
+
+
+# --------------------------------------------------------------------------------------------------
+# the footwork hook
+
+
+@dataclass(frozen=True)
+class FootworkRequest:
+    """What the footwork needs: the plan, the timing and the pelvis as the upper body moves it (body frame)."""
+
+    rig: Rig  # the solve-frame rig
+    plan: Plan
+    phases: Phases
+    params: StrikeParams
+    pelvis_rotation: np.ndarray  # (F, 3, 3) pelvis world rotation in the body frame (its share of the twist)
+    pelvis_head: np.ndarray  # (F, 3) pelvis head in the body frame (with the stance crouch)
+
+
+@dataclass(frozen=True)
+class FootworkResult:
+    """What the footwork gives back.
+
+    ``body_transform`` (F, 4, 4) maps the body frame into the solve frame per frame (a turn about +Z
+    and a move on the ground: the lunge, the step back, the turn of the behind zone); it should reach
+    the plan's ``turn_yaw``/``displacement`` by the impact. ``leg_rotations`` are world rotations in the
+    solve frame for the leg roles (thigh/calf/foot/ball _l/_r); roles left out follow their parents.
+    ``pelvis_offset`` moves the pelvis head (and the upper body with it) on top of the request's
+    ``pelvis_head``, which already carries the stance crouch; the legs must be solved for that pelvis.
+    The upper body is planned after the footwork, so the hands stay exact whatever the body does.
+    """
+
+    body_transform: np.ndarray
+    leg_rotations: Mapping[str, np.ndarray]
+    pelvis_offset: np.ndarray | None = None  # (F, 3) solve frame: sway/drop added to the pelvis head
+    warnings: tuple[str, ...] = ()
+
+
+Footwork = Callable[[FootworkRequest], FootworkResult]
+
+
+def leg_limb(rig: Rig, side: str) -> Limb:
+    """The leg as a hinge limb: flexing the knee swings the foot backward."""
+    return limb_from_rig(rig, f"thigh_{side}", f"calf_{side}", f"foot_{side}", BACK)
+
+
+def hips_for(rig: Rig, pelvis_rotation: np.ndarray, pelvis_head: np.ndarray, side: str) -> np.ndarray:
+    """Thigh heads (F, 3) for a posed pelvis; a thigh not hanging below the pelvis keeps its rest place."""
+    if is_ancestor(rig, rig.index("pelvis"), rig.index(f"thigh_{side}")):
+        return hip_positions(rig, pelvis_rotation, pelvis_head, side)
+    return np.broadcast_to(rig.heads[rig.index(f"thigh_{side}")], pelvis_head.shape).copy()
+
+
+def planted_legs(
+    rig: Rig, pelvis_rotation: np.ndarray, pelvis_head: np.ndarray, feet: Mapping[str, np.ndarray] | None = None
+) -> dict[str, np.ndarray]:
+    """Leg world rotations that keep each foot where ``feet`` says (default: its rest place), flat.
+
+    Knee IK toward a pole in front of the knee along the foot; usable by a footwork module too.
+    """
+    out: dict[str, np.ndarray] = {}
+    frames = pelvis_head.shape[0]
+    for side in ("l", "r"):
+        limb = leg_limb(rig, side)
+        hip = hips_for(rig, pelvis_rotation, pelvis_head, side)
+        ankle = rig.heads[limb.end] if feet is None else feet[side]
+        ankle = np.broadcast_to(ankle, hip.shape)
+        toe = rig.tails[rig.index(f"ball_{side}")] - rig.heads[limb.end]
+        ahead = normalized(toe * [1.0, 1.0, 0.0], fallback=FORWARD)
+        pole = 0.5 * (hip + ankle) + ahead * limb.max_reach
+        leg = solve_limb(limb, hip, ankle, pole)
+        out[f"thigh_{side}"] = leg.upper_rotation
+        out[f"calf_{side}"] = leg.lower_rotation
+        foot_rest = rig.rest_rotations[limb.end]
+        out[f"foot_{side}"] = np.broadcast_to(foot_rest, (frames, 3, 3)).copy()
+    return out
+
+
+def planted_feet(request: FootworkRequest) -> FootworkResult:
+    """The default footwork: the feet stay planted where they stand and the body does not travel."""
+    frames = request.phases.frame_count
+    legs = planted_legs(request.rig, request.pelvis_rotation, request.pelvis_head)
+    return FootworkResult(body_transform=np.broadcast_to(np.eye(4), (frames, 4, 4)).copy(), leg_rotations=legs)
+
+
+# --------------------------------------------------------------------------------------------------
+# the result
+
+
+@dataclass(frozen=True)
+class KeyChannel:
+    """One keyed property for the Blender side: bone, data path, values per frame."""
+
+    bone: str
+    data_path: str  # "rotation_quaternion" (w, x, y, z) or "location"
+    values: np.ndarray  # (F, 4) or (F, 3)
+
+
+@dataclass(frozen=True)
+class Strike:
+    """A solved strike: keys for the animated bones plus world paths of the hand and the weapon socket.
+
+    The chain solver fills ``chain``, ``impact_frame``, ``head_speed``, ``miss_m`` and ``contact_point``
+    with ``dataclasses.replace``.
+    """
+
+    bone_names: tuple[str, ...]
+    local_quats: np.ndarray  # (F, B, 4) w-first, bone-local, hemisphere-continuous over frames
+    local_locations: np.ndarray  # (F, B, 3) armature units, in each bone's rest frame; 0 but root/pelvis
+    fps: float
+    frame_count: int
+    phases: dict[str, int]
+    plan: Plan
+    warnings: list[str]
+    hand_path: np.ndarray  # (F, 3) world: the striking hand's wrist (hand bone head)
+    socket_path: np.ndarray  # (F, 3) world: the weapon socket (or the grip in the hand)
+    socket_rotation: np.ndarray  # (F, 3, 3) world: columns are the socket's axes, +Y the handle
+    handle_tip: np.ndarray  # (F, 3) world: socket + handle_length along the socket's +Y
+    frame: SolveFrame | None = None
+    pose: Pose | None = None  # (F, all bones) in the solve frame, from forward kinematics of the keys
+    trajectory: HandTrajectory | None = None  # the planned hand, body frame
+    planned_hand: np.ndarray | None = None  # (F, 3) planned wrist in the solve frame
+    impact_hand_error: float = 0.0  # m between the reached and the planned wrist at the impact
+    strike_side: str = "r"
+    chain: object | None = None
+    impact_frame: int | None = None
+    head_speed: float | None = None
+    miss_m: float | None = None
+    contact_point: np.ndarray | None = field(default=None)
+
+    @property
+    def decision(self) -> str:
+        return self.plan.decision
+
+
+def strike_keys(strike: Strike) -> Iterator[KeyChannel]:
+    """The keyed channels: a rotation per animated bone, a location where a bone moves (root, pelvis)."""
+    for b, name in enumerate(strike.bone_names):
+        yield KeyChannel(name, "rotation_quaternion", strike.local_quats[:, b])
+        if strike.frame_count and np.any(strike.local_locations[:, b] != 0.0):
+            yield KeyChannel(name, "location", strike.local_locations[:, b])
+
+
+# --------------------------------------------------------------------------------------------------
+# validation
+
+
+def _check_inputs(rig: object, weapon: object, target: object, params: object, footwork: object) -> None:
+    if not isinstance(rig, Rig):
+        raise ValueError(f"rig must be a solvers.rig.Rig; got {type(rig).__name__}")
+    if not isinstance(weapon, Weapon):
+        raise ValueError(f"weapon must be a solvers.params.Weapon; got {type(weapon).__name__}")
+    if not isinstance(target, Target):
+        raise ValueError(f"target must be a solvers.params.Target; got {type(target).__name__}")
+    if not isinstance(params, StrikeParams):
+        raise ValueError(f"params must be a solvers.params.StrikeParams; got {type(params).__name__}")
+    if footwork is not None and not callable(footwork):
+        raise ValueError("footwork must be None or a callable taking a FootworkRequest")
+    weapon.__post_init__()
+    params.validate()
+
+
+_CHAINS = (
+    ("pelvis", "spine_01"),
+    ("spine_01", "neck"),
+    ("neck", "head"),
+    *(("spine_01", f"clavicle_{s}") for s in ("l", "r")),
+    *((f"clavicle_{s}", f"upperarm_{s}") for s in ("l", "r")),
+    *((f"upperarm_{s}", f"lowerarm_{s}") for s in ("l", "r")),
+    *((f"lowerarm_{s}", f"hand_{s}") for s in ("l", "r")),
+    *((f"thigh_{s}", f"calf_{s}") for s in ("l", "r")),
+    *((f"calf_{s}", f"foot_{s}") for s in ("l", "r")),
+    *((f"foot_{s}", f"ball_{s}") for s in ("l", "r")),
+)
+
+
+def check_rig(rig: Rig) -> None:
+    """The hierarchy the strike relies on: each pair (above, below) on one parent chain."""
+    for above, below in _CHAINS:
+        if not is_ancestor(rig, rig.index(above), rig.index(below)):
+            raise ValueError(
+                f"rig: {below} ('{rig.roles[below]}') must hang below {above} ('{rig.roles[above]}') in the hierarchy"
+            )
+    for role in ("spine_02", "spine_03"):
+        if rig.has_role(role) and not is_ancestor(rig, rig.index("pelvis"), rig.index(role)):
+            raise ValueError(f"rig: {role} ('{rig.roles[role]}') must hang below the pelvis")
+
+
+# --------------------------------------------------------------------------------------------------
+# posing helpers
+
+
+def _world_pass(
+    rig: Rig, frames: int, explicit: Mapping[int, np.ndarray], located: Mapping[int, np.ndarray]
+) -> tuple[np.ndarray, np.ndarray]:
+    """World rotations and heads (F, B, …): explicit bones as given, the others following their parents."""
+    rel_rot, _ = rig.parent_relative_rest()
+    world = np.empty((frames, rig.bone_count, 3, 3))
+    for i, p in enumerate(rig.parents):
+        if i in explicit:
+            world[:, i] = explicit[i]
+        elif p < 0:
+            world[:, i] = rig.rest_rotations[i]
+        else:
+            world[:, i] = world[:, p] @ rel_rot[i]
+    return world, heads_from_world(rig, world, located)
+
+
+def _handle_axis_local(rig: Rig, side: str) -> np.ndarray:
+    """The handle's direction in the hand bone's frame: the socket's +Y, or forward across the fist."""
+    hand_rest = rig.rest_rotations[rig.index(f"hand_{side}")]
+    if rig.has_role(f"weapon_{side}"):
+        return hand_rest.T @ rig.rest_rotations[rig.index(f"weapon_{side}")][:, 1]
+    y = hand_rest[:, 1]
+    ahead = normalized(FORWARD - (FORWARD @ y) * y, fallback=np.cross(y, UP))
+    return hand_rest.T @ ahead
+
+
+def _socket_local(rig: Rig, side: str) -> tuple[np.ndarray, np.ndarray]:
+    """A grip frame in the hand's frame when the rig has no socket: offset and rotation (+Y = handle)."""
+    hand = rig.index(f"hand_{side}")
+    h = _handle_axis_local(rig, side)
+    y = np.array([0.0, 1.0, 0.0])
+    z = normalized(y - (y @ h) * h)
+    rot = np.stack([np.cross(h, z), h, z], axis=-1)
+    return np.array([0.0, 0.5 * rig.lengths[hand], 0.0]), rot
+
+
+def _planar_transform(yaw_deg: float, displacement: np.ndarray, centre: np.ndarray) -> np.ndarray:
+    """4×4: turn about +Z through the fighter's centre by ``yaw_deg`` and move on the ground."""
+    m = np.eye(4)
+    r = rot_z(np.array(math.radians(yaw_deg)))
+    c = np.array([centre[0], centre[1], 0.0])
+    m[:3, :3] = r
+    m[:3, 3] = c - r @ c + np.array([displacement[0], displacement[1], 0.0])
+    return m
+
+
+def _empty(frame: SolveFrame, the_plan: Plan, params: StrikeParams, warnings: list[str]) -> Strike:
+    zero = np.zeros((0, 3))
+    return Strike(
+        bone_names=(),
+        local_quats=np.zeros((0, 0, 4)),
+        local_locations=np.zeros((0, 0, 3)),
+        fps=float(params.fps),
+        frame_count=0,
+        phases={},
+        plan=the_plan,
+        warnings=warnings,
+        hand_path=zero,
+        socket_path=zero,
+        socket_rotation=np.zeros((0, 3, 3)),
+        handle_tip=zero,
+        frame=frame,
+        strike_side=params.strike_side,
+    )
+
+
+# --------------------------------------------------------------------------------------------------
+# the pipeline
+
+
+def plan_strike(
+    rig: Rig,
+    weapon: Weapon,
+    target: Target,
+    world_matrix: np.ndarray,
+    params: StrikeParams | None = None,
+    footwork: Footwork | None = None,
+) -> Strike:
+    """Solve one strike of ``rig`` (armature space, as Blender stores it) at ``target`` (world).
+
+    ``footwork`` provides root motion and legs for the plan (see :class:`FootworkRequest`); without it
+    the feet stay planted and a planned lunge, step back or turn is reported in ``warnings`` instead.
+    An out-of-reach target gives a Strike with no frames and the reason in ``plan.reason``.
+    """
+    params = StrikeParams() if params is None else params
+    _check_inputs(rig, weapon, target, params, footwork)
+    frame = SolveFrame.from_armature(world_matrix, rig)
+    srig = frame.rig
+    check_rig(srig)
+    side = params.strike_side
+    off = "l" if side == "r" else "r"
+    arm = limb_from_rig(srig, f"upperarm_{side}", f"lowerarm_{side}", f"hand_{side}", FORWARD)
+    off_arm = limb_from_rig(srig, f"upperarm_{off}", f"lowerarm_{off}", f"hand_{off}", FORWARD)
+    legs = {s: leg_limb(srig, s) for s in ("l", "r")}
+    del legs  # measured here so a broken leg fails before anything is computed
+
+    base = frame.to_solve(np.asarray(target.position, float))
+    the_plan = plan(srig, weapon, base, target.half_height, target.radius, params)
+    warnings: list[str] = []
+    if the_plan.decision == "out_of_reach":
+        return _empty(frame, the_plan, params, [the_plan.reason])
+
+    phases = phase_frames(params)
+    frames = phases.frame_count
+    centre = the_plan.centre
+    if footwork is None:
+        if the_plan.decision in ("lunge", "step_back"):
+            warnings.append(
+                f"plan says {the_plan.decision} by {np.linalg.norm(the_plan.displacement):.2f} m but no footwork "
+                "was given: the feet stay planted and the blow is aimed from where the fighter stands"
+            )
+        if the_plan.turn_yaw != 0.0:
+            warnings.append(
+                f"target is behind ({the_plan.angle:.0f} deg): no footwork to turn the body, the torso turns "
+                "as far as twist_limit allows"
+            )
+        planned_body = np.eye(4)
+    else:
+        planned_body = _planar_transform(the_plan.turn_yaw, the_plan.displacement, centre)
+    planned_aim = (base - planned_body[:3, 3]) @ planned_body[:3, :3]
+    strike_angle = signed_angle(FORWARD, planned_aim[:2] - centre)
+
+    # torso (formula 3.5) and the stance crouch, in the body frame
+    twist = twist_curve(strike_angle, phases, params)
+    look = look_curve(strike_angle, phases, params)
+    torso = torso_world_rotations(srig, twist, look, params)
+    pelvis = srig.index("pelvis")
+    pelvis_head = np.broadcast_to(srig.heads[pelvis] - UP * params.crouch * leg_length(srig), (frames, 3)).copy()
+    explicit = {srig.index(role): rot for role, rot in torso.items()}
+
+    # the footwork: the body's travel, the pelvis's sway and the legs (solve frame)
+    request = FootworkRequest(
+        rig=srig,
+        plan=the_plan,
+        phases=phases,
+        params=params,
+        pelvis_rotation=explicit[pelvis].copy(),
+        pelvis_head=pelvis_head.copy(),
+    )
+    result = (footwork or planted_feet)(request)
+    warnings.extend(result.warnings)
+    body_tf = np.asarray(result.body_transform, float)
+    if body_tf.shape != (frames, 4, 4) or not np.all(np.isfinite(body_tf)):
+        raise ValueError(f"footwork: body_transform must be finite with shape ({frames}, 4, 4); got {body_tf.shape}")
+    rb, tb = body_tf[:, :3, :3], body_tf[:, :3, 3]
+    if result.pelvis_offset is not None:
+        offset = np.asarray(result.pelvis_offset, float)
+        if offset.shape != (frames, 3) or not np.all(np.isfinite(offset)):
+            raise ValueError(f"footwork: pelvis_offset must be finite with shape ({frames}, 3); got {offset.shape}")
+        pelvis_head = pelvis_head + np.einsum("fji,fj->fi", rb, offset)  # into the body frame
+    drift = float(np.linalg.norm(body_tf[phases.impact, :3, 3] - planned_body[:3, 3]))
+    if drift > 0.05:
+        warnings.append(f"footwork ends {drift:.2f} m from the planned body position at the impact")
+    impact_tf = body_tf[phases.impact]
+    aim_base = (base - impact_tf[:3, 3]) @ impact_tf[:3, :3]  # the target as the body sees it at the impact
+    located = {pelvis: pelvis_head}
+    world, heads = _world_pass(srig, frames, explicit, located)
+
+    # the striking hand's plan
+    upper, clav = srig.index(f"upperarm_{side}"), srig.index(f"clavicle_{side}")
+    grip = grip_offset(srig, side)
+    arm_setup = ArmSetup(
+        length=arm.max_reach,
+        min_reach=arm.reach_at(math.radians(100.0)),
+        max_reach=min(ARM_USE * arm_reach(srig, side) - grip, arm.reach_at(MIN_ARM_FLEXION)),
+        limit_min=arm.reach_at(MAX_FLEXION),
+        limit_max=arm.reach_at(MIN_ARM_FLEXION),
+        weapon_reach=grip + weapon.length,
+        handle_axis_local=_handle_axis_local(srig, side),
+    )
+    shoulders = srig.heads[[srig.index("upperarm_l"), srig.index("upperarm_r")]]
+    torso_radius = TORSO_SHARE_OF_SHOULDERS * 0.5 * float(np.linalg.norm((shoulders[0] - shoulders[1])[:2]))
+    body = BodyCylinder(
+        centre=centre,
+        radius=torso_radius + HAND_CLEARANCE,
+        z_range=(float(pelvis_head[0, 2]), float(heads[0, upper, 2])),
+    )
+    aim = AimTarget(base=aim_base, half_height=target.half_height, radius=target.radius)
+    traj = hand_trajectory(params, phases, heads[:, upper], arm_setup, aim, body, chest_yaw=twist)
+    if traj.shortfall > 1e-6:
+        warnings.append(f"even at full reach the head stops {traj.shortfall:.3f} m short of the aimed point")
+
+    # clavicles follow their hands a little; the guard hand rides on the chest
+    chest = max(srig.index(r) for r in TWIST_ROLES if srig.has_role(r))
+    off_clav, off_upper = srig.index(f"clavicle_{off}"), srig.index(f"upperarm_{off}")
+    guard_rest = guard_hand(srig.heads[off_upper], off_arm.max_reach, off)
+    brace = np.sin(np.pi * np.clip(np.arange(frames) / max(phases.impact, 1), 0.0, 1.0)) ** 2
+    chest_turn = world[:, chest] @ srig.rest_rotations[chest].T
+    guard = heads[:, chest] + np.einsum("fij,j->fi", chest_turn, guard_rest - srig.heads[chest])
+    guard = guard + GUARD_BRACE * brace[:, None] * yaw_vectors(BACK, twist)
+    follows = ((clav, upper, traj.positions, CLAVICLE_SHARE), (off_clav, off_upper, guard, OFF_CLAVICLE_SHARE))
+    for c, u, goal, share in follows:
+        explicit[c] = rotate_toward(world[:, c], heads[:, u] - heads[:, c], goal - heads[:, c], share, CLAVICLE_MAX)
+    world, heads = _world_pass(srig, frames, explicit, located)
+
+    # the arms: two-bone IK, hinge elbows, wrists within their cone
+    strike_arm = solve_limb(arm, heads[:, upper], traj.positions, traj.poles, min_flexion=MIN_ARM_FLEXION)
+    explicit[arm.upper] = strike_arm.upper_rotation
+    explicit[arm.lower] = strike_arm.lower_rotation
+    explicit[arm.end] = end_rotation(
+        arm, strike_arm.lower_rotation, traj.rotations, math.radians(params.wrist_cone), HAND_TWIST_LIMIT
+    )
+    off_pole_dir = yaw_vectors(normalized(body_vector((0.5, 0.4, -0.8), off)), twist)
+    off_pole = 0.5 * (heads[:, off_upper] + guard) + 0.5 * off_arm.max_reach * off_pole_dir
+    guard_arm = solve_limb(off_arm, heads[:, off_upper], guard, off_pole)
+    explicit[off_arm.upper] = guard_arm.upper_rotation
+    explicit[off_arm.lower] = guard_arm.lower_rotation
+    explicit[off_arm.end] = guard_arm.lower_rotation @ off_arm.end_relative
+    world, heads = _world_pass(srig, frames, explicit, located)
+
+    # everything into the solve frame: the body transform carries the upper body, the legs are given
+    solve_explicit = {i: rb @ rot for i, rot in explicit.items()}
+    solve_located = {pelvis: np.einsum("fij,fj->fi", rb, heads[:, pelvis]) + tb}
+    if srig.has_role("root"):
+        root = srig.index("root")
+        solve_explicit[root] = rb @ srig.rest_rotations[root]
+        solve_located[root] = rb @ srig.heads[root] + tb
+    for role, rot in result.leg_rotations.items():
+        if role not in LEG_ROLES:
+            raise ValueError(f"footwork: leg_rotations has role '{role}'; allowed: {', '.join(LEG_ROLES)}")
+        rot = np.asarray(rot, float)
+        if rot.shape != (frames, 3, 3) or not np.all(np.isfinite(rot)):
+            raise ValueError(f"footwork: leg_rotations['{role}'] must be finite with shape ({frames}, 3, 3)")
+        solve_explicit[srig.index(role)] = rot
+    world_s, heads_s = _world_pass(srig, frames, solve_explicit, solve_located)
+
+    quats = local_quats_from_world(srig, world_s)
+    locations = np.zeros((frames, srig.bone_count, 3))
+    all_locations = local_locations_from_world(srig, world_s, heads_s)
+    for i in solve_located:
+        locations[:, i] = all_locations[:, i]
+    pose = forward_kinematics(srig, quats, locations)
+
+    animated = sorted({srig.index(role) for role in srig.roles if not role.startswith("weapon_")} | set(solve_explicit))
+    names = tuple(srig.names[i] for i in animated)
+    local_quats = continuous_hemisphere(quats[:, animated])
+    local_locations = frame.location_keys(locations[:, animated])
+
+    # world outputs
+    hand = srig.index(f"hand_{side}")
+    if srig.has_role(f"weapon_{side}"):
+        sock = srig.index(f"weapon_{side}")
+        socket_s, socket_rot_s = pose.heads[:, sock], pose.rotations[:, sock]
+    else:
+        offset, rot_local = _socket_local(srig, side)
+        socket_s = pose.heads[:, hand] + pose.rotations[:, hand] @ offset
+        socket_rot_s = pose.rotations[:, hand] @ rot_local
+    planned_hand = np.einsum("fij,fj->fi", rb, traj.positions) + tb
+    impact_error = float(np.linalg.norm(pose.heads[phases.impact, hand] - planned_hand[phases.impact]))
+    if impact_error > IMPACT_TOLERANCE:
+        warnings.append(f"the hand misses its planned impact point by {impact_error * 1000:.1f} mm (out of reach)")
+    socket_w = frame.to_world(socket_s)
+    socket_rot_w = frame.rotations_to_world(socket_rot_s)
+    return Strike(
+        bone_names=names,
+        local_quats=local_quats,
+        local_locations=local_locations,
+        fps=float(params.fps),
+        frame_count=frames,
+        phases=phases.as_dict(),
+        plan=the_plan,
+        warnings=warnings,
+        hand_path=frame.to_world(pose.heads[:, hand]),
+        socket_path=socket_w,
+        socket_rotation=socket_rot_w,
+        handle_tip=socket_w + weapon.handle_length * socket_rot_w[:, :, 1],
+        frame=frame,
+        pose=pose,
+        trajectory=traj,
+        planned_hand=planned_hand,
+        impact_hand_error=impact_error,
+        strike_side=side,
+    )
