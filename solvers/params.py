@@ -223,13 +223,23 @@ class StrikeParams:
         None, "s", 0.4, 12.0, "if set, the four phase times are shares of this total", optional=True
     )
     swing_angle: float | None = _spec(
-        None, "deg", -75.0, 75.0, "alpha of formula 3.3: C sits s*tan(alpha)/2 off AB; None: the blow type's", optional=True
+        None,
+        "deg",
+        -75.0,
+        75.0,
+        "alpha of formula 3.3: C sits s*tan(alpha)/2 off AB (None: per blow type)",
+        optional=True,
     )
     windup_deviation: float = _spec(0.45, "m", 0.0, 1.5, "i of formula 3.1: the hand's wind-up deviation")
     windup_scale: float = _spec(1.0, "-", 0.0, 2.0, "r of formula 3.1: the size coefficient of the deviation")
     quality: float = _spec(1.0, "-", 0.0, 1.0, "q of formula 3.1: quality of execution")
     height_coef: float | None = _spec(
-        None, "-", -2.0, 2.0, "k of formula 3.2: aim h*k/2 above the capsule centre; None: the blow type's", optional=True
+        None,
+        "-",
+        -2.0,
+        2.0,
+        "k of formula 3.2: aim h*k/2 above the capsule centre (None: per blow type)",
+        optional=True,
     )
     elbow_pole_offset: float = _spec(0.0, "deg", -90.0, 90.0, "turns the elbow about the shoulder-hand line")
     wrist_cone: float = _spec(50.0, "deg", 0.0, 90.0, "how far the hand may bend off the forearm")

@@ -1,4 +1,4 @@
-"""Quality metrics for strikes: pose sanity (``pose``) and, when present, the chain's (``chain``)."""
+"""Quality metrics for strikes: pose sanity (``pose``) and, when present, the chain's and the feet's."""
 
 from __future__ import annotations
 
@@ -49,14 +49,15 @@ __all__ = [
     "spine_twist",
 ]
 
-# The chain metrics live beside this file when that module is there; re-export its public names.
-if importlib.util.find_spec(f"{__name__}.chain") is not None:
-    _chain = importlib.import_module(f"{__name__}.chain")
-    _names = getattr(_chain, "__all__", None) or [
-        n
-        for n, v in vars(_chain).items()
-        if not n.startswith("_") and getattr(v, "__module__", None) == _chain.__name__
+# Other engineers' metrics live beside this file (the chain's, the feet's) when those modules are
+# there; re-export their public names so ``solvers.quality`` is the one place to import metrics from.
+for _module in ("chain", "feet"):
+    if importlib.util.find_spec(f"{__name__}.{_module}") is None:
+        continue
+    _mod = importlib.import_module(f"{__name__}.{_module}")
+    _names = getattr(_mod, "__all__", None) or [
+        n for n, v in vars(_mod).items() if not n.startswith("_") and getattr(v, "__module__", None) == _mod.__name__
     ]
     for _n in _names:
-        globals()[_n] = getattr(_chain, _n)
-    __all__ += list(_names)
+        globals()[_n] = getattr(_mod, _n)
+    __all__ += [n for n in _names if n not in __all__]
