@@ -93,13 +93,6 @@ def _dot(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return out
 
 
-def _dot_into(a: np.ndarray, b: np.ndarray, prod: np.ndarray, out: np.ndarray) -> None:
-    """``_dot`` into preallocated buffers (the hot loop)."""
-    np.multiply(a, b, out=prod)
-    np.add(prod[..., 0], prod[..., 1], out=out)
-    out += prod[..., 2]
-
-
 def _seq_sum(a: np.ndarray, axis: int) -> np.ndarray:
     """Sum along ``axis`` strictly in index order (np.sum may switch to pairwise order depending on the
     array's shape, which would make a character's result depend on the batch)."""
@@ -799,28 +792,44 @@ def simulate_chain(
     if track is not None:
         rr = track.radius[None, None, :] + radii[1:, None, None]  # (N, 1, K)
 
+    # local names for the hot loop (saves the attribute look-ups on every call)
+    copyto, multiply, add, subtract, sqrt, maximum, cumsum = (
+        np.copyto,
+        np.multiply,
+        np.add,
+        np.subtract,
+        np.sqrt,
+        np.maximum,
+        np.cumsum,
+    )
+    sq0, sq1, sq2 = sq[..., 0], sq[..., 1], sq[..., 2]
+    sqa0, sqa1, sqa2 = sq_a[..., 0], sq_a[..., 1], sq_a[..., 2]
     for f in range(f_total - 1):
         out_f = f + 1 - settle
         for s in range(substeps):
-            np.copyto(xp, x)
+            copyto(xp, x)
             if damp != 1.0:
                 dx *= damp  # exact exponential damping of h v
             dx += gh2
             x += dx  # predict
             x_anchor[...] = sub[f * substeps + s]
             # one zero-compliance XPBD iteration, solved directly: (J W J^T) lambda = -C
-            np.subtract(x_dyn, x_tail, out=d)
-            _dot_into(d, d, sq, ln)
-            np.sqrt(ln, out=ln)
-            np.subtract(seg, ln, out=rhs_t)
-            np.maximum(ln, _TINY, out=ln)
+            subtract(x_dyn, x_tail, out=d)
+            multiply(d, d, out=sq)  # |d|^2 as (p0 + p1) + p2, like _dot
+            add(sq0, sq1, out=ln)
+            ln += sq2
+            sqrt(ln, out=ln)
+            subtract(seg, ln, out=rhs_t)
+            maximum(ln, _TINY, out=ln)
             d /= ln3
-            _dot_into(d_a, d_b, sq_a, off_t)
+            multiply(d_a, d_b, out=sq_a)
+            add(sqa0, sqa1, out=off_t)
+            off_t += sqa2
             off_t *= neg_wmid
             if _dptsv(diag, off_flat, rhs_flat, overwrite_b=1)[3] != 0:
                 _solve_blocks(diag, off, rhs, n)  # a degenerate block: solve them one by one
-            np.multiply(d, lam3, out=g_j)
-            np.subtract(g_j, g_next, out=corr)  # x_i += w_i (lambda_{i-1} n_{i-1} - lambda_i n_i)
+            multiply(d, lam3, out=g_j)
+            subtract(g_j, g_next, out=corr)  # x_i += w_i (lambda_{i-1} n_{i-1} - lambda_i n_i)
             corr *= w_col
             x_dyn += corr
             # ground: push-out with Coulomb friction
@@ -844,23 +853,25 @@ def simulate_chain(
                         _record_contact(cpen, nrm, dd, tt, x, xp, inv_h, track, f, fps, out_f, contact_out)
                     x_dyn += _seq_sum(np.where(cpen > 0.0, cpen, 0.0)[..., None] * nrm, axis=2)
             # exact inextensibility (inlined _project_lengths: this loop is the hot path)
-            np.subtract(x_dyn, x_tail, out=d)
-            _dot_into(d, d, sq, ln)
-            np.sqrt(ln, out=ln)
+            subtract(x_dyn, x_tail, out=d)
+            multiply(d, d, out=sq)
+            add(sq0, sq1, out=ln)
+            ln += sq2
+            sqrt(ln, out=ln)
             if ln.min() > _TINY:
                 d /= ln3
                 if loop_sum:
                     for j in range(1, n):
                         d[j] += d[j - 1]
                 else:
-                    np.cumsum(d, axis=0, out=d)
+                    cumsum(d, axis=0, out=d)
                 d *= seg
-                np.add(d, x_anchor_row, out=x_dyn)
+                add(d, x_anchor_row, out=x_dyn)
             else:
                 _project_lengths(x, seg, xp, d, ln)
             if x_z.min() < floor_max:
                 _ground_project(x, seg, floor_col)
-            np.subtract(x, xp, out=dx)
+            subtract(x, xp, out=dx)
         if out_f >= 0:
             if track is not None or x[-1, :, 2].min() < floor_head:
                 cap_now = track.at(f, 1.0) if track is not None else None
