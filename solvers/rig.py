@@ -140,13 +140,19 @@ class Rig:
         return role in self.roles
 
     def parent_relative_rest(self) -> tuple[np.ndarray, np.ndarray]:
-        """Each bone's rest rotation and head offset relative to its parent's rest frame."""
+        """Each bone's rest rotation and head offset relative to its parent's rest frame (cached, read-only)."""
+        cached = self.__dict__.get("_parent_relative")
+        if cached is not None:
+            return cached
         rot = self.rest_rotations.copy()
         off = self.heads.copy()
         for i, p in enumerate(self.parents):
             if p >= 0:
                 rot[i] = self.rest_rotations[p].T @ self.rest_rotations[i]
                 off[i] = self.rest_rotations[p].T @ (self.heads[i] - self.heads[p])
+        rot.flags.writeable = False
+        off.flags.writeable = False
+        object.__setattr__(self, "_parent_relative", (rot, off))  # the rig is frozen: computed once
         return rot, off
 
 

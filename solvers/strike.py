@@ -352,8 +352,8 @@ def plan_strike(
     off = "l" if side == "r" else "r"
     arm = limb_from_rig(srig, f"upperarm_{side}", f"lowerarm_{side}", f"hand_{side}", FORWARD)
     off_arm = limb_from_rig(srig, f"upperarm_{off}", f"lowerarm_{off}", f"hand_{off}", FORWARD)
-    legs = {s: leg_limb(srig, s) for s in ("l", "r")}
-    del legs  # measured here so a broken leg fails before anything is computed
+    for leg_side in ("l", "r"):  # measured here so a broken leg fails before anything is computed
+        leg_limb(srig, leg_side)
 
     base = frame.to_solve(np.asarray(target.position, float))
     the_plan = plan(srig, weapon, base, target.half_height, target.radius, params)

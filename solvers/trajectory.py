@@ -370,6 +370,28 @@ def sweep_angle(tau: np.ndarray, rate: float, total: float) -> np.ndarray:
     return total * (1.0 - (1.0 - t) ** (rate / total))
 
 
+def _integrate_sweep(start: np.ndarray, axes: np.ndarray, steps: np.ndarray) -> np.ndarray:
+    """Directions (N, 3) from ``start`` turned step by step about ``axes`` (the mean of each step's two,
+    made ⟂ to the current direction). Plain floats: 64 steps on 3-vectors, numpy's call cost would dominate."""
+    ux, uy, uz = (float(v) for v in start)
+    out = [(ux, uy, uz)]
+    ax_list = axes.tolist()
+    for k, step in enumerate(steps.tolist(), start=1):
+        (ax0, ay0, az0), (ax1, ay1, az1) = ax_list[k - 1], ax_list[k]
+        ax, ay, az = 0.5 * (ax0 + ax1), 0.5 * (ay0 + ay1), 0.5 * (az0 + az1)
+        d = ax * ux + ay * uy + az * uz
+        ax, ay, az = ax - d * ux, ay - d * uy, az - d * uz
+        n = math.sqrt(ax * ax + ay * ay + az * az) or 1e-12
+        ax, ay, az = ax / n, ay / n, az / n
+        c, s = math.cos(step), math.sin(step)
+        cx, cy, cz = ay * uz - az * uy, az * ux - ax * uz, ax * uy - ay * ux  # axis × u (u ⟂ axis)
+        ux, uy, uz = ux * c + cx * s, uy * c + cy * s, uz * c + cz * s
+        n = math.sqrt(ux * ux + uy * uy + uz * uz)
+        ux, uy, uz = ux / n, uy / n, uz / n
+        out.append((ux, uy, uz))
+    return np.array(out)
+
+
 def _rodrigues(axis: np.ndarray, angle: np.ndarray, v: np.ndarray) -> np.ndarray:
     c = np.cos(angle)[..., None]
     s = np.sin(angle)[..., None]
@@ -482,14 +504,7 @@ def _phase_function(
     x = np.clip(grid / AXIS_BLEND, 0.0, 1.0)
     blend = (x * x * (3 - 2 * x))[:, None]
     axes = normalized((1.0 - blend) * axis0 + blend * normal, fallback=normal)
-    dirs = np.empty((SWEEP_SAMPLES, 3))
-    dirs[0] = rhat
-    for k in range(1, SWEEP_SAMPLES):
-        u = dirs[k - 1]
-        ax = 0.5 * (axes[k - 1] + axes[k])
-        ax = ax - (ax @ u) * u
-        ax = ax / max(float(np.linalg.norm(ax)), 1e-12)
-        dirs[k] = normalized(_rodrigues(ax, np.array(grid[k] - grid[k - 1]), u))
+    dirs = _integrate_sweep(rhat, axes, np.diff(grid))
     direction_at = CubicSpline(grid, dirs)
     # linear slowing would cover half of w·T; less if that carries the hand round past the chest's side
     ends = pivot + r_d * dirs

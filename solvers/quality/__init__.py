@@ -58,6 +58,7 @@ for _module in ("chain", "feet"):
     _names = getattr(_mod, "__all__", None) or [
         n for n, v in vars(_mod).items() if not n.startswith("_") and getattr(v, "__module__", None) == _mod.__name__
     ]
+    _names = [n for n in _names if n not in __all__]  # pose's names win a clash (feet has its own knee_angles)
     for _n in _names:
         globals()[_n] = getattr(_mod, _n)
-    __all__ += [n for n in _names if n not in __all__]
+    __all__ += _names
