@@ -372,13 +372,16 @@ def plan_strike(
             )
         if the_plan.turn_yaw != 0.0:
             warnings.append(
-                f"target is behind ({the_plan.angle:.0f} deg): no footwork to turn the body, the torso turns "
-                "as far as twist_limit allows"
+                f"target is behind ({the_plan.angle:.0f} deg) and no footwork turns the body: the blow is "
+                "struck as if the target were in front, where the body faces"
             )
         planned_body = np.eye(4)
+        # the plan's turn still sets where the blow goes (the body would face the target after it)
+        aim_body = _planar_transform(the_plan.turn_yaw, np.zeros(2), centre)
     else:
         planned_body = _planar_transform(the_plan.turn_yaw, the_plan.displacement, centre)
-    planned_aim = (base - planned_body[:3, 3]) @ planned_body[:3, :3]
+        aim_body = planned_body
+    planned_aim = (base - aim_body[:3, 3]) @ aim_body[:3, :3]
     strike_angle = signed_angle(FORWARD, planned_aim[:2] - centre)
 
     # torso (formula 3.5) and the stance crouch, in the body frame
@@ -412,7 +415,7 @@ def plan_strike(
     drift = float(np.linalg.norm(body_tf[phases.impact, :3, 3] - planned_body[:3, 3]))
     if drift > 0.05:
         warnings.append(f"footwork ends {drift:.2f} m from the planned body position at the impact")
-    impact_tf = body_tf[phases.impact]
+    impact_tf = body_tf[phases.impact] if footwork is not None else aim_body
     aim_base = (base - impact_tf[:3, 3]) @ impact_tf[:3, :3]  # the target as the body sees it at the impact
     located = {pelvis: pelvis_head}
     world, heads = _world_pass(srig, frames, explicit, located)

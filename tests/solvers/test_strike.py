@@ -250,6 +250,14 @@ def test_without_footwork_a_lunge_is_reported_not_animated() -> None:
     assert np.all(s.local_locations[:, root] == 0.0)
 
 
+def test_without_footwork_a_target_behind_is_struck_as_if_in_front() -> None:
+    s = plan_strike(FIGHTER, WEAPON, target_toward(150.0, 1.4), np.eye(4))
+    assert s.plan.zone == "behind" and s.plan.turn_yaw == pytest.approx(150.0)
+    assert any("as if the target were in front" in w for w in s.warnings)
+    hand = s.pose.heads[s.phases["impact"], FIGHTER.index("hand_r")]
+    assert hand[1] < -0.2  # the blow goes forward, not back over the shoulder
+
+
 def _gliding_footwork(request: FootworkRequest) -> FootworkResult:
     """A test footwork: the body glides to the plan's displacement and turn by the impact, feet planted
     under the moving pelvis (enough to check the hook's contract)."""
@@ -510,3 +518,40 @@ def test_generated_cases_are_finite_and_within_every_limit(
     assert pose_violations(rig, s.pose, params.twist_limit, located_indices(rig)) == []
     if not any("short" in w or "misses" in w for w in s.warnings):
         assert s.impact_hand_error < 1e-3
+
+
+@settings(max_examples=40, deadline=None)
+@given(
+    sx=st.floats(0.5, 2.0),
+    sy=st.floats(0.5, 2.0),
+    sz=st.floats(0.5, 2.0),
+    bad=st.sampled_from(["scale", "nan_matrix", "nan_rig", "mirror", "zero_segment"]),
+)
+def test_generated_invalid_inputs_raise_value_error(sx: float, sy: float, sz: float, bad: str) -> None:
+    target = Target(position=(0.0, -1.6, 0.0))
+    m = np.eye(4)
+    rig = FIGHTER
+    if bad == "scale":
+        if max(sx, sy, sz) - min(sx, sy, sz) < 1e-3:
+            return
+        m = np.diag([sx, sy, sz, 1.0])
+        match = "uniform scale"
+    elif bad == "nan_matrix":
+        m[1, 2] = np.nan
+        match = "world_matrix must be finite"
+    elif bad == "mirror":
+        m = np.diag([-sx, sx, sx, 1.0])
+        match = "mirror"
+    elif bad == "nan_rig":
+        heads = FIGHTER.heads.copy()
+        heads[int(sx * 10) % FIGHTER.bone_count, 0] = np.inf
+        with pytest.raises(ValueError, match="rig.heads must be finite"):
+            Rig(FIGHTER.names, FIGHTER.parents, heads, FIGHTER.tails, FIGHTER.rest_rotations, FIGHTER.roles)
+        return
+    else:
+        heads = FIGHTER.heads.copy()
+        heads[FIGHTER.index("hand_r")] = heads[FIGHTER.index("lowerarm_r")]
+        rig = Rig(FIGHTER.names, FIGHTER.parents, heads, FIGHTER.tails, FIGHTER.rest_rotations, FIGHTER.roles)
+        match = "coincide"
+    with pytest.raises(ValueError, match=match):
+        plan_strike(rig, WEAPON, target, m)
