@@ -83,8 +83,10 @@ def _build_body(collection, prefix: str, armature: bpy.types.Object, height: flo
     return obj
 
 
-def _build_flail(context, collection, prefix: str, armature: bpy.types.Object, size: Weapon) -> list:
-    socket = armature.data.bones["weapon_r"]
+def _build_flail(
+    context, collection, prefix: str, armature: bpy.types.Object, size: Weapon, socket_name: str = "weapon_r"
+) -> list:
+    socket = armature.data.bones[socket_name]
     world = armature.matrix_world
     socket_rot = np.array(socket.matrix_local.to_3x3())
     layout = meshes.flail_rest_layout(
@@ -95,7 +97,7 @@ def _build_flail(context, collection, prefix: str, armature: bpy.types.Object, s
     handle = _new_object(collection, f"{prefix}_Handle", _mesh(f"{prefix}_Handle", handle_mesh), "handle")
     handle.parent = armature
     handle.parent_type = "BONE"
-    handle.parent_bone = "weapon_r"
+    handle.parent_bone = socket_name
     context.view_layer.update()
     handle.matrix_world = world @ Matrix.Translation(layout.handle_base) @ Matrix(socket_rot.tolist()).to_4x4()
 
@@ -149,3 +151,20 @@ def build_fighter(context, height: float = 1.8, size: Weapon | None = None) -> d
     flail = _build_flail(context, collection, prefix, armature, size)
     target = _build_target(collection, prefix, cursor + Vector((0.0, -TARGET_DISTANCE, 0.0)))
     return {"collection": collection, "armature": armature, "body": body, "flail": flail, "target": target}
+
+
+def build_flail_for(context, armature: bpy.types.Object, size: Weapon, socket_name: str | None = None) -> dict:
+    """Give any armature a flail at its weapon socket (or at its hand, where it has no socket), tagged
+    like the built-in fighter's; returns its parts by role."""
+    bones = armature.data.bones
+    socket_name = socket_name or next((n for n in ("weapon_r", "hand_r") if n in bones), None)
+    if socket_name is None:
+        raise ValueError(f"'{armature.name}' has no bone to hold a flail (weapon_r or hand_r)")
+    collection = bpy.data.collections.new(f"{armature.name}_Flail")
+    context.scene.collection.children.link(collection)
+    objects = _build_flail(context, collection, collection.name, armature, size, socket_name)
+    return {
+        "handle": [o for o in objects if o[ROLE] == "handle"],
+        "link": [o for o in objects if o[ROLE] == "link"],
+        "head": [o for o in objects if o[ROLE] == "head"],
+    }

@@ -68,8 +68,9 @@ def action_fcurves(action, id_owner=None) -> list:
     if not LAYERED_ACTIONS:
         return list(action.fcurves)
     slot = None
-    if id_owner is not None and id_owner.animation_data is not None:
-        slot = id_owner.animation_data.action_slot
+    animation = id_owner.animation_data if id_owner is not None else None
+    if animation is not None and animation.action == action:
+        slot = animation.action_slot
     curves = []
     for layer in action.layers:
         for strip in layer.strips:

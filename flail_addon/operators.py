@@ -1,4 +1,4 @@
-"""Operators: add the built-in fighter (the bake operators join in later issues)."""
+"""Operators: add the built-in fighter, check a rig's bone map, bake and clear strikes."""
 
 from __future__ import annotations
 
@@ -6,8 +6,11 @@ import bpy
 from bpy.props import FloatProperty, IntProperty
 
 from ..solvers.params import Weapon
+from ..solvers.rig import ALL_ROLES
+from .bake import bake_strike, check_armature, clear_strike
 from .fighter import build_fighter
 from .properties import set_weapon
+from .scene_io import SceneError, guess_roles, missing_roles
 
 
 class FLAIL_OT_add_fighter(bpy.types.Operator):
@@ -52,11 +55,111 @@ class FLAIL_OT_add_fighter(bpy.types.Operator):
         return {"FINISHED"}
 
 
+def _active_armature(context):
+    obj = context.active_object
+    return obj if obj is not None and obj.type == "ARMATURE" else None
+
+
+class FLAIL_OT_bake_strike(bpy.types.Operator):
+    """Solve a strike at the target and key it into a new action (the previous action is kept)"""
+
+    bl_idname = "flail.bake_strike"
+    bl_label = "Bake Strike"
+    bl_options = {"REGISTER", "UNDO"}
+
+    def execute(self, context):
+        armature = _active_armature(context)
+        wm = context.window_manager
+        wm.progress_begin(0, 3)
+        try:
+            wm.progress_update(1)
+            result = bake_strike(context, armature)
+            wm.progress_update(3)
+        except SceneError as error:
+            self.report({"ERROR"}, str(error))
+            return {"CANCELLED"}
+        finally:
+            wm.progress_end()
+        strike = result.strike
+        for warning in strike.warnings:
+            self.report({"WARNING"}, warning)
+        impact = result.frame_start + strike.phases["impact"]
+        self.report({"INFO"}, f"Baked {result.action.name}: {strike.plan.decision}, impact at frame {impact}")
+        return {"FINISHED"}
+
+
+class FLAIL_OT_clear_strike(bpy.types.Operator):
+    """Take the baked strike off the fighter and its flail (the actions are kept with a fake user)"""
+
+    bl_idname = "flail.clear_strike"
+    bl_label = "Clear"
+    bl_options = {"REGISTER", "UNDO"}
+
+    def execute(self, context):
+        armature = _active_armature(context)
+        try:
+            check_armature(armature)
+        except SceneError as error:
+            self.report({"ERROR"}, str(error))
+            return {"CANCELLED"}
+        count = clear_strike(armature)
+        self.report({"INFO"}, f"Cleared {count} baked action(s)")
+        return {"FINISHED"}
+
+
+class FLAIL_OT_check_rig(bpy.types.Operator):
+    """List the roles (pelvis, spine, arms, legs) the chosen bone map cannot find on this armature"""
+
+    bl_idname = "flail.check_rig"
+    bl_label = "Check Rig"
+
+    def execute(self, context):
+        armature = _active_armature(context)
+        if armature is None:
+            self.report({"ERROR"}, "Select an armature to check")
+            return {"CANCELLED"}
+        missing = missing_roles(armature.flail_strike, armature)
+        if missing:
+            self.report({"WARNING"}, f"Missing roles: {', '.join(missing)}")
+        else:
+            self.report({"INFO"}, f"All roles found with the {armature.flail_strike.bone_map} map")
+        return {"FINISHED"}
+
+
+class FLAIL_OT_init_custom_map(bpy.types.Operator):
+    """Fill the custom bone map with every role, guessing bones from the presets"""
+
+    bl_idname = "flail.init_custom_map"
+    bl_label = "Fill Roles from Presets"
+    bl_options = {"REGISTER", "UNDO"}
+
+    def execute(self, context):
+        armature = _active_armature(context)
+        if armature is None:
+            self.report({"ERROR"}, "Select an armature first")
+            return {"CANCELLED"}
+        settings = armature.flail_strike
+        guess = guess_roles(armature)
+        settings.custom_bone_map.clear()
+        for role in ALL_ROLES:
+            item = settings.custom_bone_map.add()
+            item.role = role
+            item.bone = guess.get(role, "")
+        self.report({"INFO"}, f"Guessed {len(guess)} of {len(ALL_ROLES)} roles")
+        return {"FINISHED"}
+
+
 def menu_add_fighter(self, context):
     self.layout.operator(FLAIL_OT_add_fighter.bl_idname, text="Flail Fighter", icon="ARMATURE_DATA")
 
 
-classes = (FLAIL_OT_add_fighter,)
+classes = (
+    FLAIL_OT_add_fighter,
+    FLAIL_OT_bake_strike,
+    FLAIL_OT_clear_strike,
+    FLAIL_OT_check_rig,
+    FLAIL_OT_init_custom_map,
+)
 _register_classes, _unregister_classes = bpy.utils.register_classes_factory(classes)
 
 

@@ -1,8 +1,52 @@
-"""The sidebar panel: View3D ▸ Sidebar ▸ Flail."""
+"""The sidebar panel: View3D ▸ Sidebar ▸ Flail, for the active armature."""
 
 from __future__ import annotations
 
 import bpy
+
+from .properties import STRIKE_FIELDS, WEAPON_FIELDS
+
+# How the strike parameters are grouped in the panel (fields not listed go under "More").
+PARAM_GROUPS = {
+    "Timing": ("windup_time", "strike_time", "follow_time", "recovery_time", "total_time", "return_to_stance"),
+    "Shape": (
+        "swing_angle",
+        "windup_deviation",
+        "windup_scale",
+        "quality",
+        "height_coef",
+        "elbow_pole_offset",
+        "wrist_cone",
+    ),
+    "Torso": ("twist_limit", "windup_twist", "drive_twist", "twist_shares"),
+    "Zones and Radii": (
+        "front_min_angle",
+        "front_max_angle",
+        "left_max_angle",
+        "right_min_angle",
+        "strike_radius",
+        "too_close_radius",
+        "lunge_radius",
+    ),
+    "Footwork": ("step_height", "step_speed", "crouch"),
+}
+PANEL_FIELDS = {"strike_type", "strike_side"}
+
+
+def _armature(context):
+    obj = context.active_object
+    return obj if obj is not None and obj.type == "ARMATURE" else None
+
+
+def _draw_field(layout, settings, spec) -> None:
+    if spec.optional:
+        row = layout.row(align=True)
+        row.prop(settings, f"use_{spec.name}", text="")
+        sub = row.row(align=True)
+        sub.active = getattr(settings, f"use_{spec.name}")
+        sub.prop(settings, spec.name)
+    else:
+        layout.prop(settings, spec.name)
 
 
 class FLAIL_PT_main(bpy.types.Panel):
@@ -15,16 +59,125 @@ class FLAIL_PT_main(bpy.types.Panel):
     def draw(self, context):
         layout = self.layout
         layout.operator("flail.add_fighter", icon="ARMATURE_DATA")
-        obj = context.active_object
-        if obj is None or obj.type != "ARMATURE":
+        armature = _armature(context)
+        if armature is None:
             layout.label(text="Select an armature to set up a strike", icon="INFO")
             return
-        settings = obj.flail_strike
-        layout.prop(settings, "target")
-        layout.prop(settings, "bone_map")
-        layout.prop(settings, "strike_type")
-        layout.prop(settings, "chain_mode")
+        settings = armature.flail_strike
+        col = layout.column()
+        col.prop(settings, "target")
+        row = col.row(align=True)
+        row.prop(settings, "bone_map")
+        row.operator("flail.check_rig", text="", icon="VIEWZOOM")
+        col.prop(settings, "strike_type")
+        col.prop(settings, "strike_side")
+        col.prop(settings, "chain_mode")
+        if settings.chain_mode == "RIGID_BODY":
+            col.prop(settings, "chain_quality")
+        row = col.row(align=True)
+        row.prop(settings, "use_current_frame")
+        sub = row.row()
+        sub.enabled = not settings.use_current_frame
+        sub.prop(settings, "start_frame", text="")
+        col.prop(settings, "push_to_nla")
+        col = layout.column(align=True)
+        col.scale_y = 1.3
+        col.operator("flail.bake_strike", icon="ACTION")
+        row = layout.row(align=True)
+        row.operator("flail.bake_chain", icon="LINKED")
+        row.operator("flail.clear_strike", icon="X")
+        _draw_last_bake(layout, armature)
 
 
-classes = (FLAIL_PT_main,)
+def _draw_last_bake(layout, armature) -> None:
+    action = armature.animation_data.action if armature.animation_data else None
+    if action is None or "flail_decision" not in action:
+        return
+    box = layout.box()
+    box.label(text=f"Last bake: {action.name}", icon="CHECKMARK")
+    box.label(text=f"{action['flail_decision']}, zone {action['flail_zone']}, impact at {action['flail_impact_frame']}")
+    if "flail_miss_m" in action:
+        box.label(text=f"Miss {action['flail_miss_m'] * 100:.1f} cm, head {action['flail_head_speed']:.1f} m/s")
+    if "flail_quality" in action:
+        icon = "CHECKMARK" if action["flail_quality"] == "pass" else "ERROR"
+        worst = action.get("flail_worst_metric", "-")
+        box.label(text=f"Quality: {action['flail_quality']} (worst: {worst})", icon=icon)
+
+
+class FLAIL_PT_parameters(bpy.types.Panel):
+    bl_label = "Strike Parameters"
+    bl_idname = "FLAIL_PT_parameters"
+    bl_space_type = "VIEW_3D"
+    bl_region_type = "UI"
+    bl_category = "Flail"
+    bl_parent_id = "FLAIL_PT_main"
+    bl_options = {"DEFAULT_CLOSED"}
+
+    @classmethod
+    def poll(cls, context):
+        return _armature(context) is not None
+
+    def draw(self, context):
+        settings = _armature(context).flail_strike
+        by_name = {spec.name: spec for spec in STRIKE_FIELDS}
+        grouped = {name for names in PARAM_GROUPS.values() for name in names} | PANEL_FIELDS
+        for title, names in PARAM_GROUPS.items():
+            box = self.layout.box()
+            box.label(text=title)
+            for name in names:
+                if name in by_name:
+                    _draw_field(box.column(align=True), settings, by_name[name])
+        rest = [spec for spec in STRIKE_FIELDS if spec.name not in grouped]
+        if rest:
+            box = self.layout.box()
+            box.label(text="More")
+            for spec in rest:
+                _draw_field(box.column(align=True), settings, spec)
+
+
+class FLAIL_PT_weapon(bpy.types.Panel):
+    bl_label = "Weapon"
+    bl_idname = "FLAIL_PT_weapon"
+    bl_space_type = "VIEW_3D"
+    bl_region_type = "UI"
+    bl_category = "Flail"
+    bl_parent_id = "FLAIL_PT_main"
+    bl_options = {"DEFAULT_CLOSED"}
+
+    @classmethod
+    def poll(cls, context):
+        return _armature(context) is not None
+
+    def draw(self, context):
+        settings = _armature(context).flail_strike
+        col = self.layout.column(align=True)
+        for spec in WEAPON_FIELDS:
+            _draw_field(col, settings, spec)
+
+
+class FLAIL_PT_bone_map(bpy.types.Panel):
+    bl_label = "Custom Bone Map"
+    bl_idname = "FLAIL_PT_bone_map"
+    bl_space_type = "VIEW_3D"
+    bl_region_type = "UI"
+    bl_category = "Flail"
+    bl_parent_id = "FLAIL_PT_main"
+    bl_options = {"DEFAULT_CLOSED"}
+
+    @classmethod
+    def poll(cls, context):
+        armature = _armature(context)
+        return armature is not None and armature.flail_strike.bone_map == "CUSTOM"
+
+    def draw(self, context):
+        armature = _armature(context)
+        settings = armature.flail_strike
+        layout = self.layout
+        layout.operator("flail.init_custom_map", icon="PRESET")
+        col = layout.column(align=True)
+        for item in settings.custom_bone_map:
+            col.prop_search(item, "bone", armature.data, "bones", text=item.role)
+
+
+classes = (FLAIL_PT_main, FLAIL_PT_parameters, FLAIL_PT_weapon, FLAIL_PT_bone_map)
 register, unregister = bpy.utils.register_classes_factory(classes)

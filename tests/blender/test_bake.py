@@ -1,0 +1,222 @@
+"""Baking a strike in Blender: the keys reproduce the solver's strike on any placement of any rig."""
+
+from __future__ import annotations
+
+import importlib
+import math
+
+import numpy as np
+import pytest
+
+bpy = pytest.importorskip("bpy")
+from mathutils import Matrix, Vector  # noqa: E402
+
+from tests.blender.ext_tools import MODULE  # noqa: E402
+
+
+def addon_module(name: str):
+    """A module of the installed extension (the code a user runs, not this checkout's)."""
+    return importlib.import_module(f"{MODULE}.{name}")
+
+
+def counts() -> dict[str, int]:
+    return {
+        "objects": len(bpy.data.objects),
+        "actions": len(bpy.data.actions),
+        "meshes": len(bpy.data.meshes),
+        "collections": len(bpy.data.collections),
+        "markers": len(bpy.context.scene.timeline_markers),
+    }
+
+
+@pytest.fixture
+def fighter(empty_scene):
+    assert bpy.ops.flail.add_fighter() == {"FINISHED"}
+    return bpy.context.view_layer.objects.active
+
+
+def solve_like_the_operator(armature):
+    """The Strike the operator computes, from the same inputs (the solver is deterministic)."""
+    bake = addon_module("flail_addon.bake")
+    strike_mod = addon_module("solvers.strike")
+    return strike_mod.plan_strike(*bake.prepare(bpy.context, armature))
+
+
+def evaluated_hand(armature, bone: str = "hand_r") -> np.ndarray:
+    pose_bone = armature.pose.bones[bone]
+    return np.array(armature.matrix_world @ pose_bone.head)
+
+
+def bake_and_check(armature, hand_bone="hand_r", check_head=True):
+    strike = solve_like_the_operator(armature)
+    frame_start = bpy.context.scene.frame_current
+    assert bpy.ops.flail.bake_strike() == {"FINISHED"}
+    action = armature.animation_data.action
+    impact = frame_start + strike.phases["impact"]
+    assert action["flail_impact_frame"] == impact
+    bpy.context.scene.frame_set(impact)
+    hand = evaluated_hand(armature, hand_bone)
+    expected = strike.hand_path[strike.phases["impact"]]
+    assert np.linalg.norm(hand - expected) < 1e-3
+    if check_head and strike.chain is not None:
+        head = next(
+            o for o in bpy.data.objects if o.get("flail_role") == "head" and o.get("flail_owner") == armature.name
+        )
+        head_pos = np.array(head.matrix_world.translation)
+        assert np.linalg.norm(head_pos - strike.chain.positions[strike.phases["impact"], -1]) < 1e-3
+        target = np.array(armature.flail_strike.target.matrix_world.translation)
+        assert strike.contact_point is not None or strike.miss_m is not None
+        assert strike.miss_m < 0.05, (strike.miss_m, head_pos, target)
+    return strike, action
+
+
+def test_bake_on_the_built_in_fighter(fighter):
+    strike, action = bake_and_check(fighter)
+    assert action.name.startswith("Flail_side_swing_")
+    for key in ("flail_decision", "flail_zone", "flail_impact_frame"):
+        assert key in action
+    markers = [m for m in bpy.context.scene.timeline_markers if m.frame == action["flail_impact_frame"]]
+    assert markers
+
+
+def to_centimetre_units(armature) -> None:
+    """Make the armature look like an FBX from Unreal: bones in centimetres, object scale 0.01."""
+    for obj in bpy.context.view_layer.objects:
+        obj.select_set(obj == armature)
+    bpy.context.view_layer.objects.active = armature
+    armature.scale = (100.0, 100.0, 100.0)
+    bpy.ops.object.transform_apply(location=False, rotation=False, scale=True)
+    armature.scale = (0.01, 0.01, 0.01)
+    bpy.context.view_layer.update()
+
+
+@pytest.mark.parametrize(
+    "placement, centimetres",
+    [
+        (Matrix.Translation((2.0, -1.0, 0.0)), False),
+        (Matrix.Translation((0.5, 3.0, 0.0)) @ Matrix.Rotation(math.radians(70), 4, "Z"), False),
+        (Matrix.Translation((-1.0, 0.5, 0.0)) @ Matrix.Rotation(math.radians(-120), 4, "Z"), True),
+    ],
+    ids=["moved", "moved-rotated", "rotated-fbx-0.01"],
+)
+def test_bake_with_the_armature_placed_anywhere(fighter, placement, centimetres):
+    target = fighter.flail_strike.target
+    offset = fighter.matrix_world.inverted() @ target.matrix_world.translation
+    if centimetres:
+        to_centimetre_units(fighter)
+    fighter.matrix_world = placement @ fighter.matrix_world
+    target.location = placement @ offset
+    bpy.context.view_layer.update()
+    strike, _ = bake_and_check(fighter)
+    assert tuple(strike.bone_names) and strike.plan.decision == "in_place"
+
+
+def test_rebake_is_identical_and_ten_bakes_leave_ten_actions(fighter):
+    before_objects = len(bpy.data.objects)
+    actions = []
+    for _ in range(10):
+        assert bpy.ops.flail.bake_strike() == {"FINISHED"}
+        actions.append(fighter.animation_data.action)
+    assert len({a.name for a in actions}) == 10
+    assert len(bpy.data.objects) == before_objects
+    keys = addon_module("flail_addon.keys")
+    first = [np.array([p.co[:] for p in fc.keyframe_points]) for fc in keys.action_fcurves(actions[0], fighter)]
+    last = [np.array([p.co[:] for p in fc.keyframe_points]) for fc in keys.action_fcurves(actions[-1], fighter)]
+    assert len(first) == len(last) and all(np.array_equal(a, b) for a, b in zip(first, last, strict=True))
+    assert all(a.use_fake_user for a in actions[:-1])
+
+
+def test_saved_file_reopens_with_the_action(fighter, tmp_path):
+    assert bpy.ops.flail.bake_strike() == {"FINISHED"}
+    name = fighter.animation_data.action.name
+    impact = fighter.animation_data.action["flail_impact_frame"]
+    path = tmp_path / "baked.blend"
+    bpy.ops.wm.save_as_mainfile(filepath=str(path))
+    bpy.ops.wm.open_mainfile(filepath=str(path))
+    armature = bpy.data.objects[fighter.name] if False else next(o for o in bpy.data.objects if o.type == "ARMATURE")
+    action = armature.animation_data.action
+    assert action.name == name and action["flail_impact_frame"] == impact
+    assert action["flail_decision"] in {"in_place", "lunge", "step_back"}
+    keys = addon_module("flail_addon.keys")
+    assert sum(len(fc.keyframe_points) for fc in keys.action_fcurves(action, armature)) > 100
+
+
+def test_undo_after_a_bake_restores_the_scene(fighter):
+    bpy.ops.ed.undo_push(message="before bake")
+    before = counts()
+    assert bpy.ops.flail.bake_strike() == {"FINISHED"}
+    bpy.ops.ed.undo_push(message="Bake Strike")
+    assert counts() != before
+    bpy.ops.ed.undo()
+    assert counts() == before
+    armature = next(o for o in bpy.data.objects if o.type == "ARMATURE")
+    assert armature.animation_data is None or armature.animation_data.action is None
+
+
+def _no_target(armature):
+    armature.flail_strike.target = None
+
+
+def _missing_bone(armature):
+    armature.flail_strike.bone_map = "RIGIFY"
+
+
+def _target_inside(armature):
+    armature.flail_strike.target.matrix_world.translation = armature.matrix_world.translation
+
+
+def _bad_parameter(armature):
+    armature.flail_strike.use_swing_angle = True
+    armature.flail_strike.swing_angle = 500.0
+
+
+def _out_of_reach(armature):
+    armature.flail_strike.target.location = armature.matrix_world.translation + Vector((0.0, -40.0, 0.0))
+
+
+@pytest.mark.parametrize(
+    "breakage, message",
+    [
+        (_no_target, "target"),
+        (_missing_bone, "cannot find"),
+        (_target_inside, "inside"),
+        (_bad_parameter, "swing_angle"),
+        (_out_of_reach, "reach"),
+    ],
+)
+def test_errors_report_and_change_nothing(fighter, breakage, message, capsys):
+    breakage(fighter)
+    bpy.context.view_layer.update()
+    before = counts()
+    with pytest.raises(RuntimeError, match=message):
+        bpy.ops.flail.bake_strike()
+    assert counts() == before
+
+
+def test_no_armature_active(fighter):
+    bpy.context.view_layer.objects.active = fighter.flail_strike.target
+    before = counts()
+    with pytest.raises(RuntimeError, match="armature"):
+        bpy.ops.flail.bake_strike()
+    assert counts() == before
+
+
+def test_bake_on_rigify_metarig(empty_scene):
+    import addon_utils
+
+    addon_utils.enable("rigify", default_set=True)
+    try:
+        bpy.ops.object.armature_human_metarig_add()
+        metarig = bpy.context.view_layer.objects.active
+        bpy.ops.object.mode_set(mode="OBJECT")
+        bpy.ops.object.empty_add(location=(0.0, -1.5, 0.0))
+        target = bpy.context.view_layer.objects.active
+        bpy.context.view_layer.objects.active = metarig
+        metarig.flail_strike.target = target
+        metarig.flail_strike.bone_map = "RIGIFY"
+        assert bpy.ops.flail.check_rig() == {"FINISHED"}
+        bake_and_check(metarig, hand_bone="hand.R")
+        parts = [o for o in bpy.data.objects if o.get("flail_owner") == metarig.name]
+        assert {o["flail_role"] for o in parts} >= {"handle", "link", "head"}
+    finally:
+        addon_utils.disable("rigify", default_set=True)
