@@ -243,6 +243,41 @@ def end_rotation(
     return follow @ swing_twist_clamp(basis, cone, twist_limit)
 
 
+def aim_end(
+    limb: Limb,
+    lower_rotation: np.ndarray,
+    axis_local: np.ndarray,
+    wanted: np.ndarray,
+    cone: float,
+    twist_limit: float,
+) -> np.ndarray:
+    """The end bone's (hand's) world rotation (F, 3, 3) pointing its ``axis_local`` (the handle) at ``wanted``.
+
+    From the hand following the forearm: first a roll about the hand's own axis (the forearm's
+    pronation, up to ``twist_limit``) that brings the handle round toward ``wanted``, then a bend of the
+    wrist toward it of at most ``cone`` (the hand's axis moves no more than that off the forearm). The
+    roll is unwrapped over the frames (axis 0) so it never flips between ±limit.
+    """
+    follow = lower_rotation @ limb.end_relative
+    y = follow[..., :, 1]
+    d = normalized(np.asarray(wanted, float))
+    h0 = np.einsum("...ij,j->...i", follow, np.asarray(axis_local, float))
+    h_perp = h0 - np.sum(h0 * y, axis=-1, keepdims=True) * y
+    d_perp = d - np.sum(d * y, axis=-1, keepdims=True) * y
+    roll = np.arctan2(np.sum(y * np.cross(h_perp, d_perp), axis=-1), np.sum(h_perp * d_perp, axis=-1))
+    roll = np.where(np.linalg.norm(d_perp, axis=-1) > 1e-6, roll, 0.0)
+    if roll.ndim:
+        roll = np.unwrap(roll, axis=0)
+    roll = np.clip(roll, -twist_limit, twist_limit)
+    rolled = axis_angle_matrix(y, roll) @ follow
+    h1 = np.einsum("...ij,j->...i", rolled, np.asarray(axis_local, float))
+    raw = np.cross(h1, d)
+    sin = np.linalg.norm(raw, axis=-1)
+    angle = np.arctan2(sin, np.sum(h1 * d, axis=-1))
+    bend_axis = np.where(sin[..., None] > 1e-12, raw / np.maximum(sin, 1e-12)[..., None], any_perpendicular(h1))
+    return axis_angle_matrix(bend_axis, np.minimum(angle, cone)) @ rolled
+
+
 def rotate_toward(
     rotation: np.ndarray, direction: np.ndarray, goal: np.ndarray, share: float, max_angle: float
 ) -> np.ndarray:

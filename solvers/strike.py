@@ -25,7 +25,7 @@ from .limbs import (
     MAX_FLEXION,
     MIN_ARM_FLEXION,
     Limb,
-    end_rotation,
+    aim_end,
     hip_positions,
     limb_from_rig,
     rotate_toward,
@@ -461,8 +461,14 @@ def plan_strike(
     strike_arm = solve_limb(arm, heads[:, upper], traj.positions, traj.poles, min_flexion=MIN_ARM_FLEXION)
     explicit[arm.upper] = strike_arm.upper_rotation
     explicit[arm.lower] = strike_arm.lower_rotation
-    explicit[arm.end] = end_rotation(
-        arm, strike_arm.lower_rotation, traj.rotations, math.radians(params.wrist_cone), HAND_TWIST_LIMIT
+    # the hand: the forearm rolls and the wrist bends the handle toward its planned direction
+    explicit[arm.end] = aim_end(
+        arm,
+        strike_arm.lower_rotation,
+        arm_setup.handle_axis_local,
+        traj.handle_directions,
+        math.radians(params.wrist_cone),
+        HAND_TWIST_LIMIT,
     )
     off_pole_dir = yaw_vectors(normalized(body_vector((0.5, 0.4, -0.8), off)), twist)
     off_pole = 0.5 * (heads[:, off_upper] + guard) + 0.5 * off_arm.max_reach * off_pole_dir

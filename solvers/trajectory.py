@@ -543,7 +543,7 @@ def _phase_function(
     return position, d_point
 
 
-def _rotation_from_axes(y_world: np.ndarray, h_world: np.ndarray, h_local: np.ndarray) -> np.ndarray:
+def hand_rotation(y_world: np.ndarray, h_world: np.ndarray, h_local: np.ndarray) -> np.ndarray:
     """Rotations (…, 3, 3) taking the local handle axis exactly to ``h_world`` and local +Y toward ``y_world``.
 
     The handle's direction is what the blow needs; the hand's own axis only says which way the fist
@@ -694,7 +694,11 @@ def hand_trajectory(
     _, ts, _, tf, te = phases.times
     beta = _envelope(t, 0.5 * ts, tf, te)[:, None]
     handle = normalized((1.0 - beta) * stance_dir + beta * swing)
-    rotations = _rotation_from_axes(radial, handle, np.asarray(arm.handle_axis_local, float))
+    # the fist's own axis leads along the swing (a forehand: forearm across, handle outward); at rest,
+    # with no swing to follow, it points down the arm
+    speed = np.linalg.norm(velocities, axis=1, keepdims=True)
+    lead = normalized(velocities + (0.05 * vmax) * radial * (speed < 0.05 * vmax))
+    rotations = hand_rotation(lead, handle, np.asarray(arm.handle_axis_local, float))
 
     poles = elbow_poles(params, phases, shoulder_path, positions, arm.length, yaw)
     return HandTrajectory(

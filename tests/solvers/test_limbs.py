@@ -13,6 +13,7 @@ from scipy.spatial.transform import Rotation
 from solvers.fighter_rig import fighter_rig
 from solvers.limbs import (
     MAX_FLEXION,
+    aim_end,
     axis_angle_matrix,
     end_rotation,
     limb_from_rig,
@@ -195,3 +196,38 @@ def test_batches_of_any_leading_shape() -> None:
     assert sol.upper_rotation.shape == (3, 5, 3, 3) and sol.flexion.shape == (3, 5)
     flat = solve_limb(ARM, root.reshape(-1, 3), targets.reshape(-1, 3), poles.reshape(-1, 3))
     np.testing.assert_allclose(flat.lower_rotation.reshape(3, 5, 3, 3), sol.lower_rotation, atol=1e-12)
+
+
+@settings(max_examples=20, deadline=None)
+@given(st.integers(0, 2**31 - 1), st.floats(0.0, 1.5), st.floats(0.0, 1.6))
+def test_aimed_hand_rolls_and_bends_within_its_limits(seed: int, cone: float, twist: float) -> None:
+    rng = np.random.default_rng(seed)
+    lower = Rotation.random(24, random_state=seed).as_matrix()
+    wanted = rng.normal(size=(24, 3))
+    axis_local = np.array([0.0, 0.0, 1.0])  # the fighter's handle: across the fist
+    hand = aim_end(ARM, lower, axis_local, wanted, cone, twist)
+    follow = lower @ ARM.end_relative
+    dev = np.degrees(np.arccos(np.clip(np.sum(hand[:, :, 1] * follow[:, :, 1], axis=1), -1.0, 1.0)))
+    assert np.all(dev <= math.degrees(cone) + 1e-4)
+    np.testing.assert_allclose(np.linalg.det(hand), 1.0, atol=1e-9)
+    # with room enough, the handle points exactly where it is asked to
+    free = aim_end(ARM, lower, axis_local, wanted, math.pi, math.pi)
+    handle = np.einsum("fij,j->fi", free, axis_local)
+    np.testing.assert_allclose(handle, wanted / np.linalg.norm(wanted, axis=1, keepdims=True), atol=1e-9)
+
+
+def test_aimed_hand_roll_is_unwrapped_over_frames() -> None:
+    """A wanted handle circling the forearm: the roll grows smoothly to its limit and stays there."""
+    frames = 60
+    lower = np.broadcast_to(np.eye(3), (frames, 3, 3))
+    follow_y = (lower @ ARM.end_relative)[0, :, 1]
+    side = np.cross(follow_y, [1.0, 0.0, 0.0])
+    side /= np.linalg.norm(side)
+    other = np.cross(follow_y, side)
+    turn = np.linspace(0.0, 1.9 * np.pi, frames)
+    wanted = np.cos(turn)[:, None] * side + np.sin(turn)[:, None] * other
+    hand = aim_end(ARM, lower, np.array([0.0, 0.0, 1.0]), wanted, 0.0, math.radians(90.0))
+    steps = np.degrees(
+        np.linalg.norm(Rotation.from_matrix(np.einsum("fji,fjk->fik", hand[:-1], hand[1:])).as_rotvec(), axis=1)
+    )
+    assert steps.max() < 10.0  # no flip from +90 to −90
