@@ -15,10 +15,10 @@ import numpy as np
 
 STRIKE_TYPES: tuple[str, ...] = ("side_swing", "overhead")
 # Per blow type: alpha (formula 3.3, degrees) and k (formula 3.2) when the params leave them None.
-# The overhead arcs higher (a larger alpha) and aims at the head (k 1.5: 0.75 h above the centre).
+# The overhead aims at the head (k 1.5: 0.75 h above the centre); its arc spans A¹B, so a smaller alpha.
 TYPE_DEFAULTS: dict[str, dict[str, float]] = {
     "side_swing": {"swing_angle": 35.0, "height_coef": 0.9},
-    "overhead": {"swing_angle": 60.0, "height_coef": 1.5},
+    "overhead": {"swing_angle": 30.0, "height_coef": 1.5},
 }
 SIDES: tuple[str, ...] = ("r", "l")
 

@@ -191,11 +191,12 @@ class StrikeCurve:
     plane_spline: CubicSpline  # step 8, in plane coordinates
     arc_length: float  # length of the spline from A¹ to B, m
     u_of_share: PchipInterpolator  # spline parameter at a share of the arc length (monotone, C¹)
+    origin: np.ndarray  # where the plane coordinates start: A (or A¹ for a chord from the wind-up)
 
     def __call__(self, u: np.ndarray, nu: int = 0) -> np.ndarray:
         """Points (or their ``nu``-th derivative in u) of the strike curve, body frame."""
         local = self.plane_spline(np.asarray(u, float), nu)
-        return local @ self.basis.T + (self.a if nu == 0 else 0.0)
+        return local @ self.basis.T + (self.origin if nu == 0 else 0.0)
 
     def at_share(self, share: np.ndarray) -> np.ndarray:
         """Points at shares of the arc length, so a timing law sets the hand's real speed."""
@@ -213,16 +214,27 @@ def build_strike_curve(
     windup_direction: np.ndarray,
     tilt_deg: float,
     body_axis: np.ndarray,
+    chord_from_windup: bool = False,
 ) -> StrikeCurve:
-    """Steps 1–9: A (stance hand), B (impact hand), α (3.3), Sp (3.1) along ``windup_direction`` (body frame)."""
+    """Steps 1–9: A (stance hand), B (impact hand), α (3.3), Sp (3.1) along ``windup_direction`` (body frame).
+
+    ``chord_from_windup`` measures steps 3–6 on A¹B instead of AB (step 7 first). Deviation, for the
+    overhead only: its blow starts behind the shoulder, so the arc over the top must span A¹→B; on AB
+    (stance → impact, short and rising) C would bulge backward instead of over the head.
+    """
     a = np.asarray(a, float)  # step 1
     b = np.asarray(b, float)  # step 2 (B placed by end_point, formula 3.2)
-    s = segment_length(a, b)  # step 3
-    angle = segment_angle(a, b)  # step 4
-    basis = construction_basis(a, b, tilt_deg, body_axis)
-    b_local = to_plane(b, a, basis)  # step 5: (s, 0, 0)
+    a1_world = a + sp * normalized(np.asarray(windup_direction, float))  # step 7's point, in world terms
+    origin = a1_world if chord_from_windup else a
+    s = segment_length(origin, b)  # step 3
+    angle = segment_angle(origin, b)  # step 4
+    basis = construction_basis(origin, b, tilt_deg, body_axis)
+    b_local = to_plane(b, origin, basis)  # step 5: (s, 0, 0)
     c_local = middle_point(s, alpha_deg)  # step 6
-    a1_local = windup_point(to_plane(a + windup_direction, a, basis), sp)  # step 7
+    if chord_from_windup:
+        a1_local = np.zeros(3)
+    else:
+        a1_local = windup_point(to_plane(a + windup_direction, a, basis), sp)  # step 7
     spline = spline_through(a1_local, c_local, b_local)  # step 8
     u = np.linspace(0.0, 1.0, ARC_SAMPLES)
     seg = np.linalg.norm(np.diff(spline(u), axis=0), axis=1)
@@ -232,15 +244,16 @@ def build_strike_curve(
     keep = np.concatenate([[True], np.diff(share) > 1e-12])  # strictly increasing knots for the inverse
     return StrikeCurve(
         a=a,
-        a1=from_plane(a1_local, a, basis),  # step 9
-        c=from_plane(c_local, a, basis),
-        b=from_plane(b_local, a, basis),
+        a1=from_plane(a1_local, origin, basis),  # step 9
+        c=from_plane(c_local, origin, basis),
+        b=from_plane(b_local, origin, basis),
         length=s,
         angle=angle,
         basis=basis,
         plane_spline=spline,
         arc_length=total,
         u_of_share=PchipInterpolator(share[keep], u[keep]),
+        origin=origin,
     )
 
 
@@ -259,6 +272,7 @@ class StrikeShape:
     poles: tuple[tuple[float, float, float], ...]
     follow_turn: float  # degrees: most the follow-through sweeps on round the shoulder
     windup_gain: float  # multiplies Sp (formula 3.1): i is "the deviation for the wanted strike position"
+    chord_from_windup: bool  # steps 3–6 on A¹B (the blow starts behind the shoulder) rather than AB
 
 
 SHAPES: dict[str, StrikeShape] = {
@@ -270,6 +284,7 @@ SHAPES: dict[str, StrikeShape] = {
         poles=((0.5, 0.3, -0.8), (0.5, 0.2, -0.7), (0.6, 0.2, -0.6), (0.3, 0.0, -0.9)),
         follow_turn=75.0,
         windup_gain=1.0,
+        chord_from_windup=False,
     ),
     # the hand goes up behind the shoulder, then whips forward and down over the top
     "overhead": StrikeShape(
@@ -279,6 +294,7 @@ SHAPES: dict[str, StrikeShape] = {
         poles=((0.5, 0.3, -0.8), (0.7, -0.4, 0.3), (0.5, 0.2, -0.6), (0.4, 0.2, -0.8)),
         follow_turn=100.0,
         windup_gain=1.6,
+        chord_from_windup=True,
     ),
 }
 
@@ -655,7 +671,9 @@ def hand_trajectory(
     windup_dir = yaw_vectors(body_vector(shape.windup, side), yaw[phases.strike_start])
     centre = np.asarray(body.centre, float)
     axis_point = np.array([centre[0], centre[1], 0.0])
-    curve = build_strike_curve(a, b, params.alpha, sp, windup_dir, shape.tilt, axis_point)
+    curve = build_strike_curve(
+        a, b, params.alpha, sp, windup_dir, shape.tilt, axis_point, chord_from_windup=shape.chord_from_windup
+    )
 
     def push(p: np.ndarray) -> np.ndarray:
         return body_push(p, centre, body.radius, 0.5 * body.radius, (*body.z_range, 0.1))

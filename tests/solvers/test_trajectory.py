@@ -220,6 +220,10 @@ def test_blow_types_differ_where_they_should() -> None:
     assert abs(side.curve.a1[2] - side.curve.a[2]) < 0.15  # the side swing winds up level ...
     assert side.curve.a1[1] > side.curve.a[1] + 0.2  # ... backward
     assert over.follow_point[2] < over.curve.b[2] - 0.15  # the overhead follows through downward
+    impact = phase_frames(StrikeParams()).impact
+    assert over.velocities[impact, 2] < -0.5 * np.linalg.norm(over.velocities[impact])  # a downward blow
+    chord_mid = 0.5 * (over.curve.a1 + over.curve.b)
+    assert over.curve.c[2] > chord_mid[2] + 0.05  # its arc (on A¹B) goes over the top
     assert abs(side.follow_point[2] - side.curve.b[2]) < 0.15  # the side swing stays level
 
 
