@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import importlib.util
 import math
 import re
 from dataclasses import replace
@@ -368,7 +369,16 @@ def test_strike_keys_list_rotations_and_the_moving_locations() -> None:
 
 # -- other rigs -------------------------------------------------------------------------------------
 
-RIGIFY_HUMAN = Path("/tmp/venv50/lib/python3.11/site-packages/bpy/5.0/scripts/addons_core/rigify/metarigs/human.py")
+def _rigify_human() -> Path:
+    """Rigify's human metarig source inside the installed bpy wheel, found without importing bpy."""
+    spec = importlib.util.find_spec("bpy")
+    for root in (spec.submodule_search_locations or []) if spec else []:
+        for hit in sorted(Path(root).glob("*/scripts/addons*/rigify/metarigs/human.py")):
+            return hit
+    return Path("/nonexistent/rigify/metarigs/human.py")
+
+
+RIGIFY_HUMAN = _rigify_human()
 
 
 def blender_rest_matrix(head: np.ndarray, tail: np.ndarray, roll: float) -> np.ndarray:
