@@ -118,6 +118,12 @@ def leg_length(rig: Rig) -> float:
     return float(total / 2.0)
 
 
+def body_radius(rig: Rig) -> float:
+    """Half the hip width: closer than this to the fighter's centre, a target stands inside the fighter."""
+    hips = rig.heads[rig.index("thigh_l"), :2] - rig.heads[rig.index("thigh_r"), :2]
+    return float(0.5 * np.linalg.norm(hips))
+
+
 def centre_of(rig: Rig) -> np.ndarray:
     """The fighter's centre on the ground: the rest pelvis head's horizontal position (solve frame)."""
     return rig.heads[rig.index("pelvis"), :2].copy()
@@ -180,6 +186,13 @@ def plan(
     to_target = base[:2] - centre
     centre_distance = float(np.linalg.norm(to_target))
     distance = centre_distance - target_radius
+    body = body_radius(rig)
+    if distance < body:
+        raise ValueError(
+            f"the target is inside the fighter: its capsule (radius {target_radius:.2f} m) is "
+            f"{centre_distance:.2f} m from the fighter's centre; allowed range: at least "
+            f"{target_radius + body:.2f} m apart"
+        )
     angle = signed_angle(FORWARD, to_target) if centre_distance > 1e-9 else 0.0
     zone = classify_zone(angle, params)
     direction = to_target / centre_distance if centre_distance > 1e-9 else FORWARD[:2].copy()

@@ -13,6 +13,7 @@ from solvers.decision import (
     ARM_USE,
     Plan,
     arm_reach,
+    body_radius,
     classify_zone,
     cos_angle,
     derive_radii,
@@ -151,10 +152,16 @@ def test_behind_plans_a_turn_and_then_strikes_as_if_in_front() -> None:
     assert side.turn_yaw == 0.0 and side.strike_angle == pytest.approx(60.0)
 
 
-def test_target_on_top_of_the_fighter_steps_back_without_nan() -> None:
+def test_target_on_top_of_the_fighter_is_refused() -> None:
     centre = RIG.heads[RIG.index("pelvis")] * [1, 1, 0]
-    p = plan(RIG, WEAPON, centre, 0.9, 0.3, PARAMS)
-    assert p.decision == "step_back" and p.zone == "front"
+    with pytest.raises(ValueError, match="inside the fighter"):
+        plan(RIG, WEAPON, centre, 0.9, 0.3, PARAMS)
+
+
+def test_target_just_outside_the_fighter_steps_back() -> None:
+    gap = body_radius(RIG) + 1e-3
+    p = plan(RIG, WEAPON, target_at(gap, 10.0), 0.9, 0.3, PARAMS)
+    assert p.decision == "step_back"
     assert np.all(np.isfinite(p.displacement))
 
 
@@ -167,6 +174,10 @@ def test_unreachable_height_is_out_of_reach() -> None:
 @settings(max_examples=80, deadline=None)
 @given(st.floats(-0.5, 4.0), st.floats(-180.0, 180.0), st.floats(-0.3, 0.3))
 def test_decisions_follow_the_radii_everywhere(distance: float, angle: float, ground: float) -> None:
+    if distance < body_radius(RIG):
+        with pytest.raises(ValueError, match="inside the fighter"):
+            plan(RIG, WEAPON, target_at(distance, angle) + [0, 0, ground], 0.9, 0.3, PARAMS)
+        return
     p = plan(RIG, WEAPON, target_at(distance, angle) + [0, 0, ground], 0.9, 0.3, PARAMS)
     r = p.radii
     assert np.isfinite([p.angle, p.distance, *p.displacement, p.turn_yaw]).all()

@@ -500,7 +500,7 @@ def perturbed_fighter(height: float, seed: int, strength: float) -> Rig:
     scale=st.sampled_from([0.01, 1.0, 2.0]),
     y_up=st.booleans(),
     angle=st.floats(-180.0, 180.0),
-    distance=st.floats(0.0, 3.5),
+    distance=st.floats(0.75, 3.5),  # closer, the target stands inside the fighter (an error)
     ground=st.floats(-0.2, 0.2),
     kind=st.sampled_from(["side_swing", "overhead"]),
     side=st.sampled_from(["r", "l"]),
