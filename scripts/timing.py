@@ -1,0 +1,338 @@
+"""Per-frame cost of a procedural strike, side by side with doing it the way a Blender user would.
+
+Measured in one run on this machine (medians over repeats, with min and max):
+1. the procedural solve (decision, trajectory, torso, IK, footwork, chain) for 1, 36 and 1000
+   characters: the pose solve per character, the chain batched over all of them;
+2. the native Blender path on the same rig and frame range: an IK constraint with a pole on the arm
+   driven along the same hand path, evaluated frame by frame, baked with Bake Action
+   (``nla.bake``), and the flail as a rigid-body chain at Blender's default quality and at 100 × 100,
+   with its stretch next to its cost;
+3. our whole bake inside Blender (``flail.bake_strike``: solve + keys for the bones and the chain),
+   and the bare keyframe write of as many keys (``foreach_set``).
+
+    python scripts/timing.py [--characters 1,36,1000] [--repeats 5] [--json out/timing.json] [--no-blender]
+    blender -b -P scripts/timing.py -- [same arguments]
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import json
+import os
+import platform
+import statistics
+import sys
+import time
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+import _bootstrap  # noqa: E402
+import numpy as np  # noqa: E402
+
+
+def parse_args(argv: list[str]) -> argparse.Namespace:
+    p = argparse.ArgumentParser(prog="timing.py", description=__doc__.split("\n\n")[0])
+    p.add_argument("--characters", default="1,36,1000", help="comma-separated character counts")
+    p.add_argument("--repeats", type=int, default=5, help="repeats per measurement (median reported)")
+    p.add_argument("--json", type=Path, help="write the figures as JSON to this file")
+    p.add_argument("--no-blender", action="store_true", help="only the solver figures (no bpy needed)")
+    args = p.parse_args(argv)
+    try:
+        args.characters = [int(c) for c in args.characters.split(",")]
+    except ValueError:
+        p.error("--characters takes whole numbers separated by commas, e.g. 1,36,1000")
+    if args.repeats < 1 or any(c < 1 for c in args.characters):
+        p.error("--repeats and --characters must be at least 1")
+    return args
+
+
+def timed(fn, repeats: int) -> dict:
+    """Median, min and max wall time of ``fn()`` in seconds, after one warm-up call."""
+    fn()
+    times = []
+    for _ in range(repeats):
+        start = time.perf_counter()
+        fn()
+        times.append(time.perf_counter() - start)
+    return {"median": statistics.median(times), "min": min(times), "max": max(times), "repeats": repeats}
+
+
+def per_frame_ms(t: dict, frames: int) -> dict:
+    return {k: (v * 1000.0 / frames if k != "repeats" else v) for k, v in t.items()}
+
+
+def machine() -> dict:
+    return {
+        "platform": platform.platform(),
+        "processor": platform.processor() or platform.machine(),
+        "cpus": os.cpu_count(),
+        "python": platform.python_version(),
+        "numpy": np.__version__,
+    }
+
+
+# ---------------------------------------------------------------------------------------------- solver
+
+
+def solver_cases(solvers, count: int):
+    """``count`` fighters, each its own placement and a target inside its striking distance."""
+    fighter_rig = solvers.fighter_rig.fighter_rig
+    params_mod = solvers.params
+    rig = fighter_rig()
+    weapon = params_mod.Weapon()
+    params = params_mod.StrikeParams()
+    cases = []
+    for k in range(count):
+        yaw = np.radians((k * 37) % 360)
+        world = np.eye(4)
+        world[:3, :3] = [[np.cos(yaw), -np.sin(yaw), 0], [np.sin(yaw), np.cos(yaw), 0], [0, 0, 1]]
+        world[:3, 3] = [3.0 * (k % 10), 3.0 * (k // 10), 0.0]
+        angle = np.radians(-15 + (k * 11) % 40)
+        distance = 1.25 + 0.25 * ((k * 7) % 5) / 4
+        ahead = world[:3, :3] @ np.array([np.sin(angle) * distance, -np.cos(angle) * distance, 0.0])
+        target = params_mod.Target(position=tuple(world[:3, 3] + ahead))
+        cases.append((rig, weapon, target, world, params))
+    return cases
+
+
+def solver_figures(solvers, counts: list[int], repeats: int) -> dict:
+    strike_mod, chain_mod, footwork_mod = solvers.strike, solvers.chain, solvers.footwork
+    results = {}
+    for count in counts:
+        cases = solver_cases(solvers, count)
+        reps = max(1, repeats if count < 100 else repeats // 3)
+
+        def solve_poses(cases=cases):
+            return [strike_mod.plan_strike(*c, footwork=footwork_mod.strike_footwork) for c in cases]
+
+        strikes = solve_poses()
+        frames = strikes[0].frame_count
+        anchors = np.stack([s.handle_tip for s in strikes])
+        weapon = cases[0][1]
+        spec = chain_mod.ChainSpec(
+            link_count=weapon.link_count,
+            chain_length=weapon.chain_length,
+            link_mass=weapon.link_mass,
+            head_mass=weapon.head_mass,
+            head_radius=weapon.head_radius,
+        )
+        fps = strikes[0].fps
+
+        def simulate(anchors=anchors, spec=spec, fps=fps):
+            return chain_mod.simulate_chain(anchors, spec, fps)
+
+        pose_t = timed(solve_poses, reps)
+        chain_t = timed(simulate, reps)
+        motion = simulate()
+        stretch = solvers.quality.chain.chain_length_error(motion.positions, spec)["max_per_link"]
+        total = {k: pose_t[k] + chain_t[k] for k in ("median", "min", "max")} | {"repeats": reps}
+        results[str(count)] = {
+            "characters": count,
+            "frames": frames,
+            "pose_ms_per_frame": per_frame_ms(pose_t, frames),
+            "chain_ms_per_frame": per_frame_ms(chain_t, frames),
+            "total_ms_per_frame": per_frame_ms(total, frames),
+            "chain_stretch_max": float(np.max(stretch)),
+        }
+        print(f"timing: solver, {count} characters done", file=sys.stderr)
+    return results
+
+
+# ---------------------------------------------------------------------------------------------- blender
+
+
+def fresh_fighter(bpy):
+    bpy.ops.wm.read_homefile(use_empty=True)
+    assert bpy.ops.flail.add_fighter() == {"FINISHED"}
+    return bpy.context.view_layer.objects.active
+
+
+def native_path(bpy, package, strike, repeats: int) -> dict:
+    """The user's way: IK with a pole on the arm, following the same hand path, then Bake Action."""
+    keys = importlib.import_module(f"{package}.flail_addon.keys")
+    armature = fresh_fighter(bpy)
+    scene = bpy.context.scene
+    frames = strike.frame_count
+    scene.frame_start, scene.frame_end = 1, frames
+    goal = bpy.data.objects.new("IKGoal", None)
+    pole = bpy.data.objects.new("IKPole", None)
+    for obj in (goal, pole):
+        scene.collection.objects.link(obj)
+    pole.location = (-0.5, 0.6, 1.0)
+    frame_numbers = np.arange(1, frames + 1, dtype=float)
+    action = keys.assign_new_action(goal, "IKGoalPath")
+    keys.write_channels(
+        action, goal, keys.object_channels(frame_numbers, strike.hand_path, np.tile([1.0, 0, 0, 0], (frames, 1)))
+    )
+    ik = armature.pose.bones["lowerarm_r"].constraints.new("IK")
+    ik.target, ik.pole_target, ik.chain_count, ik.pole_angle = goal, pole, 2, -1.5708
+    for name in ("spine_01", "spine_02", "spine_03"):
+        track = armature.pose.bones[name].constraints.new("DAMPED_TRACK")
+        track.target, track.track_axis, track.influence = goal, "TRACK_Y", 0.1
+
+    def evaluate():
+        for f in range(1, frames + 1):
+            scene.frame_set(f)
+
+    evaluation = timed(evaluate, repeats)
+    for obj in bpy.context.view_layer.objects:
+        obj.select_set(obj == armature)
+    bpy.context.view_layer.objects.active = armature
+
+    def bake_action():
+        bpy.ops.nla.bake(frame_start=1, frame_end=frames, only_selected=False, visual_keying=True, bake_types={"POSE"})
+
+    bake = timed(bake_action, repeats)
+    bones = len(armature.pose.bones)
+    return {
+        "frames": frames,
+        "bones": bones,
+        "evaluate_ms_per_frame": per_frame_ms(evaluation, frames),
+        "bake_action_ms": {k: v * 1000 for k, v in bake.items() if k != "repeats"},
+        "bake_action_ms_per_frame": per_frame_ms(bake, frames),
+    }
+
+
+def bare_key_write(bpy, package, bones: int, frames: int, repeats: int) -> dict:
+    """The floor for any bake: writing as many keys (quaternion + location per bone) with foreach_set."""
+    keys = importlib.import_module(f"{package}.flail_addon.keys")
+    armature = fresh_fighter(bpy)
+    names = [b.name for b in armature.pose.bones][:bones]
+    frame_numbers = np.arange(1, frames + 1, dtype=float)
+    quats = np.tile([1.0, 0.0, 0.0, 0.0], (frames, len(names), 1))
+    locs = np.zeros((frames, len(names), 3))
+
+    def write():
+        action = keys.assign_new_action(armature, "BareKeys")
+        keys.write_channels(action, armature, keys.pose_bone_channels(names, frame_numbers, quats, locs))
+
+    t = timed(write, repeats)
+    return {"keys": len(names) * 7 * frames, "ms": {k: v * 1000 for k, v in t.items() if k != "repeats"}}
+
+
+def our_bake(bpy, repeats: int) -> dict:
+    armature = fresh_fighter(bpy)
+
+    def bake():
+        assert bpy.ops.flail.bake_strike() == {"FINISHED"}
+
+    t = timed(bake, repeats)
+    action = armature.animation_data.action
+    frames = int(action["flail_frame_count"])
+    return {
+        "frames": frames,
+        "ms": {k: v * 1000 for k, v in t.items() if k != "repeats"},
+        "ms_per_frame": per_frame_ms(t, frames),
+    }
+
+
+def rigid_chain(bpy, package, frames: int, quality: str) -> dict:
+    """Blender's rigid-body chain following a keyed arm swing, baked; its cost and its stretch."""
+    rigid = importlib.import_module(f"{package}.flail_addon.rigid_chain")
+    armature = fresh_fighter(bpy)
+    assert bpy.ops.flail.bake_strike() == {"FINISHED"}
+    start = int(armature.animation_data.action["flail_frame_start"])
+    end = start + frames - 1
+    rigid.build_rigid_chain(bpy.context, armature, quality=quality, frame_start=start, frame_end=end)
+    result = rigid.bake_rigid_chain(bpy.context, armature)
+    seg = armature.flail_strike.chain_length / armature.flail_strike.link_count
+    return {
+        "quality": quality,
+        "substeps_x_iterations": list(rigid.QUALITY[quality]),
+        "ms_per_frame": result["ms_per_frame"],
+        "max_joint_gap_m": result["max_gap"],
+        "stretch_max": result["max_gap"] / seg,
+    }
+
+
+def blender_figures(repeats: int, strike) -> dict:
+    import bpy
+
+    package = _bootstrap.register_addon().__name__
+    out = {"blender": bpy.app.version_string}
+    out["native_ik_bake"] = native_path(bpy, package, strike, repeats)
+    out["bare_key_write"] = bare_key_write(bpy, package, out["native_ik_bake"]["bones"], strike.frame_count, repeats)
+    out["our_bake"] = our_bake(bpy, repeats)
+    print("timing: Blender bakes done", file=sys.stderr)
+    out["rigid_chain"] = [rigid_chain(bpy, package, strike.frame_count, q) for q in ("LOW", "HIGH")]
+    return out
+
+
+def table(figures: dict) -> str:
+    rows = ["| measurement | median | min | max |", "|---|---|---|---|"]
+    for count, s in figures["solver"].items():
+        t = s["total_ms_per_frame"]
+        rows.append(
+            f"| procedural solve, {count} characters, ms/frame | {t['median']:.3f} | {t['min']:.3f} | {t['max']:.3f} |"
+        )
+        c = s["chain_ms_per_frame"]
+        rows.append(
+            f"| of which chain ({count}), ms/frame, stretch {s['chain_stretch_max']:.1e} | {c['median']:.3f} | "
+            f"{c['min']:.3f} | {c['max']:.3f} |"
+        )
+    b = figures.get("blender")
+    if b:
+        n = b["native_ik_bake"]
+        for label, t in (
+            ("native IK constraint rig, evaluate, ms/frame", n["evaluate_ms_per_frame"]),
+            ("native Bake Action, ms/frame", n["bake_action_ms_per_frame"]),
+            ("our bake in Blender (solve + keys), ms/frame", b["our_bake"]["ms_per_frame"]),
+        ):
+            rows.append(f"| {label} | {t['median']:.3f} | {t['min']:.3f} | {t['max']:.3f} |")
+        k = b["bare_key_write"]
+        rows.append(
+            f"| bare key write of {k['keys']} keys, ms | {k['ms']['median']:.2f} | "
+            f"{k['ms']['min']:.2f} | {k['ms']['max']:.2f} |"
+        )
+        for r in b["rigid_chain"]:
+            rows.append(
+                f"| rigid-body chain {r['quality']} {r['substeps_x_iterations'][0]}×{r['substeps_x_iterations'][1]}, "
+                f"ms/frame, stretch {100 * r['stretch_max']:.1f}% | {r['ms_per_frame']:.3f} | | |"
+            )
+    return "\n".join(rows)
+
+
+def ratios(figures: dict) -> dict:
+    out = {}
+    b = figures.get("blender")
+    one = figures["solver"].get("1")
+    if b and one:
+        bake_action = b["native_ik_bake"]["bake_action_ms"]["median"]
+        ours = b["our_bake"]["ms"]["median"]
+        out["our_bake_over_bake_action"] = ours / bake_action
+        best = max(b["rigid_chain"], key=lambda r: r["substeps_x_iterations"][0])
+        native_total = bake_action + best["ms_per_frame"] * b["our_bake"]["frames"]
+        out["native_with_best_chain_over_our_bake"] = native_total / ours
+        out["rigid_best_chain_over_our_chain_cost"] = best["ms_per_frame"] / one["chain_ms_per_frame"]["median"]
+        out["rigid_best_stretch_over_ours"] = best["stretch_max"] / max(one["chain_stretch_max"], 1e-12)
+    return out
+
+
+def main(argv: list[str]) -> int:
+    args = parse_args(argv)
+    package = _bootstrap.load_package()
+    solvers = importlib.import_module(f"{package.__name__}.solvers")
+    for name in ("strike", "chain", "footwork", "fighter_rig", "params", "quality.chain"):
+        importlib.import_module(f"{package.__name__}.solvers.{name}")
+    figures = {"machine": machine(), "date": time.strftime("%Y-%m-%d")}
+    figures["solver"] = solver_figures(solvers, args.characters, args.repeats)
+    if not args.no_blender:
+        reference = solvers.strike.plan_strike(*solver_cases(solvers, 1)[0], footwork=solvers.footwork.strike_footwork)
+        figures["blender"] = blender_figures(args.repeats, reference)
+    figures["ratios"] = ratios(figures)
+    print(table(figures))
+    for name, value in figures["ratios"].items():
+        print(f"{name}: {value:.2f}")
+    if args.json:
+        args.json.parent.mkdir(parents=True, exist_ok=True)
+        tmp = args.json.with_suffix(".tmp")
+        tmp.write_text(json.dumps(figures, indent=2))
+        os.replace(tmp, args.json)
+    sys.stdout.flush()
+    # Blender can crash at exit after a rigid-body bake; the figures are out, so leave at once.
+    os._exit(0)
+
+
+if __name__ == "__main__":
+    sys.exit(main(_bootstrap.script_args()))
