@@ -1,0 +1,605 @@
+"""Footwork (thesis section 3.5, flowchart fig. 4.1 steps 3–4): lunge, step back, turning to face, return.
+
+Solve frame: metres, +Z up, the character at the origin facing −Y at the strike's start, its left +X,
+ground z = 0; yaw is counter-clockwise seen from above (+ = turning left). Feet are indexed
+[left, right]. A foot is placed by its *ball joint* (the ball bone's head), the point a pushing foot
+rolls about, plus a yaw; the ankle, the foot's rotation and the heel roll follow (:mod:`solvers.legs`).
+
+Readings of the thesis:
+
+- Formula 3.6, foot end = a + b (a: character start → foot start; b: character start → the middle of
+  the distance between the two characters). The decision (``solvers.decision``) already says where
+  the body goes — ``displacement`` leaves the target at the preferred distance, where the thesis's
+  midpoint could overshoot or fall short — so b is built from it. In a lunge the rear (pushing) foot
+  stays planted, so for the body's centre to end midway between the feet the stepping foot's b is
+  twice the body's displacement D: end = a + 2D. A lunge stance is at most ``LUNGE_STEP_SHARE`` leg
+  lengths deep (W); a longer move is an advance-lunge, as fencers do it: the lead foot and then the
+  rear foot advance by A = |D| − W/2 (a + A each), then the lead foot lunges by W. The step back is
+  the same with D pointing away from the target and the rear foot going first: its b is −2|D|
+  along the line from the target, so the stance opens backward and the lead foot stays.
+- Formulas 3.7/3.8: the foot's height over its ground line is ``sin(π·s)·h`` for the step's progress
+  s in [0, 1], computed from s, never accumulated; s = V·t/π (3.8's lerp = V·t runs 0 → π, each frame
+  adding dt·V), so a step lasts π/V seconds. Deviation: a height the leg cannot lift to (the knee past
+  SWING_KNEE_LIMIT) is capped there. Formula 3.9: x, y move linearly with s; a turning step also
+  turns about the body's centre, so its path is that rotation plus the linear part.
+- A move off the stance's forward line turns the stepping feet toward the target (at most
+  MAX_TOE_OUT, about the ball joint), so each hip stays over its foot's line and the ankle does not
+  roll sideways. The body follows the feet at an eased (C1) pace that ends BODY_LAG_SHARE of a step
+  after each landing, and sways SWAY_SHARE of the way toward the supporting foot mid-swing.
+- The lunge is on the leading leg (section "Scope": the style lunges on the leading leg): the foot
+  opposite the flail hand (``params.strike_side``): a right-handed fighter lunges on the left leg.
+  The step back is taken by the rear leg, the flail hand's side.
+- The thesis starts the step at the wind-up (its start point is "the foot's position at the moment of
+  the wind-up"), so steps run from the wind-up, back to back, each after a short toe-off, and the
+  last one plants ``PLANT_LEAD_TIME`` before the impact; when they do not fit at speed V they are
+  compressed (``Footwork.compressed``): the blow's timing wins over V.
+- A turn (behind zone) yaws the body about its centre in turns of at most 90°, each two steps (the
+  foot on the turning side first, then the other); 90° is the most one pair can turn on the built-in
+  fighter's 19 cm stance before a heel lands on the other foot.
+- With ``params.return_to_stance`` the steps are undone in reverse during the recovery, so the last
+  frame is the starting stance at the origin (flowchart step 8: return to the initial pose); without
+  it the clip ends in the new stance (``StrikeParams.phase_times`` then has no recovery).
+- The stance crouch (``params.crouch``) is held from the first frame to the last, as strike.py's body
+  frame carries it; the lunge lowers the pelvis further as the stance deepens (knees keep
+  LUNGE_KNEE_RESERVE of the leg in bend at the full depth), so the centre drops a little in it.
+"""
+
+from __future__ import annotations
+
+import math
+import operator
+from collections.abc import Mapping
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from .decision import DECISIONS
+from .legs import SIDES, foot_pose, heel_lift, leg_geometry, rot_z, solve_legs, toe_rotation
+from .limbs import hip_positions
+from .params import StrikeParams
+from .rig import Rig
+
+__all__ = [
+    "PHASE_KEYS",
+    "Footwork",
+    "Step",
+    "nominal_footwork_time",
+    "plan_footwork",
+    "solve_legs",
+    "step_lift",
+    "strike_footwork",
+]
+
+PHASE_KEYS: tuple[str, ...] = ("windup_start", "strike_start", "impact", "follow_end", "recovery_end")
+LUNGE_STEP_SHARE = 0.9  # deepest lunge stance (foot to foot along the move), share of the leg length
+MAX_ADVANCE_SHARE = 1.0  # an advance step is at most this share of the lunge depth W
+MAX_TOE_OUT = math.radians(75.0)  # a diagonal move turns the stepping feet toward it by at most this
+MAX_TURN_STEP = math.pi / 2  # largest body turn per pair of turning steps (see the module docstring)
+PUSH_SHARE = 0.3  # toe-off before each lift-off, share of a step's duration (double support)
+TOE_OFF_ROLL = math.radians(20.0)  # heel lift at lift-off; it flattens over the first half of the swing
+PLANT_LEAD_TIME = 0.1  # s: the last step of the approach plants at least this long before the impact
+LUNGE_KNEE_RESERVE = 0.03  # at the full lunge depth the legs keep 3 % of their length in knee bend
+BODY_LAG_SHARE = 0.3  # the body's move ends this share of a step after the foot lands (in the double support)
+SWAY_SHARE = 0.3  # the pelvis shifts this share of the way toward the supporting foot mid-swing
+SWING_KNEE_LIMIT = math.radians(120.0)  # a lift needing more knee bend than this is capped (limit 150°)
+ROLL_EPS = 1e-6  # rad: a heel roll above this lifts the heel off the ground (ball contact only)
+_EPS = 1e-9
+
+
+def step_lift(progress: np.ndarray, height: float) -> np.ndarray:
+    """Formula 3.7 read as a height, not an increment: ``sin(π·s)·h`` for s in [0, 1], 0 outside."""
+    s = np.asarray(progress, dtype=float)
+    inside = (s > 0.0) & (s < 1.0)
+    return np.where(inside, np.sin(np.pi * np.clip(s, 0.0, 1.0)) * height, 0.0)
+
+
+def _smoothstep(x: np.ndarray) -> np.ndarray:
+    """C1 ease 0 → 1 for the body (pelvis, yaw), whose velocity must not jump when a foot lands."""
+    x = np.clip(x, 0.0, 1.0)
+    return x * x * (3.0 - 2.0 * x)
+
+
+def _rot2(angle: float) -> np.ndarray:
+    c, s = math.cos(angle), math.sin(angle)
+    return np.array([[c, -s], [s, c]])
+
+
+@dataclass(frozen=True)
+class Step:
+    """One foot's step: lift-off at ``start``, touch-down at ``end`` (seconds), toe-off from ``push_start``.
+
+    The ball joint's ground path is ``pivot + R(s·turn)(from_ball − pivot) + s·shift`` (formula 3.9
+    plus the turn about the body's centre); ``to_ball`` is its end, given exactly.
+    """
+
+    foot: int  # 0 left, 1 right
+    kind: str  # 'turn', 'advance', 'lunge', 'step_back' or 'return'
+    push_start: float
+    start: float
+    end: float
+    pivot: np.ndarray  # (2,)
+    turn: float  # rad
+    shift: np.ndarray  # (2,)
+    from_ball: np.ndarray  # (2,) ground position of the ball joint
+    to_ball: np.ndarray  # (2,)
+    from_yaw: float  # the foot's yaw: the stance's plus its toe-out
+    to_yaw: float
+    from_toe: float = 0.0  # the foot's yaw against the stance (toe-out toward a diagonal move)
+    to_toe: float = 0.0
+
+    def stance_yaw(self, s: np.ndarray) -> np.ndarray:
+        """The stance's (the body's) yaw as this foot sees it at progress s: it turns by ``turn`` only."""
+        s = np.asarray(s, dtype=float)
+        return np.where(s >= 1.0, self.to_yaw - self.to_toe, self.from_yaw - self.from_toe + s * self.turn)
+
+    def path(self, s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Ground position (…, 2) and yaw (…) at progress s in [0, 1]; s = 1 gives the end exactly."""
+        s = np.asarray(s, dtype=float)
+        a = s * self.turn
+        c, sn = np.cos(a)[..., None], np.sin(a)[..., None]
+        rel = self.from_ball - self.pivot
+        turned = np.concatenate([c * rel[0] - sn * rel[1], sn * rel[0] + c * rel[1]], axis=-1)
+        pos = self.pivot + turned + s[..., None] * self.shift
+        yaw = self.from_yaw + s * (self.to_yaw - self.from_yaw)
+        end = s >= 1.0
+        return np.where(end[..., None], self.to_ball, pos), np.where(end, self.to_yaw, yaw)
+
+
+@dataclass(frozen=True)
+class Footwork:
+    """Per-frame footwork in the solve frame; F frames, feet [left, right].
+
+    The character's motion is ``x ↦ centre + Rz(root_yaw)·(x − rest_centre)`` on the ground (rest_centre
+    = the rest pelvis over the ground); ``root_translation`` is where it carries the root bone's head
+    (the armature origin if the rig has no root). ``pelvis_position`` = that motion applied to the
+    rest pelvis head + ``pelvis_offset`` (sway and drop, world axes); ``pelvis_rotation`` is
+    ``Rz(root_yaw) @ rest`` before any torso twist. Foot arrays are the plan for this pelvis;
+    :func:`solvers.legs.solve_legs` may lift a heel further for a twisted pelvis (a planted ball stays)
+    and turns a foot in the air into its leg's plane.
+    """
+
+    root_translation: np.ndarray  # (F, 3)
+    root_yaw: np.ndarray  # (F,) rad, + = left
+    centre: np.ndarray  # (F, 2) the body's centre on the ground
+    pelvis_offset: np.ndarray  # (F, 3) sway (x, y) and drop (−z) relative to the root motion
+    pelvis_position: np.ndarray  # (F, 3) pelvis head, world
+    pelvis_rotation: np.ndarray  # (F, 3, 3) pelvis world rotation without the torso twist
+    foot_positions: np.ndarray  # (F, 2, 3) ankle (foot bone head) targets
+    foot_rotations: np.ndarray  # (F, 2, 3, 3) foot bone world rotations
+    ball_positions: np.ndarray  # (F, 2, 3) ball joint (ball bone head) positions
+    ball_rotations: np.ndarray  # (F, 2, 3, 3) ball (toe) bone world rotations, level unless high in the air
+    foot_yaw: np.ndarray  # (F, 2) rad
+    heel_roll: np.ndarray  # (F, 2) rad, + = heel up about the ball
+    lift: np.ndarray  # (F, 2) m: formula 3.7's height of each foot's ball joint over its ground line
+    planted: np.ndarray  # (F, 2) bool: on the ground and not moving (flat or on the ball)
+    ball_contact: np.ndarray  # (F, 2) bool: planted with the heel up (only the ball bone touches)
+    steps: tuple[Step, ...]
+    step_duration: float  # s, the swing of one approach step (π/V unless compressed)
+    return_step_duration: float  # s, the swing of one return step (0 without a return)
+    compressed: bool  # the approach did not fit before the impact at speed V and was sped up
+    return_compressed: bool  # the return did not fit in the recovery at speed V and was sped up
+    shortfall: float  # m of |displacement| the steps do not cover (beyond one advance-lunge)
+
+
+def _check_int(name: str, value: object, lo: int, hi: int) -> int:
+    if isinstance(value, (bool, np.bool_)):
+        raise ValueError(f"{name} must be an integer in {lo} to {hi}; got {value!r}")
+    try:
+        v = operator.index(value)
+    except TypeError:
+        raise ValueError(f"{name} must be an integer in {lo} to {hi}; got {value!r}") from None
+    if not lo <= v <= hi:
+        raise ValueError(f"{name} = {v} is out of range; allowed range: {lo} to {hi}")
+    return v
+
+
+def _validate(
+    kind: str,
+    displacement: np.ndarray,
+    turn_yaw: float,
+    phases: Mapping[str, int],
+    frame_count: int,
+    fps: float,
+    params: StrikeParams,
+) -> tuple[np.ndarray, float, dict[str, int], int, float]:
+    if kind not in DECISIONS:
+        raise ValueError(f"kind = {kind!r}; allowed: {', '.join(DECISIONS)}")
+    if not isinstance(params, StrikeParams):
+        raise ValueError(f"params must be a StrikeParams; got {type(params).__name__}")
+    try:
+        d = np.asarray(displacement, dtype=float)
+    except (TypeError, ValueError):
+        raise ValueError("displacement must be 2 finite numbers (m); allowed range: any finite vector") from None
+    if d.shape != (2,) or not np.all(np.isfinite(d)):
+        raise ValueError(f"displacement must be 2 finite numbers (m); allowed range: any finite vector; got {d!r}")
+    if isinstance(turn_yaw, (bool, np.bool_)) or not isinstance(turn_yaw, (int, float, np.integer, np.floating)):
+        raise ValueError(f"turn_yaw must be a number in -pi to pi radians; got {turn_yaw!r}")
+    yaw = float(turn_yaw)
+    if not (math.isfinite(yaw) and -math.pi - 1e-12 <= yaw <= math.pi + 1e-12):
+        raise ValueError(f"turn_yaw = {turn_yaw!r} is out of range; allowed range: -pi to pi radians")
+    if kind in ("in_place", "out_of_reach") and float(np.hypot(*d)) > _EPS:
+        raise ValueError(f"displacement must be (0, 0) for kind {kind!r}; allowed: a move only for lunge/step_back")
+    if kind == "out_of_reach" and abs(yaw) > _EPS:
+        raise ValueError("turn_yaw must be 0 for kind 'out_of_reach' (the fighter does nothing); allowed range: 0")
+    count = _check_int("frame_count", frame_count, 1, 10**7)
+    if isinstance(fps, (bool, np.bool_)) or not isinstance(fps, (int, float, np.integer, np.floating)):
+        raise ValueError(f"fps must be a number in 1 to 1000 frames per second; got {fps!r}")
+    rate = float(fps)
+    if not (math.isfinite(rate) and 1.0 <= rate <= 1000.0):
+        raise ValueError(f"fps = {fps!r} is out of range; allowed range: 1 to 1000 frames per second")
+    if not isinstance(phases, Mapping):
+        raise ValueError(f"phases must map {', '.join(PHASE_KEYS)} to frames")
+    missing = [k for k in PHASE_KEYS if k not in phases]
+    if missing:
+        raise ValueError(f"phases is missing {', '.join(missing)}; required: {', '.join(PHASE_KEYS)}")
+    frames: dict[str, int] = {}
+    lo = 0
+    for key in PHASE_KEYS:
+        frames[key] = _check_int(f"phases['{key}']", phases[key], lo, count - 1)
+        lo = frames[key]  # each phase boundary at or after the previous one
+    return d, yaw, frames, count, rate
+
+
+def _lead_side(params: StrikeParams) -> int:
+    """The leading (lunging) foot: opposite the flail hand; 0 = left, 1 = right."""
+    return 0 if params.strike_side == "r" else 1
+
+
+@dataclass
+class _Placement:
+    ball: np.ndarray  # (2,)
+    yaw: float
+    toe: float = 0.0
+
+
+_Move = tuple[int, str, np.ndarray, float, np.ndarray, float | None]  # foot, kind, pivot, turn, shift, toe-out
+
+
+def _moves(
+    rig: Rig, kind: str, displacement: np.ndarray, turn_yaw: float, params: StrikeParams
+) -> tuple[list[_Move], float]:
+    """The approach as (foot, kind, pivot, turn, shift, toe-out) in order, and the shortfall (m); no timing.
+
+    A move off the stance's forward line turns the stepping feet toward it (toe-out, at most
+    MAX_TOE_OUT) so the hip stays over each foot's own line and the ankle does not roll sideways.
+    """
+    geoms = [leg_geometry(rig, s) for s in SIDES]
+    centre = rig.heads[rig.index("pelvis"), :2]
+    moves: list[_Move] = []
+    if abs(turn_yaw) > _EPS:
+        pairs = max(1, math.ceil(abs(turn_yaw) / MAX_TURN_STEP - 1e-9))
+        order = (0, 1) if turn_yaw > 0 else (1, 0)  # the foot on the turning side opens the turn
+        for _ in range(pairs):
+            for f in order:
+                moves.append((f, "turn", centre.copy(), turn_yaw / pairs, np.zeros(2), None))
+    distance = float(np.hypot(*displacement))
+    shortfall = 0.0
+    if kind in ("lunge", "step_back") and distance > _EPS:
+        u = displacement / distance
+        depth = LUNGE_STEP_SHARE * 0.5 * (geoms[0].length + geoms[1].length)
+        lead = _lead_side(params)
+        first = lead if kind == "lunge" else 1 - lead
+        toward = u if kind == "lunge" else -u  # the feet point along the line to the target
+        facing = _rot2(turn_yaw) @ np.array([0.0, -1.0])
+        bearing = math.atan2(facing[0] * toward[1] - facing[1] * toward[0], facing @ toward)
+        toe = max(-MAX_TOE_OUT, min(MAX_TOE_OUT, bearing))
+        if distance <= depth / 2:
+            moves.append((first, kind, np.zeros(2), 0.0, 2.0 * distance * u, toe))  # formula 3.6, b = 2D
+        else:
+            advance = min(distance - depth / 2, MAX_ADVANCE_SHARE * depth)
+            shortfall = distance - depth / 2 - advance
+            moves.append((first, "advance", np.zeros(2), 0.0, advance * u, toe))
+            moves.append((1 - first, "advance", np.zeros(2), 0.0, advance * u, toe))
+            moves.append((first, kind, np.zeros(2), 0.0, depth * u, toe))
+    return moves, shortfall
+
+
+def _step_time(count: int, window: tuple[float, float], speed: float) -> float:
+    """One step's swing time: π/V (formula 3.8: lerp = V·t reaches π), or less if ``count`` steps don't fit."""
+    nominal = math.pi / speed
+    span = max(window[1] - window[0], 0.0)
+    slots = count * (1.0 + PUSH_SHARE) + BODY_LAG_SHARE  # toe-off + swing each, then the body settles
+    return nominal if not count or slots * nominal <= span else span / slots
+
+
+def _schedule(
+    rig: Rig,
+    moves: list[_Move],
+    approach: tuple[float, float],
+    recovery: tuple[float, float] | None,
+    speed: float,
+) -> tuple[tuple[Step, ...], float, float]:
+    """Timed steps: the approach in ``approach`` (s), its reverse in ``recovery`` (s) if given.
+
+    Returns the steps and the swing time of an approach step and of a return step (0 if none).
+    """
+    geoms = [leg_geometry(rig, s) for s in SIDES]
+    feet = [_Placement(g.ball_joint[:2].copy(), 0.0) for g in geoms]
+    steps: list[Step] = []
+    t0, tau = approach[0], _step_time(len(moves), approach, speed)
+    approach_tau, return_tau = tau, 0.0
+    for k, (f, kind, pivot, turn, shift, toe) in enumerate(moves):
+        cur = feet[f]
+        if kind != "turn":  # a turn pivots on the body's centre; any other step moves from the foot itself
+            pivot = cur.ball.copy()
+        to_toe = cur.toe if toe is None else toe
+        to_yaw = cur.yaw - cur.toe + turn + to_toe
+        to_ball = pivot + _rot2(turn) @ (cur.ball - pivot) + shift
+        push = t0 + k * (1.0 + PUSH_SHARE) * tau
+        start = push + PUSH_SHARE * tau
+        steps.append(
+            Step(
+                f, kind, push, start, start + tau, pivot, turn, shift, cur.ball.copy(), to_ball, cur.yaw, to_yaw,
+                cur.toe, to_toe,
+            )
+        )  # fmt: skip
+        feet[f] = _Placement(to_ball, to_yaw, to_toe)
+    if recovery is not None and steps:
+        approach_steps = list(steps)
+        r0, tau = recovery[0], _step_time(len(approach_steps), recovery, speed)
+        return_tau = tau
+        for k, st in enumerate(reversed(approach_steps)):
+            push = r0 + k * (1.0 + PUSH_SHARE) * tau
+            start = push + PUSH_SHARE * tau
+            back_shift = -_rot2(-st.turn) @ st.shift
+            steps.append(
+                Step(
+                    st.foot, "return", push, start, start + tau, st.pivot, -st.turn, back_shift,
+                    st.to_ball.copy(), st.from_ball.copy(), st.to_yaw, st.from_yaw, st.to_toe, st.from_toe,
+                )
+            )  # fmt: skip
+    return tuple(steps), approach_tau, return_tau
+
+
+def _windows(
+    frames: dict[str, int], fps: float, params: StrikeParams
+) -> tuple[tuple[float, float], tuple[float, float] | None]:
+    """Approach window (wind-up start → impact − lead, s) and recovery window (or None)."""
+    w0, impact = frames["windup_start"], frames["impact"]
+    lead = min(max(1, math.ceil(PLANT_LEAD_TIME * fps - 1e-9)), (impact - w0) // 2)
+    approach = (w0 / fps, (impact - lead) / fps)
+    rec = None
+    if params.return_to_stance and frames["recovery_end"] > frames["follow_end"]:
+        rec = (frames["follow_end"] / fps, frames["recovery_end"] / fps)
+    return approach, rec
+
+
+def nominal_footwork_time(
+    rig: Rig, kind: str, displacement: np.ndarray, turn_yaw: float, params: StrikeParams
+) -> tuple[float, float]:
+    """Seconds the approach needs before the impact at speed V, and the return after the follow-through.
+
+    For trajectory/strike timing: a wind-up + strike shorter than the first number compresses the steps.
+    """
+    d, yaw, _, _, _ = _validate(kind, displacement, turn_yaw, dict.fromkeys(PHASE_KEYS, 0), 1, 30.0, params)
+    moves, _ = _moves(rig, kind, d, yaw, params)
+    if not moves:
+        return 0.0, 0.0
+    tau = math.pi / params.step_speed
+    span = (len(moves) * (1.0 + PUSH_SHARE) + BODY_LAG_SHARE) * tau
+    return span + PLANT_LEAD_TIME, (span if params.return_to_stance else 0.0)
+
+
+def _progress(t: np.ndarray, start: float, end: float) -> np.ndarray:
+    if end - start <= 0.0:
+        return (t >= end).astype(float)
+    return np.clip((t - start) / (end - start), 0.0, 1.0)
+
+
+def plan_footwork(
+    rig: Rig,
+    kind: str,
+    displacement: np.ndarray,
+    turn_yaw: float,
+    phases: Mapping[str, int],
+    frame_count: int,
+    fps: float,
+    params: StrikeParams,
+) -> Footwork:
+    """Plan the feet, root and pelvis for one strike (fig. 4.1 steps 3–4 and 8), per frame.
+
+    ``rig`` is in the solve frame; ``kind`` is the decision ('lunge', 'step_back', 'in_place',
+    'out_of_reach'); ``displacement`` (2,) the planned body move (m) — (0, 0) unless lunge/step_back;
+    ``turn_yaw`` the body's turn (radians, + = left) — decision.Plan gives degrees; ``phases`` maps
+    PHASE_KEYS to frames in 0..frame_count−1, in order; ``fps`` frames per second.
+    """
+    d, yaw_turn, frames, count, fps = _validate(kind, displacement, turn_yaw, phases, frame_count, fps, params)
+    geoms = [leg_geometry(rig, s) for s in SIDES]
+    pelvis = rig.index("pelvis")
+    pelvis_rest = rig.heads[pelvis]
+    centre0 = pelvis_rest[:2].copy()
+    leg = 0.5 * (geoms[0].length + geoms[1].length)
+    depth = LUNGE_STEP_SHARE * leg
+    h = params.step_height
+
+    moves, shortfall = _moves(rig, kind, d, yaw_turn, params)
+    approach, recovery = _windows(frames, fps, params)
+    steps, tau, return_tau = _schedule(rig, moves, approach, recovery, params.step_speed)
+    nominal = math.pi / params.step_speed
+
+    t = np.arange(count, dtype=float) / fps
+    t_prev = t - 1.0 / fps
+    ball = np.stack([np.broadcast_to(g.ball_joint[:2], (count, 2)) for g in geoms], axis=1).copy()
+    yaw = np.zeros((count, 2))
+    smooth_ball = ball.copy()  # the body follows the feet at C1-eased progress
+    smooth_yaw = np.zeros((count, 2))  # the stance's yaw (without toe-out), eased like the body
+    lift = np.zeros((count, 2))
+    push_roll = np.zeros((count, 2))
+    moving = np.zeros((count, 2), dtype=bool)
+    swing_of = np.full(count, -1)  # index of the step in the air at each frame (one at a time)
+    swing_s = np.zeros(count)
+    for k, st in enumerate(steps):
+        f = st.foot
+        s = _progress(t, st.start, st.end)
+        after = t >= st.start
+        pos, y = st.path(s)
+        ball[:, f] = np.where(after[:, None], pos, ball[:, f])
+        yaw[:, f] = np.where(after, y, yaw[:, f])
+        # the body completes its share of the move during the next double support, so the CoM leads the
+        # supporting foot less while this one is in the air
+        settle = st.end + BODY_LAG_SHARE * (st.end - st.start)
+        sigma = _smoothstep(_progress(t, st.start, settle))
+        spos, _ = st.path(sigma)
+        sy = st.stance_yaw(sigma)
+        smooth_ball[:, f] = np.where(after[:, None], spos, smooth_ball[:, f])
+        smooth_yaw[:, f] = np.where(after, sy, smooth_yaw[:, f])
+        inside = (t > st.start) & (t < st.end)
+        lift[:, f] = np.where(inside, step_lift(s, h), lift[:, f])  # formula 3.7
+        # a step that falls between two frames still breaks the plant: the foot lands elsewhere
+        jumped = (t_prev <= st.start) & (t >= st.end) & (t > st.start)
+        moving[:, f] |= inside | jumped
+        swing_of = np.where(inside, k, swing_of)
+        swing_s = np.where(inside, s, swing_s)
+        ramp = _smoothstep(_progress(t, st.push_start, st.start))
+        toe_off = np.where((t >= st.push_start) & (t <= st.start), TOE_OFF_ROLL * ramp, 0.0)
+        flatten = np.where(inside, TOE_OFF_ROLL * (1.0 - _smoothstep(2.0 * s)), 0.0)
+        push_roll[:, f] = np.maximum(push_roll[:, f], np.maximum(toe_off, flatten))
+    planted = ~moving
+
+    # body: yaw and centre from the feet (each foot's ball minus its stance offset turned by its yaw)
+    root_yaw = smooth_yaw.mean(axis=1)
+    anchors = np.empty((count, 2, 2))
+    for f, g in enumerate(geoms):
+        offset = g.ball_joint[:2] - centre0
+        c, s = np.cos(smooth_yaw[:, f]), np.sin(smooth_yaw[:, f])
+        turned = np.stack([c * offset[0] - s * offset[1], s * offset[0] + c * offset[1]], axis=-1)
+        anchors[:, f] = smooth_ball[:, f] - turned
+    centre = anchors.mean(axis=1)
+
+    # drop: the stance crouch (constant, as strike.py's body frame carries it) plus the lunge's depth
+    spread = np.linalg.norm(anchors[:, 0] - anchors[:, 1], axis=-1)
+    share = np.minimum(spread / depth, 1.0)
+    reserve = (1.0 - LUNGE_KNEE_RESERVE * share * share) * leg
+    rest_height = float(np.mean([g.hip[2] - g.ankle[2] for g in geoms]))
+    lunge_drop = np.maximum(rest_height - np.sqrt(np.maximum(reserve**2 - (0.5 * spread) ** 2, 0.0)), 0.0)
+    drop = params.crouch * leg + lunge_drop
+
+    # sway toward the supporting foot while the other is in the air (lateral to the step's chord)
+    sway = np.zeros((count, 2))
+    for k, st in enumerate(steps):
+        on = swing_of == k
+        if not np.any(on):
+            continue
+        support = ball[:, 1 - st.foot]
+        v = support - centre
+        chord = st.to_ball - st.from_ball
+        n = float(np.hypot(*chord))
+        if n > 1e-6:
+            u = chord / n
+            v = v - (v @ u)[:, None] * u
+        bump = SWAY_SHARE * np.sin(np.pi * swing_s)
+        sway = np.where(on[:, None], bump[:, None] * v, sway)
+
+    rz = rot_z(root_yaw)
+    carried = np.einsum("fij,j->fi", rz[:, :2, :2], pelvis_rest[:2] - centre0)
+    pelvis_pos = np.empty((count, 3))
+    pelvis_pos[:, :2] = centre + carried + sway
+    pelvis_pos[:, 2] = pelvis_rest[2] - drop
+    pelvis_rot = rz @ rig.rest_rotations[pelvis]
+
+    # ball joints: at rest height on the ground, lifted by formula 3.7 in the air
+    ball3 = np.empty((count, 2, 3))
+    ball3[:, :, :2] = ball
+    for f, g in enumerate(geoms):
+        hip = hip_positions(rig, pelvis_rot, pelvis_pos, SIDES[f])
+        # deviation from 3.7: a step height the leg cannot lift to (knee past SWING_KNEE_LIMIT) is capped
+        near = g.limb.reach_at(SWING_KNEE_LIMIT)
+        horiz = np.linalg.norm(hip[:, :2] - (ball[:, f] + (rot_z(yaw[:, f]) @ g.ball_to_ankle)[:, :2]), axis=-1)
+        highest = hip[:, 2] - np.sqrt(np.maximum(near**2 - horiz**2, 0.0)) - g.ankle[2]
+        lift[:, f] = np.minimum(lift[:, f], np.maximum(highest, 0.0))
+        ball3[:, f, 2] = g.ball_joint[2] + lift[:, f]
+    # never ask a leg for more than its length: lower the pelvis instead (a safety net under the planned drop)
+    for f, g in enumerate(geoms):
+        ankle, _ = foot_pose(g, ball3[:, f], yaw[:, f], push_roll[:, f])
+        hip = hip_positions(rig, pelvis_rot, pelvis_pos, SIDES[f])
+        horiz = np.linalg.norm(hip[:, :2] - ankle[:, :2], axis=-1)
+        top = ankle[:, 2] + np.sqrt(np.maximum(g.length**2 - horiz**2, 0.0)) + (pelvis_pos[:, 2] - hip[:, 2])
+        pelvis_pos[:, 2] = np.minimum(pelvis_pos[:, 2], top)
+    # the heel lifts about the ball where the ankle would bend too far (the pushing leg), toes point in the air
+    roll = np.empty((count, 2))
+    for f, g in enumerate(geoms):
+        hip = hip_positions(rig, pelvis_rot, pelvis_pos, SIDES[f])
+        roll[:, f] = heel_lift(g, hip, ball3[:, f], yaw[:, f], push_roll[:, f], planted[:, f])
+
+    foot_pos = np.empty((count, 2, 3))
+    foot_rot = np.empty((count, 2, 3, 3))
+    ball_rot = np.empty((count, 2, 3, 3))
+    for f, g in enumerate(geoms):
+        foot_pos[:, f], foot_rot[:, f] = foot_pose(g, ball3[:, f], yaw[:, f], roll[:, f])
+        ball_rot[:, f] = toe_rotation(g, yaw[:, f], roll[:, f], lift[:, f])  # as solve_legs keys them
+
+    root_head = rig.heads[rig.index("root")] if rig.has_role("root") else np.zeros(3)
+    root_t = np.empty((count, 3))
+    root_t[:, :2] = centre + np.einsum("fij,j->fi", rz[:, :2, :2], root_head[:2] - centre0)
+    root_t[:, 2] = root_head[2]
+    offset = np.zeros((count, 3))
+    offset[:, :2] = sway
+    offset[:, 2] = pelvis_pos[:, 2] - pelvis_rest[2]
+    return Footwork(
+        root_translation=root_t,
+        root_yaw=root_yaw,
+        centre=centre,
+        pelvis_offset=offset,
+        pelvis_position=pelvis_pos,
+        pelvis_rotation=pelvis_rot,
+        foot_positions=foot_pos,
+        foot_rotations=foot_rot,
+        ball_positions=ball3,
+        ball_rotations=ball_rot,
+        foot_yaw=yaw,
+        heel_roll=roll,
+        lift=lift,
+        planted=planted,
+        ball_contact=planted & (roll > ROLL_EPS),
+        steps=steps,
+        step_duration=tau,
+        return_step_duration=return_tau,
+        compressed=bool(moves) and tau < nominal,
+        return_compressed=0.0 < return_tau < nominal,
+        shortfall=shortfall,
+    )
+
+
+def strike_footwork(request: Any) -> Any:
+    """The hook for ``strike.plan_strike(..., footwork=strike_footwork)``: FootworkRequest → FootworkResult.
+
+    The body transform is the footwork's motion ``x ↦ centre + Rz(root_yaw)·(x − rest_centre)``; the pelvis
+    offset is what takes strike.py's crouched body-frame pelvis to the footwork's pelvis; the legs are
+    solved for the pelvis as the torso twists it (the request's rotation, carried by the body transform).
+    """
+    from .strike import LEG_ROLES, FootworkResult  # here, not at the top: strike.py takes this as a callable
+
+    rig, plan, params, phases = request.rig, request.plan, request.params, request.phases
+    frames = phases.frame_count
+    fw = plan_footwork(
+        rig, plan.decision, plan.displacement, math.radians(plan.turn_yaw), phases.as_dict(), frames, phases.fps, params
+    )
+    rz = rot_z(fw.root_yaw)
+    centre0 = rig.heads[rig.index("pelvis"), :2]
+    body = np.zeros((frames, 4, 4))
+    body[:, :3, :3] = rz
+    body[:, :2, 3] = fw.centre - np.einsum("fij,j->fi", rz[:, :2, :2], centre0)
+    body[:, 3, 3] = 1.0
+    carried = np.einsum("fij,fj->fi", rz, np.asarray(request.pelvis_head, float)) + body[:, :3, 3]
+    pelvis_rotation = rz @ np.asarray(request.pelvis_rotation, float)
+    legs = solve_legs(rig, pelvis_rotation, fw.pelvis_position, fw)
+    warnings = []
+    if fw.compressed:
+        need, _ = nominal_footwork_time(rig, plan.decision, plan.displacement, math.radians(plan.turn_yaw), params)
+        count = sum(st.kind != "return" for st in fw.steps)
+        nominal = math.pi / params.step_speed
+        warnings.append(
+            f"footwork: {count} steps sped up to {fw.step_duration:.2f} s each (pi/V = {nominal:.2f} s); "
+            f"the approach needs {need:.2f} s of wind-up + strike at speed V"
+        )
+    if fw.return_compressed:
+        warnings.append(f"footwork: return steps sped up to {fw.return_step_duration:.2f} s each to fit the recovery")
+    if fw.shortfall > 1e-6:
+        warnings.append(f"footwork: the steps cover the planned move but for {fw.shortfall:.2f} m (one advance-lunge)")
+    return FootworkResult(
+        body_transform=body,
+        leg_rotations={role: legs[rig.roles[role]] for role in LEG_ROLES},
+        pelvis_offset=fw.pelvis_position - carried,
+        warnings=tuple(warnings),
+    )
