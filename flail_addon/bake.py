@@ -12,6 +12,7 @@ import bpy
 import numpy as np
 
 from ..solvers.chain import link_frames
+from ..solvers.footwork import strike_footwork
 from ..solvers.strike import plan_strike
 from . import keys
 from .fighter import build_flail_for
@@ -132,13 +133,18 @@ def _push_to_nla(obj, action) -> None:
     animation.action = None
 
 
-def bake_strike(context, armature) -> BakeResult:
-    """Solve and key one strike on ``armature``; raises SceneError (nothing changed) when it cannot."""
+def solve_strike(context, armature):
+    """The Strike for the armature's settings (creates nothing); SceneError when the inputs are wrong."""
     rig, weapon, target, world, params = prepare(context, armature)
     try:
-        strike = plan_strike(rig, weapon, target, world, params)
+        return plan_strike(rig, weapon, target, world, params, footwork=strike_footwork), weapon, params
     except ValueError as error:
         raise SceneError(str(error)) from error
+
+
+def bake_strike(context, armature) -> BakeResult:
+    """Solve and key one strike on ``armature``; raises SceneError (nothing changed) when it cannot."""
+    strike, weapon, params = solve_strike(context, armature)
     if strike.plan.decision == "out_of_reach":
         raise SceneError(f"Nothing baked: {strike.plan.reason}")
     settings = armature.flail_strike

@@ -37,9 +37,8 @@ def fighter(empty_scene):
 
 def solve_like_the_operator(armature):
     """The Strike the operator computes, from the same inputs (the solver is deterministic)."""
-    bake = addon_module("flail_addon.bake")
-    strike_mod = addon_module("solvers.strike")
-    return strike_mod.plan_strike(*bake.prepare(bpy.context, armature))
+    strike, _, _ = addon_module("flail_addon.bake").solve_strike(bpy.context, armature)
+    return strike
 
 
 def evaluated_hand(armature, bone: str = "hand_r") -> np.ndarray:
