@@ -52,7 +52,7 @@ MAX_HEEL_ROLL = math.radians(45.0)  # on the ground the toes (ball bone) stay fl
 MAX_SWING_PITCH = math.radians(100.0)  # in the air the foot may point further (a high knee); the toes follow past 45°
 AIR_ALIGN_HEIGHT = 0.03  # m: a swinging foot this high lies fully in its leg's plane (flat below it)
 REACH_SLACK = 1e-6  # m: a hip this much beyond a straight leg still counts as reaching (rounding)
-_BISECTIONS = 30  # 45° / 2^30: far below a micro-radian, so the heel lift is exact for any purpose
+_BISECTIONS = 14  # 45° / 2^14 = 0.003°: the heel stands within 0.01 mm of exact, at half the cost of finer
 
 
 def rot_z(angle: np.ndarray) -> np.ndarray:
