@@ -1,0 +1,844 @@
+"""Bake flail strikes headless: targets on the command line or a batch file; a .blend, game-engine files
+and a JSON report out.
+
+    blender -b [FILE.blend] -P scripts/bake.py -- (--target X Y Z ... | --batch FILE.toml) --out DIR [options]
+    python scripts/bake.py [--blend FILE.blend] (--target X Y Z ... | --batch FILE.toml) --out DIR [options]
+
+Without a .blend the built-in fighter is built (as Add ▸ Armature ▸ Flail Fighter does). In a .blend the
+fighter is the armature named by ``--armature``, else the only armature, else the active one.
+
+Output, in ``--out DIR`` (``--name`` sets the base name, default ``strikes``):
+
+- ``NAME.blend``: one action per strike, each on an NLA track (and strip) named after the strike, on
+  the fighter and on each flail link and head; the strike's impact marker; the targets it made.
+- with ``--export glb,fbx``: ``NAME.glb`` / ``NAME.fbx`` holding every strike as an animation (glTF
+  animation and FBX take named after the strike), or with ``--split`` one ``STRIKE.glb``/``.fbx`` each.
+  For export the flail's links and head become bones of the fighter's skeleton, with their motion baked
+  on (see flail_addon/export.py for why); the .blend keeps the add-on's own layout.
+- ``--report FILE.json`` (default ``DIR/NAME_report.json``): a list with, per strike, ``name, decision,
+  zone, impact_frame, miss_m, head_speed_mps, chain_stretch_max, frames`` ([first, last] on the
+  timeline) and a few more (``frame_count, fps, action, fighter, target, strike_type, flail_keyed,
+  warnings``), or
+  ``name, error`` for a strike that could not be baked. ``null`` where the solver gave no value.
+
+Timeline: the strikes follow one another, each in its own frame range (``gap_frames`` apart), all NLA
+tracks live, every strip with extrapolation Nothing. Why not each at frame 1 in its own muted track:
+Blender's FBX exporter skips muted tracks and strips, while both exporters take every strip over its own
+range (and start each animation at time 0), so this layout exports every strike with nothing to
+toggle; in Blender pressing Play shows each strike in turn, and frame numbers (impact markers, the
+report) name one strike only.
+
+A bad strike (bad parameter, unreachable target, missing bone, ...) is reported and skipped, and
+leaves nothing behind; the others are baked. Every file is written to a temporary name and moved into
+place when complete. Exit status: 0 when every strike baked (and exported), 1 when some failed, 2 for
+bad usage (one line on stderr).
+
+Batch file (TOML), see scripts/example_batch.toml::
+
+    gap_frames = 10                 # optional: frames between one strike's last frame and the next's first
+
+    [defaults]                      # optional: what each strike starts from (its own keys win)
+    fighter = "shared"              # "shared", "new" or the name of an armature in the .blend
+    strike_type = "side_swing"      # or "overhead"
+    [defaults.parameters]           # any strike setting of the Flail panel, by its Python name
+    quality = 0.9
+
+    [[strike]]                      # one table per strike, baked in this order
+    name = "front_chest"            # letters, digits, _ - . (anything else becomes _); default strike_N
+    target = [0.0, -1.5, 0.0]       # world position (m) of the target's base, or an object's name;
+                                    # left out: the fighter's own target (Flail panel ▸ Target)
+    target_radius = 0.3             # optional, for a position target: its capsule (m)
+    target_half_height = 0.9
+    strike_type = "overhead"
+    fighter = "new"                 # a new built-in fighter for this strike only, standing at origin,
+    origin = [3.0, 0.0, 0.0]        #   sized by height and the weapon parameters
+    height = 1.8
+    [strike.parameters]
+    swing_angle = 20.0              # optional settings switch themselves on when given
+    link_count = 12                 # weapon sizes (handle_length, chain_length, link_count, head_radius)
+                                    #   only for fighter = "new": a built flail keeps its size
+
+``parameters`` takes the strike and weapon fields (solvers/params.py: StrikeParams, Weapon) plus
+``bone_map`` (FIGHTER, RIGIFY, MIXAMO, CUSTOM), ``chain_mode`` and ``chain_quality``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+import importlib
+import json
+import math
+import os
+import re
+import sys
+import time
+import tomllib
+from collections.abc import Iterator
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+import _bootstrap  # noqa: E402
+
+STRIKE_TYPES = ("side_swing", "overhead")
+DEFAULT_GAP = 10
+EXPORT_FORMATS = ("glb", "fbx")
+STRIKE_KEYS = {
+    "name",
+    "target",
+    "target_radius",
+    "target_half_height",
+    "strike_type",
+    "fighter",
+    "origin",
+    "height",
+    "parameters",
+}
+DEFAULT_KEYS = STRIKE_KEYS - {"name", "target"}
+TOP_KEYS = {"gap_frames", "defaults", "strike"}
+SIZE_PARAMETERS = ("handle_length", "chain_length", "link_count", "head_radius")
+NEW_FIGHTER_OPERATOR = (*SIZE_PARAMETERS, "head_mass")
+EXTRA_PARAMETERS = ("bone_map", "chain_mode", "chain_quality")
+TARGETS_COLLECTION = "Flail Targets"
+NAME_MAX = 60
+
+
+class UsageError(Exception):
+    """Bad command line or batch file: nothing is baked, exit status 2."""
+
+
+class StrikeError(Exception):
+    """One strike cannot be baked; it is reported and skipped."""
+
+
+# --------------------------------------------------------------------------------------------------
+# the batch, as plain data (no Blender)
+
+
+@dataclass(frozen=True)
+class StrikeSpec:
+    """One strike to bake; ``problem`` is set when the batch entry itself is unusable."""
+
+    name: str
+    given_name: str
+    target: tuple[float, float, float] | str | None = None
+    target_radius: float | None = None
+    target_half_height: float | None = None
+    strike_type: str = "side_swing"
+    fighter: str = "shared"
+    origin: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    height: float = 1.8
+    parameters: dict = field(default_factory=dict)
+    problem: str | None = None
+
+
+@dataclass(frozen=True)
+class Batch:
+    strikes: list[StrikeSpec]
+    gap_frames: int = DEFAULT_GAP
+
+
+def sanitize_name(text: str) -> str:
+    """A name safe as a file name, an action and an NLA track: [A-Za-z0-9_.-], no leading dot."""
+    name = re.sub(r"[^A-Za-z0-9_.-]", "_", str(text)).lstrip(".")
+    return name[:NAME_MAX] or "strike"
+
+
+def _vector(value, what: str) -> tuple[float, float, float]:
+    if (
+        not isinstance(value, list)
+        or len(value) != 3
+        or not all(isinstance(v, int | float) and not isinstance(v, bool) for v in value)
+        or not all(math.isfinite(v) for v in value)
+    ):
+        raise ValueError(f"{what} must be three finite numbers [x, y, z], got {value!r}")
+    return (float(value[0]), float(value[1]), float(value[2]))
+
+
+def _number(value, what: str, lo: float, hi: float) -> float:
+    if isinstance(value, bool) or not isinstance(value, int | float) or not lo <= value <= hi:
+        raise ValueError(f"{what} must be a number from {lo} to {hi}, got {value!r}")
+    return float(value)
+
+
+def allowed_parameters() -> set[str]:
+    """Names a batch file may set under ``parameters``."""
+    package = _bootstrap.load_package()
+    params = importlib.import_module(f"{package.__name__}.solvers.params")
+    names = {f.name for f in params.describe_fields(params.StrikeParams) if f.name != "fps"}
+    names |= {f.name for f in params.describe_fields(params.Weapon)}
+    return names | set(EXTRA_PARAMETERS)
+
+
+def _strike_spec(entry: dict, index: int, defaults: dict, allowed: set[str]) -> StrikeSpec:
+    given = entry.get("name", f"strike_{index}")
+    spec = StrikeSpec(name=sanitize_name(given), given_name=str(given))
+    try:
+        unknown = sorted(set(entry) - STRIKE_KEYS)
+        if unknown:
+            raise ValueError(f"unknown key(s) {', '.join(unknown)} (allowed: {', '.join(sorted(STRIKE_KEYS))})")
+        if not isinstance(entry.get("parameters", {}), dict):
+            raise ValueError("parameters must be a table")
+        merged = {**defaults, **entry}
+        parameters = {**defaults.get("parameters", {}), **entry.get("parameters", {})}
+        bad = sorted(set(parameters) - allowed)
+        if bad:
+            raise ValueError(f"unknown parameter(s) {', '.join(bad)}")
+        target = merged.get("target")
+        if target is not None and not isinstance(target, str):
+            target = _vector(target, "target")
+        strike_type = str(merged.get("strike_type", "side_swing")).lower()
+        if strike_type not in STRIKE_TYPES:
+            raise ValueError(f"strike_type must be one of {', '.join(STRIKE_TYPES)}, got {strike_type!r}")
+        fighter = merged.get("fighter", "shared")
+        if not isinstance(fighter, str) or not fighter:
+            raise ValueError(f"fighter must be 'shared', 'new' or an armature's name, got {fighter!r}")
+        sizes = [p for p in SIZE_PARAMETERS if p in parameters]
+        if sizes and fighter != "new":
+            raise ValueError(f'{", ".join(sizes)} change the flail\'s size: only with fighter = "new"')
+        radius, half = merged.get("target_radius"), merged.get("target_half_height")
+        return replace(
+            spec,
+            target=target,
+            target_radius=None if radius is None else _number(radius, "target_radius", 0.05, 2.0),
+            target_half_height=None if half is None else _number(half, "target_half_height", 0.2, 3.0),
+            strike_type=strike_type,
+            fighter=fighter,
+            origin=_vector(merged.get("origin", [0.0, 0.0, 0.0]), "origin"),
+            height=_number(merged.get("height", 1.8), "height", 1.0, 2.5),
+            parameters=parameters,
+        )
+    except ValueError as error:
+        return replace(spec, problem=str(error))
+
+
+def parse_batch(data: dict, source: str = "batch") -> Batch:
+    """The strikes of a parsed batch file. File-level mistakes raise UsageError; a bad entry becomes a
+    strike with a ``problem`` (reported and skipped; the others are baked)."""
+    unknown = sorted(set(data) - TOP_KEYS)
+    if unknown:
+        raise UsageError(
+            f"{source}: unknown top-level key(s) {', '.join(unknown)} (allowed: gap_frames, defaults, strike)"
+        )
+    entries = data.get("strike")
+    if not isinstance(entries, list) or not entries or not all(isinstance(e, dict) for e in entries):
+        raise UsageError(f"{source}: needs at least one [[strike]] table")
+    defaults = data.get("defaults", {})
+    if not isinstance(defaults, dict) or set(defaults) - DEFAULT_KEYS:
+        raise UsageError(f"{source}: [defaults] takes only {', '.join(sorted(DEFAULT_KEYS))}")
+    if not isinstance(defaults.get("parameters", {}), dict):
+        raise UsageError(f"{source}: [defaults.parameters] must be a table")
+    gap = data.get("gap_frames", DEFAULT_GAP)
+    if isinstance(gap, bool) or not isinstance(gap, int) or not 0 <= gap <= 1000:
+        raise UsageError(f"{source}: gap_frames must be a whole number from 0 to 1000, got {gap!r}")
+    allowed = allowed_parameters()
+    strikes = [_strike_spec(entry, i + 1, defaults, allowed) for i, entry in enumerate(entries)]
+    seen: dict[str, str] = {}
+    for spec in strikes:
+        if spec.name.lower() in seen:
+            raise UsageError(
+                f"{source}: two strikes are named '{spec.name}' ('{seen[spec.name.lower()]}' and "
+                f"'{spec.given_name}'): names must differ (files and animations are named after them)"
+            )
+        seen[spec.name.lower()] = spec.given_name
+    return Batch(strikes, gap)
+
+
+def load_batch(path: Path) -> Batch:
+    try:
+        with open(path, "rb") as handle:
+            data = tomllib.load(handle)
+    except FileNotFoundError:
+        raise UsageError(f"batch file not found: {path}") from None
+    except (OSError, tomllib.TOMLDecodeError) as error:
+        raise UsageError(f"cannot read batch file {path}: {error}") from None
+    return parse_batch(data, str(path))
+
+
+def batch_from_targets(targets: list[list[float]], strike_type: str, gap: int) -> Batch:
+    strikes = [
+        StrikeSpec(
+            name=f"strike_{i + 1:02d}", given_name=f"strike_{i + 1:02d}", target=tuple(t), strike_type=strike_type
+        )
+        for i, t in enumerate(targets)
+    ]
+    return Batch(strikes, gap)
+
+
+# --------------------------------------------------------------------------------------------------
+# output files
+
+
+@contextlib.contextmanager
+def atomic_path(final: Path) -> Iterator[Path]:
+    """A temporary path beside ``final`` (same suffix) that replaces ``final`` when the block succeeds
+    and is removed when it fails, so a reader never sees a half-written file."""
+    final = Path(final)
+    final.parent.mkdir(parents=True, exist_ok=True)
+    temp = final.with_name(f".{final.stem}.part-{os.getpid()}{final.suffix}")
+    try:
+        yield temp
+        if not temp.exists():
+            raise RuntimeError(f"nothing was written to {temp}")
+        os.replace(temp, final)
+    finally:
+        with contextlib.suppress(FileNotFoundError):
+            temp.unlink()
+
+
+def write_json(path: Path, data) -> None:
+    with atomic_path(path) as temp:
+        temp.write_text(json.dumps(data, indent=2) + "\n", encoding="utf-8")
+
+
+def save_blend(path: Path) -> None:
+    """Save a copy of the session as ``path`` (the session keeps its own file name)."""
+    import bpy
+
+    with atomic_path(path) as temp:
+        bpy.ops.wm.save_as_mainfile(filepath=str(temp), copy=True, check_existing=False)
+
+
+# --------------------------------------------------------------------------------------------------
+# Blender side
+
+
+def addon(package, name: str):
+    return importlib.import_module(f"{package.__name__}.flail_addon.{name}")
+
+
+def find_armature(name: str | None):
+    """The fighter of an opened .blend: the named armature, the only one, or the active one."""
+    import bpy
+
+    if name:
+        obj = bpy.data.objects.get(name)
+        if obj is None or obj.type != "ARMATURE":
+            raise UsageError(f"no armature named '{name}' in the file")
+        return obj
+    armatures = [o for o in bpy.context.scene.objects if o.type == "ARMATURE"]
+    if len(armatures) == 1:
+        return armatures[0]
+    active = bpy.context.view_layer.objects.active
+    if active is not None and active.type == "ARMATURE":
+        return active
+    if not armatures:
+        return None
+    names = ", ".join(sorted(a.name for a in armatures))
+    raise UsageError(f"the file has several armatures ({names}): choose one with --armature")
+
+
+def add_fighter(context, origin=(0.0, 0.0, 0.0), height: float = 1.8, sizes: dict | None = None):
+    """A new built-in fighter (with its flail and a target in front) standing at ``origin``."""
+    import bpy
+
+    cursor = context.scene.cursor
+    previous = cursor.location.copy()
+    cursor.location = origin
+    try:
+        result = bpy.ops.flail.add_fighter(height=height, **(sizes or {}))
+    finally:
+        cursor.location = previous
+    if result != {"FINISHED"}:
+        raise StrikeError("could not build a new fighter")
+    return context.view_layer.objects.active
+
+
+def remove_fighter(armature) -> None:
+    """Take a fighter made for a strike that failed out of the file again (its data has no users
+    left, so it is not saved either)."""
+    import bpy
+
+    collections = list(armature.users_collection)
+    doomed = {armature, *armature.children_recursive}
+    doomed |= {o for o in bpy.data.objects if o.get("flail_owner") == armature.name}
+    for collection in collections:
+        doomed |= set(collection.all_objects)
+    for obj in doomed:
+        bpy.data.objects.remove(obj)
+    for collection in collections:
+        bpy.data.collections.remove(collection)
+
+
+def make_target(context, package, name: str, position, radius: float | None, half_height: float | None):
+    """An empty on the ground at ``position`` with a wire capsule, as the built-in target has."""
+    import bpy
+
+    meshes = importlib.import_module(f"{package.__name__}.solvers.meshes")
+    scene = context.scene
+    collection = bpy.data.collections.get(TARGETS_COLLECTION)
+    if collection is None:
+        collection = bpy.data.collections.new(TARGETS_COLLECTION)
+    if collection.name not in scene.collection.children:
+        scene.collection.children.link(collection)
+    radius = 0.3 if radius is None else radius
+    half_height = 0.9 if half_height is None else half_height
+    target = bpy.data.objects.new(f"{name}_Target", None)
+    target.empty_display_type = "SINGLE_ARROW"
+    target.empty_display_size = 0.3
+    target.location = position
+    target["flail_role"] = "target"
+    target["flail_radius"] = radius
+    target["flail_half_height"] = half_height
+    collection.objects.link(target)
+    shape = meshes.capsule([0.0, 0.0, radius], [0.0, 0.0, max(2 * half_height - radius, radius)], radius, segments=16)
+    mesh = bpy.data.meshes.new(f"{name}_TargetBody")
+    mesh.from_pydata(shape.vertices.tolist(), [], shape.faces)
+    body = bpy.data.objects.new(f"{name}_TargetBody", mesh)
+    body["flail_role"] = "target_body"
+    body.parent = target
+    body.display_type = "WIRE"
+    body.hide_select = True
+    collection.objects.link(body)
+    return target
+
+
+def remove_target(target) -> None:
+    import bpy
+
+    for obj in [*target.children, target]:
+        data = obj.data
+        bpy.data.objects.remove(obj)
+        if data is not None and data.users == 0:
+            bpy.data.meshes.remove(data)
+
+
+def snapshot_settings(settings) -> dict:
+    """Every setting a batch may change, to start each strike from the fighter's own (the custom bone
+    map, a collection, is never changed)."""
+    names = [
+        p.identifier
+        for p in settings.bl_rna.properties
+        if not p.is_readonly and p.identifier != "name" and p.type in ("BOOLEAN", "INT", "FLOAT", "ENUM", "POINTER")
+    ]
+    values = {}
+    for name in names:
+        value = getattr(settings, name)
+        values[name] = tuple(value) if hasattr(value, "__len__") and not isinstance(value, str) else value
+    return values
+
+
+def restore_settings(settings, values: dict) -> None:
+    for name, value in values.items():
+        setattr(settings, name, value)
+
+
+def apply_parameters(settings, parameters: dict, fields: dict) -> None:
+    """Set the strike's parameters on the fighter's settings; optional ones switch themselves on."""
+    for name, value in parameters.items():
+        spec = fields.get(name)
+        try:
+            if spec is not None and spec.optional:
+                setattr(settings, f"use_{name}", True)
+            if (spec is not None and spec.choices) or name in EXTRA_PARAMETERS:
+                value = str(value).upper()
+            if isinstance(value, list):
+                value = tuple(value)
+            setattr(settings, name, value)
+        except (TypeError, ValueError, AttributeError) as error:
+            raise StrikeError(f"parameter {name} = {value!r}: {error}") from None
+
+
+def chain_stretch(package, strike) -> float | None:
+    """The largest relative length error of any link over the strike (None without a solver chain)."""
+    chain = getattr(strike, "chain", None)
+    if chain is None or not hasattr(chain, "spec"):
+        return None
+    quality = importlib.import_module(f"{package.__name__}.solvers.quality.chain")
+    return float(quality.chain_length_error(chain, chain.spec)["max_per_link"])
+
+
+def push_to_track(obj, action, name: str, start: int) -> None:
+    """Put ``action`` on a new NLA track of ``obj`` named ``name`` (one strike = one track), with
+    nothing held outside its frames, so stacked strikes never cover each other."""
+    animation = obj.animation_data or obj.animation_data_create()
+    if animation.action == action:
+        animation.action = None
+    track = animation.nla_tracks.new()
+    track.name = name
+    strip = track.strips.new(name, start, action)
+    strip.name = name
+    strip.extrapolation = "NOTHING"
+    track.select = False
+
+
+def _progress(line: str) -> None:
+    print(line, flush=True)
+
+
+def _optional(value) -> float | None:
+    return None if value is None else float(value)
+
+
+class Baker:
+    """Bakes a batch's strikes one after another on the timeline."""
+
+    def __init__(self, context, package, shared_armature, gap: int, first_frame: int) -> None:
+        self.context = context
+        self.package = package
+        self.shared = shared_armature
+        self.gap = gap
+        self.next_frame = first_frame
+        self.bake = addon(package, "bake")
+        props = addon(package, "properties")
+        self.fields = {s.name: s for s in props.STRIKE_FIELDS + props.WEAPON_FIELDS}
+        self.snapshots: dict[str, dict] = {}
+        self.baked_frames: list[tuple[int, int]] = []
+
+    def _fighter(self, spec: StrikeSpec):
+        """(armature, made_for_this_strike)."""
+        import bpy
+
+        if spec.fighter == "shared":
+            return self.shared, False
+        if spec.fighter == "new":
+            sizes = {k: spec.parameters[k] for k in NEW_FIGHTER_OPERATOR if k in spec.parameters}
+            try:
+                return add_fighter(self.context, spec.origin, spec.height, sizes), True
+            except TypeError as error:
+                raise StrikeError(f"fighter size: {error}") from None
+        armature = bpy.data.objects.get(spec.fighter)
+        if armature is None or armature.type != "ARMATURE":
+            raise StrikeError(f"no armature named '{spec.fighter}' (fighter = \"{spec.fighter}\")")
+        return armature, False
+
+    def _target(self, spec: StrikeSpec, armature):
+        """(target object, made_for_this_strike)."""
+        import bpy
+
+        if spec.target is None:
+            target = armature.flail_strike.target
+            if target is None:
+                raise StrikeError(f"no target given and '{armature.name}' has none set")
+            return target, False
+        if isinstance(spec.target, str):
+            target = bpy.data.objects.get(spec.target)
+            if target is None:
+                raise StrikeError(f"no object named '{spec.target}' to strike at")
+            return target, False
+        target = make_target(
+            self.context, self.package, spec.name, spec.target, spec.target_radius, spec.target_half_height
+        )
+        return target, True
+
+    def bake_one(self, spec: StrikeSpec) -> dict:
+        """Bake one strike; on failure raise StrikeError with the scene as it was."""
+        if spec.problem:
+            raise StrikeError(spec.problem)
+        armature, new_fighter = self._fighter(spec)
+        settings = armature.flail_strike
+        snapshot = self.snapshots.setdefault(armature.name, snapshot_settings(settings))
+        target = made_target = None
+        try:
+            target, made = self._target(spec, armature)
+            made_target = target if made else None
+            restore_settings(settings, snapshot)
+            settings.target = target
+            settings.strike_type = spec.strike_type.upper()
+            settings.use_current_frame = False
+            settings.start_frame = self.next_frame
+            settings.push_to_nla = False
+            apply_parameters(
+                settings,
+                {k: v for k, v in spec.parameters.items() if k not in NEW_FIGHTER_OPERATOR or not new_fighter},
+                self.fields,
+            )
+            self.context.view_layer.update()
+            result = self.bake.bake_strike(self.context, armature)
+        except (StrikeError, ValueError, TypeError, RuntimeError) as error:  # SceneError is a ValueError
+            restore_settings(settings, snapshot)
+            if made_target is not None:
+                remove_target(made_target)
+            if new_fighter:
+                remove_fighter(armature)
+            raise StrikeError(str(error)) from None
+        restore_settings(settings, snapshot)
+        entry = self._record(spec, armature, target, result)
+        return entry
+
+    def _record(self, spec: StrikeSpec, armature, target, result) -> dict:
+        """Name the action, marker and tracks after the strike, stack it on the NLA, report it."""
+        action, strike, start = result.action, result.strike, result.frame_start
+        old_name = action.name
+        action.name = spec.name
+        count = int(action["flail_frame_count"])
+        action["flail_strike"] = spec.name
+        action["flail_target"] = target.name
+        action["flail_phase_frames"] = {k: int(start + v) for k, v in strike.phases.items()}
+        for marker in self.context.scene.timeline_markers:
+            if marker.name == f"{old_name} impact":
+                marker.name = f"{spec.name} impact"
+        push_to_track(armature, action, spec.name, start)
+        for obj, chain_action in result.chain_actions:
+            chain_action.name = f"{spec.name}_{obj.name}"
+            push_to_track(obj, chain_action, spec.name, start)
+        last = start + count - 1
+        self.baked_frames.append((start, last))
+        self.next_frame = last + 1 + self.gap
+        entry = {
+            "name": spec.name,
+            "decision": action["flail_decision"],
+            "zone": action["flail_zone"],
+            "impact_frame": int(action["flail_impact_frame"]),
+            "miss_m": _optional(getattr(strike, "miss_m", None)),
+            "head_speed_mps": _optional(getattr(strike, "head_speed", None)),
+            "chain_stretch_max": chain_stretch(self.package, strike),
+            "frames": [start, last],
+            "frame_count": count,
+            "fps": self.bake.scene_fps(self.context.scene),
+            "action": action.name,
+            "fighter": armature.name,
+            "target": target.name,
+            "strike_type": spec.strike_type,
+            "flail_keyed": bool(result.chain_actions),
+            "warnings": list(strike.warnings),
+        }
+        if spec.given_name != spec.name:
+            entry["given_name"] = spec.given_name
+        return entry
+
+    def finish(self, keep_start: bool) -> None:
+        """The scene's frame range covers every strike (``keep_start``: strikes from before come first)."""
+        if self.baked_frames:
+            scene = self.context.scene
+            if not keep_start:
+                scene.frame_start = min(a for a, _ in self.baked_frames)
+            scene.frame_end = max(b for _, b in self.baked_frames)
+            scene.frame_set(scene.frame_start)
+
+
+def bake_batch(
+    context, package, batch: Batch, shared_armature, first_frame: int | None = None, log=_progress
+) -> list[dict]:
+    """Bake every strike of ``batch`` from ``first_frame`` on (default: the scene's start); a failed one
+    gets an ``error`` entry and is skipped."""
+    first = context.scene.frame_start if first_frame is None else first_frame
+    baker = Baker(context, package, shared_armature, batch.gap_frames, first)
+    keep_start = first_frame is not None and first_frame > context.scene.frame_start
+    entries = []
+    total = len(batch.strikes)
+    for i, spec in enumerate(batch.strikes, start=1):
+        began = time.perf_counter()
+        try:
+            entry = baker.bake_one(spec)
+        except StrikeError as error:
+            entries.append({"name": spec.name, "error": str(error)})
+            log(f"bake: [{i}/{total}] {spec.name}: FAILED: {error}")
+            continue
+        entries.append(entry)
+        seconds = time.perf_counter() - began
+        log(
+            f"bake: [{i}/{total}] {spec.name}: {entry['decision']} ({entry['zone']}), frames "
+            f"{entry['frames'][0]}-{entry['frames'][1]}, impact at {entry['impact_frame']} ({seconds:.2f} s)"
+        )
+    baker.finish(keep_start)
+    return entries
+
+
+def export_files(
+    package, blend: Path, out: Path, base: str, formats: list[str], split: bool, entries: list[dict], log=_progress
+) -> list[Path]:
+    """Export from fresh copies of the saved .blend: every strike in one file per format, or one file
+    per strike and format."""
+    import bpy
+
+    export = addon(package, "export")
+    baked = [e for e in entries if "error" not in e]
+    groups = [(base, {e["name"] for e in baked})] if not split else [(e["name"], {e["name"]}) for e in baked]
+    written = []
+    for file_base, names in groups:
+        bpy.ops.wm.open_mainfile(filepath=str(blend))
+        context = bpy.context
+        fighters = {e["fighter"] for e in baked if e["name"] in names}
+        armatures = [a for a in export.strike_armatures(context.scene) if a.name in fighters]
+        export.prepare_export(context, armatures, keep=names)
+        for fmt in formats:
+            path = out / f"{file_base}.{fmt}"
+            with atomic_path(path) as temp:
+                if fmt == "glb":
+                    bpy.ops.export_scene.gltf(filepath=str(temp), **export.gltf_settings())
+                else:
+                    bpy.ops.export_scene.fbx(filepath=str(temp), **export.fbx_settings())
+            written.append(path)
+            log(f"bake: wrote {path}")
+    bpy.ops.wm.open_mainfile(filepath=str(blend))
+    return written
+
+
+# --------------------------------------------------------------------------------------------------
+# command line
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message: str):
+        raise UsageError(message)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = _Parser(prog="bake.py", description=__doc__.splitlines()[0])
+    parser.add_argument(
+        "--blend", type=Path, help="the .blend to bake in (default: the open file, or the built-in fighter)"
+    )
+    source = parser.add_mutually_exclusive_group()
+    source.add_argument(
+        "--target",
+        nargs=3,
+        type=float,
+        action="append",
+        metavar=("X", "Y", "Z"),
+        help="strike at this world position (m); repeat for more strikes",
+    )
+    source.add_argument(
+        "--batch", type=Path, help="a TOML batch file (see the docstring and scripts/example_batch.toml)"
+    )
+    parser.add_argument("--strike-type", choices=STRIKE_TYPES, default="side_swing", help="for --target strikes")
+    parser.add_argument("--armature", help="the fighter's armature in the .blend")
+    parser.add_argument("--out", type=Path, required=True, help="output folder")
+    parser.add_argument("--name", default="strikes", help="base name of the output files (default: strikes)")
+    parser.add_argument("--export", default="", help="comma-separated: glb, fbx")
+    parser.add_argument("--split", action="store_true", help="one export file per strike")
+    parser.add_argument("--report", type=Path, help="JSON report (default: OUT/NAME_report.json)")
+    parser.add_argument("--gap", type=int, default=DEFAULT_GAP, help="frames between --target strikes")
+    return parser
+
+
+def parse_arguments(argv: list[str]) -> tuple[argparse.Namespace, Batch, list[str]]:
+    args = build_parser().parse_args(argv)
+    if not args.target and not args.batch:
+        raise UsageError("give --target X Y Z (repeatable) or --batch FILE.toml")
+    formats = [f.strip().lower() for f in args.export.split(",") if f.strip()]
+    bad = [f for f in formats if f not in EXPORT_FORMATS]
+    if bad:
+        raise UsageError(f"--export takes {', '.join(EXPORT_FORMATS)}; got {', '.join(bad)}")
+    if args.split and not formats:
+        raise UsageError("--split needs --export")
+    if sanitize_name(args.name) != args.name:
+        raise UsageError(f"--name must be a plain file name ([A-Za-z0-9_.-]), got {args.name!r}")
+    if args.blend is not None and not args.blend.is_file():
+        raise UsageError(f".blend not found: {args.blend}")
+    if not 0 <= args.gap <= 1000:
+        raise UsageError("--gap must be from 0 to 1000 frames")
+    if args.batch:
+        batch = load_batch(args.batch)
+    else:
+        batch = batch_from_targets(args.target, args.strike_type, args.gap)
+    return args, batch, list(dict.fromkeys(formats))
+
+
+def open_scene(blend: Path | None):
+    """Open ``blend``, keep the file Blender opened, or start empty; register the add-on. Returns
+    (package, registered_here)."""
+    import bpy
+
+    if blend is not None:
+        bpy.ops.wm.open_mainfile(filepath=str(blend.resolve()))
+    elif not bpy.data.filepath:
+        bpy.ops.wm.read_factory_settings(use_empty=True)
+    registered_here = not hasattr(bpy.types, "FLAIL_PT_main")
+    return _bootstrap.register_addon(), registered_here
+
+
+def existing_strikes(scene, package) -> tuple[set[str], int | None]:
+    """Names of the strikes already on the fighters' NLA, and the last frame they use."""
+    export = addon(package, "export")
+    names, last = set(), None
+    for armature in export.strike_armatures(scene):
+        for track in export.strike_tracks(armature):
+            names.add(track.name)
+            end = int(math.ceil(max(s.frame_end for s in track.strips)))
+            last = end if last is None else max(last, end)
+    return names, last
+
+
+def renumber(batch: Batch, taken: set[str]) -> Batch:
+    """``--target`` strikes are numbered on from the strikes already in the file."""
+    strikes, n = [], 0
+    for spec in batch.strikes:
+        n += 1
+        while f"strike_{n:02d}" in taken:
+            n += 1
+        strikes.append(replace(spec, name=f"strike_{n:02d}", given_name=f"strike_{n:02d}"))
+    return replace(batch, strikes=strikes)
+
+
+def run(args: argparse.Namespace, batch: Batch, formats: list[str], package) -> int:
+    import bpy
+
+    context = bpy.context
+    scene = context.scene
+    if args.armature and not bpy.data.filepath:
+        raise UsageError("--armature names a fighter in a .blend: give the .blend too")
+    taken, last = existing_strikes(scene, package)
+    if args.target:
+        batch = renumber(batch, taken)
+    else:
+        clashes = {s.name for s in batch.strikes} & taken
+        batch = replace(
+            batch,
+            strikes=[
+                replace(s, problem=f"a strike named '{s.name}' is already in the file") if s.name in clashes else s
+                for s in batch.strikes
+            ],
+        )
+    shared = None
+    if any(s.fighter == "shared" and not s.problem for s in batch.strikes):
+        shared = find_armature(args.armature) if bpy.data.filepath else None
+        if shared is None:
+            shared = add_fighter(context)
+    out = args.out
+    out.mkdir(parents=True, exist_ok=True)
+    first = scene.frame_start if last is None else last + 1 + batch.gap_frames
+    entries = bake_batch(context, package, batch, shared, first_frame=first)
+    failed = [e for e in entries if "error" in e]
+    baked_any = len(failed) < len(entries)
+    export_failed = False
+    blend = out / f"{args.name}.blend"
+    if baked_any:  # with nothing baked there is no .blend worth writing
+        save_blend(blend)
+        print(f"bake: wrote {blend}")
+    if formats and baked_any:
+        try:
+            export_files(package, blend, out, args.name, formats, args.split, entries)
+        except (RuntimeError, ValueError) as error:
+            print(f"bake: export failed: {error}", file=sys.stderr)
+            export_failed = True
+    report = args.report or out / f"{args.name}_report.json"
+    write_json(report, entries)
+    print(f"bake: wrote {report}")
+    print(f"bake: {len(entries) - len(failed)} of {len(entries)} strike(s) baked")
+    return 1 if failed or export_failed else 0
+
+
+def main(argv: list[str]) -> int:
+    try:
+        args, batch, formats = parse_arguments(argv)
+    except UsageError as error:
+        print(f"bake.py: error: {error}", file=sys.stderr)
+        return 2
+    package, registered_here = open_scene(args.blend)
+    try:
+        return run(args, batch, formats, package)
+    except UsageError as error:
+        print(f"bake.py: error: {error}", file=sys.stderr)
+        return 2
+    finally:
+        if registered_here:
+            package.unregister()  # Blender 4.2 crashes at exit with add-on classes registered
+
+
+def exit_with(code: int) -> None:
+    """Exit with ``code``. Blender 4.2 as a Python module crashes after Python has shut down (a class
+    registered by Python freed in a static destructor) once the glTF exporter's modules were imported,
+    turning a finished run into a segfault; there the process ends at once, everything written and
+    flushed. Blender itself, and the 5.0 module, exit normally."""
+    bpy = sys.modules.get("bpy")
+    if bpy is not None and not bpy.app.binary_path and bpy.app.version < (5, 0, 0):
+        sys.stdout.flush()
+        sys.stderr.flush()
+        os._exit(code)
+    sys.exit(code)
+
+
+if __name__ == "__main__":
+    exit_with(main(_bootstrap.script_args()))
