@@ -1,48 +1,74 @@
-"""The main job: build the built-in fighter, bake the default strike, write the .blend and a preview.
+"""The main job, end to end: build the built-in fighter, bake the default strike at its target, and
+write the .blend, an MP4 of the strike, an onion-skin still of its poses and the JSON report.
 
-python scripts/demo.py [--out DIR]
-blender -b -P scripts/demo.py -- [--out DIR]
+    python scripts/demo.py [--out DIR] [--resolution WxH] [--engine WORKBENCH|EEVEE]
+    blender -b -P scripts/demo.py -- [--out DIR] [...]
+
+Writes DIR/flail_demo.blend (with the preview camera, so F12 renders what the MP4 shows),
+DIR/flail_demo.mp4, DIR/flail_demo_onion.png and DIR/flail_demo_report.json (default DIR: out/).
+scripts/bake.py and scripts/render_preview.py do the same for batches and for any baked .blend.
 """
 
 from __future__ import annotations
 
 import argparse
-import importlib
 import sys
+import time
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 import _bootstrap  # noqa: E402
+import bake as bake_cli  # noqa: E402
+import render_preview  # noqa: E402
+
+NAME = "flail_demo"
 
 
 def main(argv: list[str]) -> int:
     parser = argparse.ArgumentParser(prog="demo.py", description=__doc__.splitlines()[0])
     parser.add_argument("--out", type=Path, default=_bootstrap.ROOT / "out", help="output folder (default: out/)")
+    parser.add_argument("--resolution", default="640x360", help="WIDTHxHEIGHT of the MP4 and the still")
+    parser.add_argument("--engine", choices=("WORKBENCH", "EEVEE"), default="WORKBENCH")
     args = parser.parse_args(argv)
+    try:
+        resolution = render_preview.parse_resolution(args.resolution)
+    except bake_cli.UsageError as error:
+        parser.error(str(error))
     import bpy
 
+    began = time.perf_counter()
     bpy.ops.wm.read_factory_settings(use_empty=True)
+    registered_here = not hasattr(bpy.types, "FLAIL_PT_main")
     package = _bootstrap.register_addon()
-    preview = importlib.import_module(f"{package.__name__}.flail_addon.preview")
-    args.out.mkdir(parents=True, exist_ok=True)
-    scene = bpy.context.scene
-    result = bpy.ops.flail.add_fighter()
-    if result != {"FINISHED"}:
-        print("demo: could not add the fighter", file=sys.stderr)
-        return 1
-    blend = args.out / "flail_demo.blend"
-    still = args.out / "flail_demo.png"
-    preview.setup_render(scene)
-    preview.add_ground(scene)
-    objects = [o for o in scene.objects if o.get("flail_role")]
-    preview.colour_by_role(objects)
-    preview.setup_camera_and_light(scene, preview.world_points(objects, [scene.frame_current]))
-    preview.render_still(scene, str(still))
-    bpy.ops.wm.save_as_mainfile(filepath=str(blend))
-    print(f"demo: wrote {blend}")
-    print(f"demo: wrote {still}")
+    try:
+        context = bpy.context
+        fighter = bake_cli.add_fighter(context)
+        batch = bake_cli.Batch([bake_cli.StrikeSpec(name=NAME, given_name=NAME)])
+        entries = bake_cli.bake_batch(context, package, batch, fighter, log=lambda line: print(f"demo: {line}"))
+        if "error" in entries[0]:
+            print(f"demo: the default strike did not bake: {entries[0]['error']}", file=sys.stderr)
+            return 1
+        args.out.mkdir(parents=True, exist_ok=True)
+        strikes = render_preview.find_strikes(context.scene, bake_cli.addon(package, "export"))
+        files = render_preview.render_strike(
+            context, package, strikes[0], args.out, args.engine, resolution, log=lambda line: print(f"demo: {line}")
+        )
+        blend = args.out / f"{NAME}.blend"
+        bake_cli.save_blend(blend)
+        report = args.out / f"{NAME}_report.json"
+        bake_cli.write_json(report, entries)
+    finally:
+        if registered_here:
+            package.unregister()  # Blender 4.2 crashes at exit with add-on classes registered
+    entry = entries[0]
+    print(
+        f"demo: {entry['decision']} strike in the {entry['zone']} zone, frames {entry['frames'][0]}-"
+        f"{entry['frames'][1]}, impact at frame {entry['impact_frame']} ({time.perf_counter() - began:.1f} s)"
+    )
+    for path in (blend, files["mp4"], files["onion"], report):
+        print(f"demo: wrote {path}")
     return 0
 
 
 if __name__ == "__main__":
-    sys.exit(main(_bootstrap.script_args()))
+    bake_cli.exit_with(main(_bootstrap.script_args()))
