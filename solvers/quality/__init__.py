@@ -1,4 +1,5 @@
-"""Quality metrics for strikes: pose sanity (``pose``) and, when present, the chain's and the feet's."""
+"""Quality metrics for strikes: pose sanity (``pose``), the chain's and the feet's when present, and the
+motion-quality report that gathers them all (``report``)."""
 
 from __future__ import annotations
 
@@ -62,3 +63,32 @@ for _module in ("chain", "feet"):
     for _n in _names:
         globals()[_n] = getattr(_mod, _n)
     __all__ += _names
+
+# The report gathers all of the above; imported last, since it uses them. Its own names do not clash.
+from .report import (  # noqa: E402
+    METRICS,
+    Metric,
+    MetricSpec,
+    MotionSample,
+    MotionSeries,
+    QualityReport,
+    motion_report,
+    motion_series,
+    sample_from_armature,
+    sample_from_strike,
+    strike_report,
+)
+
+__all__ += [
+    "METRICS",
+    "Metric",
+    "MetricSpec",
+    "MotionSample",
+    "MotionSeries",
+    "QualityReport",
+    "motion_report",
+    "motion_series",
+    "sample_from_armature",
+    "sample_from_strike",
+    "strike_report",
+]
