@@ -122,6 +122,14 @@ def _record(action, strike, frame_start: int) -> None:
     action["flail_frame_start"] = int(frame_start)
     action["flail_frame_count"] = int(strike.frame_count)
     action["flail_bones"] = list(strike.bone_names)
+    from ..solvers.quality.report import strike_report  # the motion-quality summary the panel shows
+
+    report = strike_report(strike)
+    action["flail_quality"] = report.quality
+    action["flail_worst_metric"] = report.worst.name if report.worst else ""
+    action["flail_quality_metrics"] = report.summary_json()
+    if getattr(strike, "aim_point", None) is not None:  # E, so a read-back report measures the same miss
+        action["flail_aim_point"] = [float(v) for v in strike.aim_point]
 
 
 def _push_to_nla(obj, action) -> None:
