@@ -450,13 +450,14 @@ def head_miss(head: np.ndarray, aim_point: np.ndarray, head_radius: float) -> np
 
 
 def _worst(values: np.ndarray) -> tuple[float, int | None]:
-    """Largest value of a (F, …) series (NaN ignored) and its frame; (0, None) when there is none."""
+    """Largest value of a (F, …) series (NaN ignored) and its frame; no frame when it is never above 0."""
     v = np.asarray(values, float)
     v = np.where(np.isnan(v), -np.inf, v)
     if v.size == 0 or not np.isfinite(v).any():
         return 0.0, None
     flat = int(np.argmax(v))
-    return float(v.flat[flat]), int(np.unravel_index(flat, v.shape)[0])
+    worst = float(v.flat[flat])
+    return worst, (int(np.unravel_index(flat, v.shape)[0]) if worst > 0.0 else None)
 
 
 def _jerk_series(path: np.ndarray, fps: float) -> np.ndarray:
