@@ -11,9 +11,9 @@ from dataclasses import dataclass
 import bpy
 import numpy as np
 
+from ..solvers.aim import plan_aimed_strike
 from ..solvers.chain import link_frames
 from ..solvers.footwork import strike_footwork
-from ..solvers.strike import plan_strike
 from . import keys
 from .fighter import build_flail_for
 from .properties import strike_params_from, weapon_from
@@ -72,8 +72,15 @@ def _key_chain(armature, strike, frames: np.ndarray, name: str, weapon) -> list:
     """Key the link and head objects from the solver's chain (Solver mode)."""
     parts = flail_parts(armature)
     if not parts["link"] or not parts["head"]:
-        socket = strike.socket_bone if hasattr(strike, "socket_bone") else None
-        parts = build_flail_for(bpy.context, armature, weapon, socket)
+        roles = role_map(armature.flail_strike, armature)
+        side = strike.strike_side
+        socket = next(
+            (roles[r] for r in (f"weapon_{side}", f"hand_{side}") if roles.get(r, "") in armature.data.bones), None
+        )
+        try:
+            parts = build_flail_for(bpy.context, armature, weapon, socket)
+        except ValueError as error:
+            raise SceneError(str(error)) from error
     links, (head,) = parts["link"], parts["head"]
     centres, rotations = link_frames(strike.chain)
     if centres.shape[1] != len(links):
@@ -110,11 +117,16 @@ def _continuous(quats: np.ndarray) -> np.ndarray:
     return q
 
 
+def impact_index(strike) -> int:
+    """The frame (from the strike's first) where the head meets the target, else the planned impact."""
+    return int(strike.impact_frame if getattr(strike, "impact_frame", None) is not None else strike.phases["impact"])
+
+
 def _record(action, strike, frame_start: int) -> None:
     plan = strike.plan
     action["flail_decision"] = plan.decision
     action["flail_zone"] = plan.zone
-    action["flail_impact_frame"] = int(frame_start + strike.phases["impact"])
+    action["flail_impact_frame"] = int(frame_start + impact_index(strike))
     if getattr(strike, "miss_m", None) is not None:
         action["flail_miss_m"] = float(strike.miss_m)
     if getattr(strike, "head_speed", None) is not None:
@@ -143,10 +155,13 @@ def _push_to_nla(obj, action) -> None:
 
 def solve_strike(context, armature):
     """The Strike for the armature's settings (creates nothing); SceneError when the inputs are wrong."""
-    rig, weapon, target, world, params = prepare(context, armature)
     try:
-        return plan_strike(rig, weapon, target, world, params, footwork=strike_footwork), weapon, params
-    except ValueError as error:
+        rig, weapon, target, world, params = prepare(context, armature)
+        strike = plan_aimed_strike(rig, weapon, target, world, params, footwork=strike_footwork)
+        return strike, weapon, params
+    except SceneError:
+        raise
+    except ValueError as error:  # the solvers' validation: names the parameter and the allowed range
         raise SceneError(str(error)) from error
 
 
@@ -165,7 +180,7 @@ def bake_strike(context, armature) -> BakeResult:
     chain_actions = []
     if settings.chain_mode == "SOLVER" and getattr(strike, "chain", None) is not None:
         chain_actions = _key_chain(armature, strike, frames, name, weapon)
-    marker = scene.timeline_markers.new(f"{action.name} impact", frame=int(start + strike.phases["impact"]))
+    marker = scene.timeline_markers.new(f"{action.name} impact", frame=int(start + impact_index(strike)))
     marker.select = False
     if settings.push_to_nla:
         _push_to_nla(armature, action)

@@ -158,8 +158,8 @@ def build_flail_for(context, armature: bpy.types.Object, size: Weapon, socket_na
     like the built-in fighter's; returns its parts by role."""
     bones = armature.data.bones
     socket_name = socket_name or next((n for n in ("weapon_r", "hand_r") if n in bones), None)
-    if socket_name is None:
-        raise ValueError(f"'{armature.name}' has no bone to hold a flail (weapon_r or hand_r)")
+    if socket_name is None or socket_name not in bones:
+        raise ValueError(f"'{armature.name}' has no bone to hold a flail: map its hand (hand_r) in the bone map")
     collection = bpy.data.collections.new(f"{armature.name}_Flail")
     context.scene.collection.children.link(collection)
     objects = _build_flail(context, collection, collection.name, armature, size, socket_name)

@@ -2,12 +2,14 @@
 
 from __future__ import annotations
 
+import traceback
+
 import bpy
 from bpy.props import FloatProperty, IntProperty
 
 from ..solvers.params import Weapon
 from ..solvers.rig import ALL_ROLES
-from .bake import bake_strike, check_armature, clear_strike
+from .bake import bake_strike, check_armature, clear_strike, impact_index
 from .fighter import build_fighter
 from .properties import set_weapon
 from .scene_io import SceneError, guess_roles, missing_roles
@@ -78,12 +80,16 @@ class FLAIL_OT_bake_strike(bpy.types.Operator):
         except SceneError as error:
             self.report({"ERROR"}, str(error))
             return {"CANCELLED"}
+        except Exception as error:  # a bug of ours: say so in the status bar, the traceback goes to the console
+            traceback.print_exc()
+            self.report({"ERROR"}, f"Bake Strike failed ({type(error).__name__}: {error}); details in the console")
+            return {"CANCELLED"}
         finally:
             wm.progress_end()
         strike = result.strike
         for warning in strike.warnings:
             self.report({"WARNING"}, warning)
-        impact = result.frame_start + strike.phases["impact"]
+        impact = result.frame_start + impact_index(strike)
         self.report({"INFO"}, f"Baked {result.action.name}: {strike.plan.decision}, impact at frame {impact}")
         return {"FINISHED"}
 

@@ -51,18 +51,19 @@ def bake_and_check(armature, hand_bone="hand_r", check_head=True):
     frame_start = bpy.context.scene.frame_current
     assert bpy.ops.flail.bake_strike() == {"FINISHED"}
     action = armature.animation_data.action
-    impact = frame_start + strike.phases["impact"]
+    index = addon_module("flail_addon.bake").impact_index(strike)
+    impact = frame_start + index
     assert action["flail_impact_frame"] == impact
     bpy.context.scene.frame_set(impact)
     hand = evaluated_hand(armature, hand_bone)
-    expected = strike.hand_path[strike.phases["impact"]]
+    expected = strike.hand_path[index]
     assert np.linalg.norm(hand - expected) < 1e-3
     if check_head and strike.chain is not None:
         head = next(
             o for o in bpy.data.objects if o.get("flail_role") == "head" and o.get("flail_owner") == armature.name
         )
         head_pos = np.array(head.matrix_world.translation)
-        assert np.linalg.norm(head_pos - strike.chain.positions[strike.phases["impact"], -1]) < 1e-3
+        assert np.linalg.norm(head_pos - strike.chain.positions[index, -1]) < 1e-3
         target = np.array(armature.flail_strike.target.matrix_world.translation)
         assert strike.contact_point is not None or strike.miss_m is not None
         assert strike.miss_m < 0.05, (strike.miss_m, head_pos, target)
