@@ -1,0 +1,647 @@
+"""The flail's chain on the strike, and head-aimed blows: plan the hand so that the *head* lands on the target.
+
+Chain on the strike (:func:`attach_chain`)
+-----------------------------------------
+The handle is rigid in the fist, so it follows the weapon socket kinematically and the chain's anchor
+is ``strike.handle_tip`` (world). The chain is simulated in world space: gravity along −Z, the ground
+plane ``z = ground_z`` (0: Blender's world ground), the wielder's own capsules from its animated pose
+(``solvers.body``) and the target's capsule, flagged so the head's touching it is reported. It starts
+hanging at rest from the stance's handle tip and settles ``SETTLE_FRAMES`` frames before the clip.
+
+Time step: ``substeps = ceil(CHAIN_RATE / fps)``, about 1 ms. Why: a strike whips the chain, and at the
+chain's default 8 substeps (4 ms at 30 fps) the head's path is numerically chaotic — moving the hand's
+aim by 1 mm moved the head by up to 34 cm at the impact (the built-in fighter's side swing); at 1 ms the
+same change moves it by at most 5 mm, so where the head lands is a smooth function of the hand's plan
+and can be aimed.
+
+Definitions
+-----------
+- **Target point** E (``Strike.aim_point``): formula 3.2's height (``h·k/2`` above the capsule's centre)
+  on the target capsule's side facing the striking shoulder at the impact.
+- **Miss** (``Strike.miss_m``): the distance from the head's *surface* to E at the impact frame,
+  ``max(0, |head centre − E| − head_radius)``; 0 when the head touches E.
+- **Impact frame** (``Strike.impact_frame``): for :func:`attach_chain` the frame it is given, by default
+  the hand plan's impact ``phases['impact']``. For :func:`plan_aimed_strike` the frame the head lands on
+  E, which the planner picks within ``IMPACT_WINDOW`` frames of the hand's impact (the hand may pass its
+  end point B a frame or two before or after the head lands: a flail is swung *through* the target); the
+  aimed Strike's ``phases['impact']`` is that frame too (the Blender side marks it) and
+  ``hand_impact_frame`` keeps the hand's. ``head_speed`` is the head's speed there; ``contact_point`` and
+  ``contact_frame`` the head's first touch of the target capsule in the strike and follow-through.
+
+Head-aimed blows (:func:`plan_aimed_strike`)
+-------------------------------------------
+The head lags the hand by tens of degrees and swings wide, so the thesis's hand path (B on the line
+shoulder → E, section 3.3) lands the head 0.4-0.9 m from E. The planner keeps the decision, the torso,
+the footwork and the timing, and searches the hand's path over five parameters, seeded by the thesis's
+formulas (the unaimed strike is the first candidate):
+
+1. ``lead`` (deg): the point the hand aims at (``plan_strike(hand_aim=…)``) turned about the swing's own
+   axis at the impact (the vertical for a side swing, across the body for an overhead), along the blow:
+   the hand leads the lagging head. It mostly sets *when* the head passes E;
+2. ``tilt`` (deg): that point turned out of the blow's plane (down for a side swing, toward the striking
+   side for an overhead). Formula 3.2's k would move it too, but k also moves the decision's radii;
+3. ``reach``: how far the hand reaches at B, as a share of the arm's range (0: drawn in, 1: full reach);
+4. ``alpha`` (deg, added to the params' α): the swing angle of formula 3.3, the arc's bulge;
+5. ``windup`` (m): the wind-up deviation i of formula 3.1 — how far back the wind-up goes, so the phase
+   of the chain's whip at the impact. It is rough (0.02 m of it can move the head 30 cm), so it is only
+   varied in the first batch, never refined.
+
+The head's position at a frame is a smooth but many-valleyed function of these, so the search is
+global-then-local: one batch of candidates — the seed and a design over tilts and wind-ups — (the chain
+simulates a batch in one call, as its "characters"); a warm start of three candidates that lead and tilt
+the hand by the seed head's own lag behind E (seen from the shoulder); then ``scipy.optimize.least_squares``
+from the candidates whose heads pass closest to E, on the *crossing residual* (:func:`_crossing`): the
+closest approach of the head's continuous path to E plus its timing error at the chosen frame, so the
+lead steers the timing and the rest the path. Jacobians: one finite-difference batch per valley, then
+Broyden's update (no evaluations). Every candidate strike is one evaluation; the footwork is solved once
+(the hand's path does not change it) and the chain only runs to the last frame that can be the impact.
+Everything is deterministic.
+
+Reach: the head can be aimed at about 65 % of the decision's striking zone (from the too-close radius to
+the striking distance) and beyond it only sometimes: the striking distance (decision.py) assumes arm,
+handle and chain in one straight line, but the wrist holds the handle at least 90° − ``wrist_cone`` off
+the forearm and the chain trails the handle at the impact, so the head comes at most about 1.4 m from
+the shoulder where the straight line gives 1.54 m. Past its reach the planner returns its closest strike
+with a warning.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass, replace
+
+import numpy as np
+from scipy.optimize import least_squares
+
+from .body import body_capsules, join_capsules, target_capsule
+from .chain import Capsules, ChainMotion, ChainSpec, simulate_chain
+from .decision import ARM_USE, FORWARD, arm_reach, grip_offset
+from .limbs import MIN_ARM_FLEXION, limb_from_rig
+from .params import StrikeParams, Target, Weapon
+from .quality.chain import chain_length_error
+from .rig import Rig
+from .strike import Footwork, FootworkRequest, FootworkResult, Strike, plan_strike
+
+__all__ = [
+    "AIM_EVALUATIONS",
+    "CHAIN_RATE",
+    "IMPACT_WINDOW",
+    "SETTLE_FRAMES",
+    "attach_chain",
+    "chain_spec",
+    "chain_substeps",
+    "head_miss",
+    "plan_aimed_strike",
+    "strike_capsules",
+]
+
+CHAIN_RATE = 960.0  # Hz: chain substeps per second (see the module docstring)
+SETTLE_FRAMES = 2  # frames the chain hangs still before the clip (it starts at rest; contacts settle)
+IMPACT_WINDOW = (-2, 2)  # frames around the hand's impact that the head may land in
+AIM_EVALUATIONS = 40  # default bound on the candidate strikes simulated per aimed strike
+GOOD_SHARE = 0.5  # the search stops once the miss is below this share of the tolerance
+FIRST_LEAD = 30.0  # deg: the first batch's lead (the refinement moves it: it sets the timing) ...
+FIRST_TILTS = (-30.0, 0.0, 30.0)  # deg: ... its tilts ...
+WINDUP_SHARES = (0.7, 1.0, 1.4)  # ... and its wind-up deviations, as shares of the params' i (formula 3.1)
+FIRST_REACH = 0.5
+WARM_TILTS = (-20.0, 0.0, 20.0)  # deg: the warm-start candidates' tilts about the seed's own correction
+# lead, tilt, reach, Δalpha, i; the bounds keep the hand in front of the body and alpha within 3.3's range
+LOWER = np.array([-60.0, -60.0, -0.2, -40.0, 0.0])
+UPPER = np.array([150.0, 90.0, 1.2, 40.0, 1.5])
+SCALES = np.array([10.0, 10.0, 0.3, 10.0, 0.15])  # typical sizes of the parameters (least_squares x_scale)
+STEPS = np.array([2.0, 2.0, 0.1, 3.0, 0.05])  # finite-difference steps
+REFINED = np.array([0, 1, 2, 3])  # the parameters least_squares moves (not the wind-up: too rough)
+LS_EVALUATIONS = 10  # least_squares residual evaluations per valley before the next one is tried
+MAX_VALLEYS = 3  # valleys refined at most
+MIN_VALLEY_BUDGET = 8  # evaluations a valley needs to be worth starting (a Jacobian batch, then steps)
+
+
+# --------------------------------------------------------------------------------------------------
+# the chain on a strike
+
+
+def chain_spec(weapon: Weapon, **overrides: object) -> ChainSpec:
+    """The chain model of ``weapon``: its links, length (handle tip → head centre), masses and head."""
+    if not isinstance(weapon, Weapon):
+        raise ValueError(f"weapon must be a solvers.params.Weapon; got {type(weapon).__name__}")
+    values: dict[str, object] = dict(
+        link_count=int(weapon.link_count),
+        chain_length=float(weapon.chain_length),
+        link_mass=float(weapon.link_mass),
+        head_mass=float(weapon.head_mass),
+        head_radius=float(weapon.head_radius),
+    )
+    values.update(overrides)
+    return ChainSpec(**values)  # type: ignore[arg-type]
+
+
+def chain_substeps(fps: float) -> int:
+    """Substeps per frame for a ~1 ms step (CHAIN_RATE), at least 1."""
+    return max(1, math.ceil(CHAIN_RATE / float(fps) - 1e-9))
+
+
+def head_miss(head: np.ndarray, aim_point: np.ndarray, head_radius: float) -> np.ndarray:
+    """Distance (…) from the head's surface to the target point: max(0, |centre − E| − radius), m."""
+    d = np.asarray(head, dtype=float) - np.asarray(aim_point, dtype=float)
+    return np.maximum(np.sqrt(np.sum(d * d, axis=-1)) - head_radius, 0.0)
+
+
+def strike_capsules(
+    strike: Strike, target: Target, frames: int | None = None, radii: Mapping[str, float] | None = None
+) -> Capsules:
+    """World capsules of ``strike``'s wielder (from its pose) over its first ``frames`` frames, then the
+    target's (the last, flagged)."""
+    strike = _check_strike(strike)
+    frames = strike.frame_count if frames is None else int(frames)
+    pose = strike.pose
+    part = type(pose)(rotations=pose.rotations[:frames], heads=pose.heads[:frames], tails=pose.tails[:frames])
+    body = body_capsules(strike.frame.rig, part, radii, to_world=strike.frame)
+    return join_capsules(body, target_capsule(target, frames))
+
+
+def _simulate(
+    strikes: list[Strike],
+    target: Target,
+    spec: ChainSpec,
+    frames: int,
+    ground_z: float,
+    radii: Mapping[str, float] | None,
+) -> ChainMotion:
+    """One batched chain run over the first ``frames`` frames of ``strikes`` (all with the same timing)."""
+    anchor = np.stack([s.handle_tip[:frames] for s in strikes])
+    caps = [strike_capsules(s, target, frames, radii) for s in strikes]
+    capsules = Capsules(
+        a=np.stack([c.a for c in caps]),
+        b=np.stack([c.b for c in caps]),
+        radius=caps[0].radius,
+        is_target=caps[0].is_target,
+    )
+    return simulate_chain(
+        anchor,
+        spec,
+        strikes[0].fps,
+        substeps=chain_substeps(strikes[0].fps),
+        capsules=capsules,
+        ground_z=ground_z,
+        settle_frames=SETTLE_FRAMES,
+    )
+
+
+def _check_strike(strike: object) -> Strike:
+    if not isinstance(strike, Strike):
+        raise ValueError(f"strike must be a solvers.strike.Strike; got {type(strike).__name__}")
+    if strike.frame_count and (strike.pose is None or strike.frame is None or strike.aim_point is None):
+        raise ValueError("strike must come from plan_strike (it needs its pose, solve frame and aim point)")
+    return strike
+
+
+def _check_number(name: str, value: object, lo: float, hi: float, unit: str = "m") -> float:
+    if isinstance(value, bool) or not isinstance(value, int | float | np.integer | np.floating):
+        raise ValueError(f"{name} must be a number in {lo:g} to {hi:g} {unit}; got {value!r}")
+    if not (math.isfinite(float(value)) and lo <= float(value) <= hi):
+        raise ValueError(f"{name} = {value!r} is out of range; allowed range: {lo:g} to {hi:g} {unit}")
+    return float(value)
+
+
+def attach_chain(
+    strike: Strike,
+    weapon: Weapon,
+    target: Target,
+    *,
+    impact_frame: int | None = None,
+    radii: Mapping[str, float] | None = None,
+    ground_z: float = 0.0,
+) -> Strike:
+    """``strike`` with its chain simulated (world) and the blow measured at ``impact_frame``.
+
+    ``impact_frame`` (0 to frame_count − 1) defaults to ``phases['impact']``; ``radii`` overrides body
+    capsule radii (``solvers.body.body_parts``); ``ground_z`` (−1e5 to 1e5 m) is the world ground's
+    height. A strike with no frames (out of reach) comes back unchanged.
+    """
+    strike = _check_strike(strike)
+    spec = chain_spec(weapon)
+    if not isinstance(target, Target):
+        raise ValueError(f"target must be a solvers.params.Target; got {type(target).__name__}")
+    ground_z = _check_number("ground_z", ground_z, -1e5, 1e5)
+    if strike.frame_count == 0:
+        return strike
+    frames = strike.frame_count
+    impact = strike.phases["impact"] if impact_frame is None else impact_frame
+    if isinstance(impact, bool) or not isinstance(impact, int | np.integer) or not 0 <= impact < frames:
+        raise ValueError(f"impact_frame must be a whole number in 0 to {frames - 1}; got {impact_frame!r}")
+    motion = _simulate([strike], target, spec, frames, ground_z, radii)
+    return _measured(strike, _unbatch(motion), spec, int(impact))
+
+
+def _unbatch(motion: ChainMotion, c: int = 0) -> ChainMotion:
+    """Character ``c`` of a batched run as an unbatched ChainMotion."""
+    return replace(
+        motion,
+        positions=motion.positions[c],
+        velocities=motion.velocities[c],
+        head_speed=motion.head_speed[c],
+        contact=motion.contact[c],
+        contact_point=motion.contact_point[c],
+        contact_normal=motion.contact_normal[c],
+        contact_speed=motion.contact_speed[c],
+        contact_capsule=motion.contact_capsule[c],
+        batched=False,
+    )
+
+
+def _measured(strike: Strike, motion: ChainMotion, spec: ChainSpec, impact: int) -> Strike:
+    """``strike`` with the chain fields filled from ``motion`` (unbatched, all frames)."""
+    head = motion.positions[:, motion.head_index]
+    window = slice(strike.phases["strike_start"], strike.phases["follow_end"] + 1)
+    touched = np.nonzero(motion.contact[window])[0]
+    contact_frame = int(touched[0] + window.start) if touched.size else None
+    err = chain_length_error(motion.positions, spec)
+    return replace(
+        strike,
+        chain=motion,
+        impact_frame=impact,
+        head_speed=float(motion.head_speed[impact]),
+        miss_m=float(head_miss(head[impact], strike.aim_point, spec.head_radius)),
+        contact_point=None if contact_frame is None else motion.contact_point[contact_frame].copy(),
+        contact_frame=contact_frame,
+        chain_stretch_max=float(max(err["max_per_link"], err["max_total"])),
+    )
+
+
+# --------------------------------------------------------------------------------------------------
+# the aimed planner: geometry and candidates
+
+
+class _FootworkOnce:
+    """The footwork solved once, for the user's parameters: the planner varies only the hand's path,
+    which the feet never see, so every candidate strike reuses the first result."""
+
+    def __init__(self, footwork: Footwork, params: StrikeParams) -> None:
+        self.footwork = footwork
+        self.params = params
+        self.key: tuple | None = None
+        self.result: FootworkResult | None = None
+
+    def __call__(self, request: FootworkRequest) -> FootworkResult:
+        key = (
+            request.plan.decision,
+            request.plan.displacement.tobytes(),
+            request.plan.turn_yaw,
+            request.phases,
+            np.ascontiguousarray(request.pelvis_rotation).tobytes(),
+            np.ascontiguousarray(request.pelvis_head).tobytes(),
+        )
+        if self.result is None or key != self.key:
+            self.key = key
+            self.result = self.footwork(replace(request, params=self.params))
+        return self.result
+
+
+def _unit(v: np.ndarray, fallback: np.ndarray) -> np.ndarray:
+    n = float(np.linalg.norm(v))
+    return v / n if n > 1e-9 else np.asarray(fallback, float) / float(np.linalg.norm(fallback))
+
+
+def _rotate(v: np.ndarray, axis: np.ndarray, angle: float) -> np.ndarray:
+    """Rodrigues: ``v`` turned about the unit ``axis`` by ``angle`` radians."""
+    c, s = math.cos(angle), math.sin(angle)
+    return v * c + np.cross(axis, v) * s + axis * float(axis @ v) * (1.0 - c)
+
+
+@dataclass(frozen=True)
+class _Geometry:
+    """What the thesis's own strike fixes for the search (world): E, the shoulder, the swing's axes, the
+    arm's reach, the frames the head may land in."""
+
+    e: np.ndarray  # the target point
+    shoulder: np.ndarray  # the striking shoulder at the impact
+    to_e: np.ndarray  # unit shoulder → E
+    swing: np.ndarray  # unit: turning about it carries the hand along its blow
+    across: np.ndarray  # unit: turning about it tilts the hand out of the blow's plane
+    weapon_reach: float  # wrist → head's far side, the weapon taut (plan_strike's ArmSetup.weapon_reach)
+    reach_lo: float  # the wrist's nearest and farthest distance from the shoulder at B (ArmSetup)
+    reach_hi: float
+    window: tuple[int, int]  # first and last frame the head may land in
+    frames: int  # frames the search simulates
+    fps: float
+    head_radius: float
+
+    @classmethod
+    def of(cls, seed: Strike, weapon: Weapon, side: str) -> _Geometry:
+        srig = seed.frame.rig
+        impact = seed.phases["impact"]
+        e = np.asarray(seed.aim_point, float)
+        shoulder = seed.frame.to_world(seed.pose.heads[impact, srig.index(f"upperarm_{side}")])
+        forward = seed.frame.directions_to_world(FORWARD)
+        to_e = _unit(e - shoulder, forward)
+        # the swing's axis: the hand's angular velocity about the shoulder at the impact, kept off to_e
+        hand = seed.hand_path
+        velocity = (hand[min(impact + 1, len(hand) - 1)] - hand[max(impact - 1, 0)]) * (0.5 * seed.fps)
+        w = np.cross(hand[impact] - shoulder, velocity)
+        w = w - (w @ to_e) * to_e
+        up = np.array([0.0, 0.0, 1.0])
+        swing = _unit(w, _unit(up - (up @ to_e) * to_e, np.cross(to_e, forward)))
+        across = np.cross(swing, to_e) * (1.0 if side == "r" else -1.0)  # mirrored: + tilts down for both hands
+        arm = limb_from_rig(srig, f"upperarm_{side}", f"lowerarm_{side}", f"hand_{side}", FORWARD)
+        grip = grip_offset(srig, side)
+        lo = max(impact + IMPACT_WINDOW[0], seed.phases["strike_start"] + 1)
+        hi = min(impact + IMPACT_WINDOW[1], seed.phases["follow_end"])
+        return cls(
+            e=e,
+            shoulder=shoulder,
+            to_e=to_e,
+            swing=swing,
+            across=across,
+            weapon_reach=grip + weapon.length,
+            reach_lo=arm.reach_at(math.radians(100.0)),
+            reach_hi=min(ARM_USE * arm_reach(srig, side) - grip, arm.reach_at(MIN_ARM_FLEXION)),
+            window=(lo, hi),
+            frames=min(hi + 2, seed.frame_count),  # frame hi's motion needs the anchor at hi + 1 (its tangent)
+            fps=float(seed.fps),
+            head_radius=float(weapon.head_radius),
+        )
+
+    def hand_aim(self, x: np.ndarray) -> np.ndarray:
+        """The point the hand aims at for parameters x (lead, tilt, reach, Δalpha, i)."""
+        u = _rotate(_rotate(self.to_e, self.across, math.radians(x[1])), self.swing, math.radians(x[0]))
+        return self.shoulder + (self.weapon_reach + self.reach_lo + x[2] * (self.reach_hi - self.reach_lo)) * u
+
+    def seed_x(self, params: StrikeParams) -> np.ndarray:
+        """The thesis's strike in these parameters: no lead or tilt, the reach that aims at E itself."""
+        reach = (float(np.linalg.norm(self.e - self.shoulder)) - self.weapon_reach - self.reach_lo) / max(
+            self.reach_hi - self.reach_lo, 1e-9
+        )
+        return np.array([0.0, 0.0, np.clip(reach, LOWER[2], UPPER[2]), 0.0, params.windup_deviation])
+
+
+@dataclass
+class _Candidate:
+    x: np.ndarray
+    strike: Strike
+    head: np.ndarray  # (frames, 3) head centre per frame, world
+    velocity: np.ndarray  # (frames, 3) head velocity per frame, m/s
+    miss: np.ndarray  # (frames,)
+
+
+class _BudgetSpentError(Exception):
+    """The evaluation budget is used up (ends the search)."""
+
+
+class _GoodEnoughError(Exception):
+    """A candidate is within GOOD_SHARE of the tolerance (ends the search)."""
+
+
+@dataclass
+class _Search:
+    """The candidates' inputs, the evaluation count and the best candidate so far."""
+
+    rig: Rig
+    weapon: Weapon
+    target: Target
+    world_matrix: np.ndarray
+    params: StrikeParams
+    footwork: Footwork | None
+    radii: Mapping[str, float] | None
+    ground_z: float
+    budget: int
+    good: float
+    geo: _Geometry
+    spec: ChainSpec
+    evaluations: int = 0
+    best: _Candidate | None = None
+    best_frame: int = -1
+
+    @property
+    def best_miss(self) -> float:
+        return math.inf if self.best is None else float(self.best.miss[self.best_frame])
+
+    def params_for(self, x: np.ndarray) -> StrikeParams:
+        alpha = float(np.clip(self.params.alpha + x[3], -75.0, 75.0))
+        return replace(self.params, swing_angle=alpha, windup_deviation=float(x[4]))
+
+    def evaluate(self, xs: list[np.ndarray]) -> list[_Candidate]:
+        """Plan and simulate candidates in one batched chain run; _BudgetSpentError past the budget."""
+        if self.evaluations + len(xs) > self.budget:
+            raise _BudgetSpentError
+        self.evaluations += len(xs)
+        xs = [np.clip(np.asarray(x, float), LOWER, UPPER) for x in xs]
+        strikes = [
+            plan_strike(
+                self.rig,
+                self.weapon,
+                self.target,
+                self.world_matrix,
+                self.params_for(x),
+                self.footwork,
+                hand_aim=self.geo.hand_aim(x),
+            )
+            for x in xs
+        ]
+        motion = _simulate(strikes, self.target, self.spec, self.geo.frames, self.ground_z, self.radii)
+        heads = motion.positions[:, :, motion.head_index]
+        vels = motion.velocities[:, :, motion.head_index]
+        misses = head_miss(heads, self.geo.e, self.geo.head_radius)
+        out = [_Candidate(x, s, heads[c], vels[c], misses[c]) for c, (x, s) in enumerate(zip(xs, strikes, strict=True))]
+        lo, hi = self.geo.window
+        for cand in out:
+            j = lo + int(np.argmin(cand.miss[lo : hi + 1]))
+            if cand.miss[j] < self.best_miss:
+                self.best, self.best_frame = cand, j
+        if self.best_miss <= self.good:
+            raise _GoodEnoughError
+        return out
+
+
+# --------------------------------------------------------------------------------------------------
+# the aimed planner: the search
+
+
+def _crossing(cand: _Candidate, geo: _Geometry, frame: int) -> tuple[np.ndarray, float, float]:
+    """The head's continuous path near ``frame`` against E: a 3-vector residual, the time of the path's
+    closest approach to E (frames) and the head surface's distance to E there (m).
+
+    The path is the cubic Hermite through the frames' positions and velocities. The residual is the
+    closest approach's offset from the sphere of the head's radius round E (any touch of E counts) plus
+    the timing error along the path, in metres at the head's speed. Why: the head moves up to half a
+    metre per frame, so its offset at one frame mixes a smooth miss of the path with how far along it
+    the head is; split, the lead steers the timing and the other parameters the path.
+    """
+    lo, hi = geo.window
+    f0, f1 = max(lo - 1, frame - 2, 0), min(hi + 1, frame + 2, len(cand.head) - 1)
+    p, m = cand.head[f0 : f1 + 1], cand.velocity[f0 : f1 + 1] / geo.fps
+    # cubic coefficients of each interval: h(u) = ((c3 u + c2) u + m0) u + p0
+    c3 = 2 * p[:-1] + m[:-1] - 2 * p[1:] + m[1:]
+    c2 = -3 * p[:-1] - 2 * m[:-1] + 3 * p[1:] - m[1:]
+    u = np.linspace(0.0, 1.0, 17)[:-1, None, None]
+    pts = ((c3 * u + c2) * u + m[:-1]) * u + p[:-1]  # (17, intervals, 3)
+    q, k = np.unravel_index(int(np.argmin(np.sum((pts - geo.e) ** 2, axis=-1))), pts.shape[:2])
+    t = float(u[q, 0, 0])
+    for _ in range(4):  # Newton on |h(u) − E|² inside the interval: smooth in the parameters
+        h = ((c3[k] * t + c2[k]) * t + m[k]) * t + p[k] - geo.e
+        dh = (3 * c3[k] * t + 2 * c2[k]) * t + m[k]
+        curv = float(dh @ dh + h @ (6 * c3[k] * t + 2 * c2[k]))
+        if curv > 1e-12:
+            t = float(np.clip(t - float(h @ dh) / curv, 0.0, 1.0))
+    h = ((c3[k] * t + c2[k]) * t + m[k]) * t + p[k] - geo.e
+    dh = (3 * c3[k] * t + 2 * c2[k]) * t + m[k]
+    when = f0 + k + t
+    distance = float(np.linalg.norm(h))
+    off = h * (1.0 - geo.head_radius / distance) if distance > 1e-12 else np.zeros(3)
+    along = float(np.linalg.norm(dh)) * (when - frame)  # m the crossing lies past the frame's point
+    return off + along * _unit(dh, np.array([1.0, 0.0, 0.0])), when, distance - geo.head_radius
+
+
+def _refine(search: _Search, start: _Candidate, frame: int) -> None:
+    """least_squares on the crossing residual at ``frame`` over the REFINED parameters, from ``start``."""
+    idx = REFINED
+    lower, upper = LOWER[idx], UPPER[idx]
+    seen: dict[bytes, np.ndarray] = {}
+
+    def full(z: np.ndarray) -> np.ndarray:
+        x = start.x.copy()
+        x[idx] = z
+        return np.clip(x, LOWER, UPPER)
+
+    def note(cands: list[_Candidate]) -> None:
+        for cand in cands:
+            seen[cand.x.tobytes()] = _crossing(cand, search.geo, frame)[0]
+
+    def residual(z: np.ndarray) -> np.ndarray:
+        x = full(z)
+        if x.tobytes() not in seen:
+            note(search.evaluate([x]))
+        return seen[x.tobytes()]
+
+    state: dict[str, np.ndarray] = {}
+
+    def jacobian(z: np.ndarray) -> np.ndarray:
+        """Finite differences (one batch) at the valley's start; then Broyden's update along each
+        accepted step, which costs no evaluation (least_squares asks only at accepted points)."""
+        r0 = residual(z)
+        if "jac" in state:
+            dz, dr = z - state["z"], r0 - state["r"]
+            jac = state["jac"]
+            if float(dz @ dz) > 0.0:
+                jac = jac + np.outer(dr - jac @ dz, dz) / float(dz @ dz)
+        else:
+            x = full(z)
+            steps = np.where(x + STEPS <= UPPER, STEPS, -STEPS)[idx]  # a bound-hugging parameter: backwards
+            xs = [x + steps[n] * np.eye(len(x))[k] for n, k in enumerate(idx)]
+            cands = search.evaluate(xs)
+            note(cands)
+            jac = np.stack([(seen[c.x.tobytes()] - r0) / steps[n] for n, c in enumerate(cands)], axis=1)
+        state.update(z=z.copy(), r=r0.copy(), jac=jac)
+        return jac
+
+    note([start])
+    z0 = np.clip(start.x[idx], lower + 1e-9, upper - 1e-9)
+    least_squares(
+        residual, z0, jac=jacobian, bounds=(lower, upper), x_scale=SCALES[idx], max_nfev=LS_EVALUATIONS, method="trf"
+    )
+
+
+def _signed_angle(a: np.ndarray, b: np.ndarray, axis: np.ndarray) -> float:
+    """Degrees turning ``a`` to ``b`` about ``axis`` (both projected off it)."""
+    pa, pb = a - (a @ axis) * axis, b - (b @ axis) * axis
+    return math.degrees(math.atan2(float(np.cross(pa, pb) @ axis), float(pa @ pb)))
+
+
+def _correction(cand: _Candidate, geo: _Geometry) -> tuple[float, float]:
+    """The lead and tilt that would turn the head's closest pass onto E (about the shoulder)."""
+    lo, hi = geo.window
+    _, when, _ = _crossing(cand, geo, (lo + hi) // 2)
+    j = int(np.clip(round(when), lo, hi))
+    head = cand.head[j]
+    v_h, v_e = head - geo.shoulder, geo.e - geo.shoulder
+    lead = _signed_angle(v_h, v_e, geo.swing) + cand.x[0]
+    tilt = _signed_angle(v_h, v_e, geo.across) + cand.x[1]
+    return float(np.clip(lead, LOWER[0], UPPER[0])), float(np.clip(tilt, LOWER[1], UPPER[1]))
+
+
+def _search(search: _Search) -> None:
+    """The first batch (the seed and a design), a warm start from the seed's lag, then least_squares in
+    the valleys of the candidates passing closest to E."""
+    geo, params = search.geo, search.params
+    designs = [geo.seed_x(params)] + [
+        np.array([FIRST_LEAD, tilt, FIRST_REACH, 0.0, params.windup_deviation * share])
+        for share in WINDUP_SHARES
+        for tilt in FIRST_TILTS
+    ]
+    first = search.evaluate(designs[: min(len(designs), search.budget)])
+    if search.budget - search.evaluations >= len(WARM_TILTS):  # the head lags: lead it by its lag
+        lead, tilt = _correction(first[0], geo)
+        first += search.evaluate(
+            [np.array([lead, tilt + dt, FIRST_REACH, 0.0, params.windup_deviation]) for dt in WARM_TILTS]
+        )
+    lo, hi = geo.window
+    valleys = []
+    for k, cand in enumerate(first):  # each at the frame nearest its pass, ranked by how close it passes
+        _, when, _ = _crossing(cand, geo, (lo + hi) // 2)
+        j = int(np.clip(round(when), lo, hi))
+        valleys.append((_crossing(cand, geo, j)[2], k, j))
+    for _, k, j in sorted(valleys)[:MAX_VALLEYS]:
+        if search.budget - search.evaluations < MIN_VALLEY_BUDGET:
+            break
+        _refine(search, first[k], j)
+
+
+def _check_aim_args(tolerance: object, max_evaluations: object, ground_z: object) -> tuple[float, int, float]:
+    tol = _check_number("tolerance", tolerance, 0.001, 1.0)
+    if isinstance(max_evaluations, bool) or not isinstance(max_evaluations, int | np.integer):
+        raise ValueError(f"max_evaluations must be a whole number in 1 to 1000; got {max_evaluations!r}")
+    if not 1 <= int(max_evaluations) <= 1000:
+        raise ValueError(f"max_evaluations = {max_evaluations!r} is out of range; allowed range: 1 to 1000")
+    return tol, int(max_evaluations), _check_number("ground_z", ground_z, -1e5, 1e5)
+
+
+def plan_aimed_strike(
+    rig: Rig,
+    weapon: Weapon,
+    target: Target,
+    world_matrix: np.ndarray,
+    params: StrikeParams | None = None,
+    footwork: Footwork | None = None,
+    tolerance: float = 0.05,
+    *,
+    max_evaluations: int = AIM_EVALUATIONS,
+    radii: Mapping[str, float] | None = None,
+    ground_z: float = 0.0,
+) -> Strike:
+    """A strike whose simulated head lands within ``tolerance`` (0.001 to 1 m) of the target point.
+
+    Arguments as for ``plan_strike`` (``footwork`` may lunge or step back first); ``max_evaluations``
+    (1 to 1000) bounds the candidate strikes simulated, ``radii`` overrides body capsule radii and
+    ``ground_z`` is the world ground's height. The result carries the chain (world) and the blow's
+    measures (module docstring); when no candidate comes within ``tolerance`` it is the closest one, with
+    a warning giving its miss. An out-of-reach target gives ``plan_strike``'s empty Strike.
+    """
+    tolerance, budget, ground_z = _check_aim_args(tolerance, max_evaluations, ground_z)
+    params = StrikeParams() if params is None else params
+    if not isinstance(params, StrikeParams):
+        raise ValueError(f"params must be a solvers.params.StrikeParams; got {type(params).__name__}")
+    once = None if footwork is None else _FootworkOnce(footwork, params)
+    seed = plan_strike(rig, weapon, target, world_matrix, params, once)  # validates everything else
+    if seed.frame_count == 0:
+        return seed
+    geo = _Geometry.of(seed, weapon, params.strike_side)
+    search = _Search(
+        rig, weapon, target, world_matrix, params, once, radii, ground_z, budget, GOOD_SHARE * tolerance, geo,
+        chain_spec(weapon),
+    )  # fmt: skip
+    try:
+        _search(search)
+    except (_BudgetSpentError, _GoodEnoughError):
+        pass
+    best, frame = search.best, search.best_frame
+    final = _simulate([best.strike], target, search.spec, best.strike.frame_count, ground_z, radii)
+    aimed = _measured(best.strike, _unbatch(final), search.spec, frame)
+    warnings = list(aimed.warnings)
+    if aimed.miss_m > tolerance:
+        warnings.append(
+            f"the aimed head misses the target point by {aimed.miss_m * 100:.1f} cm at frame {frame} "
+            f"(tolerance {tolerance * 100:.1f} cm) after {search.evaluations} evaluations: the closest found"
+        )
+    return replace(
+        aimed, phases=dict(aimed.phases, impact=frame), warnings=warnings, aim_evaluations=search.evaluations
+    )
