@@ -1,0 +1,158 @@
+"""Benchmark head-aimed blows: ``solvers.aim.plan_aimed_strike`` on the built-in fighter.
+
+Times one aimed strike (median, min, max over repeats after a warm-up), then aims at a grid of targets —
+shares of the striking zone (0 at the too-close radius, 1 at the striking distance), angles off the
+fighter's front (left positive) and heights (target half height, and k of formula 3.2) — and prints a
+table: the miss (head surface to the target point at the impact frame), the evaluations used, the
+impact frame against the hand's, the head's speed there and the time; then the miss's median and max.
+
+    python scripts/bench_aim.py [--kinds side_swing overhead] [--shares 0.15 0.5 0.65] [--angles 0 55 -50]
+                                [--heights 0.9: 0.9:1.8 0.5:] [--repeats 5] [--max-evaluations 40] [--json out.json]
+    blender -b -P scripts/bench_aim.py -- [same arguments]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import platform
+import statistics
+import sys
+import time
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+if ROOT not in sys.path:  # the script lives outside the package
+    sys.path.insert(0, ROOT)
+
+import numpy as np  # noqa: E402
+import scipy  # noqa: E402
+
+from solvers.aim import plan_aimed_strike  # noqa: E402
+from solvers.decision import plan  # noqa: E402
+from solvers.fighter_rig import fighter_rig  # noqa: E402
+from solvers.params import StrikeParams, Target, Weapon  # noqa: E402
+
+TARGET_RADIUS = 0.3
+
+
+def parse_args(argv: list[str]) -> argparse.Namespace:
+    if "--" in argv:  # blender -b -P script.py -- ARGS
+        argv = argv[argv.index("--") + 1 :]
+    else:
+        argv = argv[1:]
+    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    p.add_argument("--kinds", nargs="+", default=["side_swing", "overhead"], choices=["side_swing", "overhead"])
+    p.add_argument("--shares", type=float, nargs="+", default=[0.15, 0.5, 0.65], help="of the striking zone")
+    p.add_argument("--angles", type=float, nargs="+", default=[0.0, 55.0, -50.0], help="deg off the front")
+    p.add_argument(
+        "--heights", nargs="+", default=["0.9:", "0.9:1.8", "0.5:"], help="HALF_HEIGHT:K (K empty: the blow's own)"
+    )
+    p.add_argument("--repeats", type=int, default=5, help="repeats of the timed strike")
+    p.add_argument("--max-evaluations", type=int, default=40)
+    p.add_argument("--tolerance", type=float, default=0.05, help="m")
+    p.add_argument("--json", metavar="FILE", help="write the results as JSON")
+    return p.parse_args(argv)
+
+
+def zone_target(rig, weapon: Weapon, params: StrikeParams, share: float, angle: float, half: float) -> Target:
+    """The target whose surface lies ``share`` of the way across the decision's striking zone."""
+    r = plan(rig, weapon, np.array([0.0, -1.5, 0.0]), half, TARGET_RADIUS, params).radii
+    d = r.too_close + share * (r.strike - r.too_close) + TARGET_RADIUS
+    a = math.radians(angle)
+    return Target(position=(d * math.sin(a), -d * math.cos(a), 0.0), half_height=half, radius=TARGET_RADIUS)
+
+
+def main(argv: list[str]) -> dict:
+    args = parse_args(argv)
+    rig, weapon = fighter_rig(), Weapon()
+    world = np.eye(4)
+
+    def aim(params: StrikeParams, target: Target):
+        t0 = time.perf_counter()
+        strike = plan_aimed_strike(
+            rig, weapon, target, world, params, tolerance=args.tolerance, max_evaluations=args.max_evaluations
+        )
+        return strike, time.perf_counter() - t0
+
+    # one aimed strike, timed
+    params = StrikeParams()
+    target = zone_target(rig, weapon, params, 0.5, 0.0, 0.9)
+    aim(params, target)  # warm-up
+    times = [aim(params, target)[1] for _ in range(max(1, args.repeats))]
+    single = {"median_s": statistics.median(times), "min_s": min(times), "max_s": max(times), "repeats": len(times)}
+    print(f"numpy {np.__version__}, scipy {scipy.__version__}, Python {platform.python_version()}")
+    print(
+        f"one aimed strike (side swing, middle of the zone, front): median {single['median_s']:.2f} s, "
+        f"min {single['min_s']:.2f} s, max {single['max_s']:.2f} s over {single['repeats']}"
+    )
+
+    rows = []
+    header = f"{'blow':10s} {'share':>5s} {'angle':>6s} {'h':>4s} {'k':>5s} {'decision':9s} {'miss cm':>7s} "
+    header += f"{'evals':>5s} {'frame':>5s} {'hand':>4s} {'speed':>6s} {'time s':>6s}"
+    print(header)
+    print("-" * len(header))
+    for kind in args.kinds:
+        for height in args.heights:
+            half_s, _, k_s = height.partition(":")
+            half, k = float(half_s), (float(k_s) if k_s else None)
+            params = StrikeParams(strike_type=kind, height_coef=k)
+            for share in args.shares:
+                for angle in args.angles:
+                    target = zone_target(rig, weapon, params, share, angle, half)
+                    strike, dt = aim(params, target)
+                    row = dict(
+                        kind=kind,
+                        share=share,
+                        angle=angle,
+                        half_height=half,
+                        k=params.k,
+                        decision=strike.plan.decision,
+                        miss_m=strike.miss_m,
+                        evaluations=strike.aim_evaluations,
+                        impact_frame=strike.impact_frame,
+                        hand_impact_frame=strike.hand_impact_frame,
+                        head_speed=strike.head_speed,
+                        time_s=dt,
+                    )
+                    rows.append(row)
+                    if strike.miss_m is None:
+                        print(f"{kind:10s} {share:5.2f} {angle:6.0f} {half:4.1f} {params.k:5.2f} {row['decision']}")
+                        continue
+                    print(
+                        f"{kind:10s} {share:5.2f} {angle:6.0f} {half:4.1f} {params.k:5.2f} {row['decision']:9s} "
+                        f"{strike.miss_m * 100:7.2f} {strike.aim_evaluations:5d} {strike.impact_frame:5d} "
+                        f"{strike.hand_impact_frame:4d} {strike.head_speed:6.1f} {dt:6.2f}"
+                    )
+    misses = [r["miss_m"] for r in rows if r["miss_m"] is not None]
+    summary = {
+        "strikes": len(misses),
+        "within_tolerance": sum(m <= args.tolerance for m in misses),
+        "miss_median_m": statistics.median(misses) if misses else None,
+        "miss_max_m": max(misses) if misses else None,
+        "evaluations_median": statistics.median(r["evaluations"] for r in rows),
+        "time_median_s": statistics.median(r["time_s"] for r in rows),
+    }
+    if misses:
+        print(
+            f"grid: {summary['within_tolerance']}/{summary['strikes']} within {args.tolerance * 100:.0f} cm; miss "
+            f"median {summary['miss_median_m'] * 100:.2f} cm, max {summary['miss_max_m'] * 100:.2f} cm; evaluations "
+            f"median {summary['evaluations_median']:.0f}; time median {summary['time_median_s']:.2f} s"
+        )
+    result = {
+        "single": single,
+        "grid": rows,
+        "summary": summary,
+        "numpy": np.__version__,
+        "scipy": scipy.__version__,
+        "python": platform.python_version(),
+    }
+    if args.json:
+        with open(args.json, "w") as fh:
+            json.dump(result, fh, indent=2)
+    return result
+
+
+if __name__ == "__main__":
+    main(sys.argv)
