@@ -99,7 +99,7 @@ __all__ = [
 CHAIN_RATE = 960.0  # Hz: chain substeps per second (see the module docstring)
 SETTLE_FRAMES = 2  # frames the chain hangs still before the clip (it starts at rest; contacts settle)
 IMPACT_WINDOW = (-2, 2)  # frames around the hand's impact that the head may land in
-AIM_EVALUATIONS = 40  # default bound on the candidate strikes simulated per aimed strike
+AIM_EVALUATIONS = 80  # default bound on the candidate strikes simulated per aimed strike
 GOOD_SHARE = 0.5  # the search stops once the miss is below this share of the tolerance
 FIRST_LEAD = 30.0  # deg: the first batch's lead (the refinement moves it: it sets the timing) ...
 FIRST_TILTS = (-30.0, 0.0, 30.0)  # deg: ... its tilts ...
@@ -493,14 +493,19 @@ def _crossing(cand: _Candidate, geo: _Geometry, frame: int) -> tuple[np.ndarray,
 
 
 def _refine(search: _Search, start: _Candidate, frame: int) -> None:
-    """least_squares on the crossing residual at ``frame`` over the REFINED parameters, from ``start``."""
+    """least_squares on the crossing residual at ``frame`` over the REFINED parameters, from ``start``.
+
+    It works on z = (x − start) / SCALES, so its first trust region is one typical size of each
+    parameter wherever the valley lies (trf sizes it by |z0|, which would otherwise be arbitrary).
+    """
     idx = REFINED
-    lower, upper = LOWER[idx], UPPER[idx]
+    origin, scale = start.x[idx].copy(), SCALES[idx]
+    lower, upper = (LOWER[idx] - origin) / scale, (UPPER[idx] - origin) / scale
     seen: dict[bytes, np.ndarray] = {}
 
     def full(z: np.ndarray) -> np.ndarray:
         x = start.x.copy()
-        x[idx] = z
+        x[idx] = origin + z * scale
         return np.clip(x, LOWER, UPPER)
 
     def note(cands: list[_Candidate]) -> None:
@@ -530,15 +535,13 @@ def _refine(search: _Search, start: _Candidate, frame: int) -> None:
             xs = [x + steps[n] * np.eye(len(x))[k] for n, k in enumerate(idx)]
             cands = search.evaluate(xs)
             note(cands)
-            jac = np.stack([(seen[c.x.tobytes()] - r0) / steps[n] for n, c in enumerate(cands)], axis=1)
+            jac = np.stack([(seen[c.x.tobytes()] - r0) / (steps[n] / scale[n]) for n, c in enumerate(cands)], axis=1)
         state.update(z=z.copy(), r=r0.copy(), jac=jac)
         return jac
 
     note([start])
-    z0 = np.clip(start.x[idx], lower + 1e-9, upper - 1e-9)
-    least_squares(
-        residual, z0, jac=jacobian, bounds=(lower, upper), x_scale=SCALES[idx], max_nfev=LS_EVALUATIONS, method="trf"
-    )
+    z0 = np.clip(np.zeros(len(idx)), lower + 1e-9, upper - 1e-9)
+    least_squares(residual, z0, jac=jacobian, bounds=(lower, upper), max_nfev=LS_EVALUATIONS, method="trf")
 
 
 def _signed_angle(a: np.ndarray, b: np.ndarray, axis: np.ndarray) -> float:
