@@ -14,7 +14,7 @@ import numpy as np
 from ..solvers.aim import plan_aimed_strike
 from ..solvers.chain import link_frames
 from ..solvers.footwork import strike_footwork
-from . import keys
+from . import keys, rigid_chain
 from .fighter import build_flail_for
 from .properties import strike_params_from, weapon_from
 from .scene_io import SceneError, flail_parts, missing_roles, read_rig, read_target, role_map, world_matrix
@@ -68,19 +68,24 @@ def _key_armature(armature, strike, frames: np.ndarray, name: str) -> bpy.types.
     return action
 
 
+def _ensure_flail(armature, side: str, weapon) -> dict:
+    """The armature's flail parts; any rig without one gets one at its mapped weapon socket or hand."""
+    parts = flail_parts(armature)
+    if parts["link"] and parts["head"]:
+        return parts
+    roles = role_map(armature.flail_strike, armature)
+    socket = next(
+        (roles[r] for r in (f"weapon_{side}", f"hand_{side}") if roles.get(r, "") in armature.data.bones), None
+    )
+    try:
+        return build_flail_for(bpy.context, armature, weapon, socket)
+    except ValueError as error:
+        raise SceneError(str(error)) from error
+
+
 def _key_chain(armature, strike, frames: np.ndarray, name: str, weapon) -> list:
     """Key the link and head objects from the solver's chain (Solver mode)."""
-    parts = flail_parts(armature)
-    if not parts["link"] or not parts["head"]:
-        roles = role_map(armature.flail_strike, armature)
-        side = strike.strike_side
-        socket = next(
-            (roles[r] for r in (f"weapon_{side}", f"hand_{side}") if roles.get(r, "") in armature.data.bones), None
-        )
-        try:
-            parts = build_flail_for(bpy.context, armature, weapon, socket)
-        except ValueError as error:
-            raise SceneError(str(error)) from error
+    parts = _ensure_flail(armature, strike.strike_side, weapon)
     links, (head,) = parts["link"], parts["head"]
     centres, rotations = link_frames(strike.chain)
     if centres.shape[1] != len(links):
@@ -180,6 +185,13 @@ def bake_strike(context, armature) -> BakeResult:
     chain_actions = []
     if settings.chain_mode == "SOLVER" and getattr(strike, "chain", None) is not None:
         chain_actions = _key_chain(armature, strike, frames, name, weapon)
+    elif settings.chain_mode == "RIGID_BODY":
+        _ensure_flail(armature, strike.strike_side, weapon)
+        end = int(start + strike.frame_count - 1)
+        try:
+            rigid_chain.build_rigid_chain(context, armature, settings.chain_quality, int(start), end)
+        except (ValueError, RuntimeError) as error:
+            raise SceneError(f"the rigid-body chain could not be built: {error}") from error
     marker = scene.timeline_markers.new(f"{action.name} impact", frame=int(start + impact_index(strike)))
     marker.select = False
     if settings.push_to_nla:

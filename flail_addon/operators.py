@@ -94,6 +94,26 @@ class FLAIL_OT_bake_strike(bpy.types.Operator):
         return {"FINISHED"}
 
 
+class FLAIL_OT_bake_chain(bpy.types.Operator):
+    """Bake the flail's chain: Solver mode re-bakes the strike with its chain keys; Rigid Body mode
+    simulates Blender's rigid-body chain over the last strike and keys it"""
+
+    bl_idname = "flail.bake_chain"
+    bl_label = "Bake Chain"
+    bl_options = {"REGISTER", "UNDO"}
+
+    def execute(self, context):
+        armature = _active_armature(context)
+        if armature is None:
+            self.report({"ERROR"}, "Select the fighter's armature to bake its chain")
+            return {"CANCELLED"}
+        if armature.flail_strike.chain_mode == "SOLVER":
+            return bpy.ops.flail.bake_strike()
+        if armature.get("flail_rigid_frames") is None:
+            bpy.ops.flail.bake_strike()  # Rigid Body mode: builds the rigid-body chain over the strike's frames
+        return bpy.ops.flail.bake_rigid_chain()
+
+
 class FLAIL_OT_clear_strike(bpy.types.Operator):
     """Take the baked strike off the fighter and its flail (the actions are kept with a fake user)"""
 
@@ -162,6 +182,7 @@ def menu_add_fighter(self, context):
 classes = (
     FLAIL_OT_add_fighter,
     FLAIL_OT_bake_strike,
+    FLAIL_OT_bake_chain,
     FLAIL_OT_clear_strike,
     FLAIL_OT_check_rig,
     FLAIL_OT_init_custom_map,
