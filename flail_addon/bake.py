@@ -11,7 +11,7 @@ from dataclasses import dataclass
 import bpy
 import numpy as np
 
-from ..solvers.aim import plan_aimed_strike
+from ..solvers.aim import best_aimed_strike
 from ..solvers.chain import link_frames
 from ..solvers.footwork import strike_footwork
 from . import keys, rigid_chain
@@ -162,7 +162,7 @@ def solve_strike(context, armature):
     """The Strike for the armature's settings (creates nothing); SceneError when the inputs are wrong."""
     try:
         rig, weapon, target, world, params = prepare(context, armature)
-        strike = plan_aimed_strike(rig, weapon, target, world, params, footwork=strike_footwork)
+        strike = best_aimed_strike(rig, weapon, target, world, params, footwork=strike_footwork)
         return strike, weapon, params
     except SceneError:
         raise

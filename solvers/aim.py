@@ -99,7 +99,8 @@ __all__ = [
 CHAIN_RATE = 960.0  # Hz: chain substeps per second (see the module docstring)
 SETTLE_FRAMES = 2  # frames the chain hangs still before the clip (it starts at rest; contacts settle)
 IMPACT_WINDOW = (-2, 2)  # frames around the hand's impact that the head may land in
-AIM_EVALUATIONS = 80  # default bound on the candidate strikes simulated per aimed strike
+AIM_EVALUATIONS = 40  # default bound on the candidate strikes simulated per aimed strike
+AIM_RETRY_EVALUATIONS = 80  # a second, longer search where the first misses (its path differs: see best_aimed_strike)
 GOOD_SHARE = 0.5  # the search stops once the miss is below this share of the tolerance
 FIRST_LEAD = 30.0  # deg: the first batch's lead (the refinement moves it: it sets the timing) ...
 FIRST_TILTS = (-30.0, 0.0, 30.0)  # deg: ... its tilts ...
@@ -648,3 +649,24 @@ def plan_aimed_strike(
     return replace(
         aimed, phases=dict(aimed.phases, impact=frame), warnings=warnings, aim_evaluations=search.evaluations
     )
+
+
+def best_aimed_strike(
+    rig: Rig,
+    weapon: Weapon,
+    target: Target,
+    world_matrix: np.ndarray,
+    params: StrikeParams | None = None,
+    footwork: Footwork | None = None,
+    tolerance: float = 0.05,
+) -> Strike:
+    """:func:`plan_aimed_strike`, and where it misses by more than ``tolerance``, a longer search too;
+    the closer of the two. The chain is chaotic, so a float32-rounded input (as Blender stores it) can
+    need more candidates than the exact one: 49 for the default fighter at 24 fps."""
+    first = plan_aimed_strike(rig, weapon, target, world_matrix, params, footwork, tolerance)
+    if first.miss_m is None or first.miss_m <= tolerance:
+        return first
+    second = plan_aimed_strike(
+        rig, weapon, target, world_matrix, params, footwork, tolerance, max_evaluations=AIM_RETRY_EVALUATIONS
+    )
+    return second if second.miss_m is not None and second.miss_m < first.miss_m else first
