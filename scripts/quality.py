@@ -181,8 +181,8 @@ def solve(rig: Any, weapon: Any, target: Any, params: Any) -> Any:
         aim = _mod("aim")
     except ImportError:
         aim = None
-    if aim is not None and hasattr(aim, "plan_aimed_strike"):
-        return aim.plan_aimed_strike(rig, weapon, target, world, params, footwork=footwork_mod.strike_footwork)
+    if aim is not None and hasattr(aim, "best_aimed_strike"):
+        return aim.best_aimed_strike(rig, weapon, target, world, params, footwork=footwork_mod.strike_footwork)
     return strike_mod.plan_strike(rig, weapon, target, world, params, footwork=footwork_mod.strike_footwork)
 
 
