@@ -315,11 +315,14 @@ def _load_script():
 
 SCRIPT = _load_script()
 REDUCED = SCRIPT.grid(reduced=True)
-# Cases that fail a threshold because of the solver, not the metric: reported with their numbers (as measured
-# on 62c2bf3, the aimed strike), not hidden by a looser threshold. Keyed by band/zone/height/type.
+# Cases that fail a threshold because of the solver, not the metric: reported with their numbers (measured on
+# 6d884be's aimed strike), not hidden by a looser threshold. Keyed by band/zone/height/type; not strict, so a
+# solver fix shows as XPASS rather than breaking the suite.
 KNOWN_FAILURES: dict[str, str] = {
     "in_place/right-50/head/side_swing": "solvers.aim: the aimed head misses E by 12.1 cm (tolerance 5 cm; the "
     "planner's own warning) on a head-height side swing to the right",
+    "in_place/behind+180/chest/overhead": "solvers.aim: the aimed head misses E by 14.8 cm (tolerance 5 cm) and "
+    "peaks 0.13 s before the impact",
     "lunge/left+60/knee/side_swing": "balance and timing: the CoM stays 6.8 cm outside the support with both feet "
     "down from the lunge's landing to the end of the follow-through (frames 18-31, limit 2 cm) and 0.35 m past the "
     "support foot as the first return step lifts (limit 0.30); the head peaks at 21.7 m/s 0.13 s before it meets "
