@@ -22,7 +22,7 @@ Definitions
   ``max(0, |head centre − E| − head_radius)``; 0 when the head touches E.
 - **Impact frame** (``Strike.impact_frame``): for :func:`attach_chain` the frame it is given, by default
   the hand plan's impact ``phases['impact']``. For :func:`plan_aimed_strike` the frame the head lands on
-  E, which the planner picks within ``IMPACT_WINDOW`` frames of the hand's impact (the hand may pass its
+  E, which the planner picks within ``IMPACT_WINDOW`` seconds of the hand's impact (the hand may pass its
   end point B a frame or two before or after the head lands: a flail is swung *through* the target); the
   aimed Strike's ``phases['impact']`` is that frame too (the Blender side marks it) and
   ``hand_impact_frame`` keeps the hand's. ``head_speed`` is the head's speed there; ``contact_point`` and
@@ -85,22 +85,25 @@ from .strike import Footwork, FootworkRequest, FootworkResult, Strike, plan_stri
 
 __all__ = [
     "AIM_EVALUATIONS",
+    "AIM_RETRY_EVALUATIONS",
     "CHAIN_RATE",
     "IMPACT_WINDOW",
     "SETTLE_FRAMES",
     "attach_chain",
+    "best_aimed_strike",
     "chain_spec",
     "chain_substeps",
     "head_miss",
+    "impact_window_frames",
     "plan_aimed_strike",
     "strike_capsules",
 ]
 
 CHAIN_RATE = 960.0  # Hz: chain substeps per second (see the module docstring)
 SETTLE_FRAMES = 2  # frames the chain hangs still before the clip (it starts at rest; contacts settle)
-IMPACT_WINDOW = (-2, 2)  # frames around the hand's impact that the head may land in
+IMPACT_WINDOW = 0.07  # s either side of the hand's impact in which the head may land (2 frames at 24-30 fps)
 AIM_EVALUATIONS = 40  # default bound on the candidate strikes simulated per aimed strike
-AIM_RETRY_EVALUATIONS = 80  # a second, longer search where the first misses (its path differs: see best_aimed_strike)
+AIM_RETRY_EVALUATIONS = 80  # best_aimed_strike's bound: it searches on past AIM_EVALUATIONS while the head misses
 GOOD_SHARE = 0.5  # the search stops once the miss is below this share of the tolerance
 FIRST_LEAD = 30.0  # deg: the first batch's lead (the refinement moves it: it sets the timing) ...
 FIRST_TILTS = (-30.0, 0.0, 30.0)  # deg: ... its tilts ...
@@ -114,7 +117,7 @@ SCALES = np.array([10.0, 10.0, 0.3, 10.0, 0.15])  # typical sizes of the paramet
 STEPS = np.array([2.0, 2.0, 0.1, 3.0, 0.05])  # finite-difference steps
 REFINED = np.array([0, 1, 2, 3])  # the parameters least_squares moves (not the wind-up: too rough)
 LS_EVALUATIONS = 10  # least_squares residual evaluations per valley before the next one is tried
-MAX_VALLEYS = 3  # valleys refined at most
+MAX_VALLEYS = 5  # valleys refined at most
 MIN_VALLEY_BUDGET = 8  # evaluations a valley needs to be worth starting (a Jacobian batch, then steps)
 
 
@@ -140,6 +143,11 @@ def chain_spec(weapon: Weapon, **overrides: object) -> ChainSpec:
 def chain_substeps(fps: float) -> int:
     """Substeps per frame for a ~1 ms step (CHAIN_RATE), at least 1."""
     return max(1, math.ceil(CHAIN_RATE / float(fps) - 1e-9))
+
+
+def impact_window_frames(fps: float) -> int:
+    """Frames either side of the hand's impact the aimed head may land in (IMPACT_WINDOW, at least 1)."""
+    return max(1, round(IMPACT_WINDOW * float(fps)))
 
 
 def head_miss(head: np.ndarray, aim_point: np.ndarray, head_radius: float) -> np.ndarray:
@@ -346,8 +354,9 @@ class _Geometry:
         across = np.cross(swing, to_e) * (1.0 if side == "r" else -1.0)  # mirrored: + tilts down for both hands
         arm = limb_from_rig(srig, f"upperarm_{side}", f"lowerarm_{side}", f"hand_{side}", FORWARD)
         grip = grip_offset(srig, side)
-        lo = max(impact + IMPACT_WINDOW[0], seed.phases["strike_start"] + 1)
-        hi = min(impact + IMPACT_WINDOW[1], seed.phases["follow_end"])
+        span = impact_window_frames(seed.fps)
+        lo = max(impact - span, seed.phases["strike_start"] + 1)
+        hi = min(impact + span, seed.phases["follow_end"])
         return cls(
             e=e,
             shoulder=shoulder,
@@ -405,8 +414,10 @@ class _Search:
     footwork: Footwork | None
     radii: Mapping[str, float] | None
     ground_z: float
-    budget: int
-    good: float
+    budget: int  # candidates at most
+    good: float  # stop below this miss ...
+    soft_budget: int  # ... or, past this many candidates, below the tolerance
+    tolerance: float
     geo: _Geometry
     spec: ChainSpec
     evaluations: int = 0
@@ -449,7 +460,7 @@ class _Search:
             j = lo + int(np.argmin(cand.miss[lo : hi + 1]))
             if cand.miss[j] < self.best_miss:
                 self.best, self.best_frame = cand, j
-        if self.best_miss <= self.good:
+        if self.best_miss <= self.good or (self.evaluations >= self.soft_budget and self.best_miss <= self.tolerance):
             raise _GoodEnoughError
         return out
 
@@ -590,13 +601,18 @@ def _search(search: _Search) -> None:
         _refine(search, first[k], j)
 
 
+def _check_count(name: str, value: object, lo: int, hi: int) -> int:
+    if isinstance(value, bool) or not isinstance(value, int | np.integer):
+        raise ValueError(f"{name} must be a whole number in {lo} to {hi}; got {value!r}")
+    if not lo <= int(value) <= hi:
+        raise ValueError(f"{name} = {value!r} is out of range; allowed range: {lo} to {hi}")
+    return int(value)
+
+
 def _check_aim_args(tolerance: object, max_evaluations: object, ground_z: object) -> tuple[float, int, float]:
     tol = _check_number("tolerance", tolerance, 0.001, 1.0)
-    if isinstance(max_evaluations, bool) or not isinstance(max_evaluations, int | np.integer):
-        raise ValueError(f"max_evaluations must be a whole number in 1 to 1000; got {max_evaluations!r}")
-    if not 1 <= int(max_evaluations) <= 1000:
-        raise ValueError(f"max_evaluations = {max_evaluations!r} is out of range; allowed range: 1 to 1000")
-    return tol, int(max_evaluations), _check_number("ground_z", ground_z, -1e5, 1e5)
+    budget = _check_count("max_evaluations", max_evaluations, 1, 1000)
+    return tol, budget, _check_number("ground_z", ground_z, -1e5, 1e5)
 
 
 def plan_aimed_strike(
@@ -609,18 +625,23 @@ def plan_aimed_strike(
     tolerance: float = 0.05,
     *,
     max_evaluations: int = AIM_EVALUATIONS,
+    extra_evaluations: int = 0,
     radii: Mapping[str, float] | None = None,
     ground_z: float = 0.0,
 ) -> Strike:
     """A strike whose simulated head lands within ``tolerance`` (0.001 to 1 m) of the target point.
 
     Arguments as for ``plan_strike`` (``footwork`` may lunge or step back first); ``max_evaluations``
-    (1 to 1000) bounds the candidate strikes simulated, ``radii`` overrides body capsule radii and
-    ``ground_z`` is the world ground's height. The result carries the chain (world) and the blow's
-    measures (module docstring); when no candidate comes within ``tolerance`` it is the closest one, with
-    a warning giving its miss. An out-of-reach target gives ``plan_strike``'s empty Strike.
+    (1 to 1000) bounds the candidate strikes simulated, and up to ``extra_evaluations`` (0 to 1000) more
+    are spent while the head still misses by more than ``tolerance`` (the search is deterministic, so
+    this is the same as a longer search that stops once past ``max_evaluations`` and within the
+    tolerance). ``radii`` overrides body capsule radii and ``ground_z`` is the world ground's height.
+    The result carries the chain (world) and the blow's measures (module docstring); when no candidate
+    comes within ``tolerance`` it is the closest one, with a warning giving its miss. An out-of-reach
+    target gives ``plan_strike``'s empty Strike.
     """
     tolerance, budget, ground_z = _check_aim_args(tolerance, max_evaluations, ground_z)
+    extra = _check_count("extra_evaluations", extra_evaluations, 0, 1000)
     params = StrikeParams() if params is None else params
     if not isinstance(params, StrikeParams):
         raise ValueError(f"params must be a solvers.params.StrikeParams; got {type(params).__name__}")
@@ -630,8 +651,8 @@ def plan_aimed_strike(
         return seed
     geo = _Geometry.of(seed, weapon, params.strike_side)
     search = _Search(
-        rig, weapon, target, world_matrix, params, once, radii, ground_z, budget, GOOD_SHARE * tolerance, geo,
-        chain_spec(weapon),
+        rig, weapon, target, world_matrix, params, once, radii, ground_z, budget + extra, GOOD_SHARE * tolerance,
+        budget, tolerance, geo, chain_spec(weapon),
     )  # fmt: skip
     try:
         _search(search)
@@ -660,13 +681,18 @@ def best_aimed_strike(
     footwork: Footwork | None = None,
     tolerance: float = 0.05,
 ) -> Strike:
-    """:func:`plan_aimed_strike`, and where it misses by more than ``tolerance``, a longer search too;
-    the closer of the two. The chain is chaotic, so a float32-rounded input (as Blender stores it) can
-    need more candidates than the exact one: 49 for the default fighter at 24 fps."""
-    first = plan_aimed_strike(rig, weapon, target, world_matrix, params, footwork, tolerance)
-    if first.miss_m is None or first.miss_m <= tolerance:
-        return first
-    second = plan_aimed_strike(
-        rig, weapon, target, world_matrix, params, footwork, tolerance, max_evaluations=AIM_RETRY_EVALUATIONS
+    """:func:`plan_aimed_strike`, searching on up to AIM_RETRY_EVALUATIONS candidates where the first
+    AIM_EVALUATIONS leave the head more than ``tolerance`` off. The chain is chaotic, so a float32-rounded
+    input (as Blender stores it) can need more candidates than the exact one: 49 for the default fighter
+    at 24 fps. One search, so where the first AIM_EVALUATIONS suffice the result is plan_aimed_strike's."""
+    return plan_aimed_strike(
+        rig,
+        weapon,
+        target,
+        world_matrix,
+        params,
+        footwork,
+        tolerance,
+        max_evaluations=AIM_EVALUATIONS,
+        extra_evaluations=AIM_RETRY_EVALUATIONS - AIM_EVALUATIONS,
     )
-    return second if second.miss_m is not None and second.miss_m < first.miss_m else first

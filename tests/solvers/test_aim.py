@@ -14,13 +14,13 @@ from scipy.spatial.transform import Rotation
 
 from solvers.aim import (
     AIM_RETRY_EVALUATIONS,
-    IMPACT_WINDOW,
     _simulate,
     attach_chain,
     best_aimed_strike,
     chain_spec,
     chain_substeps,
     head_miss,
+    impact_window_frames,
     plan_aimed_strike,
     strike_capsules,
 )
@@ -104,8 +104,9 @@ def aimed(name: str) -> tuple[Strike, Target]:
 # the aim
 
 
-# A right-hand side swing at a target on its right is the weakest blow (short and rising): the search
-# ends 0.47 mm outside the tolerance there (5.047 cm after 39 and after 52 candidates).
+# A right-hand side swing at a target on its right is the weakest blow (short and rising): the head meets
+# the target's side a frame early, 9 cm from E, and glances off, so the search ends 0.47 mm outside the
+# tolerance (5.047 cm after 78 candidates, and after 170 with twelve valleys).
 KNOWN_NEAR_MISSES = {"side-middle-right"}
 
 
@@ -123,8 +124,7 @@ def test_the_head_lands_on_the_target_point(name: str) -> None:
     assert strike.miss_m < TOLERANCE, (name, strike.miss_m, strike.warnings)
     frame = strike.impact_frame
     assert strike.phases["impact"] == frame  # what the Blender side marks
-    lo, hi = strike.hand_impact_frame + IMPACT_WINDOW[0], strike.hand_impact_frame + IMPACT_WINDOW[1]
-    assert lo <= frame <= hi
+    assert abs(frame - strike.hand_impact_frame) <= impact_window_frames(strike.fps)
     head = strike.chain.positions[frame, -1]
     assert strike.miss_m == pytest.approx(max(np.linalg.norm(head - strike.aim_point) - WEAPON.head_radius, 0.0))
     assert strike.head_speed == pytest.approx(strike.chain.head_speed[frame])
@@ -276,8 +276,9 @@ def test_the_chain_starts_hanging_at_rest() -> None:
     assert np.linalg.norm(strike.chain.velocities[0], axis=-1).max() < anchor_speed + 0.05
 
 
-def test_substeps_keep_a_one_millisecond_step() -> None:
+def test_substeps_keep_a_one_millisecond_step_and_the_window_its_seconds() -> None:
     assert [chain_substeps(f) for f in (24, 30, 60, 120, 240)] == [40, 32, 16, 8, 4]
+    assert [impact_window_frames(f) for f in (24, 30, 60, 120)] == [2, 2, 4, 8]
 
 
 # --------------------------------------------------------------------------------------------------
