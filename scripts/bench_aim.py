@@ -7,7 +7,8 @@ table: the miss (head surface to the target point at the impact frame), the eval
 impact frame against the hand's, the head's speed there and the time; then the miss's median and max.
 
     python scripts/bench_aim.py [--kinds side_swing overhead] [--shares 0.15 0.5 0.65] [--angles 0 55 -50]
-                                [--heights 0.9: 0.9:1.8 0.5:] [--repeats 5] [--max-evaluations 40] [--json out.json]
+                                [--heights 0.9: 0.9:1.8 0.5:] [--repeats 5] [--max-evaluations 40]
+                                [--extra-evaluations 40] [--fps 30] [--json out.json]
     blender -b -P scripts/bench_aim.py -- [same arguments]
 """
 
@@ -29,7 +30,7 @@ if ROOT not in sys.path:  # the script lives outside the package
 import numpy as np  # noqa: E402
 import scipy  # noqa: E402
 
-from solvers.aim import plan_aimed_strike  # noqa: E402
+from solvers.aim import AIM_EVALUATIONS, AIM_RETRY_EVALUATIONS, plan_aimed_strike  # noqa: E402
 from solvers.decision import plan  # noqa: E402
 from solvers.fighter_rig import fighter_rig  # noqa: E402
 from solvers.params import StrikeParams, Target, Weapon  # noqa: E402
@@ -50,8 +51,15 @@ def parse_args(argv: list[str]) -> argparse.Namespace:
         "--heights", nargs="+", default=["0.9:", "0.9:1.8", "0.5:"], help="HALF_HEIGHT:K (K empty: the blow's own)"
     )
     p.add_argument("--repeats", type=int, default=5, help="repeats of the timed strike")
-    p.add_argument("--max-evaluations", type=int, default=40)
+    p.add_argument("--max-evaluations", type=int, default=AIM_EVALUATIONS)
+    p.add_argument(
+        "--extra-evaluations",
+        type=int,
+        default=AIM_RETRY_EVALUATIONS - AIM_EVALUATIONS,
+        help="more candidates while the head still misses (the bake's best_aimed_strike); 0 for plan_aimed_strike's",
+    )
     p.add_argument("--tolerance", type=float, default=0.05, help="m")
+    p.add_argument("--fps", type=float, default=30.0)
     p.add_argument("--json", metavar="FILE", help="write the results as JSON")
     return p.parse_args(argv)
 
@@ -72,17 +80,27 @@ def main(argv: list[str]) -> dict:
     def aim(params: StrikeParams, target: Target):
         t0 = time.perf_counter()
         strike = plan_aimed_strike(
-            rig, weapon, target, world, params, tolerance=args.tolerance, max_evaluations=args.max_evaluations
+            rig,
+            weapon,
+            target,
+            world,
+            params,
+            tolerance=args.tolerance,
+            max_evaluations=args.max_evaluations,
+            extra_evaluations=args.extra_evaluations,
         )
         return strike, time.perf_counter() - t0
 
     # one aimed strike, timed
-    params = StrikeParams()
+    params = StrikeParams(fps=args.fps)
     target = zone_target(rig, weapon, params, 0.5, 0.0, 0.9)
     aim(params, target)  # warm-up
     times = [aim(params, target)[1] for _ in range(max(1, args.repeats))]
     single = {"median_s": statistics.median(times), "min_s": min(times), "max_s": max(times), "repeats": len(times)}
-    print(f"numpy {np.__version__}, scipy {scipy.__version__}, Python {platform.python_version()}")
+    print(
+        f"numpy {np.__version__}, scipy {scipy.__version__}, Python {platform.python_version()}; {args.fps:g} fps, "
+        f"at most {args.max_evaluations} (+{args.extra_evaluations} while missing) candidates"
+    )
     print(
         f"one aimed strike (side swing, middle of the zone, front): median {single['median_s']:.2f} s, "
         f"min {single['min_s']:.2f} s, max {single['max_s']:.2f} s over {single['repeats']}"
@@ -97,7 +115,7 @@ def main(argv: list[str]) -> dict:
         for height in args.heights:
             half_s, _, k_s = height.partition(":")
             half, k = float(half_s), (float(k_s) if k_s else None)
-            params = StrikeParams(strike_type=kind, height_coef=k)
+            params = StrikeParams(strike_type=kind, height_coef=k, fps=args.fps)
             for share in args.shares:
                 for angle in args.angles:
                     target = zone_target(rig, weapon, params, share, angle, half)

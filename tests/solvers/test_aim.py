@@ -13,6 +13,7 @@ from hypothesis import strategies as st
 from scipy.spatial.transform import Rotation
 
 from solvers.aim import (
+    AIM_EVALUATIONS,
     AIM_RETRY_EVALUATIONS,
     _simulate,
     attach_chain,
@@ -178,6 +179,16 @@ def test_same_inputs_give_identical_chains() -> None:
     np.testing.assert_array_equal(redo.chain.positions, strike.chain.positions)
 
 
+def test_the_longer_search_only_goes_on_where_the_first_misses() -> None:
+    """best_aimed_strike is plan_aimed_strike's search continued: identical where 40 candidates suffice."""
+    strike, _ = aimed("over-middle-front")
+    assert strike.aim_evaluations < AIM_EVALUATIONS
+    rig, target, m, params, footwork = case_inputs("over-middle-front")
+    first = plan_aimed_strike(rig, WEAPON, target, m, params, footwork, TOLERANCE)
+    np.testing.assert_array_equal(first.chain.positions, strike.chain.positions)
+    assert first.aim_evaluations == strike.aim_evaluations
+
+
 def test_a_short_or_batched_run_is_bit_identical_to_the_full_run() -> None:
     """The search simulates candidates in batches and only up to the impact window: its frames must be the
     full run's, or the miss it found would not be the miss returned."""
@@ -323,6 +334,7 @@ def test_out_of_reach_gives_the_empty_strike() -> None:
         (dict(max_evaluations=0), r"max_evaluations = 0 is out of range; allowed range: 1 to 1000"),
         (dict(max_evaluations=2.5), r"max_evaluations must be a whole number in 1 to 1000"),
         (dict(max_evaluations=True), r"max_evaluations must be a whole number"),
+        (dict(extra_evaluations=-1), r"extra_evaluations = -1 is out of range; allowed range: 0 to 1000"),
         (dict(ground_z=float("inf")), r"ground_z = inf is out of range; allowed range: -100000 to 100000 m"),
         (dict(params="fast"), r"params must be a solvers.params.StrikeParams"),
         (dict(radii={"wing": 0.1}), r"radii: unknown body part 'wing'"),
