@@ -57,12 +57,17 @@ Broyden's update (no evaluations). Every candidate strike is one evaluation; the
 (the hand's path does not change it) and the chain only runs to the last frame that can be the impact.
 Everything is deterministic.
 
-Reach: the head can be aimed at about 65 % of the decision's striking zone (from the too-close radius to
-the striking distance) and beyond it only sometimes: the striking distance (decision.py) assumes arm,
-handle and chain in one straight line, but the wrist holds the handle at least 90° − ``wrist_cone`` off
-the forearm and the chain trails the handle at the impact, so the head comes at most about 1.4 m from
-the shoulder where the straight line gives 1.54 m. Past its reach the planner returns its closest strike
-with a warning.
+What it reaches (scripts/bench_aim.py, built-in fighter, 54 targets: 15/50/65 % of the striking zone
+from the too-close radius, front/left/right, chest/head/thigh heights; best_aimed_strike's 40 + 40
+candidates): 46/54 within 5 cm at 30 fps and 44/54 at 24 fps, median miss about 2 cm. The misses are
+the side swing's low blows (thigh height, 0.73 m) to the left and right, blows at the far end of the
+zone to the sides, and the right-hand side swing at a target on its right, whose head meets the target's
+side a frame early and glances off. Knee height (k = −0.5) is out of reach of most blows, and beyond
+about 70 % of the zone so is the rest: the striking distance (decision.py) assumes arm, handle and chain
+in one straight line, but the wrist holds the handle at least 90° − ``wrist_cone`` off the forearm and the
+chain trails the handle, so the head comes at most about 1.4 m from the shoulder where the straight line
+gives 1.54 m. Where it cannot land within the tolerance the planner returns its closest strike with a
+warning.
 """
 
 from __future__ import annotations
