@@ -15,3 +15,21 @@ if str(ROOT) not in sys.path:
 
 if "BLENDER_USER_RESOURCES" not in os.environ:
     os.environ["BLENDER_USER_RESOURCES"] = tempfile.mkdtemp(prefix="flail-blender-user-")
+
+
+_exit_status = 0
+
+
+def pytest_sessionfinish(session, exitstatus):
+    global _exit_status
+    _exit_status = int(exitstatus)
+
+
+def pytest_unconfigure(config):
+    """Leave without the interpreter's teardown once Blender is loaded: Blender 4.2 as a module crashes
+    at exit after some of its own add-ons (the glTF exporter) were imported, which would turn a green
+    run red after pytest has already reported it."""
+    if "bpy" in sys.modules:
+        sys.stdout.flush()
+        sys.stderr.flush()
+        os._exit(_exit_status)
