@@ -104,9 +104,9 @@ def _draw_last_bake(layout, armature) -> None:
         box.label(text=f"Quality: {action['flail_quality']} (worst: {worst})", icon=icon)
 
 
-class FLAIL_PT_parameters(bpy.types.Panel):
-    bl_label = "Strike Parameters"
-    bl_idname = "FLAIL_PT_parameters"
+class _FighterSubPanel:
+    """What the Flail sub-panels share: where they sit, closed by default, shown for an armature."""
+
     bl_space_type = "VIEW_3D"
     bl_region_type = "UI"
     bl_category = "Flail"
@@ -116,6 +116,11 @@ class FLAIL_PT_parameters(bpy.types.Panel):
     @classmethod
     def poll(cls, context):
         return _armature(context) is not None
+
+
+class FLAIL_PT_parameters(_FighterSubPanel, bpy.types.Panel):
+    bl_label = "Strike Parameters"
+    bl_idname = "FLAIL_PT_parameters"
 
     def draw(self, context):
         settings = _armature(context).flail_strike
@@ -135,18 +140,9 @@ class FLAIL_PT_parameters(bpy.types.Panel):
                 _draw_field(box.column(align=True), settings, spec)
 
 
-class FLAIL_PT_weapon(bpy.types.Panel):
+class FLAIL_PT_weapon(_FighterSubPanel, bpy.types.Panel):
     bl_label = "Weapon"
     bl_idname = "FLAIL_PT_weapon"
-    bl_space_type = "VIEW_3D"
-    bl_region_type = "UI"
-    bl_category = "Flail"
-    bl_parent_id = "FLAIL_PT_main"
-    bl_options = {"DEFAULT_CLOSED"}
-
-    @classmethod
-    def poll(cls, context):
-        return _armature(context) is not None
 
     def draw(self, context):
         settings = _armature(context).flail_strike
@@ -155,14 +151,9 @@ class FLAIL_PT_weapon(bpy.types.Panel):
             _draw_field(col, settings, spec)
 
 
-class FLAIL_PT_bone_map(bpy.types.Panel):
+class FLAIL_PT_bone_map(_FighterSubPanel, bpy.types.Panel):
     bl_label = "Custom Bone Map"
     bl_idname = "FLAIL_PT_bone_map"
-    bl_space_type = "VIEW_3D"
-    bl_region_type = "UI"
-    bl_category = "Flail"
-    bl_parent_id = "FLAIL_PT_main"
-    bl_options = {"DEFAULT_CLOSED"}
 
     @classmethod
     def poll(cls, context):
