@@ -25,7 +25,16 @@ Readings of the thesis:
 - A move off the stance's forward line turns the stepping feet toward the target (at most
   MAX_TOE_OUT, about the ball joint), so each hip stays over its foot's line and the ankle does not
   roll sideways. The body follows the feet at an eased (C1) pace that ends BODY_LAG_SHARE of a step
-  after each landing, and sways SWAY_SHARE of the way toward the supporting foot mid-swing.
+  after each landing.
+- Balance (not in the thesis; the quality report's ``com_stance``/``com_step`` failed after lunges and
+  step backs): the pelvis, with the upper body on it, keeps the centre of mass over the support. It
+  follows the ankles, not the balls, so a foot turned out about its ball takes the hips along onto the
+  strip the turned feet stand on (the root, the body's centre of formula 3.6, is not moved); and from
+  PRE_SHIFT_SHARE of a step before each toe-off to the touch-down it shifts toward the supporting foot
+  (a C1 sin² bump peaking at SWAY_SHARE of the way near lift-off), so the weight is on that foot before
+  the other lifts — a recovery from a lunge first moves back over the rear foot. A foot rolls onto its
+  ball for the toe-off only as far as it steps toward its toes (a backward step pushes off the flat
+  foot), so the support does not shrink to a ball under a body that is moving back.
 - The lunge is on the leading leg (section "Scope": the style lunges on the leading leg): the foot
   opposite the flail hand (``params.strike_side``): a right-handed fighter lunges on the left leg.
   The step back is taken by the rear leg, the flail hand's side.
@@ -81,7 +90,9 @@ TOE_OFF_ROLL = math.radians(20.0)  # heel lift at lift-off; it flattens over the
 PLANT_LEAD_TIME = 0.1  # s: the last step of the approach plants at least this long before the impact
 LUNGE_KNEE_RESERVE = 0.03  # at the full lunge depth the legs keep 3 % of their length in knee bend
 BODY_LAG_SHARE = 0.3  # the body's move ends this share of a step after the foot lands (in the double support)
-SWAY_SHARE = 0.3  # the pelvis shifts this share of the way toward the supporting foot mid-swing
+SWAY_SHARE = 0.3  # the weight shift's peak (near lift-off): this share of the way to the supporting foot
+PRE_SHIFT_SHARE = 0.3  # the weight shift onto the supporting foot starts this share of a step before the toe-off
+SUPPORT_POINT_SHARE = 0.25  # the weight goes over the supporting foot's ball, this share of the way to its ankle
 SWING_KNEE_LIMIT = math.radians(120.0)  # a lift needing more knee bend than this is capped (limit 150°)
 ROLL_EPS = 1e-6  # rad: a heel roll above this lifts the heel off the ground (ball contact only)
 _EPS = 1e-9
@@ -424,12 +435,11 @@ def plan_footwork(
     yaw = np.zeros((count, 2))
     smooth_ball = ball.copy()  # the body follows the feet at C1-eased progress
     smooth_yaw = np.zeros((count, 2))  # the stance's yaw (without toe-out), eased like the body
+    smooth_foot_yaw = np.zeros((count, 2))  # the foot's yaw (with toe-out), eased like the body
     lift = np.zeros((count, 2))
     push_roll = np.zeros((count, 2))
     moving = np.zeros((count, 2), dtype=bool)
-    swing_of = np.full(count, -1)  # index of the step in the air at each frame (one at a time)
-    swing_s = np.zeros(count)
-    for k, st in enumerate(steps):
+    for st in steps:
         f = st.foot
         s = _progress(t, st.start, st.end)
         after = t >= st.start
@@ -440,20 +450,25 @@ def plan_footwork(
         # supporting foot less while this one is in the air
         settle = st.end + BODY_LAG_SHARE * (st.end - st.start)
         sigma = _smoothstep(_progress(t, st.start, settle))
-        spos, _ = st.path(sigma)
+        spos, sfy = st.path(sigma)
         sy = st.stance_yaw(sigma)
         smooth_ball[:, f] = np.where(after[:, None], spos, smooth_ball[:, f])
         smooth_yaw[:, f] = np.where(after, sy, smooth_yaw[:, f])
+        smooth_foot_yaw[:, f] = np.where(after, sfy, smooth_foot_yaw[:, f])
         inside = (t > st.start) & (t < st.end)
         lift[:, f] = np.where(inside, step_lift(s, h), lift[:, f])  # formula 3.7
         # a step that falls between two frames still breaks the plant: the foot lands elsewhere
         jumped = (t_prev <= st.start) & (t >= st.end) & (t > st.start)
         moving[:, f] |= inside | jumped
-        swing_of = np.where(inside, k, swing_of)
-        swing_s = np.where(inside, s, swing_s)
+        # a foot rolls onto its ball to push the body ahead of it; stepping back it pushes off the whole sole
+        chord = st.to_ball - st.from_ball
+        forward = np.array([math.sin(st.from_yaw), -math.cos(st.from_yaw)])  # the foot's toes (rest: −Y)
+        length = float(np.hypot(*chord))
+        ahead = float(chord @ forward) / length if length > 1e-6 else 1.0  # cosine of the step to the toes
+        roll_off = TOE_OFF_ROLL * min(max(ahead, 0.0), 1.0)
         ramp = _smoothstep(_progress(t, st.push_start, st.start))
-        toe_off = np.where((t >= st.push_start) & (t <= st.start), TOE_OFF_ROLL * ramp, 0.0)
-        flatten = np.where(inside, TOE_OFF_ROLL * (1.0 - _smoothstep(2.0 * s)), 0.0)
+        toe_off = np.where((t >= st.push_start) & (t <= st.start), roll_off * ramp, 0.0)
+        flatten = np.where(inside, roll_off * (1.0 - _smoothstep(2.0 * s)), 0.0)
         push_roll[:, f] = np.maximum(push_roll[:, f], np.maximum(toe_off, flatten))
     planted = ~moving
 
@@ -466,6 +481,13 @@ def plan_footwork(
         turned = np.stack([c * offset[0] - s * offset[1], s * offset[0] + c * offset[1]], axis=-1)
         anchors[:, f] = smooth_ball[:, f] - turned
     centre = anchors.mean(axis=1)
+    # balance: a foot turned out about its ball swings its ankle off the stance's line; the hips stay over the
+    # ankles, so the pelvis follows the ankles' mean (C1: from the eased yaws), which keeps the CoM over the
+    # support where the turned feet narrow it to a strip along the move
+    balance = np.zeros((count, 2))
+    for f, g in enumerate(geoms):
+        a = g.ball_to_ankle[:2]
+        balance += 0.5 * (rot_z(smooth_foot_yaw[:, f])[:, :2, :2] @ a - rot_z(smooth_yaw[:, f])[:, :2, :2] @ a)
 
     # drop: the stance crouch (constant, as strike.py's body frame carries it) plus the lunge's depth
     spread = np.linalg.norm(anchors[:, 0] - anchors[:, 1], axis=-1)
@@ -475,26 +497,30 @@ def plan_footwork(
     lunge_drop = np.maximum(rest_height - np.sqrt(np.maximum(reserve**2 - (0.5 * spread) ** 2, 0.0)), 0.0)
     drop = params.crouch * leg + lunge_drop
 
-    # sway toward the supporting foot while the other is in the air (lateral to the step's chord)
-    sway = np.zeros((count, 2))
-    for k, st in enumerate(steps):
-        on = swing_of == k
-        if not np.any(on):
-            continue
-        support = ball[:, 1 - st.foot]
-        v = support - centre
-        chord = st.to_ball - st.from_ball
-        n = float(np.hypot(*chord))
-        if n > 1e-6:
-            u = chord / n
-            v = v - (v @ u)[:, None] * u
-        bump = SWAY_SHARE * np.sin(np.pi * swing_s)
-        sway = np.where(on[:, None], bump[:, None] * v, sway)
-
+    # weight shift: before a foot lifts, the pelvis moves SWAY_SHARE of the way toward the supporting foot (its
+    # front, where it stands for the whole swing) as a C1 sin² bump from PRE_SHIFT_SHARE of a step before the
+    # toe-off to the touch-down, so the weight is over that foot at lift-off and the body's own move takes over
     rz = rot_z(root_yaw)
     carried = np.einsum("fij,j->fi", rz[:, :2, :2], pelvis_rest[:2] - centre0)
+    ground = centre + carried + balance  # the pelvis over the ground before the shift
+    placed = [(g.ball_joint[:2].copy(), 0.0) for g in geoms]  # each foot's planted ball and yaw
+    sway = np.zeros((count, 2))
+    for st in steps:
+        g = geoms[1 - st.foot]
+        ball_s, yaw_s = placed[1 - st.foot]
+        support = ball_s + SUPPORT_POINT_SHARE * (_rot2(yaw_s) @ g.ball_to_ankle[:2])
+        placed[st.foot] = (st.to_ball, st.to_yaw)
+        tau_k = st.end - st.start
+        t_a = max(st.push_start - PRE_SHIFT_SHARE * tau_k, 0.0)
+        if st.end - t_a <= _EPS:
+            continue
+        x = np.clip((t - t_a) / (st.end - t_a), 0.0, 1.0)
+        bump = SWAY_SHARE * np.sin(np.pi * x) ** 2
+        v = support - ground
+        sway += bump[:, None] * v
+
     pelvis_pos = np.empty((count, 3))
-    pelvis_pos[:, :2] = centre + carried + sway
+    pelvis_pos[:, :2] = centre + carried + sway + balance
     pelvis_pos[:, 2] = pelvis_rest[2] - drop
     pelvis_rot = rz @ rig.rest_rotations[pelvis]
 
@@ -534,7 +560,7 @@ def plan_footwork(
     root_t[:, :2] = centre + np.einsum("fij,j->fi", rz[:, :2, :2], root_head[:2] - centre0)
     root_t[:, 2] = root_head[2]
     offset = np.zeros((count, 3))
-    offset[:, :2] = sway
+    offset[:, :2] = sway + balance
     offset[:, 2] = pelvis_pos[:, 2] - pelvis_rest[2]
     return Footwork(
         root_translation=root_t,

@@ -138,8 +138,8 @@ def ankle_targets_met(fw: Footwork, pose: Pose) -> float:
 @pytest.mark.parametrize(
     ("distance", "angle", "kinds"),
     [
-        (1.55, 0.0, ["lunge"]),  # one lunge step: the body moves <= half the deepest stance
-        (2.05, 0.0, ["advance", "advance", "lunge"]),  # an advance-lunge
+        (1.45, 0.0, ["lunge"]),  # one lunge step: the body moves <= half the deepest stance
+        (1.8, 0.0, ["advance", "advance", "lunge"]),  # an advance-lunge
         (1.9, 25.0, ["advance", "advance", "lunge"]),  # front-left, still the front zone
     ],
 )
@@ -166,7 +166,7 @@ def test_lunge_brings_the_target_into_striking_distance(
 
 def test_lunge_keeps_the_body_between_the_feet_and_lower() -> None:
     params = StrikeParams(return_to_stance=False)
-    target = target_at(1.55, 0.0)
+    target = target_at(1.45, 0.0)
     the_plan, fw, phases = solve(target, params)
     impact = phases["impact"]
     rest_balls = np.stack([leg_geometry(RIG, s).ball_joint[:2] for s in "lr"])
@@ -184,7 +184,7 @@ def test_lunge_keeps_the_body_between_the_feet_and_lower() -> None:
 
 def test_the_pushing_foot_rolls_onto_its_ball_and_the_ball_stays() -> None:
     params = StrikeParams(return_to_stance=False)
-    _, fw, _ = solve(target_at(1.55, 0.0), params)
+    _, fw, _ = solve(target_at(1.45, 0.0), params)
     rear = RIGHT
     assert fw.planted[:, rear].all()  # the pushing leg never lifts in a single-step lunge
     assert fw.ball_contact[:, rear].any()  # its heel rises ...
@@ -201,7 +201,7 @@ def test_the_pushing_foot_rolls_onto_its_ball_and_the_ball_stays() -> None:
 
 def test_a_left_handed_fighter_lunges_on_the_right_leg() -> None:
     params = StrikeParams(strike_side="l")
-    _, fw, _ = solve(target_at(1.55, 0.0), params)
+    _, fw, _ = solve(target_at(1.45, 0.0), params)
     assert approach_steps(fw)[0].foot == RIGHT
 
 
@@ -285,7 +285,7 @@ def test_the_foot_arc_peaks_at_h_at_mid_step() -> None:
     """A 0.5 s step whose mid-point falls on frame 12: formula 3.7's peak is h there, within 1 mm."""
     h = 0.11
     params = StrikeParams(step_height=h, step_speed=2.0 * math.pi, windup_time=1.0, strike_time=0.5)
-    _, fw, _ = solve(target_at(1.55, 0.0), params)
+    _, fw, _ = solve(target_at(1.45, 0.0), params)
     step = fw.steps[0]
     assert not fw.compressed
     assert step.end - step.start == pytest.approx(math.pi / params.step_speed)  # formula 3.8: π/V seconds
@@ -303,7 +303,7 @@ def test_the_foot_arc_peaks_at_h_at_mid_step() -> None:
 
 def test_steps_run_from_the_wind_up_and_plant_before_the_impact() -> None:
     for params in (StrikeParams(), StrikeParams(**SLOW), StrikeParams(fps=60.0, windup_time=0.3, strike_time=0.2)):
-        for target in (target_at(1.55, 0.0), target_at(2.05, 0.0), target_at(0.45, 0.0), target_at(1.8, 150.0)):
+        for target in (target_at(1.45, 0.0), target_at(1.8, 0.0), target_at(0.45, 0.0), target_at(1.8, 150.0)):
             _, fw, phases = solve(target, params)
             steps = approach_steps(fw)
             fps = params.fps
@@ -336,7 +336,7 @@ def test_steps_too_short_for_a_frame_still_land_by_the_deadline() -> None:
 
 
 def test_nominal_time_avoids_compression() -> None:
-    target = target_at(2.05, 0.0)
+    target = target_at(1.8, 0.0)
     base = StrikeParams()
     the_plan = plan(RIG, WEAPON, target, 0.9, TARGET_RADIUS, base)
     need, back = nominal_footwork_time(RIG, "lunge", the_plan.displacement, 0.0, base)
@@ -364,7 +364,7 @@ def test_in_place_has_no_steps_and_the_stance_holds() -> None:
 def test_the_twisted_pelvis_still_keeps_the_feet_planted() -> None:
     """The torso twist (formula 3.5) turns the pelvis: the legs are solved for it, the feet stay."""
     params = StrikeParams(return_to_stance=False)
-    _, fw, _ = solve(target_at(1.55, 0.0), params)
+    _, fw, _ = solve(target_at(1.45, 0.0), params)
     frames = len(fw.root_yaw)
     twist = np.radians(30.0) * np.sin(np.linspace(0.0, np.pi, frames))
     c, s = np.cos(twist), np.sin(twist)
@@ -540,3 +540,34 @@ def test_the_hook_plugs_into_plan_strike(position: tuple[float, float, float]) -
     )
     report = feet_report(result.frame.rig, result.pose, fw.planted)
     assert report.slide < 0.005 and report.penetration < 0.001 and report.knee_min >= -1e-6, report
+
+
+@pytest.mark.parametrize(
+    ("band", "angle", "aim_z", "strike_type"),
+    [
+        ("lunge", 60.0, 0.5, "side_swing"),  # feet turned out 60°: the CoM stood 6.8 cm off the strip they made
+        ("lunge", 0.0, 1.3, "overhead"),
+        ("step_back", -50.0, 1.3, "overhead"),  # the rear foot's toe-off left the CoM 3.6 cm off its ball
+        ("step_back", 60.0, 0.95, "side_swing"),  # the first return step lifted with the CoM 0.36 m off the support
+    ],
+)
+def test_the_centre_of_mass_stays_over_the_support(band: str, angle: float, aim_z: float, strike_type: str) -> None:
+    """The quality report's balance metrics (both feet down: inside the support; one foot: within COM_STEP_LIMIT)."""
+    from solvers.decision import body_radius, derive_radii
+    from solvers.footwork import strike_footwork
+    from solvers.params import Target
+    from solvers.quality.feet import COM_STANCE_LIMIT, COM_STEP_LIMIT
+    from solvers.quality.report import strike_report
+    from solvers.strike import plan_strike
+
+    half = 0.9
+    params = StrikeParams(strike_type=strike_type, height_coef=(aim_z - half) / (0.5 * half))  # formula 3.2
+    radii = derive_radii(RIG, WEAPON, params, aim_z)
+    lo, hi = (radii.strike, radii.lunge) if band == "lunge" else (body_radius(RIG), radii.too_close)
+    target = Target(position=tuple(target_at(0.5 * (lo + hi), angle)), half_height=half, radius=TARGET_RADIUS)
+    strike = plan_strike(RIG, WEAPON, target, np.eye(4), params, footwork=strike_footwork)
+    assert strike.plan.decision == band
+    report = strike_report(strike, RIG, WEAPON)
+    assert report["com_stance"].value <= COM_STANCE_LIMIT, report.table()
+    assert report["com_step"].value <= COM_STEP_LIMIT, report.table()
+    assert report["pelvis_jerk"].passed and report["foot_slide"].passed, report.table()
