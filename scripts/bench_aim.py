@@ -6,9 +6,9 @@ fighter's front (left positive) and heights (target half height, and k of formul
 table: the miss (head surface to the target point at the impact frame), the evaluations used, the
 impact frame against the hand's, the head's speed there and the time; then the miss's median and max.
 
-    python scripts/bench_aim.py [--kinds side_swing overhead] [--shares 0.15 0.5 0.65] [--angles 0 55 -50]
-                                [--heights 0.9: 0.9:1.8 0.5:] [--repeats 5] [--max-evaluations 40]
-                                [--extra-evaluations 40] [--fps 30] [--json out.json]
+    python scripts/bench_aim.py [--kinds side_swing overhead] [--shares 0.1 0.5 0.9] [--angles 0 55 -50]
+                                [--heights 0.9:-0.889 0.9:0.111 0.9: 0.9:1.667] [--repeats 5]
+                                [--max-evaluations 40] [--extra-evaluations 200] [--fps 30] [--json out.json]
     blender -b -P scripts/bench_aim.py -- [same arguments]
 """
 
@@ -45,10 +45,13 @@ def parse_args(argv: list[str]) -> argparse.Namespace:
         argv = argv[1:]
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("--kinds", nargs="+", default=["side_swing", "overhead"], choices=["side_swing", "overhead"])
-    p.add_argument("--shares", type=float, nargs="+", default=[0.15, 0.5, 0.65], help="of the striking zone")
+    p.add_argument("--shares", type=float, nargs="+", default=[0.1, 0.5, 0.9], help="of the striking zone")
     p.add_argument("--angles", type=float, nargs="+", default=[0.0, 55.0, -50.0], help="deg off the front")
     p.add_argument(
-        "--heights", nargs="+", default=["0.9:", "0.9:1.8", "0.5:"], help="HALF_HEIGHT:K (K empty: the blow's own)"
+        "--heights",
+        nargs="+",
+        default=["0.9:-0.889", "0.9:0.111", "0.9:", "0.9:1.667"],  # knee 0.5 m, hip 0.95 m, the blow's own, head 1.65 m
+        help="HALF_HEIGHT:K (K empty: the blow's own)",
     )
     p.add_argument("--repeats", type=int, default=5, help="repeats of the timed strike")
     p.add_argument("--max-evaluations", type=int, default=AIM_EVALUATIONS)

@@ -57,17 +57,14 @@ Broyden's update (no evaluations). Every candidate strike is one evaluation; the
 (the hand's path does not change it) and the chain only runs to the last frame that can be the impact.
 Everything is deterministic.
 
-What it reaches (scripts/bench_aim.py, built-in fighter, 54 targets: 15/50/65 % of the striking zone
-from the too-close radius, front/left/right, chest/head/thigh heights; best_aimed_strike's 40 + 40
-candidates): 46/54 within 5 cm at 30 fps and 44/54 at 24 fps, median miss about 2 cm. The misses are
-the side swing's low blows (thigh height, 0.73 m) to the left and right, blows at the far end of the
-zone to the sides, and the right-hand side swing at a target on its right, whose head meets the target's
-side a frame early and glances off. Knee height (k = −0.5) is out of reach of most blows, and beyond
-about 70 % of the zone so is the rest: the striking distance (decision.py) assumes arm, handle and chain
-in one straight line, but the wrist holds the handle at least 90° − ``wrist_cone`` off the forearm and the
-chain trails the handle, so the head comes at most about 1.4 m from the shoulder where the straight line
-gives 1.54 m. Where it cannot land within the tolerance the planner returns its closest strike with a
-warning.
+What it reaches (tests/solvers/test_aim.py's grid of 28 blows, built-in fighter, 30 fps: both blow
+types, 10/50/90 % of the striking zone, front/left/right, knee to head, a left hand, a centimetre
+armature, a lunge and a step back; best_aimed_strike's budget of 240 candidates): 27 within 5 cm; the
+overhead blow at hip height on its own side at the far end of the zone passes 9 cm short. The striking
+distance is what the head reaches (decision.head_reach: the handle held off the forearm, the chain
+trailing it), not arm and weapon in one line, so the zone's far end is within reach. The search prefers
+blows whose head is fastest at the landing (_Search.score). Where it cannot land within the tolerance
+the planner returns its closest strike with a warning.
 """
 
 from __future__ import annotations
@@ -85,6 +82,7 @@ from .decision import ARM_USE, FORWARD, arm_reach, grip_offset
 from .limbs import MIN_ARM_FLEXION, limb_from_rig
 from .params import StrikeParams, Target, Weapon
 from .quality.chain import chain_length_error
+from .quality.report import HEAD_PEAK_WINDOW
 from .rig import Rig
 from .strike import Footwork, FootworkRequest, FootworkResult, Strike, plan_strike
 
@@ -108,7 +106,7 @@ CHAIN_RATE = 960.0  # Hz: chain substeps per second (see the module docstring)
 SETTLE_FRAMES = 2  # frames the chain hangs still before the clip (it starts at rest; contacts settle)
 IMPACT_WINDOW = 0.07  # s either side of the hand's impact in which the head may land (2 frames at 24-30 fps)
 AIM_EVALUATIONS = 40  # default bound on the candidate strikes simulated per aimed strike
-AIM_RETRY_EVALUATIONS = 80  # best_aimed_strike's bound: it searches on past AIM_EVALUATIONS while the head misses
+AIM_RETRY_EVALUATIONS = 240  # best_aimed_strike's bound: it searches on past AIM_EVALUATIONS while the head misses
 GOOD_SHARE = 0.5  # the search stops once the miss is below this share of the tolerance
 FIRST_LEAD = 30.0  # deg: the first batch's lead (the refinement moves it: it sets the timing) ...
 FIRST_TILTS = (-30.0, 0.0, 30.0)  # deg: ... its tilts ...
@@ -123,6 +121,8 @@ STEPS = np.array([2.0, 2.0, 0.1, 3.0, 0.05])  # finite-difference steps
 REFINED = np.array([0, 1, 2, 3])  # the parameters least_squares moves (not the wind-up: too rough)
 LS_EVALUATIONS = 10  # least_squares residual evaluations per valley before the next one is tried
 MAX_VALLEYS = 5  # valleys refined at most
+POLISH_WINDUPS = (0.9, 1.1)  # shares of the best candidate's wind-up tried when polishing stalls
+EARLY_PEAK_PENALTY = 0.5  # share of the tolerance added to the miss of a head that peaks early (_Search.score)
 MIN_VALLEY_BUDGET = 8  # evaluations a valley needs to be worth starting (a Jacobian batch, then steps)
 
 
@@ -428,10 +428,20 @@ class _Search:
     evaluations: int = 0
     best: _Candidate | None = None
     best_frame: int = -1
+    best_score: float = math.inf  # the best's miss, plus a penalty if its head peaked too early (score)
 
     @property
     def best_miss(self) -> float:
         return math.inf if self.best is None else float(self.best.miss[self.best_frame])
+
+    def score(self, cand: _Candidate, frame: int) -> float:
+        """The miss at ``frame``, plus EARLY_PEAK_PENALTY of the tolerance when the head was fastest
+        HEAD_PEAK_WINDOW or more before it (a frame's margin: the report differentiates positions, this
+        uses the chain's velocities): a wind-up that whips the head harder than the blow lands no blow
+        (quality report). Only a share of the tolerance: a close early-peaking blow still beats a miss."""
+        speed = np.sqrt(np.sum(cand.velocity * cand.velocity, axis=-1))
+        early = frame - int(np.argmax(speed)) >= math.floor(HEAD_PEAK_WINDOW * self.geo.fps + 1e-9)
+        return float(cand.miss[frame]) + (EARLY_PEAK_PENALTY * self.tolerance if early else 0.0)
 
     def params_for(self, x: np.ndarray) -> StrikeParams:
         alpha = float(np.clip(self.params.alpha + x[3], -75.0, 75.0))
@@ -463,9 +473,10 @@ class _Search:
         lo, hi = self.geo.window
         for cand in out:
             j = lo + int(np.argmin(cand.miss[lo : hi + 1]))
-            if cand.miss[j] < self.best_miss:
-                self.best, self.best_frame = cand, j
-        if self.best_miss <= self.good or (self.evaluations >= self.soft_budget and self.best_miss <= self.tolerance):
+            score = self.score(cand, j)
+            if score < self.best_score:
+                self.best, self.best_frame, self.best_score = cand, j, score
+        if self.best_score <= self.good or (self.evaluations >= self.soft_budget and self.best_score <= self.tolerance):
             raise _GoodEnoughError
         return out
 
@@ -581,7 +592,9 @@ def _correction(cand: _Candidate, geo: _Geometry) -> tuple[float, float]:
 
 def _search(search: _Search) -> None:
     """The first batch (the seed and a design), a warm start from the seed's lag, then least_squares in
-    the valleys of the candidates passing closest to E."""
+    the valleys of the candidates passing closest to E, then again from the best candidate (a fresh
+    Jacobian there) while that brings it closer; then the further valleys, each polished the same way,
+    while the budget lasts."""
     geo, params = search.geo, search.params
     designs = [geo.seed_x(params)] + [
         np.array([FIRST_LEAD, tilt, FIRST_REACH, 0.0, params.windup_deviation * share])
@@ -600,10 +613,36 @@ def _search(search: _Search) -> None:
         _, when, _ = _crossing(cand, geo, (lo + hi) // 2)
         j = int(np.clip(round(when), lo, hi))
         valleys.append((_crossing(cand, geo, j)[2], k, j))
-    for _, k, j in sorted(valleys)[:MAX_VALLEYS]:
+    ranked = sorted(valleys)
+    for n, (_, k, j) in enumerate(ranked):  # the closest MAX_VALLEYS, polish; then each further one, polish
         if search.budget - search.evaluations < MIN_VALLEY_BUDGET:
             break
         _refine(search, first[k], j)
+        if n + 1 >= min(MAX_VALLEYS, len(ranked)):
+            _polish(search)
+
+
+def _polish(search: _Search) -> None:
+    """Refine from the best candidate while that brings it closer: at its frame, then landing a frame
+    earlier or later, then with the wind-up (never refined) a little shorter or longer."""
+    lo, hi = search.geo.window
+    while search.budget - search.evaluations >= MIN_VALLEY_BUDGET:
+        before, best, frame = search.best_score, search.best, search.best_frame
+        starts = [(best, frame)] + [(best, j) for j in (frame - 1, frame + 1) if lo <= j <= hi]
+        for share in POLISH_WINDUPS:
+            if search.budget - search.evaluations < MIN_VALLEY_BUDGET + 1:
+                break
+            x = best.x.copy()
+            x[4] *= share
+            starts.append((search.evaluate([x])[0], frame))
+        for cand, j in starts:
+            if search.budget - search.evaluations < MIN_VALLEY_BUDGET:
+                return
+            _refine(search, cand, j)
+            if search.best_score < before - 1e-4:
+                break
+        else:
+            return
 
 
 def _check_count(name: str, value: object, lo: int, hi: int) -> int:

@@ -699,7 +699,9 @@ def simulate_chain(
     ground height. ``initial`` ((N+1, 3) or (C, N+1, 3)) gives the starting positions; its anchor entry
     is replaced by the anchor's first position and its link lengths are made exact. Without it the chain
     hangs straight down (lying along +X where it reaches the ground). The chain starts at rest;
-    ``settle_frames`` (>= 0) frames with the anchor held at its first position run first, not output.
+    ``settle_frames`` (>= 0) frames with the anchor held at its first position run first, not output;
+    there a capsule's push-out moves the chain without giving it speed, so one that starts inside a
+    capsule is moved out rather than thrown.
     """
     if not isinstance(spec, ChainSpec):
         raise ValueError(f"spec must be a ChainSpec, got {type(spec).__name__}")
@@ -851,7 +853,10 @@ def simulate_chain(
                     nrm = _safe_normals(dd, dist, lambda dd=dd, x=x: (xp - x)[1:, :, None, :] + dd, ab)
                     if track.target_idx.size and out_f >= 1:
                         _record_contact(cpen, nrm, dd, tt, x, xp, inv_h, track, f, fps, out_f, contact_out)
-                    x_dyn += _seq_sum(np.where(cpen > 0.0, cpen, 0.0)[..., None] * nrm, axis=2)
+                    push = _seq_sum(np.where(cpen > 0.0, cpen, 0.0)[..., None] * nrm, axis=2)
+                    x_dyn += push
+                    if f < settle:  # settling: a chain that starts inside a capsule is moved out, not thrown
+                        xp[1:] += push
             # exact inextensibility (inlined _project_lengths: this loop is the hot path)
             subtract(x_dyn, x_tail, out=d)
             multiply(d, d, out=sq)

@@ -23,6 +23,8 @@ ZONES: tuple[str, ...] = ("front", "left", "right", "behind")
 ARM_USE = 0.95  # share of the straight arm used at impact: a locked elbow would be an IK singularity
 CLOSE_ARM_USE = 0.3  # too close: even with the arm drawn in to 30 % ...
 CLOSE_WEAPON_USE = 0.7  # ... and the chain swung short to 70 % of the weapon, the head passes beyond
+CHAIN_TRAIL = 45.0  # deg the chain trails the handle at the impact (the head lags the hand; see head_reach)
+MAX_DESCENT = 50.0  # deg below the horizontal from the shoulder a blow can come down onto its point
 LUNGE_SHARE = 0.8  # one lunge step covers 80 % of the leg length (thigh + shin)
 PREFERRED_SHARE = 0.7  # after a lunge or step back the target sits 70 % of the way from too-close to strike
 
@@ -129,12 +131,31 @@ def centre_of(rig: Rig) -> np.ndarray:
     return rig.heads[rig.index("pelvis"), :2].copy()
 
 
+def head_reach(rig: Rig, weapon: Weapon, params: StrikeParams) -> float:
+    """How far from the striking shoulder the flail's head gets at the impact (m, 3D).
+
+    Not arm + weapon in one line: the wrist holds the handle at least 90° − ``wrist_cone`` off the
+    forearm, and the chain (with the head) trails the handle by CHAIN_TRAIL more, bent the same way.
+    45° is what the aimed blows show: with it the built-in fighter's head reaches 1.27 m, where the
+    farthest points aimed strikes land on within 5 cm are 1.25-1.3 m from the shoulder (the straight
+    line would give 1.54 m).
+    """
+    arm = ARM_USE * arm_reach(rig, params.strike_side)
+    handle_angle = math.radians(90.0 - params.wrist_cone)
+    chain_angle = handle_angle + math.radians(CHAIN_TRAIL)
+    chain = weapon.chain_length + weapon.head_radius
+    x = arm + weapon.handle_length * math.cos(handle_angle) + chain * math.cos(chain_angle)
+    y = weapon.handle_length * math.sin(handle_angle) + chain * math.sin(chain_angle)
+    return math.hypot(x, y)
+
+
 def derive_radii(rig: Rig, weapon: Weapon, params: StrikeParams, impact_height: float) -> Radii:
     """Radii from the rig and weapon, each replaced by its override in ``params`` when set.
 
-    Both radii are the horizontal part of a 3D reach from the shoulder at the height difference to
-    the aimed point: striking = nearly straight arm + the whole weapon; too close = the arm drawn in
-    and the chain swung short (closer than that the head would wrap past the target).
+    Striking = the horizontal part of :func:`head_reach` at the height difference to the aimed point.
+    Too close = the larger of the same for the arm drawn in and the chain swung short (closer than
+    that the head would wrap past the target), and the distance below which the point lies more than
+    MAX_DESCENT under the shoulder (a low point close by is under the fighter's own arm).
     """
     side = params.strike_side
     shoulder_z = rig.heads[rig.index(f"upperarm_{side}"), 2] - params.crouch * leg_length(rig)
@@ -144,13 +165,15 @@ def derive_radii(rig: Rig, weapon: Weapon, params: StrikeParams, impact_height: 
     def horizontal(reach: float) -> float:
         return math.sqrt(max(reach * reach - dz * dz, 0.0))
 
-    strike = horizontal(ARM_USE * arm + weapon.length)
+    strike = horizontal(head_reach(rig, weapon, params))
     if params.strike_radius is not None:
         strike = params.strike_radius
     if params.too_close_radius is not None:
         too_close = params.too_close_radius
     else:  # derived; kept below an overridden striking distance
-        too_close = min(horizontal(CLOSE_ARM_USE * arm + CLOSE_WEAPON_USE * weapon.length), 0.9 * strike)
+        short = horizontal(CLOSE_ARM_USE * arm + CLOSE_WEAPON_USE * weapon.length)
+        steep = max(dz, 0.0) / math.tan(math.radians(MAX_DESCENT))
+        too_close = min(max(short, steep), 0.9 * strike)
     lunge_length = LUNGE_SHARE * leg_length(rig)
     lunge = params.lunge_radius if params.lunge_radius is not None else strike + lunge_length
     if too_close >= strike and strike > 0.0:  # strike 0: the aimed height is out of reach (plan says so)

@@ -83,7 +83,7 @@ def test_a_lunge_on_a_turned_centimetre_armature_reads_back_the_same(fighter):
     bpy.context.view_layer.update()
     placement = Matrix.Translation((1.0, -0.5, 0.0)) @ Matrix.Rotation(math.radians(65.0), 4, "Z")
     fighter.matrix_world = placement @ fighter.matrix_world
-    target.location = placement @ Vector((0.35, -2.3, 0.0))  # 2.3 m ahead, a little left: one lunge
+    target.location = placement @ Vector((0.35, -2.0, 0.0))  # 2 m ahead, a little left: one lunge
     bpy.context.view_layer.update()
     strike, _, solver, played = bake_and_compare(fighter)
     assert strike.plan.decision == "lunge"

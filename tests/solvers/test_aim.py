@@ -59,27 +59,39 @@ def zone_target(params: StrikeParams, share: float, angle: float, half: float, m
 
 
 # the grid: (blow, hand, share of the striking zone, angle off the front, target half height, k, placement, footwork)
-# shares: 0.15 by the too-close radius, 0.5 the middle, 0.65 the far end the head reaches reliably (the
-# module docstring of solvers.aim says why not the striking distance itself); heights: k = 0 is the hip,
-# h = 0.5 the thigh (0.73 m), k = 1.8 the head; -0.4 / 1.3 are past the radii: a step back / a lunge first
+# shares: 0.1 by the too-close radius, 0.5 the middle, 0.9 by the striking distance; heights (formula 3.2 on
+# the 1.8 m target, k = (z - h) / (h / 2)): the knee (0.5 m), the hip (0.95 m), the blow's own k (chest,
+# 1.3 m for a side swing, 1.58 m overhead) and the head (1.65 m); -0.4 / 1.3 are past the radii: a step
+# back / a lunge first
+KNEE, HIP, HEAD = (-0.8 / 0.9, 0.1 / 0.9, 1.5 / 0.9)
 GRID = {
-    "side-close-front": ("side_swing", "r", 0.15, 0.0, 0.9, None, False, False),
+    "side-close-front": ("side_swing", "r", 0.1, 0.0, 0.9, None, False, False),
     "side-middle-front": ("side_swing", "r", 0.5, 0.0, 0.9, None, False, False),
-    "side-far-front": ("side_swing", "r", 0.65, 0.0, 0.9, None, False, False),
+    "side-far-front": ("side_swing", "r", 0.9, 0.0, 0.9, None, False, False),
     "side-middle-left": ("side_swing", "r", 0.5, 55.0, 0.9, None, False, False),
-    "side-middle-right": ("side_swing", "r", 0.5, -50.0, 0.9, None, False, False),
-    "side-middle-head": ("side_swing", "r", 0.5, 0.0, 0.9, 1.8, False, False),
-    "side-middle-hip": ("side_swing", "r", 0.5, 0.0, 0.9, 0.0, False, False),
-    "side-right-thigh": ("side_swing", "r", 0.5, -50.0, 0.5, None, False, False),
+    "side-far-left": ("side_swing", "r", 0.9, 55.0, 0.9, None, False, False),
+    "side-close-right": ("side_swing", "r", 0.1, -50.0, 0.9, None, False, False),
+    "side-far-right": ("side_swing", "r", 0.9, -50.0, 0.9, None, False, False),
+    "side-knee-front": ("side_swing", "r", 0.5, 0.0, 0.9, KNEE, False, False),
+    "side-knee-left": ("side_swing", "r", 0.1, 55.0, 0.9, KNEE, False, False),
+    "side-hip-front": ("side_swing", "r", 0.9, 0.0, 0.9, HIP, False, False),
+    "side-hip-right": ("side_swing", "r", 0.5, -50.0, 0.9, HIP, False, False),
+    "side-head-left": ("side_swing", "r", 0.9, 55.0, 0.9, HEAD, False, False),
+    "side-head-right": ("side_swing", "r", 0.5, -50.0, 0.9, HEAD, False, False),
     "side-left-hand": ("side_swing", "l", 0.5, 0.0, 0.9, None, False, False),
     "side-placed-cm": ("side_swing", "r", 0.5, 20.0, 0.9, None, True, False),
     "side-step-back": ("side_swing", "r", -0.4, 0.0, 0.9, None, False, True),
-    "over-close-front": ("overhead", "r", 0.15, 0.0, 0.9, None, False, False),
-    "over-close-right": ("overhead", "r", 0.15, -50.0, 0.9, None, False, False),
+    "over-close-front": ("overhead", "r", 0.1, 0.0, 0.9, None, False, False),
     "over-middle-front": ("overhead", "r", 0.5, 0.0, 0.9, None, False, False),
-    "over-far-left": ("overhead", "r", 0.65, 55.0, 0.9, None, False, False),
-    "over-right-head": ("overhead", "r", 0.5, -50.0, 0.9, 1.8, False, False),
-    "over-left-thigh": ("overhead", "r", 0.5, 55.0, 0.5, None, False, False),
+    "over-far-front": ("overhead", "r", 0.9, 0.0, 0.9, None, False, False),
+    "over-far-left": ("overhead", "r", 0.9, 55.0, 0.9, None, False, False),
+    "over-close-right": ("overhead", "r", 0.1, -50.0, 0.9, None, False, False),
+    "over-knee-front": ("overhead", "r", 0.1, 0.0, 0.9, KNEE, False, False),
+    "over-knee-left": ("overhead", "r", 0.1, 55.0, 0.9, KNEE, False, False),
+    "over-hip-left": ("overhead", "r", 0.5, 55.0, 0.9, HIP, False, False),
+    "over-hip-right": ("overhead", "r", 0.9, -50.0, 0.9, HIP, False, False),
+    "over-head-front": ("overhead", "r", 0.9, 0.0, 0.9, HEAD, False, False),
+    "over-head-right": ("overhead", "r", 0.5, -50.0, 0.9, HEAD, False, False),
     "over-lunge": ("overhead", "r", 1.3, 0.0, 0.9, None, False, True),
 }
 
@@ -105,18 +117,16 @@ def aimed(name: str) -> tuple[Strike, Target]:
 # the aim
 
 
-# A right-hand side swing at a target on its right is the weakest blow (short and rising): the head meets
-# the target's side a frame early, 9 cm from E, and glances off, so the search ends 0.47 mm outside the
-# tolerance (5.047 cm after 78 candidates, and after 170 with twelve valleys).
-KNOWN_NEAR_MISSES = {"side-middle-right"}
+# An overhead blow at hip height on its own side, at the far end of the zone: the head passes 9 cm short of E
+# (1.06 m from the shoulder where E is 1.19 m) after all 240 candidates; one earlier variant of the search
+# found 4.5 cm at the 198th. Reported, not hidden: not strict, so a fix shows as XPASS.
+KNOWN_MISSES = {"over-hip-right": "misses by 9.2 cm (tolerance 5 cm) after 240 candidates"}
 
 
 @pytest.mark.parametrize(
     "name",
     [
-        pytest.param(n, marks=pytest.mark.xfail(reason="misses by 5.05 cm (tolerance 5 cm)", strict=False))
-        if n in KNOWN_NEAR_MISSES
-        else n
+        pytest.param(n, marks=pytest.mark.xfail(reason=KNOWN_MISSES[n], strict=False)) if n in KNOWN_MISSES else n
         for n in GRID
     ],
 )
@@ -136,9 +146,9 @@ def test_the_head_lands_on_the_target_point(name: str) -> None:
 
 
 def test_the_aim_point_is_formula_3_2_on_the_targets_near_side() -> None:
-    strike, target = aimed("side-middle-head")
+    strike, target = aimed("side-head-right")
     base = np.asarray(target.position)
-    assert strike.aim_point[2] == pytest.approx(base[2] + target.half_height * (1.0 + 1.8 / 2.0))
+    assert strike.aim_point[2] == pytest.approx(base[2] + target.half_height * (1.0 + HEAD / 2.0))
     assert np.linalg.norm((strike.aim_point - base)[:2]) == pytest.approx(target.radius)
 
 
@@ -153,8 +163,8 @@ def test_the_thesis_hand_path_alone_misses_and_the_aim_leads() -> None:
 
 
 def test_a_target_out_of_the_heads_reach_gives_the_closest_strike_and_a_warning() -> None:
-    params = StrikeParams()
-    target = zone_target(params, 0.97, 40.0, 0.9, np.eye(4))  # in the decision's zone, past the head's reach
+    params = StrikeParams(strike_radius=2.5)  # an overridden striking distance well past the head's reach
+    target = zone_target(params, 0.9, 40.0, 0.9, np.eye(4))
     strike = plan_aimed_strike(FIGHTER, WEAPON, target, np.eye(4), params, max_evaluations=14)
     assert strike.aim_evaluations <= 14
     assert strike.miss_m > TOLERANCE
@@ -237,7 +247,7 @@ def test_chain_keeps_its_length_stays_above_ground_and_out_of_the_wielder(name: 
 
 
 def test_contact_with_the_target_is_reported_in_world() -> None:
-    strike, target = aimed("side-middle-head")
+    strike, target = aimed("side-head-right")
     if strike.contact_frame is None:  # a blow that lands on E without touching the capsule first
         assert strike.contact_point is None
         return
@@ -304,7 +314,7 @@ def test_substeps_keep_a_one_millisecond_step_and_the_window_its_seconds() -> No
         (Weapon(head_mass=10.0, link_mass=0.001, chain_length=1.2), StrikeParams(fps=24.0), Target(), np.eye(4)),
         (WEAPON, StrikeParams(), Target(position=(0.0, 1.4, 0.0)), np.eye(4)),  # behind, no footwork to turn
         (WEAPON, StrikeParams(strike_type="overhead"), Target(position=(0.0, -1.4, 0.3)), world(offset=(0, 0, 0.3))),
-        (WEAPON, StrikeParams(fps=60.0, height_coef=-2.0), Target(half_height=0.2), np.eye(4)),
+        (WEAPON, StrikeParams(fps=60.0, height_coef=-1.0), Target((0.0, -1.0, 0.0), half_height=0.4), np.eye(4)),
     ],
 )
 def test_degenerate_strikes_stay_finite(weapon: Weapon, params: StrikeParams, target: Target, m: np.ndarray) -> None:

@@ -11,6 +11,7 @@ from hypothesis import strategies as st
 
 from solvers.decision import (
     ARM_USE,
+    MAX_DESCENT,
     Plan,
     arm_reach,
     body_radius,
@@ -18,6 +19,7 @@ from solvers.decision import (
     cos_angle,
     derive_radii,
     grip_offset,
+    head_reach,
     leg_length,
     plan,
     signed_angle,
@@ -92,12 +94,26 @@ def test_radii_from_rig_and_weapon_by_hand() -> None:
     assert leg_length(RIG) == pytest.approx(0.42 + 0.425)
     impact_z = 0.9 + end_point_height(0.9, PARAMS.k)  # formula 3.2 above the capsule centre
     shoulder_z = 1.43 - PARAMS.crouch * (0.42 + 0.425)
-    reach = ARM_USE * arm + WEAPON.length
+    # the handle 90 - 50 = 40 deg off the forearm, the chain and head 45 deg further (decision.head_reach)
+    x = ARM_USE * arm + 0.5 * math.cos(math.radians(40.0)) + 0.44 * math.cos(math.radians(85.0))
+    y = 0.5 * math.sin(math.radians(40.0)) + 0.44 * math.sin(math.radians(85.0))
+    reach = math.hypot(x, y)
+    assert head_reach(RIG, WEAPON, PARAMS) == pytest.approx(reach)
+    assert 1.2 < reach < ARM_USE * arm + WEAPON.length  # shorter than arm and weapon in one line
     expected = math.sqrt(reach**2 - (shoulder_z - impact_z) ** 2)
     radii = derive_radii(RIG, WEAPON, PARAMS, impact_z)
     assert radii.strike == pytest.approx(expected)
     assert radii.lunge - radii.strike == pytest.approx(0.8 * (0.42 + 0.425))
     assert 0.0 < radii.too_close < radii.preferred < radii.strike < radii.lunge
+
+
+def test_a_low_point_close_by_is_too_close() -> None:
+    """Below the shoulder by more than MAX_DESCENT the blow cannot come down onto it: at knee height the
+    too-close radius is set by that angle, not by the drawn-in reach (which is shorter than the drop)."""
+    shoulder_z = 1.43 - PARAMS.crouch * (0.42 + 0.425)
+    radii = derive_radii(RIG, WEAPON, PARAMS, 0.5)
+    assert radii.too_close == pytest.approx((shoulder_z - 0.5) / math.tan(math.radians(MAX_DESCENT)))
+    assert radii.too_close < radii.strike
 
 
 def test_decision_on_both_sides_of_every_radius() -> None:

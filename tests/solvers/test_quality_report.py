@@ -316,22 +316,15 @@ def _load_script():
 SCRIPT = _load_script()
 REDUCED = SCRIPT.grid(reduced=True)
 # Cases that fail a threshold because of the solver, not the metric: reported with their numbers (measured on
-# 6d884be's aimed strike), not hidden by a looser threshold. Keyed by band/zone/height/type; not strict, so a
-# solver fix shows as XPASS rather than breaking the suite.
+# the aimed strike as of the chain-aware striking distance), not hidden by a looser threshold. Keyed by
+# band/zone/height/type; not strict, so a solver fix shows as XPASS rather than breaking the suite.
 KNOWN_FAILURES: dict[str, str] = {
-    "in_place/right-50/head/side_swing": "solvers.aim: the aimed head misses E by 12.1 cm (tolerance 5 cm; the "
-    "planner's own warning) on a head-height side swing to the right",
-    "in_place/behind+180/chest/overhead": "solvers.aim: the aimed head misses E by 14.8 cm (tolerance 5 cm) and "
-    "peaks 0.13 s before the impact",
-    "lunge/left+60/knee/side_swing": "balance and timing: the CoM stays 6.8 cm outside the support with both feet "
-    "down from the lunge's landing to the end of the follow-through (frames 18-31, limit 2 cm) and 0.35 m past the "
-    "support foot as the first return step lifts (limit 0.30); the head peaks at 21.7 m/s 0.13 s before it meets "
-    "the target (11.6 m/s at the impact)",
-    "step_back/front+0/hip/side_swing": "solvers.aim: the aimed head misses E by 5.5 cm (tolerance 5 cm; the "
-    "planner's own warning)",
-    "step_back/right-50/chest/overhead": "the stance's hanging flail starts inside the target's capsule, 0.47 m "
-    "away: the head is flung out at 10-15 m/s in frames 0-3 (its peak speed, 0.8 s before the impact) and hits it "
-    "again in the last return steps; the CoM is 3.6 cm outside the support with both feet down (frame 13, limit 2 cm)",
+    "lunge/left+60/knee/side_swing": "timing: the knee-height side swing after a lunge whips the head to 22 m/s "
+    "(39 m/s in the chain's own velocities) four frames before it lands on E (0.4 cm off): head_peak_timing "
+    "0.133 s, limit 0.1; the aim's search penalises such candidates but finds none without the early peak",
+    "step_back/right-50/chest/overhead": "timing: the target stands 0.47 m away, against the hanging flail; "
+    "settling pushes the chain out of its capsule, and the projection that keeps the links' lengths leaves the "
+    "head moving fast at frame 0 (its peak speed, 0.8 s before the impact; limit 0.1)",
 }
 
 

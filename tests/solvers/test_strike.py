@@ -170,7 +170,7 @@ def located_indices(rig: Rig) -> tuple[int, ...]:
 
 
 def test_in_place_strike_outputs() -> None:
-    s = plan_strike(FIGHTER, WEAPON, Target(position=(0.0, -1.6, 0.0)), np.eye(4))
+    s = plan_strike(FIGHTER, WEAPON, Target(position=(0.0, -1.5, 0.0)), np.eye(4))
     assert s.decision == "in_place" and s.plan.zone == "front" and s.warnings == []
     f = s.frame_count
     assert f == s.phases["recovery_end"] + 1 == 49 and s.fps == 30.0
@@ -243,7 +243,7 @@ def test_out_of_reach_gives_no_frames_and_the_reason() -> None:
 
 
 def test_without_footwork_a_lunge_is_reported_not_animated() -> None:
-    s = plan_strike(FIGHTER, WEAPON, Target(position=(0.0, -2.3, 0.0)), np.eye(4))
+    s = plan_strike(FIGHTER, WEAPON, Target(position=(0.0, -2.1, 0.0)), np.eye(4))
     assert s.decision == "lunge"
     assert any("no footwork" in w for w in s.warnings)
     assert any("short" in w for w in s.warnings)  # the head cannot reach from where it stands
@@ -368,6 +368,7 @@ def test_strike_keys_list_rotations_and_the_moving_locations() -> None:
 
 
 # -- other rigs -------------------------------------------------------------------------------------
+
 
 def _rigify_human() -> Path:
     """Rigify's human metarig source inside the installed bpy wheel, found without importing bpy."""
