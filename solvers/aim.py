@@ -23,7 +23,8 @@ Definitions
 - **Impact frame** (``Strike.impact_frame``): for :func:`attach_chain` the frame it is given, by default
   the hand plan's impact ``phases['impact']``. For :func:`plan_aimed_strike` the frame the head lands on
   E, which the planner picks within ``IMPACT_WINDOW`` seconds of the hand's impact (the hand may pass its
-  end point B a frame or two before or after the head lands: a flail is swung *through* the target); the
+  end point B a frame or two before or after the head lands: a flail is swung *through* the target) and
+  no later than the head's first touch of the target capsule (after it the head rests on the target); the
   aimed Strike's ``phases['impact']`` is that frame too (the Blender side marks it) and
   ``hand_impact_frame`` keeps the hand's. ``head_speed`` is the head's speed there; ``contact_point`` and
   ``contact_frame`` the head's first touch of the target capsule in the strike and follow-through.
@@ -59,8 +60,8 @@ Everything is deterministic.
 
 What it reaches (tests/solvers/test_aim.py's grid of 28 blows, built-in fighter, 30 fps: both blow
 types, 10/50/90 % of the striking zone, front/left/right, knee to head, a left hand, a centimetre
-armature, a lunge and a step back; best_aimed_strike's budget of 240 candidates): 27 within 5 cm; the
-overhead blow at hip height on its own side at the far end of the zone passes 9 cm short. The striking
+armature, a lunge and a step back; best_aimed_strike's budget of 240 candidates): all within 5 cm, with
+numpy 1.26 and 1.24 alike (the chain is chaotic, so the last centimetres differ between them). The striking
 distance is what the head reaches (decision.head_reach: the handle held off the forearm, the chain
 trailing it), not arm and weapon in one line, so the zone's far end is within reach. The search prefers
 blows whose head is fastest at the landing (_Search.score). Where it cannot land within the tolerance
@@ -111,7 +112,8 @@ GOOD_SHARE = 0.5  # the search stops once the miss is below this share of the to
 FIRST_LEAD = 30.0  # deg: the first batch's lead (the refinement moves it: it sets the timing) ...
 FIRST_TILTS = (-30.0, 0.0, 30.0)  # deg: ... its tilts ...
 WINDUP_SHARES = (0.7, 1.0, 1.4)  # ... and its wind-up deviations, as shares of the params' i (formula 3.1)
-FIRST_REACH = 0.5
+FIRST_REACH = 0.5  # ... its reach (the warm start's too) ...
+FAR_REACH = 0.9  # ... and a longer one for each tilt (the chain trails: far points need the arm out)
 WARM_TILTS = (-20.0, 0.0, 20.0)  # deg: the warm-start candidates' tilts about the seed's own correction
 # lead, tilt, reach, Δalpha, i; the bounds keep the hand in front of the body and alpha within 3.3's range
 LOWER = np.array([-60.0, -60.0, -0.2, -40.0, 0.0])
@@ -397,6 +399,7 @@ class _Candidate:
     head: np.ndarray  # (frames, 3) head centre per frame, world
     velocity: np.ndarray  # (frames, 3) head velocity per frame, m/s
     miss: np.ndarray  # (frames,)
+    first_touch: int  # first frame of the strike whose substeps saw the head touch the target (or frames)
 
 
 class _BudgetSpentError(Exception):
@@ -438,10 +441,17 @@ class _Search:
         """The miss at ``frame``, plus EARLY_PEAK_PENALTY of the tolerance when the head was fastest
         HEAD_PEAK_WINDOW or more before it (a frame's margin: the report differentiates positions, this
         uses the chain's velocities): a wind-up that whips the head harder than the blow lands no blow
-        (quality report). Only a share of the tolerance: a close early-peaking blow still beats a miss."""
+        (quality report). Only a share of the tolerance: a close early-peaking blow still beats a miss.
+        A frame after the head's first touch of the target gets the whole tolerance added: the blow is
+        where the head meets the target, not where it comes to rest against it after a glance."""
         speed = np.sqrt(np.sum(cand.velocity * cand.velocity, axis=-1))
         early = frame - int(np.argmax(speed)) >= math.floor(HEAD_PEAK_WINDOW * self.geo.fps + 1e-9)
-        return float(cand.miss[frame]) + (EARLY_PEAK_PENALTY * self.tolerance if early else 0.0)
+        after_touch = frame > cand.first_touch  # the blow landed where the head first met the target
+        return (
+            float(cand.miss[frame])
+            + (EARLY_PEAK_PENALTY * self.tolerance if early else 0.0)
+            + (self.tolerance if after_touch else 0.0)
+        )
 
     def params_for(self, x: np.ndarray) -> StrikeParams:
         alpha = float(np.clip(self.params.alpha + x[3], -75.0, 75.0))
@@ -469,11 +479,18 @@ class _Search:
         heads = motion.positions[:, :, motion.head_index]
         vels = motion.velocities[:, :, motion.head_index]
         misses = head_miss(heads, self.geo.e, self.geo.head_radius)
-        out = [_Candidate(x, s, heads[c], vels[c], misses[c]) for c, (x, s) in enumerate(zip(xs, strikes, strict=True))]
+        start = strikes[0].phases["strike_start"]
+        touched = motion.contact[:, start:]
+        first = np.where(touched.any(axis=1), start + np.argmax(touched, axis=1), self.geo.frames)
+        out = [
+            _Candidate(x, s, heads[c], vels[c], misses[c], int(first[c]))
+            for c, (x, s) in enumerate(zip(xs, strikes, strict=True))
+        ]
         lo, hi = self.geo.window
         for cand in out:
-            j = lo + int(np.argmin(cand.miss[lo : hi + 1]))
-            score = self.score(cand, j)
+            scores = [self.score(cand, j) for j in range(lo, hi + 1)]
+            j = lo + int(np.argmin(scores))
+            score = scores[j - lo]
             if score < self.best_score:
                 self.best, self.best_frame, self.best_score = cand, j, score
         if self.best_score <= self.good or (self.evaluations >= self.soft_budget and self.best_score <= self.tolerance):
@@ -601,6 +618,7 @@ def _search(search: _Search) -> None:
         for share in WINDUP_SHARES
         for tilt in FIRST_TILTS
     ]
+    designs += [np.array([FIRST_LEAD, tilt, FAR_REACH, 0.0, params.windup_deviation]) for tilt in FIRST_TILTS]
     first = search.evaluate(designs[: min(len(designs), search.budget)])
     if search.budget - search.evaluations >= len(WARM_TILTS):  # the head lags: lead it by its lag
         lead, tilt = _correction(first[0], geo)

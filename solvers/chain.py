@@ -490,8 +490,8 @@ def _head_target(
     radius: np.ndarray,
     cap: tuple[np.ndarray, np.ndarray, np.ndarray] | None,
 ) -> np.ndarray:
-    """A head position near ``head`` (m, 3) outside every capsule (by a tiny margin), above the ground
-    and within ``reach`` of the anchor x0 (m, 3).
+    """A head position near ``head`` (m, 3) outside every capsule (radii ``radius``, (m, K)) by a tiny
+    margin, above the ground and within ``reach`` of the anchor x0 (m, 3).
 
     Each pass linearises the constraints that matter (ground, the three deepest capsules, the reach
     sphere) as ``n_i . step >= p_i`` and takes the minimum-norm step meeting the violated ones as
@@ -514,7 +514,7 @@ def _head_target(
         if cap is not None:
             a, ab, inv = cap
             _, d, dist = _segment_closest(h[:, None], a, ab, inv)
-            pen = radius[None] + head_radius + _HEAD_FIX_MARGIN - dist
+            pen = radius + head_radius + _HEAD_FIX_MARGIN - dist
             order = np.argsort(-pen, axis=1, kind="stable")[:, :_TARGET_CAPSULES]
             for slot in range(order.shape[1]):
                 k = order[:, slot]
@@ -634,28 +634,57 @@ def _fix_head(
     floor: np.ndarray,
     caps: _CapsuleTrack | None,
     cap_now: tuple[np.ndarray, np.ndarray, np.ndarray] | None,
+    radius: np.ndarray | None = None,
 ) -> None:
     """Take the head out of every capsule and above the ground keeping each link length exact and the
     joints above their ``floor`` (P,): find a free reachable spot (``_head_target``), then reach it
     (``_reach_ik``). Lengths always win: if no free spot is in reach, the head is left where the search
-    ended."""
+    ended. ``radius`` (C, K) replaces the capsules' radii per character (a disarmed target: −inf)."""
     head = x[-1]
     floor_head = float(floor[-1])
     need = head[:, 2] < floor_head
     if caps is not None:
+        radius = np.broadcast_to(caps.radius, (x.shape[1], caps.k)) if radius is None else radius
         a, ab, inv = cap_now
         _, _, dist = _segment_closest(head[:, None], a, ab, inv)
-        need |= (caps.radius[None] + head_radius - dist).max(axis=1) > 0.0
+        need |= (radius + head_radius - dist).max(axis=1) > 0.0
     if not need.any():
         return
     idx = np.nonzero(need)[0]
     cap = None if caps is None else (a[idx], ab[idx], inv[idx])
-    radius = np.zeros(0) if caps is None else caps.radius
+    radius = np.zeros((len(idx), 0)) if caps is None else radius[idx]
     reach = seg * (x.shape[0] - 1) * (1.0 - 1e-9)
     target = _head_target(head[idx], x[0, idx], reach, head_radius, floor_head, radius, cap)
     xs = x[:, idx]
     _reach_ik(xs, seg, target, floor)
     x[:, idx] = xs
+
+
+def _armed_contacts(
+    x: np.ndarray, track: _CapsuleTrack, cap_now: tuple[np.ndarray, np.ndarray, np.ndarray], radii: np.ndarray
+) -> np.ndarray:
+    """(P, C, K) booleans for the particles ``x`` (anchor first): which particle-capsule contacts act.
+    Every body capsule acts; so does a target, except on the particles inside it when the anchor starts
+    inside it too (those join once they leave it).
+
+    Why: a target standing closer than the weapon's rest pose (a step back's reason) holds the handle's
+    tip inside it; pushing a chain anchored inside a capsule out of it cannot succeed, and trying flung
+    the head at 30-160 m/s. The opponent's capsule is a stand-in: the chain passes through it until free.
+    """
+    a, ab, inv = cap_now
+    _, _, dist = _segment_closest(x[:, :, None, :], a, ab, inv)
+    inside = dist < track.radius[None, None, :] + radii[:, None, None]
+    is_target = np.zeros(track.k, dtype=bool)
+    is_target[track.target_idx] = True
+    stuck = inside[0] & is_target[None, :]  # (C, K): the anchor starts inside this target
+    return ~(inside[1:] & stuck[None])
+
+
+def _head_radii(track: _CapsuleTrack | None, armed: np.ndarray | None) -> np.ndarray | None:
+    """(C, K) capsule radii for the head's fix: −inf where the head's contact is not armed."""
+    if track is None or armed is None:
+        return None
+    return np.where(armed[-1], track.radius[None, :], -np.inf)
 
 
 def _record_contact(cpen, nrm, dd, tt, x, xp, inv_h, track, f, fps, out_f, out) -> None:
@@ -700,8 +729,9 @@ def simulate_chain(
     is replaced by the anchor's first position and its link lengths are made exact. Without it the chain
     hangs straight down (lying along +X where it reaches the ground). The chain starts at rest;
     ``settle_frames`` (>= 0) frames with the anchor held at its first position run first, not output;
-    there a capsule's push-out moves the chain without giving it speed, so one that starts inside a
-    capsule is moved out rather than thrown.
+    with two or more the first keeps no velocity at all, so a chain that starts inside a capsule is
+    moved out rather than thrown. A target capsule the anchor starts inside does not act on the links
+    inside it until they leave it (:func:`_armed_contacts`).
     """
     if not isinstance(spec, ChainSpec):
         raise ValueError(f"spec must be a ChainSpec, got {type(spec).__name__}")
@@ -752,7 +782,10 @@ def simulate_chain(
     _project_lengths(x, seg, hang)
     cap_now = track.at(0, 0.0) if track is not None else None
     _ground_project(x, seg, floor1[:, None])
-    _fix_head(x, seg, spec.head_radius, floor, track, cap_now)
+    armed = None  # (N, C, K): which particle-capsule contacts act (see _armed_contacts)
+    if track is not None:
+        armed = _armed_contacts(x, track, cap_now, radii)
+    _fix_head(x, seg, spec.head_radius, floor, track, cap_now, _head_radii(track, armed))
 
     pos_out = np.empty((c, f_out, pcount, 3))
     vel_out = np.zeros((c, f_out, pcount, 3))
@@ -849,14 +882,14 @@ def simulate_chain(
                 a, ab, inv = track.at(f, (s + 1) / substeps)
                 tt, dd, dist = _segment_closest(x_dyn[:, :, None, :], a, ab, inv)
                 cpen = rr - dist
+                if not armed.all():  # a particle that started inside a target is free of it till it leaves
+                    armed |= cpen <= 0.0
+                    cpen = np.where(armed, cpen, -1.0)
                 if cpen.max() > 0.0:
                     nrm = _safe_normals(dd, dist, lambda dd=dd, x=x: (xp - x)[1:, :, None, :] + dd, ab)
                     if track.target_idx.size and out_f >= 1:
                         _record_contact(cpen, nrm, dd, tt, x, xp, inv_h, track, f, fps, out_f, contact_out)
-                    push = _seq_sum(np.where(cpen > 0.0, cpen, 0.0)[..., None] * nrm, axis=2)
-                    x_dyn += push
-                    if f < settle:  # settling: a chain that starts inside a capsule is moved out, not thrown
-                        xp[1:] += push
+                    x_dyn += _seq_sum(np.where(cpen > 0.0, cpen, 0.0)[..., None] * nrm, axis=2)
             # exact inextensibility (inlined _project_lengths: this loop is the hot path)
             subtract(x_dyn, x_tail, out=d)
             multiply(d, d, out=sq)
@@ -876,11 +909,14 @@ def simulate_chain(
                 _project_lengths(x, seg, xp, d, ln)
             if x_z.min() < floor_max:
                 _ground_project(x, seg, floor_col)
-            subtract(x, xp, out=dx)
+            if f == 0 and settle > 1:
+                dx.fill(0.0)  # the first settle frame is quasi-static: it resolves the start's overlaps
+            else:
+                subtract(x, xp, out=dx)
         if out_f >= 0:
             if track is not None or x[-1, :, 2].min() < floor_head:
                 cap_now = track.at(f, 1.0) if track is not None else None
-                _fix_head(x, seg, spec.head_radius, floor, track, cap_now)
+                _fix_head(x, seg, spec.head_radius, floor, track, cap_now, _head_radii(track, armed))
             pos_out[:, out_f] = x.transpose(1, 0, 2)
             np.multiply(dx.transpose(1, 0, 2), inv_h, out=vel_out[:, out_f])
 

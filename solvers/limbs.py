@@ -300,3 +300,20 @@ def hip_positions(rig: Rig, pelvis_rotation: np.ndarray, pelvis_head: np.ndarray
     ip, it = rig.index("pelvis"), rig.index(f"thigh_{side}")
     offset = rig.rest_rotations[ip].T @ (rig.heads[it] - rig.heads[ip])
     return pelvis_head + np.einsum("...ij,j->...i", pelvis_rotation, offset)
+
+
+def limit_rotation_rate(rotations: np.ndarray, first: int, max_step: float) -> np.ndarray:
+    """World rotations (F, 3, 3) from frame ``first`` on, each turned from the one before by at most
+    ``max_step`` radians toward its own (a copy; frames up to ``first`` are kept).
+
+    Why: after the follow-through the hand comes back in close to the shoulder, where the arm's IK
+    turns the forearm, and with it the handle, by up to 28° a frame; a handle turning that fast whips
+    the spent chain faster than the blow did.
+    """
+    out = np.array(rotations, dtype=float)
+    for i in range(max(first, 0) + 1, len(out)):
+        step = Rotation.from_matrix(out[i - 1].T @ out[i])
+        angle = float(step.magnitude())
+        if angle > max_step:
+            out[i] = out[i - 1] @ Rotation.from_rotvec(step.as_rotvec() * (max_step / angle)).as_matrix()
+    return out

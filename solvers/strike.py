@@ -28,6 +28,7 @@ from .limbs import (
     aim_end,
     hip_positions,
     limb_from_rig,
+    limit_rotation_rate,
     rotate_toward,
     solve_limb,
 )
@@ -64,6 +65,7 @@ BACK = -FORWARD
 CLAVICLE_SHARE = 0.15  # the clavicle turns this share of the way toward the hand ...
 CLAVICLE_MAX = math.radians(12.0)  # ... but no more than this
 OFF_CLAVICLE_SHARE = 0.08
+RECOVERY_TURN_RATE = math.radians(540.0)  # rad/s the fist turns at most after the follow-through (limbs)
 HAND_TWIST_LIMIT = math.radians(90.0)  # forearm pronation/supination carried by the hand's roll
 GUARD_BRACE = 0.03  # m the guard hand pulls in toward the chest at the impact
 TORSO_SHARE_OF_SHOULDERS = 0.9  # torso radius as a share of half the shoulder width
@@ -516,6 +518,7 @@ def plan_strike(
         math.radians(params.wrist_cone),
         HAND_TWIST_LIMIT,
     )
+    explicit[arm.end] = limit_rotation_rate(explicit[arm.end], traj.phases.follow_end, RECOVERY_TURN_RATE / params.fps)
     off_pole_dir = yaw_vectors(normalized(body_vector((0.5, 0.4, -0.8), off)), twist)
     off_pole = 0.5 * (heads[:, off_upper] + guard) + 0.5 * off_arm.max_reach * off_pole_dir
     guard_arm = solve_limb(off_arm, heads[:, off_upper], guard, off_pole)

@@ -117,19 +117,7 @@ def aimed(name: str) -> tuple[Strike, Target]:
 # the aim
 
 
-# An overhead blow at hip height on its own side, at the far end of the zone: the head passes 9 cm short of E
-# (1.06 m from the shoulder where E is 1.19 m) after all 240 candidates; one earlier variant of the search
-# found 4.5 cm at the 198th. Reported, not hidden: not strict, so a fix shows as XPASS.
-KNOWN_MISSES = {"over-hip-right": "misses by 9.2 cm (tolerance 5 cm) after 240 candidates"}
-
-
-@pytest.mark.parametrize(
-    "name",
-    [
-        pytest.param(n, marks=pytest.mark.xfail(reason=KNOWN_MISSES[n], strict=False)) if n in KNOWN_MISSES else n
-        for n in GRID
-    ],
-)
+@pytest.mark.parametrize("name", list(GRID))
 def test_the_head_lands_on_the_target_point(name: str) -> None:
     strike, target = aimed(name)
     assert strike.miss_m < TOLERANCE, (name, strike.miss_m, strike.warnings)
@@ -175,7 +163,7 @@ def test_a_target_out_of_the_heads_reach_gives_the_closest_strike_and_a_warning(
 def test_same_inputs_give_identical_chains() -> None:
     strike, target = aimed("over-close-front")
     rig, target, m, params, footwork = case_inputs("over-close-front")
-    again = plan_aimed_strike(rig, WEAPON, target, m, params, footwork, TOLERANCE)
+    again = best_aimed_strike(rig, WEAPON, target, m, params, footwork, TOLERANCE)  # as aimed() made it
     for field in ("positions", "velocities", "head_speed", "contact", "contact_point"):
         np.testing.assert_array_equal(getattr(again.chain, field), getattr(strike.chain, field))
     np.testing.assert_array_equal(again.local_quats, strike.local_quats)

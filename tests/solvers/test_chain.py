@@ -530,3 +530,40 @@ def test_property_head_outside_capsules_that_leave_the_anchor_free(path, seed):
     assert np.isfinite(motion.positions).all()
     assert head_body_penetration(motion, caps, SPEC).max() <= 1e-9
     assert_lengths_ok(motion.positions, SPEC)
+
+
+# --------------------------------------------------------------------------------------------------
+# contacts: a target the chain starts inside
+
+
+def _still_capsule(frames: int, a, b, radius: float, target: bool) -> Capsules:
+    return Capsules(
+        a=np.tile(np.asarray(a, float), (frames, 1, 1)),
+        b=np.tile(np.asarray(b, float), (frames, 1, 1)),
+        radius=np.array([radius]),
+        is_target=np.array([target]),
+    )
+
+
+def test_a_chain_that_starts_inside_a_target_is_not_thrown_out() -> None:
+    """The handle's tip inside the opponent's capsule (a target closer than the weapon's rest pose): the
+    chain passes through it until free instead of being flung out of a capsule it cannot leave."""
+    frames = 30
+    anchor = np.tile([0.0, 0.0, 1.2], (frames, 1))
+    caps = _still_capsule(frames, [[0.1, 0.0, 0.0]], [[0.1, 0.0, 2.0]], 0.3, target=True)
+    motion = simulate_chain(anchor, SPEC, FPS, capsules=caps, settle_frames=2)
+    assert motion.head_speed.max() < 0.5  # hangs still, where pushing it out threw it at tens of m/s
+    assert not motion.contact.any()  # a target it never left is never struck
+    np.testing.assert_allclose(motion.positions[-1, -1], [0.0, 0.0, 1.2 - SPEC.chain_length], atol=1e-3)
+
+
+def test_the_target_acts_once_the_chain_has_left_it() -> None:
+    """The same target still stops a chain that starts outside it: the head swung into it is reported."""
+    frames = 40
+    t = np.arange(frames) / FPS
+    anchor = np.stack([np.zeros(frames), -0.9 + 1.2 * np.minimum(t, 0.5), np.full(frames, 1.2)], axis=1)
+    caps = _still_capsule(frames, [[0.0, 0.3, 0.0]], [[0.0, 0.3, 2.0]], 0.25, target=True)
+    motion = simulate_chain(anchor, SPEC, FPS, substeps=32, capsules=caps, settle_frames=2)
+    assert motion.contact.any()
+    head = motion.positions[:, -1]
+    assert np.min(np.linalg.norm(head[:, :2] - [0.0, 0.3], axis=-1)) >= 0.25 + SPEC.head_radius - 0.01

@@ -319,12 +319,10 @@ REDUCED = SCRIPT.grid(reduced=True)
 # the aimed strike as of the chain-aware striking distance), not hidden by a looser threshold. Keyed by
 # band/zone/height/type; not strict, so a solver fix shows as XPASS rather than breaking the suite.
 KNOWN_FAILURES: dict[str, str] = {
-    "lunge/left+60/knee/side_swing": "timing: the knee-height side swing after a lunge whips the head to 22 m/s "
-    "(39 m/s in the chain's own velocities) four frames before it lands on E (0.4 cm off): head_peak_timing "
-    "0.133 s, limit 0.1; the aim's search penalises such candidates but finds none without the early peak",
-    "step_back/right-50/chest/overhead": "timing: the target stands 0.47 m away, against the hanging flail; "
-    "settling pushes the chain out of its capsule, and the projection that keeps the links' lengths leaves the "
-    "head moving fast at frame 0 (its peak speed, 0.8 s before the impact; limit 0.1)",
+    "lunge/left+60/knee/side_swing": "timing: the knee-height side swing after a lunge lands on E (1.9 cm off) "
+    "only after the head loops round the handle's tip: it peaks at 38 m/s four frames earlier "
+    "(head_peak_timing 0.133 s, limit 0.1); of the candidates the aim's search tried, the closest whose head "
+    "is not fastest earlier misses by 16 cm",
 }
 
 
