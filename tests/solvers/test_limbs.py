@@ -18,6 +18,7 @@ from solvers.limbs import (
     end_rotation,
     limb_from_rig,
     limb_rotations,
+    limit_rotation_rate,
     rotate_toward,
     solve_limb,
     swing_twist_clamp,
@@ -231,3 +232,16 @@ def test_aimed_hand_roll_is_unwrapped_over_frames() -> None:
         np.linalg.norm(Rotation.from_matrix(np.einsum("fji,fjk->fik", hand[:-1], hand[1:])).as_rotvec(), axis=1)
     )
     assert steps.max() < 10.0  # no flip from +90 to −90
+
+
+@settings(max_examples=25, deadline=None)
+@given(st.integers(0, 2**31 - 1), st.integers(0, 10), st.floats(0.02, 0.5))
+def test_limit_rotation_rate_caps_each_step_and_keeps_the_rest(seed: int, first: int, max_step: float) -> None:
+    rots = Rotation.random(20, random_state=seed).as_matrix()
+    out = limit_rotation_rate(rots, first, max_step)
+    np.testing.assert_array_equal(out[: first + 1], rots[: first + 1])  # up to ``first``: untouched
+    steps = Rotation.from_matrix(np.einsum("fji,fjk->fik", out[:-1], out[1:])).magnitude()
+    assert np.all(steps[first:] <= max_step + 1e-9)
+    np.testing.assert_allclose(np.einsum("fji,fjk->fik", out, out), np.broadcast_to(np.eye(3), out.shape), atol=1e-9)
+    slow = Rotation.from_rotvec(np.outer(np.arange(20), [0.0, 0.0, 0.5 * max_step])).as_matrix()
+    np.testing.assert_allclose(limit_rotation_rate(slow, first, max_step), slow, atol=1e-12)  # slow enough: kept
