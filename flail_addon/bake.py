@@ -158,11 +158,12 @@ def _push_to_nla(obj, action) -> None:
     animation.action = None
 
 
-def solve_strike(context, armature):
-    """The Strike for the armature's settings (creates nothing); SceneError when the inputs are wrong."""
+def solve_strike(context, armature, progress=None):
+    """The Strike for the armature's settings (creates nothing); SceneError when the inputs are wrong.
+    ``progress(done, most)`` hears how far the aim's search is (candidate strikes simulated)."""
     try:
         rig, weapon, target, world, params = prepare(context, armature)
-        strike = best_aimed_strike(rig, weapon, target, world, params, footwork=strike_footwork)
+        strike = best_aimed_strike(rig, weapon, target, world, params, footwork=strike_footwork, progress=progress)
         return strike, weapon, params
     except SceneError:
         raise
@@ -170,9 +171,9 @@ def solve_strike(context, armature):
         raise SceneError(str(error)) from error
 
 
-def bake_strike(context, armature) -> BakeResult:
+def bake_strike(context, armature, progress=None) -> BakeResult:
     """Solve and key one strike on ``armature``; raises SceneError (nothing changed) when it cannot."""
-    strike, weapon, params = solve_strike(context, armature)
+    strike, weapon, params = solve_strike(context, armature, progress)
     if strike.plan.decision == "out_of_reach":
         raise SceneError(f"Nothing baked: {strike.plan.reason}")
     settings = armature.flail_strike

@@ -7,6 +7,7 @@ import traceback
 import bpy
 from bpy.props import FloatProperty, IntProperty
 
+from ..solvers.aim import AIM_RETRY_EVALUATIONS
 from ..solvers.params import Weapon
 from ..solvers.rig import ALL_ROLES
 from .bake import bake_strike, check_armature, clear_strike, impact_index
@@ -72,11 +73,10 @@ class FLAIL_OT_bake_strike(bpy.types.Operator):
     def execute(self, context):
         armature = _active_armature(context)
         wm = context.window_manager
-        wm.progress_begin(0, 3)
+        wm.progress_begin(0, AIM_RETRY_EVALUATIONS + 1)  # the aim's candidate strikes, then the keys
         try:
-            wm.progress_update(1)
-            result = bake_strike(context, armature)
-            wm.progress_update(3)
+            result = bake_strike(context, armature, progress=lambda done, most: wm.progress_update(done))
+            wm.progress_update(AIM_RETRY_EVALUATIONS + 1)
         except SceneError as error:
             self.report({"ERROR"}, str(error))
             return {"CANCELLED"}

@@ -71,7 +71,7 @@ the planner returns its closest strike with a warning.
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, replace
 
 import numpy as np
@@ -429,6 +429,7 @@ class _Search:
     geo: _Geometry
     spec: ChainSpec
     evaluations: int = 0
+    progress: Callable[[int, int], None] | None = None  # told (evaluations, budget) after each batch
     best: _Candidate | None = None
     best_frame: int = -1
     best_score: float = math.inf  # the best's miss, plus a penalty if its head peaked too early (score)
@@ -493,6 +494,8 @@ class _Search:
             score = scores[j - lo]
             if score < self.best_score:
                 self.best, self.best_frame, self.best_score = cand, j, score
+        if self.progress is not None:
+            self.progress(self.evaluations, self.budget)
         if self.best_score <= self.good or (self.evaluations >= self.soft_budget and self.best_score <= self.tolerance):
             raise _GoodEnoughError
         return out
@@ -690,6 +693,7 @@ def plan_aimed_strike(
     extra_evaluations: int = 0,
     radii: Mapping[str, float] | None = None,
     ground_z: float = 0.0,
+    progress: Callable[[int, int], None] | None = None,
 ) -> Strike:
     """A strike whose simulated head lands within ``tolerance`` (0.001 to 1 m) of the target point.
 
@@ -697,7 +701,8 @@ def plan_aimed_strike(
     (1 to 1000) bounds the candidate strikes simulated, and up to ``extra_evaluations`` (0 to 1000) more
     are spent while the head still misses by more than ``tolerance`` (the search is deterministic, so
     this is the same as a longer search that stops once past ``max_evaluations`` and within the
-    tolerance). ``radii`` overrides body capsule radii and ``ground_z`` is the world ground's height.
+    tolerance). ``radii`` overrides body capsule radii and ``ground_z`` is the world ground's height;
+    ``progress`` is called with (candidates simulated, the most there may be) after each batch.
     The result carries the chain (world) and the blow's measures (module docstring); when no candidate
     comes within ``tolerance`` it is the closest one, with a warning giving its miss. An out-of-reach
     target gives ``plan_strike``'s empty Strike.
@@ -716,6 +721,7 @@ def plan_aimed_strike(
         rig, weapon, target, world_matrix, params, once, radii, ground_z, budget + extra, GOOD_SHARE * tolerance,
         budget, tolerance, geo, chain_spec(weapon),
     )  # fmt: skip
+    search.progress = progress
     try:
         _search(search)
     except (_BudgetSpentError, _GoodEnoughError):
@@ -742,6 +748,7 @@ def best_aimed_strike(
     params: StrikeParams | None = None,
     footwork: Footwork | None = None,
     tolerance: float = 0.05,
+    progress: Callable[[int, int], None] | None = None,
 ) -> Strike:
     """:func:`plan_aimed_strike`, searching on up to AIM_RETRY_EVALUATIONS candidates where the first
     AIM_EVALUATIONS leave the head more than ``tolerance`` off. The chain is chaotic, so a float32-rounded
@@ -757,4 +764,5 @@ def best_aimed_strike(
         tolerance,
         max_evaluations=AIM_EVALUATIONS,
         extra_evaluations=AIM_RETRY_EVALUATIONS - AIM_EVALUATIONS,
+        progress=progress,
     )

@@ -359,3 +359,14 @@ def test_invalid_attach_arguments_name_the_parameter_and_range() -> None:
         plan_strike(FIGHTER, WEAPON, target, np.eye(4), hand_aim=(0.0, np.nan, 1.0))
     with pytest.raises(ValueError, match=r"within 100 m of the armature's origin"):
         plan_strike(FIGHTER, WEAPON, target, np.eye(4), hand_aim=(0.0, 500.0, 1.0))
+
+
+def test_progress_hears_every_batch_and_ends_at_the_evaluations_used() -> None:
+    """The Bake operator's progress bar follows the search: counts rise and end where the search stopped."""
+    heard: list[tuple[int, int]] = []
+    rig, target, m, params, footwork = case_inputs("side-middle-front")
+    strike = plan_aimed_strike(rig, WEAPON, target, m, params, footwork, TOLERANCE, progress=lambda *a: heard.append(a))
+    done = [d for d, _ in heard]
+    assert done == sorted(done) and len(set(done)) == len(done) >= 2
+    assert done[-1] == strike.aim_evaluations
+    assert {most for _, most in heard} == {AIM_EVALUATIONS}
