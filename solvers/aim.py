@@ -400,6 +400,7 @@ class _Candidate:
     velocity: np.ndarray  # (frames, 3) head velocity per frame, m/s
     miss: np.ndarray  # (frames,)
     first_touch: int  # first frame of the strike whose substeps saw the head touch the target (or frames)
+    peak: int  # frame of the head's top speed over the simulated frames
 
 
 class _BudgetSpentError(Exception):
@@ -445,8 +446,7 @@ class _Search:
         (quality report). Only a share of the tolerance: a close early-peaking blow still beats a miss.
         A frame after the head's first touch of the target gets the whole tolerance added: the blow is
         where the head meets the target, not where it comes to rest against it after a glance."""
-        speed = np.sqrt(np.sum(cand.velocity * cand.velocity, axis=-1))
-        early = frame - int(np.argmax(speed)) >= math.floor(HEAD_PEAK_WINDOW * self.geo.fps + 1e-9)
+        early = frame - cand.peak >= math.floor(HEAD_PEAK_WINDOW * self.geo.fps + 1e-9)
         after_touch = frame > cand.first_touch  # the blow landed where the head first met the target
         return (
             float(cand.miss[frame])
@@ -483,8 +483,9 @@ class _Search:
         start = strikes[0].phases["strike_start"]
         touched = motion.contact[:, start:]
         first = np.where(touched.any(axis=1), start + np.argmax(touched, axis=1), self.geo.frames)
+        peaks = np.argmax(np.sum(vels * vels, axis=-1), axis=1)
         out = [
-            _Candidate(x, s, heads[c], vels[c], misses[c], int(first[c]))
+            _Candidate(x, s, heads[c], vels[c], misses[c], int(first[c]), int(peaks[c]))
             for c, (x, s) in enumerate(zip(xs, strikes, strict=True))
         ]
         lo, hi = self.geo.window

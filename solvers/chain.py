@@ -782,9 +782,10 @@ def simulate_chain(
     _project_lengths(x, seg, hang)
     cap_now = track.at(0, 0.0) if track is not None else None
     _ground_project(x, seg, floor1[:, None])
-    armed = None  # (N, C, K): which particle-capsule contacts act (see _armed_contacts)
+    armed = None  # (N, C, K) while some particle-capsule contact does not act yet (see _armed_contacts)
     if track is not None:
         armed = _armed_contacts(x, track, cap_now, radii)
+        armed = None if armed.all() else armed
     _fix_head(x, seg, spec.head_radius, floor, track, cap_now, _head_radii(track, armed))
 
     pos_out = np.empty((c, f_out, pcount, 3))
@@ -882,9 +883,10 @@ def simulate_chain(
                 a, ab, inv = track.at(f, (s + 1) / substeps)
                 tt, dd, dist = _segment_closest(x_dyn[:, :, None, :], a, ab, inv)
                 cpen = rr - dist
-                if not armed.all():  # a particle that started inside a target is free of it till it leaves
+                if armed is not None:  # a particle that started inside a target is free of it till it leaves
                     armed |= cpen <= 0.0
                     cpen = np.where(armed, cpen, -1.0)
+                    armed = None if armed.all() else armed
                 if cpen.max() > 0.0:
                     nrm = _safe_normals(dd, dist, lambda dd=dd, x=x: (xp - x)[1:, :, None, :] + dd, ab)
                     if track.target_idx.size and out_f >= 1:

@@ -311,7 +311,11 @@ def limit_rotation_rate(rotations: np.ndarray, first: int, max_step: float) -> n
     the spent chain faster than the blow did.
     """
     out = np.array(rotations, dtype=float)
-    for i in range(max(first, 0) + 1, len(out)):
+    first = max(first, 0)
+    steps = Rotation.from_matrix(np.einsum("fji,fjk->fik", out[first:-1], out[first + 1 :])).magnitude()
+    if steps.size == 0 or steps.max() <= max_step:
+        return out  # slow enough throughout: nothing to hold back
+    for i in range(first + 1, len(out)):
         step = Rotation.from_matrix(out[i - 1].T @ out[i])
         angle = float(step.magnitude())
         if angle > max_step:
