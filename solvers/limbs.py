@@ -312,8 +312,10 @@ def limit_rotation_rate(rotations: np.ndarray, first: int, max_step: float) -> n
     """
     out = np.array(rotations, dtype=float)
     first = max(first, 0)
+    if first + 1 >= len(out):
+        return out  # no frame after ``first``
     steps = Rotation.from_matrix(np.einsum("fji,fjk->fik", out[first:-1], out[first + 1 :])).magnitude()
-    if steps.size == 0 or steps.max() <= max_step:
+    if steps.max() <= max_step:
         return out  # slow enough throughout: nothing to hold back
     for i in range(first + 1, len(out)):
         step = Rotation.from_matrix(out[i - 1].T @ out[i])

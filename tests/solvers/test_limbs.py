@@ -245,3 +245,5 @@ def test_limit_rotation_rate_caps_each_step_and_keeps_the_rest(seed: int, first:
     np.testing.assert_allclose(np.einsum("fji,fjk->fik", out, out), np.broadcast_to(np.eye(3), out.shape), atol=1e-9)
     slow = Rotation.from_rotvec(np.outer(np.arange(20), [0.0, 0.0, 0.5 * max_step])).as_matrix()
     np.testing.assert_allclose(limit_rotation_rate(slow, first, max_step), slow, atol=1e-12)  # slow enough: kept
+    np.testing.assert_array_equal(limit_rotation_rate(rots[:1], 0, max_step), rots[:1])  # nothing after ``first``
+    np.testing.assert_array_equal(limit_rotation_rate(rots, 30, max_step), rots)  # ``first`` past the clip
