@@ -482,7 +482,8 @@ def plan_strike(
         lift = target.half_height + end_point_height(target.half_height, params.k)
         aimed = (frame.to_solve(hand_aim_w) - tb[imp]) @ rb[imp]
         aim = AimTarget(base=aimed - lift * UP, half_height=target.half_height, radius=0.0)
-    traj = hand_trajectory(params, phases, heads[:, upper], arm_setup, aim, body, chest_yaw=twist)
+    stepping = footwork is not None and the_plan.decision in ("lunge", "step_back")
+    traj = hand_trajectory(params, phases, heads[:, upper], arm_setup, aim, body, chest_yaw=twist, stepping=stepping)
     # E for the real target as the body really stands at the impact (without footwork a turn is not made)
     real_base = (base - tb[imp]) @ rb[imp]
     _, e_body, _ = end_point(

@@ -643,12 +643,14 @@ def hand_trajectory(
     target: AimTarget,
     body: BodyCylinder,
     chest_yaw: np.ndarray | None = None,
+    stepping: bool = False,
 ) -> HandTrajectory:
     """Plan the striking hand over all frames (body frame).
 
     ``shoulder_path`` (F, 3) is the striking shoulder after the torso turn and ``chest_yaw`` (F,) that
     turn (radians, left positive): the wind-up, the stance handle and the elbow poles are set relative
-    to the turned chest, and the follow-through ends in front of it.
+    to the turned chest, and the follow-through ends in front of it. ``stepping``: the feet step before
+    the blow (a lunge or step back), so the wind-up follows the shoulder the step has moved.
     """
     side = params.strike_side
     shape = SHAPES[params.strike_type]
@@ -671,8 +673,13 @@ def hand_trajectory(
     windup_dir = yaw_vectors(body_vector(shape.windup, side), yaw[phases.strike_start])
     centre = np.asarray(body.centre, float)
     axis_point = np.array([centre[0], centre[1], 0.0])
+    # a step (lunge, step back) carries the shoulder during the wind-up: the wind-up is then the stance
+    # hand drawn back from where the shoulder is when the blow starts. In place the shoulder's own move
+    # is the torso's wind-up twist, which formula 3.1's deviation already sizes: not counted twice
+    carried = shoulder_path[phases.strike_start] - shoulder_path[0] if stepping else np.zeros(3)
+    a_strike = a + carried
     curve = build_strike_curve(
-        a, b, params.alpha, sp, windup_dir, shape.tilt, axis_point, chord_from_windup=shape.chord_from_windup
+        a_strike, b, params.alpha, sp, windup_dir, shape.tilt, axis_point, chord_from_windup=shape.chord_from_windup
     )
 
     def push(p: np.ndarray) -> np.ndarray:

@@ -13,12 +13,16 @@ from solvers.fighter_rig import fighter_rig
 from solvers.params import StrikeParams, Target, Weapon
 from solvers.strike import plan_strike
 from solvers.trajectory import (
+    AimTarget,
+    ArmSetup,
+    BodyCylinder,
     around_body,
     body_push,
     build_strike_curve,
     construction_basis,
     end_point,
     end_point_height,
+    hand_trajectory,
     middle_offset,
     middle_point,
     phase_frames,
@@ -239,6 +243,29 @@ def test_around_body_never_goes_behind() -> None:
     path = around_body(np.array([0.3, 0.1, 1.2]), np.array([-0.3, -0.2, 1.3]), tau, centre)
     assert np.all(path[:, 1] < 0.15)  # round the front, not behind the back (+Y)
     np.testing.assert_allclose(path[[0, -1]], [[0.3, 0.1, 1.2], [-0.3, -0.2, 1.3]], atol=1e-12)
+
+
+@pytest.mark.parametrize("kind", ["side_swing", "overhead"])
+def test_the_wind_up_is_drawn_back_from_where_the_shoulder_has_moved(kind: str) -> None:
+    """A lunge carries the shoulder forward, outward and down during the wind-up: the wind-up is
+    measured from the shoulder there, so the hand keeps its distance from it (measured on a lunge, a
+    wind-up measured from the frame-0 shoulder brought the hand within 8 cm of it and spun the forearm)."""
+    params = StrikeParams(strike_type=kind)
+    phases = phase_frames(params)
+    frames = phases.frame_count
+    arm = ArmSetup(0.55, 0.36, 0.5, 0.146, 0.55, 1.0, np.array([0.0, 1.0, 0.0]))
+    target = AimTarget(base=np.array([0.0, -1.2, 0.0]), half_height=0.9, radius=0.3)
+    body = BodyCylinder(centre=np.zeros(2), radius=0.2, z_range=(0.95, 1.4))
+    still = np.tile([-0.17, 0.02, 1.4], (frames, 1))
+    x = np.clip(np.arange(frames) / phases.strike_start, 0.0, 1.0)
+    moved = still + np.outer(x * x * (3 - 2 * x), [-0.12, -0.05, -0.1])  # carried there by the strike's start
+    blow = slice(phases.strike_start - 3, phases.impact + 1)
+
+    def closest(shoulder: np.ndarray) -> float:
+        traj = hand_trajectory(params, phases, shoulder, arm, target, body, stepping=True)
+        return float(np.linalg.norm(traj.positions - shoulder, axis=1)[blow].min())
+
+    assert closest(moved) > closest(still) - 0.03
 
 
 def test_body_push_keeps_paths_out_of_the_torso_and_leaves_far_points_alone() -> None:
