@@ -54,13 +54,17 @@ the hand by the seed head's own lag behind E (seen from the shoulder); then ``sc
 from the candidates whose heads pass closest to E, on the *crossing residual* (:func:`_crossing`): the
 closest approach of the head's continuous path to E plus its timing error at the chosen frame, so the
 lead steers the timing and the rest the path. Jacobians: one finite-difference batch per valley, then
-Broyden's update (no evaluations). Every candidate strike is one evaluation; the footwork is solved once
-(the hand's path does not change it) and the chain only runs to the last frame that can be the impact.
+Broyden's update (no evaluations). Where the closest valleys still miss, the search starts again at other
+wind-ups (RESTART_WINDUPS; the wind-up sets the chain's phase at the blow, so each has its own valleys),
+then polishes the best candidate for a few rounds while that gains, then tries the first batch's further
+valleys. A start once refined is not refined again. Every candidate strike is one evaluation; the footwork
+is solved once (the hand's path does not change it) and the chain only runs to the last frame that can be
+the impact.
 Everything is deterministic.
 
 What it reaches (tests/solvers/test_aim.py's grid of 28 blows, built-in fighter, 30 fps: both blow
 types, 10/50/90 % of the striking zone, front/left/right, knee to head, a left hand, a centimetre
-armature, a lunge and a step back; best_aimed_strike's budget of 240 candidates): all within 5 cm, with
+armature, a lunge and a step back; best_aimed_strike's budget of 320 candidates): all within 5 cm, with
 numpy 1.26 and 1.24 alike (the chain is chaotic, so the last centimetres differ between them). The striking
 distance is what the head reaches (decision.head_reach: the handle held off the forearm, the chain
 trailing it), not arm and weapon in one line, so the zone's far end is within reach. The search prefers
@@ -72,7 +76,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable, Mapping
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 from scipy.optimize import least_squares
@@ -83,7 +87,8 @@ from .decision import ARM_USE, FORWARD, arm_reach, grip_offset
 from .limbs import MIN_ARM_FLEXION, limb_from_rig
 from .params import StrikeParams, Target, Weapon
 from .quality.chain import chain_length_error
-from .quality.report import HEAD_PEAK_WINDOW
+from .quality.pose import JERK_LIMIT
+from .quality.report import HAND_PEAK_WINDOW, HEAD_PEAK_WINDOW, jerk_series, path_speed
 from .rig import Rig
 from .strike import Footwork, FootworkRequest, FootworkResult, Strike, plan_strike
 
@@ -107,7 +112,7 @@ CHAIN_RATE = 960.0  # Hz: chain substeps per second (see the module docstring)
 SETTLE_FRAMES = 2  # frames the chain hangs still before the clip (it starts at rest; contacts settle)
 IMPACT_WINDOW = 0.07  # s either side of the hand's impact in which the head may land (2 frames at 24-30 fps)
 AIM_EVALUATIONS = 40  # default bound on the candidate strikes simulated per aimed strike
-AIM_RETRY_EVALUATIONS = 240  # best_aimed_strike's bound: it searches on past AIM_EVALUATIONS while the head misses
+AIM_RETRY_EVALUATIONS = 320  # best_aimed_strike's bound: it searches on past AIM_EVALUATIONS until a clean hit
 GOOD_SHARE = 0.5  # the search stops once the miss is below this share of the tolerance
 FIRST_LEAD = 30.0  # deg: the first batch's lead (the refinement moves it: it sets the timing) ...
 FIRST_TILTS = (-30.0, 0.0, 30.0)  # deg: ... its tilts ...
@@ -125,7 +130,12 @@ LS_EVALUATIONS = 10  # least_squares residual evaluations per valley before the 
 MAX_VALLEYS = 5  # valleys refined at most
 POLISH_WINDUPS = (0.9, 1.1)  # shares of the best candidate's wind-up tried when polishing stalls
 EARLY_PEAK_PENALTY = 0.5  # share of the tolerance added to the miss of a head that peaks early (_Search.score)
+HIT_TIER, MISS_TIER = 10.0, 20.0  # tolerances a hit the report fails, and a miss, are ranked above a clean hit
 MIN_VALLEY_BUDGET = 8  # evaluations a valley needs to be worth starting (a Jacobian batch, then steps)
+POLISH_GAIN = 0.002  # m: polishing goes on only while a refinement brings the best this much closer ...
+POLISH_ROUNDS = 3  # ... for at most this many rounds (then the budget goes to fresh starts)
+RESTART_WINDUPS = (1.25, 0.8, 1.6)  # shares of the params' wind-up the search starts again at (_restart)
+RESTART_VALLEYS = 2  # valleys refined per restart
 
 
 # --------------------------------------------------------------------------------------------------
@@ -401,6 +411,9 @@ class _Candidate:
     miss: np.ndarray  # (frames,)
     first_touch: int  # first frame of the strike whose substeps saw the head touch the target (or frames)
     peak: int  # frame of the head's top speed over the simulated frames
+    touch_point: np.ndarray  # (3,) where on the target's surface the head first touched it (at first_touch)
+    hand_peak: int  # frame of the wrist's top speed over the whole clip (as the quality report finds it)
+    jerky: bool  # the wrist's path jerks harder than the quality report's JERK_LIMIT somewhere
 
 
 class _BudgetSpentError(Exception):
@@ -431,6 +444,7 @@ class _Search:
     spec: ChainSpec
     evaluations: int = 0
     progress: Callable[[int, int], None] | None = None  # told (evaluations, budget) after each batch
+    refined: set = field(default_factory=set)  # (x, frame) starts already refined (deterministic: no repeats)
     best: _Candidate | None = None
     best_frame: int = -1
     best_score: float = math.inf  # the best's miss, plus a penalty if its head peaked too early (score)
@@ -440,19 +454,35 @@ class _Search:
         return math.inf if self.best is None else float(self.best.miss[self.best_frame])
 
     def score(self, cand: _Candidate, frame: int) -> float:
-        """The miss at ``frame``, plus EARLY_PEAK_PENALTY of the tolerance when the head was fastest
-        HEAD_PEAK_WINDOW or more before it (a frame's margin: the report differentiates positions, this
-        uses the chain's velocities): a wind-up that whips the head harder than the blow lands no blow
-        (quality report). Only a share of the tolerance: a close early-peaking blow still beats a miss.
-        A frame after the head's first touch of the target gets the whole tolerance added: the blow is
-        where the head meets the target, not where it comes to rest against it after a glance."""
-        early = frame - cand.peak >= math.floor(HEAD_PEAK_WINDOW * self.geo.fps + 1e-9)
+        """How good landing ``cand`` at ``frame`` is (lower is better), in three tiers of the tolerance:
+
+        - [0, tol]: a blow the quality report passes: within the tolerance, the head not fastest
+          HEAD_PEAK_WINDOW or more before it (a frame's margin: the report differentiates positions,
+          this uses the chain's velocities), the wrist fastest within HAND_PEAK_WINDOW of it, its path
+          never jerking past JERK_LIMIT, landing no later than the head's first touch of the target;
+        - from HIT_TIER · tol: a hit that fails one of those; from MISS_TIER · tol: a miss.
+
+        Within a tier: the miss, plus EARLY_PEAK_PENALTY of the tolerance for an early head peak or a
+        jerky or mistimed wrist, and the whole tolerance after the first touch (the blow is where the
+        head meets the target, not where it rests against it after a glance). Why tiers: a close blow
+        the report fails is no better than a slightly farther one it passes, and the search only
+        stops early on the first tier."""
+        fps = self.geo.fps
+        early = frame - cand.peak >= math.floor(HEAD_PEAK_WINDOW * fps + 1e-9)
+        mistimed = cand.jerky or abs(cand.hand_peak - frame) > HAND_PEAK_WINDOW * fps + 1e-9
         after_touch = frame > cand.first_touch  # the blow landed where the head first met the target
-        return (
-            float(cand.miss[frame])
+        miss = float(cand.miss[frame])
+        within = (
+            miss
             + (EARLY_PEAK_PENALTY * self.tolerance if early else 0.0)
+            + (EARLY_PEAK_PENALTY * self.tolerance if mistimed else 0.0)
             + (self.tolerance if after_touch else 0.0)
         )
+        if miss > self.tolerance:
+            return MISS_TIER * self.tolerance + within
+        if early or mistimed or after_touch:
+            return HIT_TIER * self.tolerance + within
+        return within
 
     def params_for(self, x: np.ndarray) -> StrikeParams:
         alpha = float(np.clip(self.params.alpha + x[3], -75.0, 75.0))
@@ -484,10 +514,16 @@ class _Search:
         touched = motion.contact[:, start:]
         first = np.where(touched.any(axis=1), start + np.argmax(touched, axis=1), self.geo.frames)
         peaks = np.argmax(np.sum(vels * vels, axis=-1), axis=1)
+        points = motion.contact_point[np.arange(len(xs)), np.minimum(first, self.geo.frames - 1)]
+        fps = self.geo.fps
         out = [
-            _Candidate(x, s, heads[c], vels[c], misses[c], int(first[c]), int(peaks[c]))
+            _Candidate(
+                x, s, heads[c], vels[c], misses[c], int(first[c]), int(peaks[c]), points[c],
+                hand_peak=int(np.argmax(path_speed(s.hand_path, fps))),
+                jerky=bool(np.nanmax(jerk_series(s.hand_path, fps), initial=0.0) > JERK_LIMIT),
+            )
             for c, (x, s) in enumerate(zip(xs, strikes, strict=True))
-        ]
+        ]  # fmt: skip
         lo, hi = self.geo.window
         for cand in out:
             scores = [self.score(cand, j) for j in range(lo, hi + 1)]
@@ -516,6 +552,9 @@ def _crossing(cand: _Candidate, geo: _Geometry, frame: int) -> tuple[np.ndarray,
     metre per frame, so its offset at one frame mixes a smooth miss of the path with how far along it
     the head is; split, the lead steers the timing and the other parameters the path.
     """
+    if frame == cand.first_touch:  # the head met the target on the way to this frame: where it did is the blow
+        off = cand.touch_point - geo.e
+        return off, float(frame), float(np.linalg.norm(off))
     lo, hi = geo.window
     f0, f1 = max(lo - 1, frame - 2, 0), min(hi + 1, frame + 2, len(cand.head) - 1)
     p, m = cand.head[f0 : f1 + 1], cand.velocity[f0 : f1 + 1] / geo.fps
@@ -547,6 +586,10 @@ def _refine(search: _Search, start: _Candidate, frame: int) -> None:
     It works on z = (x − start) / SCALES, so its first trust region is one typical size of each
     parameter wherever the valley lies (trf sizes it by |z0|, which would otherwise be arbitrary).
     """
+    key = (start.x.tobytes(), frame)
+    if key in search.refined:  # the same start refines to the same place
+        return
+    search.refined.add(key)
     idx = REFINED
     origin, scale = start.x[idx].copy(), SCALES[idx]
     lower, upper = (LOWER[idx] - origin) / scale, (UPPER[idx] - origin) / scale
@@ -636,19 +679,56 @@ def _search(search: _Search) -> None:
         j = int(np.clip(round(when), lo, hi))
         valleys.append((_crossing(cand, geo, j)[2], k, j))
     ranked = sorted(valleys)
-    for n, (_, k, j) in enumerate(ranked):  # the closest MAX_VALLEYS, polish; then each further one, polish
+    for _, k, j in ranked[:MAX_VALLEYS]:  # the closest MAX_VALLEYS
+        if search.budget - search.evaluations >= MIN_VALLEY_BUDGET:
+            _refine(search, first[k], j)
+    for share in RESTART_WINDUPS:  # still missing: other wind-ups, each with its own valleys
+        _restart(search, share)
+    _polish(search)
+    for _, k, j in ranked[MAX_VALLEYS:]:  # what budget is left: the first batch's further valleys
         if search.budget - search.evaluations < MIN_VALLEY_BUDGET:
             break
         _refine(search, first[k], j)
-        if n + 1 >= min(MAX_VALLEYS, len(ranked)):
-            _polish(search)
+        _polish(search)
+
+
+def _restart(search: _Search, share: float) -> None:
+    """Start again with the wind-up at ``share`` of the params': the design's tilts and reaches, the
+    warm start from the closest of them, the RESTART_VALLEYS closest valleys, then a polish.
+
+    Why: the wind-up sets the chain's phase at the blow, so each wind-up has its own valleys; one
+    that never lands within the tolerance is not improved by refining it longer.
+    """
+    geo, params = search.geo, search.params
+    windup = params.windup_deviation * share
+    designs = [
+        np.array([FIRST_LEAD, tilt, reach, 0.0, windup]) for reach in (FIRST_REACH, FAR_REACH) for tilt in FIRST_TILTS
+    ]
+    if search.budget - search.evaluations < len(designs) + len(WARM_TILTS) + MIN_VALLEY_BUDGET:
+        return
+    batch = search.evaluate(designs)
+    lo, hi = geo.window
+    closest = min(batch, key=lambda c: _crossing(c, geo, (lo + hi) // 2)[2])
+    lead, tilt = _correction(closest, geo)
+    batch += search.evaluate([np.array([lead, tilt + dt, FIRST_REACH, 0.0, windup]) for dt in WARM_TILTS])
+    valleys = []
+    for k, cand in enumerate(batch):
+        _, when, _ = _crossing(cand, geo, (lo + hi) // 2)
+        j = int(np.clip(round(when), lo, hi))
+        valleys.append((_crossing(cand, geo, j)[2], k, j))
+    for _, k, j in sorted(valleys)[:RESTART_VALLEYS]:
+        if search.budget - search.evaluations < MIN_VALLEY_BUDGET:
+            return
+        _refine(search, batch[k], j)
 
 
 def _polish(search: _Search) -> None:
     """Refine from the best candidate while that brings it closer: at its frame, then landing a frame
     earlier or later, then with the wind-up (never refined) a little shorter or longer."""
     lo, hi = search.geo.window
-    while search.budget - search.evaluations >= MIN_VALLEY_BUDGET:
+    for _ in range(POLISH_ROUNDS):
+        if search.budget - search.evaluations < MIN_VALLEY_BUDGET:
+            return
         before, best, frame = search.best_score, search.best, search.best_frame
         starts = [(best, frame)] + [(best, j) for j in (frame - 1, frame + 1) if lo <= j <= hi]
         for share in POLISH_WINDUPS:
@@ -661,7 +741,7 @@ def _polish(search: _Search) -> None:
             if search.budget - search.evaluations < MIN_VALLEY_BUDGET:
                 return
             _refine(search, cand, j)
-            if search.best_score < before - 1e-4:
+            if search.best_score < before - POLISH_GAIN:
                 break
         else:
             return
@@ -700,12 +780,12 @@ def plan_aimed_strike(
 
     Arguments as for ``plan_strike`` (``footwork`` may lunge or step back first); ``max_evaluations``
     (1 to 1000) bounds the candidate strikes simulated, and up to ``extra_evaluations`` (0 to 1000) more
-    are spent while the head still misses by more than ``tolerance`` (the search is deterministic, so
-    this is the same as a longer search that stops once past ``max_evaluations`` and within the
-    tolerance). ``radii`` overrides body capsule radii and ``ground_z`` is the world ground's height;
-    ``progress`` is called with (candidates simulated, the most there may be) after each batch.
-    The result carries the chain (world) and the blow's measures (module docstring); when no candidate
-    comes within ``tolerance`` it is the closest one, with a warning giving its miss. An out-of-reach
+    are spent while no clean hit is found (``_Search.score``'s first tier; the search is deterministic,
+    so this is the same as a longer search that stops once past ``max_evaluations`` on a clean hit).
+    ``radii`` overrides body capsule radii and ``ground_z`` is the world ground's height; ``progress`` is
+    called with (candidates simulated, the most there may be) after each batch. The result carries the
+    chain (world) and the blow's measures (module docstring); when no candidate comes within
+    ``tolerance`` it is the best-ranked one, with a warning giving its miss. An out-of-reach
     target gives ``plan_strike``'s empty Strike.
     """
     tolerance, budget, ground_z = _check_aim_args(tolerance, max_evaluations, ground_z)
@@ -752,7 +832,8 @@ def best_aimed_strike(
     progress: Callable[[int, int], None] | None = None,
 ) -> Strike:
     """:func:`plan_aimed_strike`, searching on up to AIM_RETRY_EVALUATIONS candidates where the first
-    AIM_EVALUATIONS leave the head more than ``tolerance`` off. The chain is chaotic, so a float32-rounded
+    AIM_EVALUATIONS find no clean hit (within ``tolerance``, and a blow the quality report passes on its
+    timing and jerk: ``_Search.score``). The chain is chaotic, so a float32-rounded
     input (as Blender stores it) can need more candidates than the exact one: 49 for the default fighter
     at 24 fps. One search, so where the first AIM_EVALUATIONS suffice the result is plan_aimed_strike's."""
     return plan_aimed_strike(

@@ -80,6 +80,7 @@ __all__ = [
     "head_miss",
     "motion_report",
     "motion_series",
+    "jerk_series",
     "path_speed",
     "report_from_series",
     "sample_from_armature",
@@ -460,7 +461,7 @@ def _worst(values: np.ndarray) -> tuple[float, int | None]:
     return worst, (int(np.unravel_index(flat, v.shape)[0]) if worst > 0.0 else None)
 
 
-def _jerk_series(path: np.ndarray, fps: float) -> np.ndarray:
+def jerk_series(path: np.ndarray, fps: float) -> np.ndarray:
     """|third difference| · fps³ per frame (F,), m/s³, at the frame after its centre; NaN at the ends."""
     out = np.full(len(path), np.nan)
     if len(path) >= 4:
@@ -522,9 +523,9 @@ def motion_series(sample: MotionSample) -> MotionSeries:
     hand = pose.heads[:, rig.index(f"hand_{sample.strike_side}")]
     ih = rig.index("head")
     skull = 0.5 * (pose.heads[:, ih] + pose.tails[:, ih])
-    out["hand_jerk"] = _jerk_series(hand, fps)
-    out["pelvis_jerk"] = _jerk_series(pose.heads[:, rig.index("pelvis")], fps)
-    out["head_jerk"] = _jerk_series(skull, fps)
+    out["hand_jerk"] = jerk_series(hand, fps)
+    out["pelvis_jerk"] = jerk_series(pose.heads[:, rig.index("pelvis")], fps)
+    out["head_jerk"] = jerk_series(skull, fps)
     out["hand_speed"] = path_speed(hand, fps)
 
     # the flail

@@ -5,6 +5,7 @@ from __future__ import annotations
 import math
 from dataclasses import replace
 from functools import cache
+from types import SimpleNamespace
 
 import numpy as np
 import pytest
@@ -12,6 +13,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from scipy.spatial.transform import Rotation
 
+from solvers import aim
 from solvers.aim import (
     AIM_EVALUATIONS,
     AIM_RETRY_EVALUATIONS,
@@ -370,3 +372,31 @@ def test_progress_hears_every_batch_and_ends_at_the_evaluations_used() -> None:
     assert done == sorted(done) and len(set(done)) == len(done) >= 2
     assert done[-1] == strike.aim_evaluations
     assert {most for _, most in heard} == {AIM_EVALUATIONS}
+
+
+def test_the_search_ranks_a_clean_hit_above_a_closer_flawed_one_and_any_hit_above_a_miss() -> None:
+    """_Search.score's tiers: the quality report passes a clean hit, so it beats a closer blow whose head
+    peaked early or whose wrist jerked; and a flawed hit still beats a miss."""
+    fps, frames, landing = 30.0, 30, 20
+    geo = SimpleNamespace(fps=fps)
+    search = SimpleNamespace(geo=geo, tolerance=TOLERANCE)
+
+    def candidate(miss: float, peak: int = landing, jerky: bool = False) -> aim._Candidate:
+        misses = np.full(frames, 1.0)
+        misses[landing] = miss
+        zero = np.zeros((frames, 3))
+        return aim._Candidate(np.zeros(5), None, zero, zero, misses, frames, peak, np.zeros(3), landing, jerky)
+
+    def score(c: aim._Candidate) -> float:
+        return aim._Search.score(search, c, landing)
+
+    clean, early, jerky, miss = (
+        candidate(0.04),
+        candidate(0.01, peak=landing - 4),
+        candidate(0.0, jerky=True),
+        candidate(0.06),
+    )
+    assert score(clean) == pytest.approx(0.04)  # a clean hit scores its miss: the search may stop on it
+    assert score(clean) < score(early) and score(clean) < score(jerky)
+    assert max(score(early), score(jerky)) < score(miss)
+    assert min(score(early), score(jerky)) > TOLERANCE  # never "good enough" to stop the search
