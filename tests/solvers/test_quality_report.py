@@ -315,15 +315,11 @@ def _load_script():
 
 SCRIPT = _load_script()
 REDUCED = SCRIPT.grid(reduced=True)
-# Cases that fail a threshold because of the solver, not the metric: reported with their numbers (measured on
-# the aimed strike as of the chain-aware striking distance), not hidden by a looser threshold. Keyed by
-# band/zone/height/type; not strict, so a solver fix shows as XPASS rather than breaking the suite.
-KNOWN_FAILURES: dict[str, str] = {
-    "lunge/left+60/knee/side_swing": "timing: the knee-height side swing after a lunge lands on E (1.9 cm off) "
-    "only after the head loops round the handle's tip: it peaks at 38 m/s four frames earlier "
-    "(head_peak_timing 0.133 s, limit 0.1); of the candidates the aim's search tried, the closest whose head "
-    "is not fastest earlier misses by 16 cm",
-}
+# Cases that fail a threshold because of the solver, not the metric: reported with their numbers, not hidden
+# by a looser threshold. Keyed by band/zone/height/type; not strict, so a solver fix shows as XPASS rather than
+# breaking the suite. None now: the last (the knee-height side swing after a lunge, whose head peaked four
+# frames early) passes since the wind-up follows the stepping shoulder and the aim ranks clean blows first.
+KNOWN_FAILURES: dict[str, str] = {}
 
 
 @pytest.fixture(scope="module")
