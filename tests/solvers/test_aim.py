@@ -400,3 +400,17 @@ def test_the_search_ranks_a_clean_hit_above_a_closer_flawed_one_and_any_hit_abov
     assert score(clean) < score(early) and score(clean) < score(jerky)
     assert max(score(early), score(jerky)) < score(miss)
     assert min(score(early), score(jerky)) > TOLERANCE  # never "good enough" to stop the search
+
+
+def test_a_head_that_met_the_target_on_the_way_to_the_frame_is_measured_where_it_met_it() -> None:
+    """Past its first touch the head rests against the target, so the frame's position says little about
+    where the blow landed: the crossing residual is then the touch point's offset from E."""
+    frames, landing = 30, 20
+    e = np.array([0.1, -1.2, 1.3])
+    geo = SimpleNamespace(e=e, window=(18, 22), head_radius=WEAPON.head_radius, fps=30.0)
+    zero = np.zeros((frames, 3))
+    touch = e + np.array([0.0, 0.03, 0.04])
+    cand = aim._Candidate(np.zeros(5), None, zero, zero, np.ones(frames), landing, landing, touch, landing, False)
+    offset, when, distance = aim._crossing(cand, geo, landing)
+    np.testing.assert_allclose(offset, [0.0, 0.03, 0.04])
+    assert (when, distance) == (landing, pytest.approx(0.05))
