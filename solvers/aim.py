@@ -54,10 +54,10 @@ the hand by the seed head's own lag behind E (seen from the shoulder); then ``sc
 from the candidates whose heads pass closest to E, on the *crossing residual* (:func:`_crossing`): the
 closest approach of the head's continuous path to E plus its timing error at the chosen frame, so the
 lead steers the timing and the rest the path. Jacobians: one finite-difference batch per valley, then
-Broyden's update (no evaluations). Where the closest valleys still miss, the search starts again at other
-wind-ups (RESTART_WINDUPS; the wind-up sets the chain's phase at the blow, so each has its own valleys),
-then polishes the best candidate for a few rounds while that gains, then tries the first batch's further
-valleys. A start once refined is not refined again. Every candidate strike is one evaluation; the footwork
+Broyden's update (no evaluations). Until a clean hit is found (_Search.score), the search starts again
+at other wind-ups (RESTART_WINDUPS; the wind-up sets the chain's phase at the blow, so each has its own
+valleys), then polishes the best candidate for a few rounds while that gains, then tries the first batch's
+further valleys. A start once refined is not refined again. Every candidate strike is one evaluation; the footwork
 is solved once (the hand's path does not change it) and the chain only runs to the last frame that can be
 the impact.
 Everything is deterministic.
@@ -113,7 +113,7 @@ SETTLE_FRAMES = 2  # frames the chain hangs still before the clip (it starts at 
 IMPACT_WINDOW = 0.07  # s either side of the hand's impact in which the head may land (2 frames at 24-30 fps)
 AIM_EVALUATIONS = 40  # default bound on the candidate strikes simulated per aimed strike
 AIM_RETRY_EVALUATIONS = 320  # best_aimed_strike's bound: it searches on past AIM_EVALUATIONS until a clean hit
-GOOD_SHARE = 0.5  # the search stops once the miss is below this share of the tolerance
+GOOD_SHARE = 0.5  # the search stops at a clean hit (_Search.score) whose miss is below this share of the tolerance
 FIRST_LEAD = 30.0  # deg: the first batch's lead (the refinement moves it: it sets the timing) ...
 FIRST_TILTS = (-30.0, 0.0, 30.0)  # deg: ... its tilts ...
 WINDUP_SHARES = (0.7, 1.0, 1.4)  # ... and its wind-up deviations, as shares of the params' i (formula 3.1)
@@ -129,7 +129,7 @@ REFINED = np.array([0, 1, 2, 3])  # the parameters least_squares moves (not the 
 LS_EVALUATIONS = 10  # least_squares residual evaluations per valley before the next one is tried
 MAX_VALLEYS = 5  # valleys refined at most
 POLISH_WINDUPS = (0.9, 1.1)  # shares of the best candidate's wind-up tried when polishing stalls
-EARLY_PEAK_PENALTY = 0.5  # share of the tolerance added to the miss of a head that peaks early (_Search.score)
+EARLY_PEAK_PENALTY = 0.5  # tolerance share added for a head peaking early, and for a flawed wrist (_Search.score)
 HIT_TIER, MISS_TIER = 10.0, 20.0  # tolerances a hit the report fails, and a miss, are ranked above a clean hit
 MIN_VALLEY_BUDGET = 8  # evaluations a valley needs to be worth starting (a Jacobian batch, then steps)
 POLISH_GAIN = 0.002  # m: polishing goes on only while a refinement brings the best this much closer ...
@@ -421,7 +421,7 @@ class _BudgetSpentError(Exception):
 
 
 class _GoodEnoughError(Exception):
-    """A candidate is within GOOD_SHARE of the tolerance (ends the search)."""
+    """A clean hit within GOOD_SHARE of the tolerance, or within it past the soft budget (ends the search)."""
 
 
 @dataclass
@@ -447,7 +447,7 @@ class _Search:
     refined: set = field(default_factory=set)  # (x, frame) starts already refined (deterministic: no repeats)
     best: _Candidate | None = None
     best_frame: int = -1
-    best_score: float = math.inf  # the best's miss, plus a penalty if its head peaked too early (score)
+    best_score: float = math.inf  # the best's score (tiered: see score)
 
     @property
     def best_miss(self) -> float:
@@ -466,21 +466,22 @@ class _Search:
         jerky or mistimed wrist, and the whole tolerance after the first touch (the blow is where the
         head meets the target, not where it rests against it after a glance). Why tiers: a close blow
         the report fails is no better than a slightly farther one it passes, and the search only
-        stops early on the first tier."""
+        stops early on the first tier. The first tier approximates the report: the head's peak is
+        looked for only over the simulated frames, and only an early one counts."""
         fps = self.geo.fps
         early = frame - cand.peak >= math.floor(HEAD_PEAK_WINDOW * fps + 1e-9)
-        mistimed = cand.jerky or abs(cand.hand_peak - frame) > HAND_PEAK_WINDOW * fps + 1e-9
+        wrist_flawed = cand.jerky or abs(cand.hand_peak - frame) > HAND_PEAK_WINDOW * fps + 1e-9
         after_touch = frame > cand.first_touch  # the blow landed where the head first met the target
         miss = float(cand.miss[frame])
         within = (
             miss
             + (EARLY_PEAK_PENALTY * self.tolerance if early else 0.0)
-            + (EARLY_PEAK_PENALTY * self.tolerance if mistimed else 0.0)
+            + (EARLY_PEAK_PENALTY * self.tolerance if wrist_flawed else 0.0)
             + (self.tolerance if after_touch else 0.0)
         )
         if miss > self.tolerance:
             return MISS_TIER * self.tolerance + within
-        if early or mistimed or after_touch:
+        if early or wrist_flawed or after_touch:
             return HIT_TIER * self.tolerance + within
         return within
 
@@ -656,9 +657,10 @@ def _correction(cand: _Candidate, geo: _Geometry) -> tuple[float, float]:
 
 def _search(search: _Search) -> None:
     """The first batch (the seed and a design), a warm start from the seed's lag, then least_squares in
-    the valleys of the candidates passing closest to E, then again from the best candidate (a fresh
-    Jacobian there) while that brings it closer; then the further valleys, each polished the same way,
-    while the budget lasts."""
+    the MAX_VALLEYS valleys of the candidates passing closest to E; then fresh starts at the other
+    wind-ups (_restart); then a polish from the best candidate (_polish); then the first batch's further
+    valleys, each followed by a polish, while the budget lasts. Any step may end the search: a clean hit
+    (_GoodEnoughError) or a spent budget (_BudgetSpentError)."""
     geo, params = search.geo, search.params
     designs = [geo.seed_x(params)] + [
         np.array([FIRST_LEAD, tilt, FIRST_REACH, 0.0, params.windup_deviation * share])
@@ -682,8 +684,11 @@ def _search(search: _Search) -> None:
     for _, k, j in ranked[:MAX_VALLEYS]:  # the closest MAX_VALLEYS
         if search.budget - search.evaluations >= MIN_VALLEY_BUDGET:
             _refine(search, first[k], j)
-    for share in RESTART_WINDUPS:  # still missing: other wind-ups, each with its own valleys
-        _restart(search, share)
+    tried = {_windup(params, share) for share in WINDUP_SHARES}
+    for windup in dict.fromkeys(_windup(params, share) for share in RESTART_WINDUPS):  # no clean hit yet
+        if windup not in tried:  # (a wind-up clipped to its bound would repeat another's batch)
+            tried.add(windup)
+            _restart(search, windup)
     _polish(search)
     for _, k, j in ranked[MAX_VALLEYS:]:  # what budget is left: the first batch's further valleys
         if search.budget - search.evaluations < MIN_VALLEY_BUDGET:
@@ -692,15 +697,19 @@ def _search(search: _Search) -> None:
         _polish(search)
 
 
-def _restart(search: _Search, share: float) -> None:
-    """Start again with the wind-up at ``share`` of the params': the design's tilts and reaches, the
-    warm start from the closest of them, the RESTART_VALLEYS closest valleys, then a polish.
+def _windup(params: StrikeParams, share: float) -> float:
+    """``share`` of the params' wind-up deviation i (formula 3.1), within the search's bounds."""
+    return float(np.clip(params.windup_deviation * share, LOWER[4], UPPER[4]))
+
+
+def _restart(search: _Search, windup: float) -> None:
+    """Start again at wind-up deviation ``windup`` (m): the design's tilts and reaches, the warm start
+    from the closest of them, then least_squares in the RESTART_VALLEYS closest valleys.
 
     Why: the wind-up sets the chain's phase at the blow, so each wind-up has its own valleys; one
     that never lands within the tolerance is not improved by refining it longer.
     """
-    geo, params = search.geo, search.params
-    windup = params.windup_deviation * share
+    geo = search.geo
     designs = [
         np.array([FIRST_LEAD, tilt, reach, 0.0, windup]) for reach in (FIRST_REACH, FAR_REACH) for tilt in FIRST_TILTS
     ]
@@ -723,8 +732,9 @@ def _restart(search: _Search, share: float) -> None:
 
 
 def _polish(search: _Search) -> None:
-    """Refine from the best candidate while that brings it closer: at its frame, then landing a frame
-    earlier or later, then with the wind-up (never refined) a little shorter or longer."""
+    """Refine from the best candidate: at its frame, then landing a frame earlier or later, then with the
+    wind-up (never refined) a little shorter or longer; a round ends at the first start that brings the
+    best POLISH_GAIN closer, and another round follows (at most POLISH_ROUNDS), or at none (the end)."""
     lo, hi = search.geo.window
     for _ in range(POLISH_ROUNDS):
         if search.budget - search.evaluations < MIN_VALLEY_BUDGET:
@@ -736,7 +746,9 @@ def _polish(search: _Search) -> None:
                 break
             x = best.x.copy()
             x[4] *= share
-            starts.append((search.evaluate([x])[0], frame))
+            x = np.clip(x, LOWER, UPPER)
+            if (x.tobytes(), frame) not in search.refined:  # an earlier round refined it already
+                starts.append((search.evaluate([x])[0], frame))
         for cand, j in starts:
             if search.budget - search.evaluations < MIN_VALLEY_BUDGET:
                 return
@@ -815,6 +827,11 @@ def plan_aimed_strike(
         warnings.append(
             f"the aimed head misses the target point by {aimed.miss_m * 100:.1f} cm at frame {frame} "
             f"(tolerance {tolerance * 100:.1f} cm) after {search.evaluations} evaluations: the closest found"
+        )
+    elif search.best_score > tolerance:  # within the tolerance, but not a clean hit (_Search.score)
+        warnings.append(
+            f"the aimed head lands within {tolerance * 100:.1f} cm, but none of the {search.evaluations} "
+            "candidates tried is also fastest at the blow with a smooth, well-timed wrist: see the quality report"
         )
     return replace(
         aimed, phases=dict(aimed.phases, impact=frame), warnings=warnings, aim_evaluations=search.evaluations

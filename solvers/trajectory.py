@@ -650,7 +650,7 @@ def hand_trajectory(
     ``shoulder_path`` (F, 3) is the striking shoulder after the torso turn and ``chest_yaw`` (F,) that
     turn (radians, left positive): the wind-up, the stance handle and the elbow poles are set relative
     to the turned chest, and the follow-through ends in front of it. ``stepping``: the feet step before
-    the blow (a lunge or step back), so the wind-up follows the shoulder the step has moved.
+    the blow (a lunge or step back), so the wind-up is measured from the shoulder at the strike's start.
     """
     side = params.strike_side
     shape = SHAPES[params.strike_type]
@@ -673,9 +673,11 @@ def hand_trajectory(
     windup_dir = yaw_vectors(body_vector(shape.windup, side), yaw[phases.strike_start])
     centre = np.asarray(body.centre, float)
     axis_point = np.array([centre[0], centre[1], 0.0])
-    # a step (lunge, step back) carries the shoulder during the wind-up: the wind-up is then the stance
-    # hand drawn back from where the shoulder is when the blow starts. In place the shoulder's own move
-    # is the torso's wind-up twist, which formula 3.1's deviation already sizes: not counted twice
+    # a stepping blow (lunge, step back): the wind-up is the stance hand drawn back from where the shoulder
+    # is when the blow starts, carried there by the step, the crouch and the torso's twist (in a lunge, a
+    # wind-up point set from the frame-0 shoulder brought the hand within 8 cm of it and spun the forearm).
+    # Only then: in place the shoulder moves by the twist alone, and measuring from it made in-place blows
+    # land worse (bench_aim 66/72 against 71/72)
     carried = shoulder_path[phases.strike_start] - shoulder_path[0] if stepping else np.zeros(3)
     a_strike = a + carried
     curve = build_strike_curve(

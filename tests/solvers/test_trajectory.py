@@ -245,12 +245,11 @@ def test_around_body_never_goes_behind() -> None:
     np.testing.assert_allclose(path[[0, -1]], [[0.3, 0.1, 1.2], [-0.3, -0.2, 1.3]], atol=1e-12)
 
 
-@pytest.mark.parametrize("kind", ["side_swing", "overhead"])
-def test_the_wind_up_is_drawn_back_from_where_the_shoulder_has_moved(kind: str) -> None:
+def test_the_wind_up_is_drawn_back_from_where_the_shoulder_has_moved() -> None:
     """A lunge carries the shoulder forward, outward and down during the wind-up: the wind-up is
     measured from the shoulder there, so the hand keeps its distance from it (measured on a lunge, a
     wind-up measured from the frame-0 shoulder brought the hand within 8 cm of it and spun the forearm)."""
-    params = StrikeParams(strike_type=kind)
+    params = StrikeParams(strike_type="side_swing")  # (an overhead's wind-up stays clear of it either way)
     phases = phase_frames(params)
     frames = phases.frame_count
     arm = ArmSetup(0.55, 0.36, 0.5, 0.146, 0.55, 1.0, np.array([0.0, 1.0, 0.0]))
