@@ -57,19 +57,18 @@ lead steers the timing and the rest the path. Jacobians: one finite-difference b
 Broyden's update (no evaluations). Until a clean hit is found (_Search.score), the search starts again
 at other wind-ups (RESTART_WINDUPS; the wind-up sets the chain's phase at the blow, so each has its own
 valleys), then polishes the best candidate for a few rounds while that gains, then tries the first batch's
-further valleys. A start once refined is not refined again. Every candidate strike is one evaluation; the footwork
-is solved once (the hand's path does not change it) and the chain only runs to the last frame that can be
-the impact.
-Everything is deterministic.
+further valleys. A start once refined is not refined again. Every candidate strike is one evaluation;
+the footwork is solved once (the hand's path does not change it) and the chain only runs to the last
+frame that can be the impact. Everything is deterministic.
 
 What it reaches (tests/solvers/test_aim.py's grid of 28 blows, built-in fighter, 30 fps: both blow
 types, 10/50/90 % of the striking zone, front/left/right, knee to head, a left hand, a centimetre
 armature, a lunge and a step back; best_aimed_strike's budget of 320 candidates): all within 5 cm, with
 numpy 1.26 and 1.24 alike (the chain is chaotic, so the last centimetres differ between them). The striking
 distance is what the head reaches (decision.head_reach: the handle held off the forearm, the chain
-trailing it), not arm and weapon in one line, so the zone's far end is within reach. The search prefers
-blows whose head is fastest at the landing (_Search.score). Where it cannot land within the tolerance
-the planner returns its closest strike with a warning.
+trailing it), not arm and weapon in one line, so the zone's far end is within reach. The search ranks
+first the blows the quality report would pass on their timing and wrist (_Search.score). Where it finds
+no hit within the tolerance the planner returns its best-ranked strike with a warning.
 """
 
 from __future__ import annotations
@@ -674,13 +673,7 @@ def _search(search: _Search) -> None:
         first += search.evaluate(
             [np.array([lead, tilt + dt, FIRST_REACH, 0.0, params.windup_deviation]) for dt in WARM_TILTS]
         )
-    lo, hi = geo.window
-    valleys = []
-    for k, cand in enumerate(first):  # each at the frame nearest its pass, ranked by how close it passes
-        _, when, _ = _crossing(cand, geo, (lo + hi) // 2)
-        j = int(np.clip(round(when), lo, hi))
-        valleys.append((_crossing(cand, geo, j)[2], k, j))
-    ranked = sorted(valleys)
+    ranked = _valleys(first, geo)
     for _, k, j in ranked[:MAX_VALLEYS]:  # the closest MAX_VALLEYS
         if search.budget - search.evaluations >= MIN_VALLEY_BUDGET:
             _refine(search, first[k], j)
@@ -695,6 +688,17 @@ def _search(search: _Search) -> None:
             break
         _refine(search, first[k], j)
         _polish(search)
+
+
+def _valleys(cands: list[_Candidate], geo: _Geometry) -> list[tuple[float, int, int]]:
+    """(how close the head passes E, index, frame nearest that pass) per candidate, closest first."""
+    lo, hi = geo.window
+    valleys = []
+    for k, cand in enumerate(cands):
+        _, when, _ = _crossing(cand, geo, (lo + hi) // 2)
+        j = int(np.clip(round(when), lo, hi))
+        valleys.append((_crossing(cand, geo, j)[2], k, j))
+    return sorted(valleys)
 
 
 def _windup(params: StrikeParams, share: float) -> float:
@@ -720,12 +724,7 @@ def _restart(search: _Search, windup: float) -> None:
     closest = min(batch, key=lambda c: _crossing(c, geo, (lo + hi) // 2)[2])
     lead, tilt = _correction(closest, geo)
     batch += search.evaluate([np.array([lead, tilt + dt, FIRST_REACH, 0.0, windup]) for dt in WARM_TILTS])
-    valleys = []
-    for k, cand in enumerate(batch):
-        _, when, _ = _crossing(cand, geo, (lo + hi) // 2)
-        j = int(np.clip(round(when), lo, hi))
-        valleys.append((_crossing(cand, geo, j)[2], k, j))
-    for _, k, j in sorted(valleys)[:RESTART_VALLEYS]:
+    for _, k, j in _valleys(batch, geo)[:RESTART_VALLEYS]:
         if search.budget - search.evaluations < MIN_VALLEY_BUDGET:
             return
         _refine(search, batch[k], j)
