@@ -11,8 +11,11 @@ hanging at rest from the stance's handle tip and settles ``SETTLE_FRAMES`` frame
 Time step: ``substeps = ceil(CHAIN_RATE / fps)``, about 1 ms. Why: a strike whips the chain, and at the
 chain's default 8 substeps (4 ms at 30 fps) the head's path is numerically chaotic — moving the hand's
 aim by 1 mm moved the head by up to 34 cm at the impact (the built-in fighter's side swing); at 1 ms the
-same change moves it by at most 5 mm, so where the head lands is a smooth function of the hand's plan
-and can be aimed.
+same change moves it by at most 5 mm. The weapon's chain also has friction in its joints
+(``JOINT_DAMPING``, ``solvers.chain``): without it the light links whip and 1 cm of the hand's aim moved
+the head by up to 4.8 cm on some blows; with it by at most 1.3 cm, so where the head lands is a smooth
+function of the hand's plan (and the same on every CPU: the rounding of other floating-point kernels no
+longer tips the search into another valley).
 
 Definitions
 -----------
@@ -95,6 +98,7 @@ __all__ = [
     "AIM_EVALUATIONS",
     "AIM_RETRY_EVALUATIONS",
     "CHAIN_RATE",
+    "JOINT_DAMPING",
     "IMPACT_WINDOW",
     "SETTLE_FRAMES",
     "attach_chain",
@@ -108,6 +112,7 @@ __all__ = [
 ]
 
 CHAIN_RATE = 960.0  # Hz: chain substeps per second (see the module docstring)
+JOINT_DAMPING = 200.0  # 1/s: friction in the weapon's chain joints damps its bending (module docstring)
 SETTLE_FRAMES = 2  # frames the chain hangs still before the clip (it starts at rest; contacts settle)
 IMPACT_WINDOW = 0.07  # s either side of the hand's impact in which the head may land (2 frames at 24-30 fps)
 AIM_EVALUATIONS = 40  # default bound on the candidate strikes simulated per aimed strike
@@ -151,6 +156,7 @@ def chain_spec(weapon: Weapon, **overrides: object) -> ChainSpec:
         link_mass=float(weapon.link_mass),
         head_mass=float(weapon.head_mass),
         head_radius=float(weapon.head_radius),
+        joint_damping=JOINT_DAMPING,
     )
     values.update(overrides)
     return ChainSpec(**values)  # type: ignore[arg-type]

@@ -10,7 +10,12 @@ onto each of its two end particles; the head particle also carries ``head_mass``
 
 Method, per substep ("small steps": many substeps, one constraint iteration each)
 -----------------------------------------------------------------------------
-1. Predict ``x += h v`` after exact exponential damping and gravity.
+1. Predict ``x += h v`` after exact exponential damping and gravity. With ``joint_damping`` the joints'
+   friction first pulls each inner particle's velocity toward its two neighbours' mean (a discrete
+   Laplacian of the velocities, explicit, so its gain ``joint_damping · h`` is capped at 1/4 to stay
+   stable): it damps bending and leaves a straight chain turning as one untouched. Why: without it the
+   light links whip, and where the head lands becomes a chaotic function of the hand's path (moving the
+   hand's aim 1 cm moved the head up to 4.8 cm on a blow of the built-in fighter; with 200/s, 1.3 cm).
 2. One zero-compliance XPBD iteration of the distance constraints (Macklin, Storey, Lu, Terdiman,
    Chentanez, Jeschke & Müller, "Small Steps in Physics Simulation", SCA 2019). Deviation: the
    iteration is solved *directly* rather than by Gauss-Seidel: for a chain ``J W J^T`` is tridiagonal,
@@ -127,7 +132,8 @@ class ChainSpec:
     link_mass 1e-4-1 kg (per link), head_mass 0.1-10 kg, head_radius 0.01-0.3 m, damping 0-50 1/s
     (dv/dt = -damping v, a stand-in for air drag and joint friction), gravity 3 components within
     +-100 m/s^2, link_radius 0-0.05 m (collision radius of the link joints), friction 0-2 (Coulomb
-    coefficient against the ground).
+    coefficient against the ground), joint_damping 0-400 1/s (friction in the links' joints: the rate at
+    which relative motion of neighbouring links dies out; the flail's chain uses 200, ``solvers.aim``).
     """
 
     link_count: int = 10
@@ -139,6 +145,7 @@ class ChainSpec:
     gravity: tuple[float, float, float] = (0.0, 0.0, -9.81)
     link_radius: float = 0.008
     friction: float = 0.5
+    joint_damping: float = 0.0
 
     def __post_init__(self) -> None:
         _check_int("link_count", self.link_count, 2, 64)
@@ -150,6 +157,7 @@ class ChainSpec:
             ("damping", 0.0, 50.0),
             ("link_radius", 0.0, 0.05),
             ("friction", 0.0, 2.0),
+            ("joint_damping", 0.0, 400.0),
         ):
             object.__setattr__(self, name, _check_range(name, getattr(self, name), lo, hi))
         msg = f"gravity must be 3 finite numbers each in [-100, 100] m/s^2, got {self.gravity!r}"
@@ -771,6 +779,9 @@ def simulate_chain(
     mu = spec.friction
     damp = math.exp(-spec.damping * h)
     sub = _hermite_substeps(anc, substeps)
+    # friction in the links' joints damps bending (a straight chain turning as one is not slowed); the
+    # explicit Laplacian is stable up to a gain of 1/4 (at the aim's ~1 ms step, 200/s gives 0.21)
+    joint_k = min(spec.joint_damping * h, 0.25)
 
     # initial state, made exact
     if initial is None:
@@ -798,6 +809,7 @@ def simulate_chain(
 
     # buffers and views, made once: x is only ever updated in place
     dx = np.zeros_like(x)  # displacement over the last substep = h * velocity
+    bend = np.empty((n - 1, c, 3))
     xp = np.empty_like(x)
     gh2 = np.zeros_like(x)
     gh2[1:] = np.asarray(spec.gravity) * (h * h)
@@ -846,6 +858,12 @@ def simulate_chain(
             copyto(xp, x)
             if damp != 1.0:
                 dx *= damp  # exact exponential damping of h v
+            if joint_k:  # bending damper: each joint's velocity pulled toward its neighbours' mean
+                subtract(dx[:-2], dx[1:-1], out=bend)
+                bend += dx[2:]
+                bend -= dx[1:-1]
+                bend *= joint_k
+                dx[1:-1] += bend
             dx += gh2
             x += dx  # predict
             x_anchor[...] = sub[f * substeps + s]

@@ -414,3 +414,25 @@ def test_a_head_that_met_the_target_on_the_way_to_the_frame_is_measured_where_it
     offset, when, distance = aim._crossing(cand, geo, landing)
     np.testing.assert_allclose(offset, [0.0, 0.03, 0.04])
     assert (when, distance) == (landing, pytest.approx(0.05))
+
+
+def test_the_head_lands_as_a_smooth_function_of_the_hand_plan():
+    """Friction in the chain's joints makes where the head is at the impact a smooth function of the hand's
+    plan, so the aim is a well-posed problem whose answer does not hang on a rounding bit: moving the point
+    the hand aims at in 1 cm steps moves the head by at most 2 cm per step (measured 0.1-1.3). Without it
+    (the chain before joint friction) the same steps moved the head by up to 4.8 cm each."""
+    target = Target(position=(-0.8, -1.0, 0.0))
+    seed = plan_strike(FIGHTER, WEAPON, target, np.eye(4))
+    impact = seed.phases["impact"]
+    offsets = np.linspace(-0.04, 0.04, 9)
+    strikes = [
+        plan_strike(FIGHTER, WEAPON, target, np.eye(4), hand_aim=seed.aim_point + [o, 0.0, 0.0]) for o in offsets
+    ]
+
+    def gains(spec) -> np.ndarray:
+        motion = _simulate(strikes, target, spec, impact + 2, 0.0, None)
+        heads = motion.positions[:, impact, -1]
+        return np.linalg.norm(np.diff(heads, axis=0), axis=1) / np.diff(offsets)
+
+    assert gains(SPEC).max() <= 2.0
+    assert gains(chain_spec(WEAPON, joint_damping=0.0)).max() > 2.0

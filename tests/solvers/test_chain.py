@@ -294,6 +294,52 @@ def test_energy_does_not_grow_and_damping_removes_it():
     assert damped[-1] < free[-1] - 1.0
 
 
+def _pendulum_swing(spec: ChainSpec, frames: int = 120) -> np.ndarray:
+    """The head's x over time, a straight chain released at 0.3 rad from a fixed anchor."""
+    n = spec.link_count
+    init = np.zeros((n + 1, 3))
+    s = np.linspace(0.0, spec.chain_length, n + 1)
+    init[:, 0], init[:, 2] = s * math.sin(0.3), 2.0 - s * math.cos(0.3)
+    anchor = np.tile([0.0, 0.0, 2.0], (frames, 1))
+    return simulate_chain(anchor, spec, FPS, substeps=32, initial=init).positions[:, -1, 0]
+
+
+def test_joint_friction_damps_bending_but_not_a_chain_swinging_as_one():
+    loose = ChainSpec(link_count=12, damping=0.0)
+    stiff = ChainSpec(link_count=12, damping=0.0, joint_damping=200.0)
+    free, damped = _pendulum_swing(loose), _pendulum_swing(stiff)
+    # swinging straight, as one, the chain keeps its swing: friction acts only where neighbours bend
+    assert np.abs(damped[-30:]).max() > 0.9 * np.abs(free[-30:]).max()
+
+    # a flick of the handle sends a bend down a weightless chain: joint friction stills it
+    n = loose.link_count
+    loose = ChainSpec(link_count=12, damping=0.0, gravity=(0.0, 0.0, 0.0))
+    stiff = ChainSpec(link_count=12, damping=0.0, gravity=(0.0, 0.0, 0.0), joint_damping=200.0)
+    straight = np.zeros((n + 1, 3))
+    straight[:, 0] = np.linspace(0.0, loose.chain_length, n + 1)
+    straight[:, 2] = 2.0
+    t = np.arange(15) / FPS
+    anchor = np.tile([0.0, 0.0, 2.0], (15, 1))
+    anchor[:, 1] = np.where(t < 0.125, 0.05 * np.sin(2 * np.pi * 8 * t), 0.0)
+
+    def bending(spec: ChainSpec) -> float:  # how fast the inner joints move off their neighbours' mean, late on
+        vel = simulate_chain(anchor, spec, FPS, substeps=32, initial=straight).velocities[-5:]
+        return float(np.linalg.norm(vel[:, :-2] - 2 * vel[:, 1:-1] + vel[:, 2:], axis=-1).max())
+
+    assert bending(loose) > 0.05  # the flick leaves the chain rattling, m/s
+    assert bending(stiff) < 0.2 * bending(loose)
+
+
+def test_joint_friction_keeps_lengths_exact_and_batches_bit_identical():
+    spec = ChainSpec(link_count=12, joint_damping=200.0)
+    anchors = np.stack([circle(3.0 + k, 40) for k in range(3)])
+    batch = simulate_chain(anchors, spec, FPS)
+    assert_lengths_ok(batch.positions[1], spec)
+    for k in range(3):
+        alone = simulate_chain(anchors[k], spec, FPS)
+        np.testing.assert_array_equal(batch.positions[k], alone.positions)
+
+
 # ----------------------------------------------------------------------------------------------------
 # initial state and settling
 
@@ -423,6 +469,8 @@ def test_speed_profile_of_a_head_moving_at_constant_speed():
         ("head_radius", 0.31),
         ("damping", -0.1),
         ("damping", 51.0),
+        ("joint_damping", -1.0),
+        ("joint_damping", 401.0),
         ("link_radius", 0.06),
         ("friction", -1.0),
         ("gravity", (0.0, 0.0)),
