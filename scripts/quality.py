@@ -283,7 +283,8 @@ def as_markdown(results: list[CaseResult]) -> str:
     for m in report_mod.METRICS:
         w = s["worst_per_metric"].get(m.name)
         tail = f"{w['value']:.4g} | {w['ratio']:.2f} | {w['case']}" if w else "- | - | -"
-        lines.append(f"| {m.name} | {m.threshold:g} | {m.unit} | {m.description} | {tail} |")
+        limit = f"≥ {m.threshold:g}" if m.at_least else f"{m.threshold:g}"
+        lines.append(f"| {m.name} | {limit} | {m.unit} | {m.description} | {tail} |")
     lines += ["", "## Cases", "", "| case | decision | result | worst | " + " | ".join(names) + " |"]
     lines.append("|---|---|---|---|" + "---:|" * len(names))
     for r in results:

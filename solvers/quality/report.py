@@ -65,6 +65,7 @@ __all__ = [
     "HEAD_JERK_LIMIT",
     "HEAD_PEAK_WINDOW",
     "HYPEREXTENSION_LIMIT",
+    "IMPACT_SPEED_MIN",
     "METRICS",
     "MIN_BLOW_SPEED",
     "MISS_LIMIT",
@@ -110,17 +111,21 @@ BODY_PENETRATION_LIMIT = 0.01  # m the flail may sink into its wielder's body ca
 #   the chain collides with): 1 cm is the capsules' own fit to the body mesh, so deeper shows through it
 MISS_LIMIT = 0.05  # m from the head's surface to the aimed point E at the impact (solvers.aim's definition and
 #   its default tolerance): the head's own radius again, closer reads as the blow landing where it was aimed
+IMPACT_SPEED_MIN = 8.0  # m/s the flail head must at least be moving at the impact: a boxer's straight lands at
+#   about 8-10 m/s with a glove's mass behind it; a 1.5 kg head slower than a punch is a touch, not a blow
 MIN_BLOW_SPEED = 0.5  # m/s: a hand or head never faster than a slow walk strikes no blow whose peak could be timed
 
 
 @dataclass(frozen=True)
 class MetricSpec:
-    """One row of the table: what is measured, in which unit, and the limit it must not exceed."""
+    """One row of the table: what is measured, in which unit, and the limit it must not exceed (or, with
+    ``at_least``, must reach)."""
 
     name: str
     unit: str
     threshold: float
     description: str
+    at_least: bool = False
 
 
 METRICS: tuple[MetricSpec, ...] = (
@@ -149,6 +154,7 @@ METRICS: tuple[MetricSpec, ...] = (
     MetricSpec("hand_peak_timing", "s", HAND_PEAK_WINDOW, "|time of the hand's peak speed − impact|"),
     MetricSpec("head_speed", "m/s", SUSPICIOUS_HEAD_SPEED, "peak speed of the flail head"),
     MetricSpec("head_peak_timing", "s", HEAD_PEAK_WINDOW, "|time of the head's peak speed − impact|"),
+    MetricSpec("impact_speed", "m/s", IMPACT_SPEED_MIN, "the flail head's speed at the impact", at_least=True),
     MetricSpec("chain_length_error", "-", LENGTH_ERROR_MAX, "a link or the chain stretched (relative)"),
     MetricSpec("miss_distance", "m", MISS_LIMIT, "head surface to the aimed point E at the impact"),
 )  # the table's rows, in order
@@ -164,15 +170,19 @@ class Metric:
     unit: str
     frame: int | None = None  # sample frame of the worst value (None: not tied to one frame)
     description: str = ""
+    at_least: bool = False  # the value must reach the threshold rather than stay under it
 
     @property
     def ratio(self) -> float:
-        """value / threshold: 1 is at the limit, above fails."""
+        """How close to failing: value / threshold (threshold / value for an ``at_least`` metric); 1 is at
+        the limit, above fails."""
+        if self.at_least:
+            return self.threshold / self.value if self.value > 0.0 else math.inf
         return self.value / self.threshold
 
     @property
     def passed(self) -> bool:
-        return bool(self.value <= self.threshold)
+        return bool(self.value >= self.threshold if self.at_least else self.value <= self.threshold)
 
     def as_dict(self) -> dict[str, object]:
         return {
@@ -242,7 +252,8 @@ class QualityReport:
         for m in self.metrics:
             frame = "" if m.frame is None else str(m.frame)
             verdict = "ok" if m.passed else "FAIL"
-            rows.append(f"| {m.name} | {m.value:.4g} | {m.threshold:.4g} | {m.unit} | {frame} | {verdict} |")
+            limit = f"≥ {m.threshold:.4g}" if m.at_least else f"{m.threshold:.4g}"
+            rows.append(f"| {m.name} | {m.value:.4g} | {limit} | {m.unit} | {frame} | {verdict} |")
         return "\n".join(rows)
 
 
@@ -530,7 +541,8 @@ def motion_series(sample: MotionSample) -> MotionSeries:
 
     # the flail
     if sample.chain is None:
-        for name in ("head_in_body", "chain_in_body", "head_speed", "head_peak_timing", "chain_length_error"):
+        chain_metrics = ("head_in_body", "chain_in_body", "head_speed", "head_peak_timing", "impact_speed")
+        for name in (*chain_metrics, "chain_length_error"):
             skipped[name] = "no chain in the sample"
     else:
         chain = frame.to_solve(sample.chain)
@@ -593,11 +605,16 @@ def report_from_series(ms: MotionSeries) -> QualityReport:
         details["hand_peak_before_head_s"] = details["head_peak_minus_impact_s"] - details["hand_peak_minus_impact_s"]
     if "miss" in s:
         found["miss_distance"] = (float(s["miss"][impact]), impact)
+    if "head_speed" in s:
+        found["impact_speed"] = (float(s["head_speed"][impact]), impact)
     metrics = tuple(
-        Metric(spec.name, float(found[spec.name][0]), spec.threshold, spec.unit, found[spec.name][1], spec.description)
+        Metric(
+            spec.name, float(found[spec.name][0]), spec.threshold, spec.unit, found[spec.name][1],
+            spec.description, spec.at_least,
+        )
         for spec in METRICS
         if spec.name in found
-    )
+    )  # fmt: skip
     return QualityReport(metrics=metrics, skipped=skipped, details=details)
 
 

@@ -98,7 +98,8 @@ def test_a_still_rest_pose_passes_every_metric_it_has() -> None:
     for name in ("elbow_hyperextension", "knee_hyperextension", "spine_twist", "foot_slide", "hand_speed"):
         assert report[name].value == pytest.approx(0.0, abs=1e-9)
     assert report["bone_stretch"].value < 1e-12
-    flail = {"head_in_body", "chain_in_body", "head_speed", "head_peak_timing", "chain_length_error", "miss_distance"}
+    flail = {"head_in_body", "chain_in_body", "head_speed", "head_peak_timing", "impact_speed", "chain_length_error"}
+    flail.add("miss_distance")
     assert set(report.skipped) == flail | {"hand_peak_timing"}  # a still hand has no blow to time
 
 
@@ -235,6 +236,19 @@ def test_peak_speeds_and_their_timing_against_the_impact() -> None:
     assert report["hand_peak_timing"].passed  # 0.2 s <= HAND_PEAK_WINDOW
     speed = np.gradient(x, 1.0 / FPS)
     assert report["head_speed"].value == pytest.approx(speed.max(), rel=1e-9)
+
+
+@pytest.mark.parametrize(("speed", "passes"), [(2.0, False), (9.0, True)])
+def test_the_head_must_strike_at_least_as_fast_as_a_punch(speed: float, passes: bool) -> None:
+    frames, impact = 12, 6
+    root = np.zeros((frames, 3))
+    root[:, 0] = speed * np.arange(frames) / FPS  # the whole fighter, flail and all, glides at ``speed``
+    report = qr.motion_report(sample(frames, root=root, chain=hanging_chain(frames) + root[:, None, :], impact=impact))
+    m = report["impact_speed"]
+    assert m.value == pytest.approx(speed, rel=1e-9) and m.frame == impact
+    assert m.passed is passes
+    assert m.ratio == pytest.approx(qr.IMPACT_SPEED_MIN / speed)  # above 1 fails, as for every metric
+    assert f"| impact_speed | {speed:.4g} | ≥ 8 | m/s |" in report.table()
 
 
 def test_the_head_inside_the_chest_reports_its_depth() -> None:
