@@ -102,7 +102,16 @@ def _range_text(m: dict, unit: str) -> str:
     return "any finite value"
 
 
+def _same_float32(a: float, b: float) -> bool:
+    """True when ``a`` and ``b`` round to the same float32: what a Blender property (float32) stores for a
+    bound is the bound to within that rounding, so it counts as the bound."""
+    with np.errstate(over="ignore"):
+        return bool(np.float32(a) == np.float32(b))
+
+
 def _check_number(owner: str, name: str, value: Any, m: dict) -> float:
+    """``value`` as a float, or ValueError naming the field and its range. A value beyond a bound by no
+    more than float32 rounding (a bound typed into, or dragged to in, the Blender panel) is the bound."""
     label = f"{owner}.{name}"
     allowed = _range_text(m, m.get("unit", ""))
     if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
@@ -113,13 +122,18 @@ def _check_number(owner: str, name: str, value: Any, m: dict) -> float:
     if m.get("integer") and v != round(v):
         raise ValueError(f"{label} must be a whole number; allowed range: {allowed}; got {value!r}")
     lo, hi = m.get("min"), m.get("max")
+    if lo is not None and v < lo and _same_float32(v, lo):
+        v = float(lo)
+    if hi is not None and v > hi and _same_float32(v, hi):
+        v = float(hi)
     if (lo is not None and v < lo) or (hi is not None and v > hi):
         raise ValueError(f"{label} = {value!r} is out of range; allowed range: {allowed}")
     return v
 
 
 def _validate_fields(obj: Any) -> None:
-    """Check every field against its metadata: type, finiteness, range, choices."""
+    """Check every field against its metadata: type, finiteness, range, choices. A number within float32
+    rounding beyond a bound is set to the bound (see :func:`_check_number`)."""
     owner = type(obj).__name__
     for f in fields(obj):
         m = f.metadata
@@ -139,10 +153,13 @@ def _validate_fields(obj: Any) -> None:
                 raise ValueError(f"{owner}.{f.name} must be True or False; got {value!r}")
             continue
         if isinstance(value, tuple):
-            for i, item in enumerate(value):
-                _check_number(owner, f"{f.name}[{i}]", item, m)
+            checked = tuple(_check_number(owner, f"{f.name}[{i}]", item, m) for i, item in enumerate(value))
+            if checked != value:
+                object.__setattr__(obj, f.name, checked)
             continue
-        _check_number(owner, f.name, value, m)
+        checked = _check_number(owner, f.name, value, m)
+        if checked != value:
+            object.__setattr__(obj, f.name, checked)
 
 
 @dataclass(frozen=True)
@@ -214,7 +231,8 @@ class StrikeParams:
         choices=STRIKE_TYPES,
     )
     strike_side: str = _spec("r", "choice", None, None, "hand that holds the flail (r or l)", choices=SIDES)
-    fps: float = _spec(30.0, "1/s", 24.0, 240.0, "frames per second of the baked keys")
+    # From 23.976, just under 24000/1001 (Blender's 23.98 preset: 24 / 1.001), so that the NTSC film rate is accepted.
+    fps: float = _spec(30.0, "1/s", 23.976, 240.0, "frames per second of the baked keys")
     windup_time: float = _spec(0.45, "s", 0.1, 3.0, "wind-up: the hand goes from the stance to A1")
     strike_time: float = _spec(0.3, "s", 0.08, 2.0, "strike: A1 through C to the impact at B")
     follow_time: float = _spec(0.25, "s", 0.05, 2.0, "follow-through: the arm keeps going past B")

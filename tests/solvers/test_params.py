@@ -22,7 +22,7 @@ def test_weapon_defaults_and_length() -> None:
 def test_describe_fields_lists_unit_default_range_description() -> None:
     specs = {s.name: s for s in describe_fields(StrikeParams)}
     fps = specs["fps"]
-    assert (fps.unit, fps.default, fps.min, fps.max) == ("1/s", 30.0, 24.0, 240.0)
+    assert (fps.unit, fps.default, fps.min, fps.max) == ("1/s", 30.0, 23.976, 240.0)
     assert specs["twist_shares"].default == (0.6, 0.4, 0.3, 0.2)
     assert specs["strike_type"].choices == STRIKE_TYPES
     assert specs["strike_radius"].optional and specs["strike_radius"].default is None
@@ -51,7 +51,8 @@ def test_every_numeric_default_lies_in_its_range() -> None:
 @pytest.mark.parametrize(
     ("field", "value", "fragment"),
     [
-        ("fps", 10.0, "24.0 to 240.0"),
+        ("fps", 10.0, "23.976 to 240.0"),
+        ("fps", 23.9, "23.976 to 240.0"),
         ("fps", math.nan, "finite"),
         ("fps", math.inf, "finite"),
         ("quality", 1.5, "0.0 to 1.0"),
@@ -135,7 +136,8 @@ def test_any_value_is_accepted_iff_in_range(spec, value: float) -> None:
     if spec.name in ("front_min_angle", "front_max_angle", "left_max_angle", "right_min_angle"):
         return  # cross-field ordering, covered above
     candidate = (value, *spec.default[1:]) if isinstance(spec.default, tuple) else value
-    ok = math.isfinite(value) and spec.min <= value <= spec.max
+    at_bound = value in (np.float32(spec.min), np.float32(spec.max))  # a bound as float32 stores it
+    ok = math.isfinite(value) and (spec.min <= value <= spec.max or at_bound)
     if spec.name == "twist_shares":
         ok = ok and value + sum(spec.default[1:]) > 0
     if ok:
@@ -143,3 +145,104 @@ def test_any_value_is_accepted_iff_in_range(spec, value: float) -> None:
     else:
         with pytest.raises(ValueError, match=spec.name):
             StrikeParams(**{spec.name: candidate})
+
+
+# --------------------------------------------------------------------------------------------------
+# the bounds as the Blender panel stores them: float32
+
+
+def _bounded_fields() -> list[tuple[type, str, str, float]]:
+    """(class, field, "min" or "max", bound) for every numeric field of Weapon, Target and StrikeParams."""
+    out = []
+    for cls in (Weapon, Target, StrikeParams):
+        for spec in describe_fields(cls):
+            if spec.unit in ("choice", "bool"):
+                continue
+            for side in ("min", "max"):
+                bound = getattr(spec, side)
+                if bound is not None:
+                    out.append((cls, spec.name, side, bound))
+    return out
+
+
+BOUNDED = _bounded_fields()
+# What the zone angles' ordering (right_min < front_min <= 0 <= front_max < left_max) needs next to a bound.
+ZONE_COMPANIONS = {
+    ("front_min_angle", "min"): {"right_min_angle": -180.0},
+    ("front_max_angle", "max"): {"left_max_angle": 180.0},
+}
+# Bounds the ordering itself excludes: left_max_angle > front_max_angle >= 0, right_min_angle < front_min_angle <= 0.
+ORDERING_EXCLUDES = {("left_max_angle", "min"), ("right_min_angle", "max")}
+
+
+def _make(cls: type, name: str, side: str, value: float):
+    default = next(s.default for s in describe_fields(cls) if s.name == name)
+    candidate = (value, *default[1:]) if isinstance(default, tuple) else value
+    return cls(**{name: candidate, **ZONE_COMPANIONS.get((name, side), {})})
+
+
+def _stored(obj, name: str) -> float:
+    value = getattr(obj, name)
+    return value[0] if isinstance(value, tuple) else value
+
+
+def test_every_numeric_field_is_covered() -> None:
+    names = {(cls.__name__, name) for cls, name, _, _ in BOUNDED}
+    assert {("Weapon", "head_radius"), ("StrikeParams", "crouch"), ("StrikeParams", "fps")} <= names
+    assert ("Target", "half_height") in names and ("StrikeParams", "twist_shares") in names
+    assert len(BOUNDED) == 2 * len(names)  # every bounded field has both bounds
+
+
+@pytest.mark.parametrize(
+    ("cls", "name", "side", "bound"), BOUNDED, ids=[f"{c.__name__}.{n}-{s}" for c, n, s, _ in BOUNDED]
+)
+@settings(max_examples=15, deadline=None)
+@given(offset=st.floats(-0.5, 0.5), excess=st.floats(1.0, 1000.0))
+def test_a_bound_rounded_to_float32_is_the_bound_and_beyond_it_is_refused(
+    cls: type, name: str, side: str, bound: float, offset: float, excess: float
+) -> None:
+    """A bound typed into (or dragged to in) the Blender panel is stored as float32: within that rounding
+    it is accepted and stored as the bound itself (or as the float32 value where that is inside the range);
+    a value clearly beyond is refused with a message naming the field and its range."""
+    spec = next(s for s in describe_fields(cls) if s.name == name)
+    inside = (spec.min, spec.max)
+    as_float32 = float(np.float32(bound))
+    # any float64 that float32 cannot tell from the bound, as a panel (or a script reading one) may pass
+    near = as_float32 + offset * float(np.spacing(np.float32(abs(bound))))
+    whole = isinstance(spec.default, int)  # link_count: a whole number (an IntProperty in the panel), exact
+    for value in (as_float32,) if whole else (as_float32, near):
+        if np.float32(value) != np.float32(bound):
+            continue
+        if (name, side) in ORDERING_EXCLUDES:
+            with pytest.raises(ValueError, match="must be ordered") as err:
+                _make(cls, name, side, value)
+            assert "out of range" not in str(err.value)
+            continue
+        obj = _make(cls, name, side, value)
+        expected = min(max(value, inside[0]), inside[1])  # the bound exactly when float32 put it outside
+        assert _stored(obj, name) == expected, (value, _stored(obj, name))
+        assert inside[0] <= _stored(obj, name) <= inside[1]
+    step = 1e-3 * max(1.0, abs(bound)) * excess
+    beyond = bound - step if side == "min" else bound + step
+    with pytest.raises(ValueError) as err:
+        _make(cls, name, side, beyond)
+    text = str(err.value)
+    assert f"{cls.__name__}.{name}" in text, text
+    assert f"allowed range: {spec.min} to {spec.max}" in text, text
+
+
+@pytest.mark.parametrize(
+    ("make", "field", "bound"),
+    [
+        (lambda v: StrikeParams(crouch=v), "crouch", 0.3),
+        (lambda v: StrikeParams(strike_time=v), "strike_time", 0.08),
+        (lambda v: Weapon(head_radius=v), "head_radius", 0.01),
+        (lambda v: Weapon(head_radius=v), "head_radius", 0.3),
+    ],
+)
+def test_the_panel_values_of_the_issue_are_the_bounds(make, field: str, bound: float) -> None:
+    stored = float(np.float32(bound))  # e.g. 0.30000001192092896 for 0.3
+    assert stored != bound
+    assert getattr(make(stored), field) == bound
+    with pytest.raises(ValueError, match=rf"{field} = .* is out of range; allowed range: "):
+        make(bound + 1e-6 if stored > bound else bound - 1e-6)  # beyond float32 rounding: still refused
