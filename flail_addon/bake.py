@@ -29,6 +29,7 @@ class BakeResult:
 
 
 def scene_fps(scene) -> float:
+    """The scene's frame rate as Blender plays it: fps / fps_base (the 23.98 preset: 24 / 1.001)."""
     return scene.render.fps / scene.render.fps_base
 
 

@@ -12,6 +12,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..solvers.quality.report import MotionSample, chain_spec_for, sample_from_armature
+from .bake import scene_fps
 from .properties import weapon_from
 from .scene_io import SceneError, flail_parts, read_rig, role_map, world_matrix
 
@@ -90,7 +91,7 @@ def read_motion(context, armature, action=None) -> MotionSample:
         world_matrix(armature),
         mats,
         tails,
-        scene.render.fps / scene.render.fps_base,
+        scene_fps(scene),
         {"impact": impact},
         strike_side=settings.strike_side.lower(),
         link_centres=centres if has_chain else None,

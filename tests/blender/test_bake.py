@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import importlib
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -220,3 +221,84 @@ def test_bake_on_rigify_metarig(empty_scene):
         assert {o["flail_role"] for o in parts} >= {"handle", "link", "head"}
     finally:
         addon_utils.disable("rigify", default_set=True)
+
+
+# Zone angles whose bounds the ordering right_min < front_min <= 0 <= front_max < left_max may refuse on its
+# own (with its own message), next to the other angles' defaults.
+ZONE_ANGLES = {"front_min_angle", "front_max_angle", "left_max_angle", "right_min_angle"}
+
+
+def test_every_bound_of_the_panel_is_accepted_as_blender_stores_it(fighter):
+    """Blender stores the panel's floats as float32 (0.3 reads back as 0.30000001192092896): each field's
+    documented min and max, set in the panel, is accepted (as the bound itself where float32 overshoots)."""
+    props = addon_module("flail_addon.properties")
+    settings = fighter.flail_strike
+    weapon_fields = {s.name for s in props.WEAPON_FIELDS}
+    checked = []
+    for spec in props.STRIKE_FIELDS + props.WEAPON_FIELDS:
+        if spec.unit in ("choice", "bool") or spec.min is None:
+            continue
+        build = props.weapon_from if spec.name in weapon_fields else lambda s: props.strike_params_from(s, 30.0)
+        before = getattr(settings, spec.name)
+        before = tuple(before) if isinstance(spec.default, tuple) else before
+        if spec.optional:
+            setattr(settings, f"use_{spec.name}", True)
+        for bound in (spec.min, spec.max):
+            value = (bound, *spec.default[1:]) if isinstance(spec.default, tuple) else bound
+            setattr(settings, spec.name, value)
+            try:
+                solved = build(settings)
+            except ValueError as error:
+                assert spec.name in ZONE_ANGLES and "must be ordered" in str(error), (spec.name, bound, error)
+                continue
+            stored = getattr(solved, spec.name)
+            stored = stored[0] if isinstance(stored, tuple) else stored
+            # the bound itself where float32 put it outside the range, else the float32 value (inside)
+            assert spec.min <= stored <= spec.max and np.float32(stored) == np.float32(bound), (spec.name, stored)
+            checked.append(spec.name)
+        setattr(settings, spec.name, before)
+        if spec.optional:
+            setattr(settings, f"use_{spec.name}", False)
+    assert {"crouch", "strike_time", "head_radius", "head_mass", "twist_shares", "total_time"} <= set(checked)
+    settings.crouch = 0.3
+    assert settings.crouch != 0.3 and props.strike_params_from(settings, 30.0).crouch == 0.3  # the issue's case
+    # the operator's own limits are the weapon's: the largest head builds a fighter
+    assert bpy.ops.flail.add_fighter(head_radius=0.3, head_mass=10.0) == {"FINISHED"}
+    added = bpy.context.view_layer.objects.active
+    assert added != fighter and added.flail_strike.head_radius == pytest.approx(0.3)
+    assert props.weapon_from(added.flail_strike).head_radius == 0.3
+
+
+def _framerate_presets() -> dict[str, str]:
+    """Blender's frame-rate presets (name → file) from 23.98 up: the ones near the solver's range."""
+    presets = {}
+    for folder in bpy.utils.preset_paths("framerate"):
+        for path in sorted(Path(folder).glob("*.py")):
+            try:
+                rate = float(path.stem)
+            except ValueError:
+                continue  # Custom
+            if rate >= 23.0:
+                presets[path.stem] = str(path)
+    return presets
+
+
+def test_blender_frame_rate_presets_are_accepted_and_a_23_98_bake_works(fighter):
+    bake = addon_module("flail_addon.bake")
+    props = addon_module("flail_addon.properties")
+    scene = bpy.context.scene
+    presets = _framerate_presets()
+    assert {"23.98", "24", "25", "29.97", "30", "50", "59.94", "60", "120", "240"} <= set(presets)
+    for name, path in presets.items():
+        exec(compile(Path(path).read_text(), path, "exec"), {})  # as the Frame Rate menu runs it
+        fps = bake.scene_fps(scene)
+        assert fps == pytest.approx(float(name), abs=0.01), name
+        assert props.strike_params_from(fighter.flail_strike, fps).fps == fps, name
+    exec(compile(Path(presets["23.98"]).read_text(), presets["23.98"], "exec"), {})
+    assert (scene.render.fps, scene.render.fps_base) == (24, pytest.approx(1.001))
+    assert bpy.ops.flail.bake_strike() == {"FINISHED"}
+    action = fighter.animation_data.action
+    fps = scene.render.fps / scene.render.fps_base
+    times = props.strike_params_from(fighter.flail_strike, fps).phase_times
+    assert action["flail_frame_count"] == round(sum(times) * fps) + 1
+    assert action["flail_decision"] == "in_place"

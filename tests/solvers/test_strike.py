@@ -492,6 +492,28 @@ def perturbed_fighter(height: float, seed: int, strength: float) -> Rig:
     return Rig(tuple(names), np.array(parents), heads, tails, rest, FIGHTER.roles)
 
 
+# Blender's NTSC presets: 23.98, 29.97, 59.94 (fps / 1.001), also as the scene computes them from its float32
+# fps_base (24 / 1.00100004673...).
+NTSC_RATES = [24000 / 1001, 24 / float(np.float32(1.001)), 30000 / 1001, 60000 / 1001]
+
+
+@pytest.mark.parametrize("fps", NTSC_RATES, ids=["23.976", "23.98-preset", "29.97", "59.94"])
+@pytest.mark.parametrize(("angle", "distance"), [(0.0, 1.5), (10.0, 2.0)], ids=["in-place", "lunge"])
+def test_a_strike_at_an_ntsc_frame_rate(fps: float, angle: float, distance: float) -> None:
+    from solvers.footwork import strike_footwork
+
+    params = StrikeParams(fps=fps)
+    assert params.fps == fps
+    s = plan_strike(FIGHTER, WEAPON, target_toward(angle, distance), np.eye(4), params, footwork=strike_footwork)
+    assert s.decision == ("in_place" if distance < 2.0 else "lunge") and s.fps == fps
+    assert s.frame_count == round(sum(params.phase_times) * fps) + 1
+    for arr in (s.local_quats, s.local_locations, s.hand_path, s.socket_path):
+        assert np.all(np.isfinite(arr))
+    rig = s.frame.rig
+    assert pose_violations(rig, s.pose, params.twist_limit, located_indices(rig)) == []
+    assert s.impact_hand_error < 1e-3
+
+
 @settings(max_examples=30, deadline=None)
 @given(
     height=st.floats(1.4, 2.2),
