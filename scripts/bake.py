@@ -467,6 +467,12 @@ def _progress(line: str) -> None:
     print(line, flush=True)
 
 
+def _operator_message(error: Exception) -> str:
+    """The message of an error, without the "Error: " a failed operator's RuntimeError starts with."""
+    text = str(error).strip()
+    return text.removeprefix("Error: ").strip() or type(error).__name__
+
+
 def _optional(value) -> float | None:
     return None if value is None else float(value)
 
@@ -496,8 +502,8 @@ class Baker:
             sizes = {k: spec.parameters[k] for k in NEW_FIGHTER_OPERATOR if k in spec.parameters}
             try:
                 return add_fighter(self.context, spec.origin, spec.height, sizes), True
-            except TypeError as error:
-                raise StrikeError(f"fighter size: {error}") from None
+            except (TypeError, ValueError, RuntimeError) as error:  # an operator's error is a RuntimeError
+                raise StrikeError(f"new fighter: {_operator_message(error)}") from None
         armature = bpy.data.objects.get(spec.fighter)
         if armature is None or armature.type != "ARMATURE":
             raise StrikeError(f"no armature named '{spec.fighter}' (fighter = \"{spec.fighter}\")")

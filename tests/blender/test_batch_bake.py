@@ -311,3 +311,41 @@ def test_targets_then_more_strikes_into_the_saved_blend(tmp_path):
     found = run_probe(INSPECT_BLEND, [str(second / "more.blend"), str(SCRIPTS)], tmp_path / "h3")
     tracks = found["armatures"]["Fighter_Armature"]["tracks"]
     assert [t["name"] for t in tracks] == ["strike_01", "strike_02", "strike_03"]
+
+
+NAN_BATCH = """
+[[strike]]
+name = "good_first"
+
+[[strike]]
+name = "nan_head"
+fighter = "new"
+origin = [3.0, 0.0, 0.0]
+target = [3.0, -1.6, 0.0]
+[strike.parameters]
+head_mass = nan
+"""
+
+
+def test_a_new_fighter_the_operator_refuses_fails_its_strike_only(tmp_path):
+    """The add-fighter operator refuses head_mass = nan (a RuntimeError from bpy.ops): that strike is
+    reported and skipped, the good one before it is still saved, with its report."""
+    batch = tmp_path / "nan.toml"
+    batch.write_text(NAN_BATCH)
+    out = tmp_path / "out"
+    proc = run_script("bake.py", ["--batch", str(batch), "--out", str(out)], tmp_path / "home")
+    assert proc.returncode == 1, proc.stdout[-2000:] + proc.stderr[-2000:]
+    assert "Traceback" not in proc.stderr and "Traceback" not in proc.stdout, proc.stderr[-3000:]
+    report = json.loads((out / "strikes_report.json").read_text())
+    assert [e["name"] for e in report] == ["good_first", "nan_head"]
+    good, bad = report
+    assert "error" not in good and good["decision"] in {"in_place", "lunge", "step_back"}
+    assert set(bad) == {"name", "error"} and "head_mass" in bad["error"] and "finite" in bad["error"], bad
+    assert not bad["error"].startswith("Error:"), bad
+    assert all_files(out) == {"strikes.blend", "strikes_report.json"}
+    found = run_probe(INSPECT_BLEND, [str(out / "strikes.blend"), str(SCRIPTS)], tmp_path / "probe")
+    assert list(found["armatures"]) == ["Fighter_Armature"]  # the refused fighter left nothing behind
+    (track,) = found["armatures"]["Fighter_Armature"]["tracks"]
+    assert track["name"] == "good_first" and track["strips"][0][1] == "good_first"
+    assert found["actions"]["good_first"]["flail_strike"] == "good_first"
+    assert found["markers"] == ["good_first impact"]
