@@ -606,7 +606,10 @@ def report_from_series(ms: MotionSeries) -> QualityReport:
     if "miss" in s:
         found["miss_distance"] = (float(s["miss"][impact]), impact)
     if "head_speed" in s:
-        found["impact_speed"] = (float(s["head_speed"][impact]), impact)
+        if "head_peak_timing" in skipped:  # the head never moves: a still clip, no blow to measure
+            skipped["impact_speed"] = skipped["head_peak_timing"]
+        else:
+            found["impact_speed"] = (float(s["head_speed"][impact]), impact)
     metrics = tuple(
         Metric(
             spec.name, float(found[spec.name][0]), spec.threshold, spec.unit, found[spec.name][1],
