@@ -83,6 +83,7 @@ _GN_ITERS = 8  # Gauss-Newton iterations to reach it, then FABRIK iterations if 
 _FABRIK_ITERS = 64
 _REACH_TOL = 1e-8  # m, well inside _HEAD_FIX_MARGIN
 _HEAD_FIX_MARGIN = 1e-7  # m; the head fix aims this far outside a surface so the output is clean
+CAPSULE_REACH_SLACK = 0.25  # m past the chain's length a particle may be, mid-substep, when capsules are tested
 _LOOP_CUMSUM_MIN_BATCH = 48  # from this many characters a loop of adds beats np.cumsum(axis=0)
 
 
@@ -481,6 +482,28 @@ class _CapsuleTrack:
         ab = b - a
         return a, ab, 1.0 / np.maximum(_dot(ab, ab), _TINY)
 
+    def within(self, frame: int, anchors: np.ndarray, reach: np.ndarray) -> np.ndarray:
+        """Indices of the capsules that some character's chain could touch in the interval ``frame``:
+        ``anchors`` (S, C, 3) are the anchor at the interval's substeps, ``reach`` (K,) how far from the
+        anchor a particle's surface can get, capsule radius included. The others are skipped that frame,
+        which changes nothing: they would push no particle (their overlaps are all negative)."""
+        s = anchors.shape[0]
+        u = (np.arange(1, s + 1) / s)[:, None, None, None]
+        last = frame >= self.a.shape[0] - 1
+        a = self.a[-1][None] if last else self.a[frame][None] + u * self.da[frame][None]
+        b = self.b[-1][None] if last else self.b[frame][None] + u * self.db[frame][None]
+        ab = b - a
+        _, _, dist = _segment_closest(anchors[:, :, None, :], a, ab, 1.0 / np.maximum(_dot(ab, ab), _TINY))
+        return np.nonzero((dist <= reach).any(axis=(0, 1)))[0]
+
+    def some(self, frame: int, ks: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """The capsules ``ks`` over the interval ``frame``: (a, Δa, b, Δb), each (C, len(ks), 3), so that a
+        substep interpolates them as :meth:`at` does (the same arithmetic, on fewer capsules)."""
+        if frame >= self.a.shape[0] - 1:
+            a, b = self.a[-1][:, ks], self.b[-1][:, ks]
+            return a, np.zeros_like(a), b, np.zeros_like(b)
+        return self.a[frame][:, ks], self.da[frame][:, ks], self.b[frame][:, ks], self.db[frame][:, ks]
+
     def point_velocity(self, frame: int, t: np.ndarray, fps: float) -> np.ndarray:
         """Velocity (C, K, 3) of the axis points at parameter t (C, K) during the interval ``frame``."""
         if frame >= self.a.shape[0] - 1:
@@ -695,21 +718,27 @@ def _head_radii(track: _CapsuleTrack | None, armed: np.ndarray | None) -> np.nda
     return np.where(armed[-1], track.radius[None, :], -np.inf)
 
 
-def _record_contact(cpen, nrm, dd, tt, x, xp, inv_h, track, f, fps, out_f, out) -> None:
-    """Record the head's first touch of a target capsule in the substeps leading to frame ``out_f``."""
+def _record_contact(cpen, nrm, dd, tt, x, xp, inv_h, track, f, fps, out_f, out, ks) -> None:
+    """Record the head's first touch of a target capsule in the substeps leading to frame ``out_f``; the
+    overlaps ``cpen`` and the rest have a column per capsule of ``ks`` (indices into the track)."""
     contact, c_point, c_normal, c_speed, c_index = out
-    tgt = track.target_idx
-    hp = cpen[-1][:, tgt]  # (C, targets): the head's row
+    cols = np.nonzero(np.isin(ks, track.target_idx))[0]  # the target capsules among the columns
+    if not cols.size:
+        return
+    hp = cpen[-1][:, cols]  # (C, targets): the head's row
     new = (hp.max(axis=1) > 0.0) & ~contact[:, out_f]
     if not new.any():
         return
     ci = np.nonzero(new)[0]
-    kk = tgt[np.argmax(hp[ci], axis=1)]
-    nh = nrm[-1, ci, kk]
+    col = cols[np.argmax(hp[ci], axis=1)]
+    kk = ks[col]
+    nh = nrm[-1, ci, col]
     head = x[-1, ci]
-    vrel = (head - xp[-1, ci]) * inv_h - track.point_velocity(f, tt[-1], fps)[ci, kk]
+    t_all = np.zeros((x.shape[1], track.k))
+    t_all[:, ks] = tt[-1]
+    vrel = (head - xp[-1, ci]) * inv_h - track.point_velocity(f, t_all, fps)[ci, kk]
     contact[ci, out_f] = True
-    c_point[ci, out_f] = head - dd[-1, ci, kk] + track.radius[kk][:, None] * nh
+    c_point[ci, out_f] = head - dd[-1, ci, col] + track.radius[kk][:, None] * nh
     c_normal[ci, out_f] = nh
     c_speed[ci, out_f] = np.maximum(0.0, -_dot(vrel, nh))
     c_index[ci, out_f] = kk
@@ -839,6 +868,9 @@ def simulate_chain(
     w_col = w[1:, None, None]
     if track is not None:
         rr = track.radius[None, None, :] + radii[1:, None, None]  # (N, 1, K)
+        # how far a particle's surface can be from the anchor when the capsules are tested: the chain's
+        # length, plus a substep's motion before its lengths are made exact again (CAPSULE_REACH_SLACK)
+        reach = spec.chain_length + float(radii.max()) + track.radius + CAPSULE_REACH_SLACK
 
     # local names for the hot loop (saves the attribute look-ups on every call)
     copyto, multiply, add, subtract, sqrt, maximum, cumsum = (
@@ -854,6 +886,18 @@ def simulate_chain(
     sqa0, sqa1, sqa2 = sq_a[..., 0], sq_a[..., 1], sq_a[..., 2]
     for f in range(f_total - 1):
         out_f = f + 1 - settle
+        armed_k = None
+        if track is not None:  # the capsules the chain can reach this frame (the others push nothing)
+            ks = track.within(f, sub[f * substeps : (f + 1) * substeps], reach)
+            rr_k = rr[..., ks]
+            ka, kda, kb, kdb = track.some(f, ks)
+            last = f >= track.a.shape[0] - 1
+            if armed is not None:  # far from a capsule a particle is free of it, as it would be tested
+                armed[:, :, np.setdiff1d(np.arange(track.k), ks)] = True
+                if armed.all():
+                    armed = None
+                else:
+                    armed_k = armed[:, :, ks]
         for s in range(substeps):
             copyto(xp, x)
             if damp != 1.0:
@@ -897,18 +941,23 @@ def simulate_chain(
                     x[1:, :, :2] -= dxy * frac[..., None]
                 x_z += pen
             # capsules: push-out, and the head's contacts with targets
-            if track is not None:
-                a, ab, inv = track.at(f, (s + 1) / substeps)
+            if track is not None and ks.size:
+                if last:
+                    a, ab = ka, kb - ka
+                else:
+                    u = (s + 1) / substeps
+                    a = ka + u * kda
+                    ab = kb + u * kdb - a
+                inv = 1.0 / np.maximum(_dot(ab, ab), _TINY)
                 tt, dd, dist = _segment_closest(x_dyn[:, :, None, :], a, ab, inv)
-                cpen = rr - dist
-                if armed is not None:  # a particle that started inside a target is free of it till it leaves
-                    armed |= cpen <= 0.0
-                    cpen = np.where(armed, cpen, -1.0)
-                    armed = None if armed.all() else armed
+                cpen = rr_k - dist
+                if armed_k is not None:  # a particle that started inside a target is free of it till it leaves
+                    armed_k |= cpen <= 0.0
+                    cpen = np.where(armed_k, cpen, -1.0)
                 if cpen.max() > 0.0:
                     nrm = _safe_normals(dd, dist, lambda dd=dd, x=x: (xp - x)[1:, :, None, :] + dd, ab)
                     if track.target_idx.size and out_f >= 1:
-                        _record_contact(cpen, nrm, dd, tt, x, xp, inv_h, track, f, fps, out_f, contact_out)
+                        _record_contact(cpen, nrm, dd, tt, x, xp, inv_h, track, f, fps, out_f, contact_out, ks)
                     x_dyn += _seq_sum(np.where(cpen > 0.0, cpen, 0.0)[..., None] * nrm, axis=2)
             # exact inextensibility (inlined _project_lengths: this loop is the hot path)
             subtract(x_dyn, x_tail, out=d)
@@ -933,6 +982,9 @@ def simulate_chain(
                 dx.fill(0.0)  # the first settle frame is quasi-static: it resolves the start's overlaps
             else:
                 subtract(x, xp, out=dx)
+        if armed_k is not None:
+            armed[:, :, ks] = armed_k
+            armed = None if armed.all() else armed
         if out_f >= 0:
             if track is not None or x[-1, :, 2].min() < floor_head:
                 cap_now = track.at(f, 1.0) if track is not None else None

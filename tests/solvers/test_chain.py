@@ -9,6 +9,7 @@ import pytest
 from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
+from solvers import chain as chain_mod
 from solvers.chain import Capsules, ChainMotion, ChainSpec, link_frames, simulate_chain
 from solvers.quality.chain import (
     LENGTH_ERROR_MAX,
@@ -615,3 +616,23 @@ def test_the_target_acts_once_the_chain_has_left_it() -> None:
     assert motion.contact.any()
     head = motion.positions[:, -1]
     assert np.min(np.linalg.norm(head[:, :2] - [0.0, 0.3], axis=-1)) >= 0.25 + SPEC.head_radius - 0.01
+
+
+def test_capsules_out_of_the_chains_reach_are_skipped_without_changing_a_bit(monkeypatch):
+    """The per-frame broad phase (capsules no particle can reach that frame are not tested) is exact: the
+    same motion, to the last bit, as testing every capsule at every substep (a slack nothing is out of)."""
+    anchor = circle(3.0, 40)
+    post = ([0.75, 0.0, 0.8], [0.75, 0.0, 1.6], 0.1)  # in the chain's sweep: it wraps round it
+    pillars = [post, ([-3.0, 0.0, 0.0], [-3.0, 0.0, 1.0], 0.3), ([0.0, 0.0, 0.0], [0.0, 0.0, 0.6], 0.15)]
+    caps = Capsules(
+        a=np.tile([p[0] for p in pillars], (40, 1, 1)),
+        b=np.tile([p[1] for p in pillars], (40, 1, 1)),
+        radius=np.array([p[2] for p in pillars]),
+        is_target=np.array([True, False, False]),
+    )
+    skipping = simulate_chain(anchor, SPEC, FPS, capsules=caps)
+    monkeypatch.setattr(chain_mod, "CAPSULE_REACH_SLACK", 1e9)
+    testing_all = simulate_chain(anchor, SPEC, FPS, capsules=caps)
+    assert testing_all.contact.any()  # the post is hit
+    for field in ("positions", "velocities", "contact", "contact_point", "contact_speed", "contact_capsule"):
+        np.testing.assert_array_equal(getattr(skipping, field), getattr(testing_all, field), err_msg=field)
