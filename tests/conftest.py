@@ -1,7 +1,9 @@
 """Test set-up shared by the solver and the Blender-side tests.
 
 Blender reads BLENDER_USER_RESOURCES when ``bpy`` is first imported, so it is pointed at a temporary
-folder here, before any test module can import ``bpy``: tests never touch a real user configuration.
+folder here, before any test module can import ``bpy``: tests never touch a real user configuration. Each
+pytest-xdist worker gets a folder of its own (it would otherwise inherit the controller's), so workers never
+install the extension into the same place at once.
 """
 
 import os
@@ -13,7 +15,7 @@ ROOT = Path(__file__).resolve().parent.parent
 if str(ROOT) not in sys.path:
     sys.path.insert(0, str(ROOT))
 
-if "BLENDER_USER_RESOURCES" not in os.environ:
+if "BLENDER_USER_RESOURCES" not in os.environ or "PYTEST_XDIST_WORKER" in os.environ:
     os.environ["BLENDER_USER_RESOURCES"] = tempfile.mkdtemp(prefix="flail-blender-user-")
 
 
