@@ -498,7 +498,8 @@ class _CapsuleTrack:
 
     def some(self, frame: int, ks: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """The capsules ``ks`` over the interval ``frame``: (a, Δa, b, Δb), each (C, len(ks), 3), so that a
-        substep interpolates them as :meth:`at` does (the same arithmetic, on fewer capsules)."""
+        substep interpolates them as :meth:`at` does (the same arithmetic, on fewer capsules; past the last
+        frame Δ is 0, which holds them still there as :meth:`at` does)."""
         if frame >= self.a.shape[0] - 1:
             a, b = self.a[-1][:, ks], self.b[-1][:, ks]
             return a, np.zeros_like(a), b, np.zeros_like(b)
@@ -891,7 +892,6 @@ def simulate_chain(
             ks = track.within(f, sub[f * substeps : (f + 1) * substeps], reach)
             rr_k = rr[..., ks]
             ka, kda, kb, kdb = track.some(f, ks)
-            last = f >= track.a.shape[0] - 1
             if armed is not None:  # far from a capsule a particle is free of it, as it would be tested
                 armed[:, :, np.setdiff1d(np.arange(track.k), ks)] = True
                 if armed.all():
@@ -942,12 +942,9 @@ def simulate_chain(
                 x_z += pen
             # capsules: push-out, and the head's contacts with targets
             if track is not None and ks.size:
-                if last:
-                    a, ab = ka, kb - ka
-                else:
-                    u = (s + 1) / substeps
-                    a = ka + u * kda
-                    ab = kb + u * kdb - a
+                u = (s + 1) / substeps
+                a = ka + u * kda
+                ab = kb + u * kdb - a
                 inv = 1.0 / np.maximum(_dot(ab, ab), _TINY)
                 tt, dd, dist = _segment_closest(x_dyn[:, :, None, :], a, ab, inv)
                 cpen = rr_k - dist

@@ -313,11 +313,11 @@ def test_joint_friction_damps_bending_but_not_a_chain_swinging_as_one():
     assert np.abs(damped[-30:]).max() > 0.9 * np.abs(free[-30:]).max()
 
     # a flick of the handle sends a bend down a weightless chain: joint friction stills it
-    n = loose.link_count
-    loose = ChainSpec(link_count=12, damping=0.0, gravity=(0.0, 0.0, 0.0))
-    stiff = ChainSpec(link_count=12, damping=0.0, gravity=(0.0, 0.0, 0.0), joint_damping=200.0)
+    weightless = ChainSpec(link_count=12, damping=0.0, gravity=(0.0, 0.0, 0.0))
+    weightless_stiff = ChainSpec(link_count=12, damping=0.0, gravity=(0.0, 0.0, 0.0), joint_damping=200.0)
+    n = weightless.link_count
     straight = np.zeros((n + 1, 3))
-    straight[:, 0] = np.linspace(0.0, loose.chain_length, n + 1)
+    straight[:, 0] = np.linspace(0.0, weightless.chain_length, n + 1)
     straight[:, 2] = 2.0
     t = np.arange(15) / FPS
     anchor = np.tile([0.0, 0.0, 2.0], (15, 1))
@@ -327,8 +327,8 @@ def test_joint_friction_damps_bending_but_not_a_chain_swinging_as_one():
         vel = simulate_chain(anchor, spec, FPS, substeps=32, initial=straight).velocities[-5:]
         return float(np.linalg.norm(vel[:, :-2] - 2 * vel[:, 1:-1] + vel[:, 2:], axis=-1).max())
 
-    assert bending(loose) > 0.05  # the flick leaves the chain rattling, m/s
-    assert bending(stiff) < 0.2 * bending(loose)
+    assert bending(weightless) > 0.05  # the flick leaves the chain rattling, m/s
+    assert bending(weightless_stiff) < 0.2 * bending(weightless)
 
 
 def test_joint_friction_keeps_lengths_exact_and_batches_bit_identical():
