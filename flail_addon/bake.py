@@ -15,9 +15,18 @@ from ..solvers.aim import best_aimed_strike
 from ..solvers.chain import link_frames
 from ..solvers.footwork import strike_footwork
 from . import keys, rigid_chain
-from .fighter import build_flail_for
+from .fighter import ensure_flail
 from .properties import strike_params_from, weapon_from
-from .scene_io import SceneError, flail_parts, missing_roles, read_rig, read_target, role_map, world_matrix
+from .scene_io import (
+    SceneError,
+    check_armature,
+    flail_parts,
+    missing_roles,
+    read_rig,
+    read_target,
+    role_map,
+    world_matrix,
+)
 
 
 @dataclass
@@ -31,15 +40,6 @@ class BakeResult:
 def scene_fps(scene) -> float:
     """The scene's frame rate as Blender plays it: fps / fps_base (the 23.98 preset: 24 / 1.001)."""
     return scene.render.fps / scene.render.fps_base
-
-
-def check_armature(armature) -> None:
-    if armature is None or armature.type != "ARMATURE":
-        raise SceneError("Select an armature (the fighter) to bake a strike")
-    if armature.library is not None or (armature.data and armature.data.library is not None):
-        raise SceneError(f"'{armature.name}' is linked from a library: make it local (Object ▸ Library Override)")
-    if armature.override_library is not None and not armature.override_library.is_system_override:
-        pass  # an editable override is fine: keys go into a new local action
 
 
 def prepare(context, armature):
@@ -69,24 +69,9 @@ def _key_armature(armature, strike, frames: np.ndarray, name: str) -> bpy.types.
     return action
 
 
-def _ensure_flail(armature, side: str, weapon) -> dict:
-    """The armature's flail parts; any rig without one gets one at its mapped weapon socket or hand."""
-    parts = flail_parts(armature)
-    if parts["link"] and parts["head"]:
-        return parts
-    roles = role_map(armature.flail_strike, armature)
-    socket = next(
-        (roles[r] for r in (f"weapon_{side}", f"hand_{side}") if roles.get(r, "") in armature.data.bones), None
-    )
-    try:
-        return build_flail_for(bpy.context, armature, weapon, socket)
-    except ValueError as error:
-        raise SceneError(str(error)) from error
-
-
 def _key_chain(armature, strike, frames: np.ndarray, name: str, weapon) -> list:
     """Key the link and head objects from the solver's chain (Solver mode)."""
-    parts = _ensure_flail(armature, strike.strike_side, weapon)
+    parts = ensure_flail(armature, strike.strike_side, weapon)
     links, (head,) = parts["link"], parts["head"]
     centres, rotations = link_frames(strike.chain)
     if centres.shape[1] != len(links):
@@ -188,7 +173,7 @@ def bake_strike(context, armature, progress=None) -> BakeResult:
     if settings.chain_mode == "SOLVER" and getattr(strike, "chain", None) is not None:
         chain_actions = _key_chain(armature, strike, frames, name, weapon)
     elif settings.chain_mode == "RIGID_BODY":
-        _ensure_flail(armature, strike.strike_side, weapon)
+        ensure_flail(armature, strike.strike_side, weapon)
         end = int(start + strike.frame_count - 1)
         try:
             rigid_chain.build_rigid_chain(context, armature, settings.chain_quality, int(start), end)

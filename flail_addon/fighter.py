@@ -13,6 +13,7 @@ from mathutils import Matrix, Vector
 from ..solvers import meshes
 from ..solvers.fighter_rig import fighter_bones
 from ..solvers.params import Weapon
+from .scene_io import SceneError, flail_parts, role_map
 
 ROLE = "flail_role"
 INDEX = "flail_index"
@@ -168,3 +169,18 @@ def build_flail_for(context, armature: bpy.types.Object, size: Weapon, socket_na
         "link": [o for o in objects if o[ROLE] == "link"],
         "head": [o for o in objects if o[ROLE] == "head"],
     }
+
+
+def ensure_flail(armature, side: str, weapon) -> dict:
+    """The armature's flail parts; any rig without one gets one at its mapped weapon socket or hand."""
+    parts = flail_parts(armature)
+    if parts["link"] and parts["head"]:
+        return parts
+    roles = role_map(armature.flail_strike, armature)
+    socket = next(
+        (roles[r] for r in (f"weapon_{side}", f"hand_{side}") if roles.get(r, "") in armature.data.bones), None
+    )
+    try:
+        return build_flail_for(bpy.context, armature, weapon, socket)
+    except ValueError as error:
+        raise SceneError(str(error)) from error

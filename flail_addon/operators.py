@@ -10,10 +10,10 @@ from bpy.props import FloatProperty, IntProperty
 from ..solvers.aim import AIM_RETRY_EVALUATIONS
 from ..solvers.params import Weapon
 from ..solvers.rig import ALL_ROLES
-from .bake import bake_strike, check_armature, clear_strike, impact_index
+from .bake import bake_strike, clear_strike, impact_index
 from .fighter import build_fighter
 from .properties import set_weapon
-from .scene_io import SceneError, guess_roles, missing_roles
+from .scene_io import SceneError, check_armature, guess_roles, missing_roles
 
 
 class FLAIL_OT_add_fighter(bpy.types.Operator):

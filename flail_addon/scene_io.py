@@ -16,6 +16,15 @@ class SceneError(ValueError):
     """Something in the scene keeps the strike from being baked; the message says what, for the user."""
 
 
+def check_armature(armature) -> None:
+    if armature is None or armature.type != "ARMATURE":
+        raise SceneError("Select an armature (the fighter) to bake a strike")
+    if armature.library is not None or (armature.data and armature.data.library is not None):
+        raise SceneError(f"'{armature.name}' is linked from a library: make it local (Object ▸ Library Override)")
+    if armature.override_library is not None and not armature.override_library.is_system_override:
+        pass  # an editable override is fine: keys go into a new local action
+
+
 def role_map(settings, armature) -> dict[str, str]:
     """The role → bone map the settings choose (a preset, or the custom map edited in the panel)."""
     if settings.bone_map == "CUSTOM":
