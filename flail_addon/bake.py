@@ -6,6 +6,8 @@ leaves the scene exactly as it was.
 
 from __future__ import annotations
 
+import contextlib
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 
 import bpy
@@ -14,8 +16,13 @@ import numpy as np
 from ..solvers.aim import best_aimed_strike
 from ..solvers.chain import link_frames
 from ..solvers.footwork import strike_footwork
+from ..solvers.params import StrikeParams, Target, Weapon
+from ..solvers.rig import Rig, continuous_hemisphere
+from ..solvers.rotation_modes import identity_values
+from ..solvers.strike import Strike
 from . import keys, rigid_chain
 from .fighter import ensure_flail
+from .ownership import is_baked
 from .properties import strike_params_from, weapon_from
 from .scene_io import (
     SceneError,
@@ -27,14 +34,31 @@ from .scene_io import (
     role_map,
     world_matrix,
 )
+from .transaction import all_or_nothing
+
+# Blender's timeline (MINAFRAME..MAXFRAME): keys beyond it collapse, markers are clamped.
+FIRST_FRAME = bpy.types.Scene.bl_rna.properties["frame_current"].hard_min
+LAST_FRAME = bpy.types.Scene.bl_rna.properties["frame_current"].hard_max
+PREVIOUS_ACTION = "flail_previous_action"  # on a baked action: the user's action it replaced, for Clear
 
 
 @dataclass
 class BakeResult:
     action: bpy.types.Action
-    strike: object
+    strike: Strike
     frame_start: int
     chain_actions: list
+
+
+@dataclass(frozen=True)
+class SolverInputs:
+    """Everything the solver needs, read from the scene; pure data, so it can be solved on another thread."""
+
+    rig: Rig
+    weapon: Weapon
+    target: Target
+    world: np.ndarray
+    params: StrikeParams
 
 
 def scene_fps(scene) -> float:
@@ -42,7 +66,7 @@ def scene_fps(scene) -> float:
     return scene.render.fps / scene.render.fps_base
 
 
-def prepare(context, armature):
+def prepare(context, armature) -> SolverInputs:
     """Every input the solver needs, or a SceneError naming what is wrong. Creates nothing."""
     check_armature(armature)
     settings = armature.flail_strike
@@ -55,31 +79,62 @@ def prepare(context, armature):
     if missing:
         raise SceneError(f"Bone map '{settings.bone_map}' cannot find: {', '.join(missing)}")
     rig = read_rig(armature, role_map(settings, armature))
-    params = strike_params_from(settings, scene_fps(context.scene))
-    weapon = weapon_from(settings)
-    return rig, weapon, read_target(target), world_matrix(armature), params
+    try:
+        params = strike_params_from(settings, scene_fps(context.scene))
+        weapon = weapon_from(settings)
+    except ValueError as error:  # the solvers' validation: names the parameter and the allowed range
+        raise SceneError(str(error)) from error
+    return SolverInputs(rig, weapon, read_target(target), world_matrix(armature), params)
+
+
+def solve(inputs: SolverInputs, progress: Callable[[int, int], None] | None = None) -> Strike:
+    """The aimed strike for ``inputs``; touches no Blender data, so it may run on a worker thread."""
+    try:
+        return best_aimed_strike(
+            inputs.rig,
+            inputs.weapon,
+            inputs.target,
+            inputs.world,
+            inputs.params,
+            footwork=strike_footwork,
+            progress=progress,
+        )
+    except SceneError:
+        raise
+    except ValueError as error:
+        raise SceneError(str(error)) from error
 
 
 def _key_armature(armature, strike, frames: np.ndarray, name: str) -> bpy.types.Action:
-    for bone_name in strike.bone_names:
-        armature.pose.bones[bone_name].rotation_mode = "QUATERNION"
+    """A new action keying each bone in the rotation mode it already has (a user's Euler bones stay Euler)."""
+    animation = armature.animation_data
+    replaced = animation.action if animation else None
+    users_action = replaced.get(PREVIOUS_ACTION, "") if is_baked(replaced) else (replaced.name if replaced else "")
+    modes = [armature.pose.bones[bone_name].rotation_mode for bone_name in strike.bone_names]
     action = keys.assign_new_action(armature, name)
-    channels = keys.pose_bone_channels(strike.bone_names, frames, strike.local_quats, strike.local_locations)
+    action[PREVIOUS_ACTION] = users_action
+    channels = keys.pose_bone_channels(
+        strike.bone_names, frames, strike.local_quats, strike.local_locations, modes=modes
+    )
     keys.write_channels(action, armature, channels)
     return action
 
 
-def _key_chain(armature, strike, frames: np.ndarray, name: str, weapon) -> list:
+def _check_links(parts: dict, strike: Strike) -> None:
+    links = len(parts["link"])
+    solved = strike.chain.positions.shape[1] - 1
+    if links != solved:
+        raise SceneError(
+            f"The flail has {links} links but the weapon settings say {solved}: set Links in the Weapon panel to match"
+        )
+
+
+def _key_chain(parts: dict, strike: Strike, frames: np.ndarray, name: str) -> list:
     """Key the link and head objects from the solver's chain (Solver mode)."""
-    parts = ensure_flail(armature, strike.strike_side, weapon)
+    from scipy.spatial.transform import Rotation
+
     links, (head,) = parts["link"], parts["head"]
     centres, rotations = link_frames(strike.chain)
-    if centres.shape[1] != len(links):
-        raise SceneError(
-            f"The flail has {len(links)} links but the weapon settings say {centres.shape[1]}: "
-            "set Links in the Weapon panel to match"
-        )
-    from scipy.spatial.transform import Rotation
 
     keyed = []
     for i, obj in enumerate(links):
@@ -95,17 +150,8 @@ def _key_object(obj, frames, locations, quats, name) -> bpy.types.Action:
     obj.rotation_mode = "QUATERNION"
     obj.scale = (1.0, 1.0, 1.0)
     action = keys.assign_new_action(obj, name)
-    keys.write_channels(action, obj, keys.object_channels(frames, locations, _continuous(quats)))
+    keys.write_channels(action, obj, keys.object_channels(frames, locations, continuous_hemisphere(quats)))
     return action
-
-
-def _continuous(quats: np.ndarray) -> np.ndarray:
-    """Flip quaternions into one hemisphere frame to frame, so linear keys never spin the long way."""
-    q = np.array(quats, dtype=float)
-    for f in range(1, len(q)):
-        if np.dot(q[f], q[f - 1]) < 0:
-            q[f] = -q[f]
-    return q
 
 
 def impact_index(strike) -> int:
@@ -144,65 +190,124 @@ def _push_to_nla(obj, action) -> None:
     animation.action = None
 
 
-def solve_strike(context, armature, progress=None):
+def solve_strike(context, armature, progress=None) -> tuple[Strike, Weapon, StrikeParams]:
     """The Strike for the armature's settings (creates nothing); SceneError when the inputs are wrong.
     ``progress(done, most)`` hears how far the aim's search is (candidate strikes simulated)."""
+    inputs = prepare(context, armature)
+    return solve(inputs, progress), inputs.weapon, inputs.params
+
+
+def enter_object_mode(context) -> tuple[str, str]:
+    """Switch to Object Mode; returns (active object's name, the mode it was in) for :func:`return_to_mode`.
+
+    Edit Mode keeps its bone changes out of the armature until it is left, and the rigid-body chain is
+    built by operators that need Object Mode; an animator usually presses Bake in Pose Mode.
+    """
+    active = context.view_layer.objects.active
+    mode = active.mode if active is not None else "OBJECT"
+    if mode != "OBJECT":
+        bpy.ops.object.mode_set(mode="OBJECT")
+    return (active.name if active is not None else "", mode)
+
+
+def return_to_mode(context, saved: tuple[str, str]) -> None:
+    """Back to the mode the user was in, if the same object is still active."""
+    name, mode = saved
+    active = context.view_layer.objects.active
+    if mode != "OBJECT" and active is not None and active.name == name:
+        bpy.ops.object.mode_set(mode=mode)
+
+
+@contextlib.contextmanager
+def object_mode(context) -> Iterator[None]:
+    """Work in Object Mode, then go back to the mode the user was in (Pose, Edit, ...)."""
+    saved = enter_object_mode(context)
     try:
-        rig, weapon, target, world, params = prepare(context, armature)
-        strike = best_aimed_strike(rig, weapon, target, world, params, footwork=strike_footwork, progress=progress)
-        return strike, weapon, params
-    except SceneError:
-        raise
-    except ValueError as error:  # the solvers' validation: names the parameter and the allowed range
-        raise SceneError(str(error)) from error
+        yield
+    finally:
+        return_to_mode(context, saved)
 
 
 def bake_strike(context, armature, progress=None) -> BakeResult:
     """Solve and key one strike on ``armature``; raises SceneError (nothing changed) when it cannot."""
-    strike, weapon, params = solve_strike(context, armature, progress)
+    with object_mode(context):
+        inputs = prepare(context, armature)
+        strike_start_frame(context.scene, armature.flail_strike)  # a start off the timeline fails at once
+        strike, weapon, params = solve(inputs, progress), inputs.weapon, inputs.params
+        return write_strike(context, armature, strike, weapon, params)
+
+
+def strike_start_frame(scene, settings, frame_count: int = 1) -> int:
+    """Where the strike starts on the timeline; a SceneError when its frames do not fit in Blender's
+    (with ``frame_count`` 1, before the solve: the start alone)."""
+    start = scene.frame_current if settings.use_current_frame else settings.start_frame
+    latest = LAST_FRAME - frame_count + 1
+    if not FIRST_FRAME <= start <= latest:
+        what = "the current frame" if settings.use_current_frame else "Start Frame"
+        raise SceneError(
+            f"{what} = {start} is out of range: the strike's {frame_count} frames must fit on Blender's "
+            f"timeline; allowed range: {FIRST_FRAME} to {latest}"
+        )
+    return start
+
+
+def write_strike(context, armature, strike: Strike, weapon: Weapon, params: StrikeParams) -> BakeResult:
+    """Key a solved strike on ``armature`` and its flail: all of it, or (SceneError) nothing at all."""
     if strike.plan.decision == "out_of_reach":
         raise SceneError(f"Nothing baked: {strike.plan.reason}")
     settings = armature.flail_strike
     scene = context.scene
-    start = scene.frame_current if settings.use_current_frame else settings.start_frame
+    start = strike_start_frame(scene, settings, strike.frame_count)
     frames = start + np.arange(strike.frame_count, dtype=float)
     name = f"Flail_{params.strike_type}_{settings.target.name}"
-    action = _key_armature(armature, strike, frames, name)
-    _record(action, strike, start)
-    chain_actions = []
-    if settings.chain_mode == "SOLVER" and getattr(strike, "chain", None) is not None:
-        chain_actions = _key_chain(armature, strike, frames, name, weapon)
-    elif settings.chain_mode == "RIGID_BODY":
-        ensure_flail(armature, strike.strike_side, weapon)
-        end = int(start + strike.frame_count - 1)
-        try:
-            rigid_chain.build_rigid_chain(context, armature, settings.chain_quality, int(start), end)
-        except (ValueError, RuntimeError) as error:
-            raise SceneError(f"the rigid-body chain could not be built: {error}") from error
-    marker = scene.timeline_markers.new(f"{action.name} impact", frame=int(start + impact_index(strike)))
-    marker.select = False
-    if settings.push_to_nla:
-        _push_to_nla(armature, action)
-        for obj, chain_action in chain_actions:
-            _push_to_nla(obj, chain_action)
+    keys_chain = settings.chain_mode == "SOLVER" and strike.chain is not None
+    owners = [armature, *(o for objs in flail_parts(armature).values() for o in objs)]
+    with all_or_nothing(context, owners):
+        parts = None
+        if keys_chain or settings.chain_mode == "RIGID_BODY":
+            parts = ensure_flail(armature, strike.strike_side, weapon)  # before any key: its rest is the rig's
+        if keys_chain:
+            _check_links(parts, strike)
+        action = _key_armature(armature, strike, frames, name)
+        _record(action, strike, start)
+        chain_actions = _key_chain(parts, strike, frames, name) if keys_chain else []
+        if settings.chain_mode == "RIGID_BODY":
+            end = int(start + strike.frame_count - 1)
+            try:
+                rigid_chain.build_rigid_chain(context, armature, settings.chain_quality, int(start), end)
+            except (ValueError, RuntimeError) as error:
+                raise SceneError(f"the rigid-body chain could not be built: {error}") from error
+        marker = scene.timeline_markers.new(f"{action.name} impact", frame=int(start + impact_index(strike)))
+        marker.select = False
+        if settings.push_to_nla:
+            _push_to_nla(armature, action)
+            for obj, chain_action in chain_actions:
+                _push_to_nla(obj, chain_action)
     return BakeResult(action, strike, start, chain_actions)
 
 
+def _reset_pose(armature, bone_names) -> None:
+    """The rest pose for ``bone_names``, each in its own rotation mode."""
+    for bone_name in bone_names:
+        bone = armature.pose.bones.get(bone_name)
+        if bone is not None:
+            setattr(bone, keys.rotation_path(bone.rotation_mode), identity_values(bone.rotation_mode))
+            bone.location = (0.0, 0.0, 0.0)
+
+
 def clear_strike(armature) -> int:
-    """Unassign the fighter's and its flail's baked strike actions (they stay, with a fake user)."""
+    """Take the baked strike off the fighter and its flail: only actions a bake made (by their mark), which
+    stay with a fake user; the fighter gets back the action of the user's that the first bake replaced."""
     count = 0
     owners = [armature] + [o for objs in flail_parts(armature).values() for o in objs]
     for obj in owners:
         animation = obj.animation_data
         action = animation.action if animation else None
-        if action is None or "flail_decision" not in action and not action.name.startswith("Flail_"):
+        if not is_baked(action):
             continue
-        for bone_name in action.get("flail_bones", []):
-            bone = obj.pose.bones.get(bone_name)
-            if bone is not None:
-                bone.rotation_quaternion = (1.0, 0.0, 0.0, 0.0)
-                bone.location = (0.0, 0.0, 0.0)
+        if obj.type == "ARMATURE":
+            _reset_pose(obj, action.get("flail_bones", []))
         action.use_fake_user = True
-        animation.action = None
+        animation.action = bpy.data.actions.get(action.get(PREVIOUS_ACTION, ""))
         count += 1
     return count

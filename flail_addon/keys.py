@@ -7,11 +7,14 @@ bulk (``keyframe_points.add`` + ``foreach_set``), never one ``keyframe_insert`` 
 
 from __future__ import annotations
 
-from collections.abc import Iterable
+from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 
 import bpy
 import numpy as np
+
+from ..solvers.rotation_modes import quats_in_mode
+from .ownership import mark_baked
 
 LAYERED_ACTIONS = bpy.app.version >= (4, 4, 0)
 
@@ -34,6 +37,7 @@ def assign_new_action(id_owner, name: str) -> bpy.types.Action:
     if previous is not None:
         previous.use_fake_user = True
     action = bpy.data.actions.new(name)
+    mark_baked(action)
     animation.action = action
     return action
 
@@ -80,19 +84,35 @@ def action_fcurves(action, id_owner=None) -> list:
     return curves
 
 
+def rotation_path(mode: str) -> str:
+    """The pose bone or object property that holds a rotation in ``mode``."""
+    return {"QUATERNION": "rotation_quaternion", "AXIS_ANGLE": "rotation_axis_angle"}.get(mode, "rotation_euler")
+
+
 def pose_bone_channels(
-    bone_names: Iterable[str],
+    bone_names: Sequence[str],
     frames: np.ndarray,
     quats: np.ndarray | None = None,
     locations: np.ndarray | None = None,
+    modes: Sequence[str] | None = None,
 ) -> list[Channel]:
-    """Channels for pose bones: ``quats`` (F, B, 4) w-first and ``locations`` (F, B, 3) per bone."""
+    """Channels for pose bones: ``quats`` (F, B, 4) w-first and ``locations`` (F, B, 3) per bone.
+
+    ``modes`` (one per bone, default quaternion) keys each bone in the rotation mode it already has.
+    """
+    modes = list(modes) if modes is not None else ["QUATERNION"] * len(bone_names)
+    rotations: dict[int, np.ndarray] = {}
+    if quats is not None:
+        for mode in set(modes):
+            bones = [b for b, m in enumerate(modes) if m == mode]
+            values = quats_in_mode(quats[:, bones], mode)
+            rotations.update({b: values[:, k] for k, b in enumerate(bones)})
     channels = []
     for b, name in enumerate(bone_names):
         base = f'pose.bones["{bpy.utils.escape_identifier(name)}"]'
-        if quats is not None:
-            for i in range(4):
-                channels.append(Channel(f"{base}.rotation_quaternion", i, name, frames, quats[:, b, i]))
+        if b in rotations:
+            path = f"{base}.{rotation_path(modes[b])}"
+            channels += [Channel(path, i, name, frames, rotations[b][:, i]) for i in range(rotations[b].shape[1])]
         if locations is not None:
             for i in range(3):
                 channels.append(Channel(f"{base}.location", i, name, frames, locations[:, b, i]))

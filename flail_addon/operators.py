@@ -10,8 +10,9 @@ from bpy.props import FloatProperty, IntProperty
 from ..solvers.aim import AIM_RETRY_EVALUATIONS
 from ..solvers.params import Weapon
 from ..solvers.rig import ALL_ROLES
-from .bake import bake_strike, clear_strike, impact_index
+from .bake import bake_strike, clear_strike, enter_object_mode, impact_index, return_to_mode
 from .fighter import build_fighter
+from .job import BakeJob
 from .properties import set_weapon
 from .scene_io import SceneError, check_armature, guess_roles, missing_roles
 
@@ -63,34 +64,96 @@ def _active_armature(context):
     return obj if obj is not None and obj.type == "ARMATURE" else None
 
 
+def _report_baked(operator: bpy.types.Operator, result) -> None:
+    strike = result.strike
+    for warning in strike.warnings:
+        operator.report({"WARNING"}, warning)
+    impact = result.frame_start + impact_index(strike)
+    operator.report({"INFO"}, f"Baked {result.action.name}: {strike.plan.decision}, impact at frame {impact}")
+
+
+def _report_failure(operator: bpy.types.Operator, error: Exception) -> None:
+    """A SceneError is the user's to fix; anything else is a bug of ours, its traceback in the console."""
+    if isinstance(error, SceneError):
+        operator.report({"ERROR"}, str(error))
+        return
+    traceback.print_exception(error)
+    operator.report({"ERROR"}, f"{operator.bl_label} failed ({type(error).__name__}: {error}); details in the console")
+
+
+def bake_now(operator: bpy.types.Operator, context) -> set[str]:
+    """Bake the active armature's strike in one go (scripts, background mode), with the progress bar."""
+    armature = _active_armature(context)
+    wm = context.window_manager
+    wm.progress_begin(0, AIM_RETRY_EVALUATIONS + 1)  # the aim's candidate strikes, then the keys
+    try:
+        result = bake_strike(context, armature, progress=lambda done, most: wm.progress_update(done))
+    except Exception as error:
+        _report_failure(operator, error)
+        return {"CANCELLED"}
+    finally:
+        wm.progress_end()
+    _report_baked(operator, result)
+    return {"FINISHED"}
+
+
 class FLAIL_OT_bake_strike(bpy.types.Operator):
-    """Solve a strike at the target and key it into a new action (the previous action is kept)"""
+    """Solve a strike at the target and key it into a new action (the previous action is kept).
+    Esc cancels a bake that is still solving, and leaves the scene as it was"""
 
     bl_idname = "flail.bake_strike"
     bl_label = "Bake Strike"
     bl_options = {"REGISTER", "UNDO"}
 
     def execute(self, context):
-        armature = _active_armature(context)
-        wm = context.window_manager
-        wm.progress_begin(0, AIM_RETRY_EVALUATIONS + 1)  # the aim's candidate strikes, then the keys
+        return bake_now(self, context)
+
+    def invoke(self, context, event):
+        if context.window is None:  # no window to keep live: bake in one go
+            return self.execute(context)
+        self._mode = enter_object_mode(context)
         try:
-            result = bake_strike(context, armature, progress=lambda done, most: wm.progress_update(done))
-            wm.progress_update(AIM_RETRY_EVALUATIONS + 1)
-        except SceneError as error:
-            self.report({"ERROR"}, str(error))
-            return {"CANCELLED"}
-        except Exception as error:  # a bug of ours: say so in the status bar, the traceback goes to the console
-            traceback.print_exc()
-            self.report({"ERROR"}, f"Bake Strike failed ({type(error).__name__}: {error}); details in the console")
-            return {"CANCELLED"}
-        finally:
+            check_armature(_active_armature(context))
+            self._job = BakeJob(context, _active_armature(context))
+        except Exception as error:
+            return self._finish(context, error=error)
+        self._job.start()
+        wm = context.window_manager
+        wm.progress_begin(0, AIM_RETRY_EVALUATIONS + 1)
+        self._timer = wm.event_timer_add(0.1, window=context.window)
+        wm.modal_handler_add(self)
+        context.workspace.status_text_set("Baking the strike… Esc to cancel")
+        return {"RUNNING_MODAL"}
+
+    def modal(self, context, event):
+        if event.type == "ESC":
+            self._job.cancel()
+            return {"RUNNING_MODAL"}
+        if event.type != "TIMER":
+            return {"PASS_THROUGH"}
+        context.window_manager.progress_update(self._job.done)
+        try:
+            outcome = self._job.poll(context)
+        except Exception as error:
+            return self._finish(context, error=error)
+        if outcome is None:
+            return {"RUNNING_MODAL"}
+        return self._finish(context, outcome=outcome)
+
+    def _finish(self, context, outcome=None, error=None) -> set[str]:
+        wm = context.window_manager
+        if getattr(self, "_timer", None) is not None:
+            wm.event_timer_remove(self._timer)
             wm.progress_end()
-        strike = result.strike
-        for warning in strike.warnings:
-            self.report({"WARNING"}, warning)
-        impact = result.frame_start + impact_index(strike)
-        self.report({"INFO"}, f"Baked {result.action.name}: {strike.plan.decision}, impact at frame {impact}")
+            context.workspace.status_text_set(None)
+        return_to_mode(context, self._mode)
+        if error is not None:
+            _report_failure(self, error)
+            return {"CANCELLED"}
+        if outcome.cancelled:
+            self.report({"WARNING"}, outcome.message)
+            return {"CANCELLED"}
+        _report_baked(self, outcome.result)
         return {"FINISHED"}
 
 
@@ -107,11 +170,16 @@ class FLAIL_OT_bake_chain(bpy.types.Operator):
         if armature is None:
             self.report({"ERROR"}, "Select the fighter's armature to bake its chain")
             return {"CANCELLED"}
+        needs_strike = armature.flail_strike.chain_mode == "SOLVER" or armature.get("flail_rigid_frames") is None
+        if needs_strike and bake_now(self, context) != {"FINISHED"}:
+            return {"CANCELLED"}
         if armature.flail_strike.chain_mode == "SOLVER":
-            return bpy.ops.flail.bake_strike()
-        if armature.get("flail_rigid_frames") is None:
-            bpy.ops.flail.bake_strike()  # Rigid Body mode: builds the rigid-body chain over the strike's frames
-        return bpy.ops.flail.bake_rigid_chain()
+            return {"FINISHED"}
+        try:
+            return bpy.ops.flail.bake_rigid_chain()
+        except RuntimeError as error:  # the inner operator's own report, raised by bpy.ops
+            self.report({"ERROR"}, str(error).removeprefix("Error: ").strip())
+            return {"CANCELLED"}
 
 
 class FLAIL_OT_clear_strike(bpy.types.Operator):
