@@ -5,16 +5,17 @@ from __future__ import annotations
 import traceback
 
 import bpy
-from bpy.props import FloatProperty, IntProperty
+from bpy.props import FloatProperty
 
 from ..solvers.aim import AIM_RETRY_EVALUATIONS
-from ..solvers.params import Weapon
+from ..solvers.fighter_rig import FIGHTER_HEIGHT, HEIGHT_RANGE
 from ..solvers.rig import ALL_ROLES
 from .bake import bake_strike, clear_strike, enter_object_mode, impact_index, return_to_mode
 from .fighter import build_fighter
 from .job import BakeJob
-from .properties import set_weapon
+from .properties import WEAPON_FIELDS, properties_for, set_weapon, weapon_from
 from .scene_io import SceneError, check_armature, guess_roles, missing_roles
+from .transaction import all_or_nothing
 
 
 class FLAIL_OT_add_fighter(bpy.types.Operator):
@@ -24,12 +25,15 @@ class FLAIL_OT_add_fighter(bpy.types.Operator):
     bl_label = "Add Fighter"
     bl_options = {"REGISTER", "UNDO"}
 
-    height: FloatProperty(name="Height", default=1.8, min=1.0, max=2.5, unit="LENGTH")
-    handle_length: FloatProperty(name="Handle Length", default=0.5, min=0.1, max=2.0, unit="LENGTH")
-    chain_length: FloatProperty(name="Chain Length", default=0.4, min=0.05, max=3.0, unit="LENGTH")
-    link_count: IntProperty(name="Links", default=10, min=2, max=64)
-    head_radius: FloatProperty(name="Head Radius", default=0.04, min=0.01, max=0.3, unit="LENGTH")
-    head_mass: FloatProperty(name="Head Mass", default=1.5, min=0.1, max=10.0, unit="MASS")
+    # Soft limits only: a value beyond them (a script's, a batch's) is refused by name, never clamped.
+    height: FloatProperty(
+        name="Height",
+        default=FIGHTER_HEIGHT,
+        soft_min=HEIGHT_RANGE[0],
+        soft_max=HEIGHT_RANGE[1],
+        unit="LENGTH",
+        description="Top of the fighter's head above its feet",
+    )
 
     @classmethod
     def poll(cls, context):
@@ -37,14 +41,9 @@ class FLAIL_OT_add_fighter(bpy.types.Operator):
 
     def execute(self, context):
         try:
-            size = Weapon(
-                handle_length=self.handle_length,
-                chain_length=self.chain_length,
-                link_count=self.link_count,
-                head_radius=self.head_radius,
-                head_mass=self.head_mass,
-            )
-            parts = build_fighter(context, self.height, size)
+            size = weapon_from(self)
+            with all_or_nothing(context, owners=[]):
+                parts = build_fighter(context, self.height, size)
         except (ValueError, RuntimeError) as error:
             self.report({"ERROR"}, f"Could not add the fighter: {error}")
             return {"CANCELLED"}
@@ -57,6 +56,11 @@ class FLAIL_OT_add_fighter(bpy.types.Operator):
         context.view_layer.objects.active = armature
         self.report({"INFO"}, f"Added {parts['collection'].name} with a {self.link_count}-link flail")
         return {"FINISHED"}
+
+
+for _spec in WEAPON_FIELDS:  # the weapon's fields, defaults and ranges, as the Weapon panel has them
+    for _name, _prop in properties_for(_spec).items():
+        FLAIL_OT_add_fighter.__annotations__[_name] = _prop
 
 
 def _active_armature(context):

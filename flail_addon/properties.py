@@ -48,7 +48,7 @@ def _label(name: str, unit: str) -> str:
     return f"{text} ({suffix})" if suffix else text
 
 
-def _property_for(spec) -> dict:
+def properties_for(spec) -> dict:
     """Blender properties (name → property) for one solver field; optional fields get a ``use_`` switch."""
     label = _label(spec.name, spec.unit)
     description = f"{spec.description} [{spec.unit}]" if spec.unit not in ("-", "choice", "bool") else spec.description
@@ -115,7 +115,7 @@ class FLAIL_PG_settings(bpy.types.PropertyGroup):
 
 
 for _spec in STRIKE_FIELDS + WEAPON_FIELDS:
-    for _name, _prop in _property_for(_spec).items():
+    for _name, _prop in properties_for(_spec).items():
         FLAIL_PG_settings.__annotations__[_name] = _prop
 
 

@@ -16,6 +16,7 @@ import numpy as np
 from .rig import Rig, rest_matrix_from_axes
 
 FIGHTER_HEIGHT = 1.8  # metres, top of the head
+HEIGHT_RANGE = (1.0, 2.5)  # metres: the built-in fighter's proportions hold from a child to a giant
 FRONT = (0.0, -1.0, 0.0)
 BACK = (0.0, 1.0, 0.0)
 UP = (0.0, 0.0, 1.0)
@@ -69,8 +70,9 @@ def _leg(side: str, sign: float) -> list[BoneSpec]:
 
 def fighter_bones(height: float = FIGHTER_HEIGHT) -> list[BoneSpec]:
     """The fighter's bones, parents first, scaled so the top of the head is at ``height`` metres."""
-    if not (np.isfinite(height) and 1.0 <= height <= 2.5):
-        raise ValueError(f"height must be within 1.0 to 2.5 m; got {height}")
+    low, high = HEIGHT_RANGE
+    if not (np.isfinite(height) and low <= height <= high):
+        raise ValueError(f"height = {height} is out of range; allowed range: {low} to {high} m")
     bones = [
         BoneSpec("root", None, (0.0, 0.0, 0.0), (0.0, 0.0, 0.2), FRONT, 0.0),
         BoneSpec("pelvis", "root", (0.0, 0.0, 0.95), (0.0, 0.0, 1.05), FRONT, 0.14),

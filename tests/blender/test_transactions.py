@@ -284,3 +284,19 @@ def test_any_panel_bound_at_any_frame_rate_preset_bakes_reports_or_cancels_clean
     else:
         assert outcome.result.action == armature.animation_data.action
         assert math.isfinite(outcome.result.action["flail_miss_m"])
+
+
+@pytest.mark.parametrize(
+    "setting, value, message",
+    [
+        ("chain_length", math.inf, r"chain_length = .* allowed range: 0\.05 to 3\.0"),
+        ("link_count", 100, "link_count = 100 .* allowed range: 2 to 64"),
+        ("head_mass", 0.0, r"head_mass = 0\.0 .* allowed range: 0\.1 to 10\.0"),
+        ("height", 3.0, r"height = 3\.0 .* allowed range: 1\.0 to 2\.5"),
+    ],
+)
+def test_add_fighter_refuses_what_it_would_have_clamped(empty_scene, setting, value, message):
+    before = counts()
+    with pytest.raises(RuntimeError, match=message):
+        bpy.ops.flail.add_fighter(**{setting: value})
+    assert counts() == before
