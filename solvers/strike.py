@@ -325,6 +325,40 @@ def _socket_local(rig: Rig, side: str) -> tuple[np.ndarray, np.ndarray]:
     return np.array([0.0, 0.5 * rig.lengths[hand], 0.0]), rot
 
 
+def _grip_frame(rig: Rig, side: str, heads: np.ndarray, rotations: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Where the hand holds the handle, for bone heads (..., B, 3) and orientations (..., B, 3, 3) of
+    ``rig``: the weapon socket's head and axes where the rig has one, else the grip frame in the hand."""
+    if rig.has_role(f"weapon_{side}"):
+        sock = rig.index(f"weapon_{side}")
+        return heads[..., sock, :], rotations[..., sock, :, :]
+    hand = rig.index(f"hand_{side}")
+    offset, rot_local = _socket_local(rig, side)
+    return heads[..., hand, :] + rotations[..., hand, :, :] @ offset, rotations[..., hand, :, :] @ rot_local
+
+
+@dataclass(frozen=True)
+class RestGrip:
+    """Where the solver holds the handle with the rig in its rest pose (see :func:`rest_grip`)."""
+
+    role: str  # the bone that carries the handle: weapon_{side} where the rig has it, else hand_{side}
+    position: np.ndarray  # (3,) world, metres: the grip, where the handle's axis passes through the fist
+    rotation: np.ndarray  # (3, 3) world axes as columns (no scale); +Y runs along the handle to its tip
+
+
+def rest_grip(rig: Rig, world_matrix: np.ndarray, side: str) -> RestGrip:
+    """The grip in the rig's rest pose, exactly as :func:`plan_strike` holds the handle in every frame
+    (``Strike.socket_path`` and ``socket_rotation``), so a handle built here rides in the fist.
+
+    ``rig`` is in armature space as Blender stores it, ``world_matrix`` the armature object's."""
+    if side not in ("l", "r"):
+        raise ValueError(f"side must be 'l' or 'r'; got {side!r}")
+    frame = SolveFrame.from_armature(world_matrix, rig)
+    srig = frame.rig
+    position, rotation = _grip_frame(srig, side, srig.heads, srig.rest_rotations)
+    role = f"weapon_{side}" if srig.has_role(f"weapon_{side}") else f"hand_{side}"
+    return RestGrip(role, frame.to_world(position), frame.rotations_to_world(rotation))
+
+
 def _planar_transform(yaw_deg: float, displacement: np.ndarray, centre: np.ndarray) -> np.ndarray:
     """4×4: turn about +Z through the fighter's centre by ``yaw_deg`` and move on the ground."""
     m = np.eye(4)
@@ -558,13 +592,7 @@ def plan_strike(
 
     # world outputs
     hand = srig.index(f"hand_{side}")
-    if srig.has_role(f"weapon_{side}"):
-        sock = srig.index(f"weapon_{side}")
-        socket_s, socket_rot_s = pose.heads[:, sock], pose.rotations[:, sock]
-    else:
-        offset, rot_local = _socket_local(srig, side)
-        socket_s = pose.heads[:, hand] + pose.rotations[:, hand] @ offset
-        socket_rot_s = pose.rotations[:, hand] @ rot_local
+    socket_s, socket_rot_s = _grip_frame(srig, side, pose.heads, pose.rotations)
     planned_hand = np.einsum("fij,fj->fi", rb, traj.positions) + tb
     impact_error = float(np.linalg.norm(pose.heads[phases.impact, hand] - planned_hand[phases.impact]))
     if impact_error > IMPACT_TOLERANCE:
