@@ -117,8 +117,7 @@ class FLAIL_OT_bake_strike(bpy.types.Operator):
             return self.execute(context)
         self._mode = enter_object_mode(context)
         try:
-            check_armature(_active_armature(context))
-            self._job = BakeJob(context, _active_armature(context))
+            self._job = BakeJob(context, _active_armature(context))  # reads and checks the scene
         except Exception as error:
             return self._finish(context, error=error)
         self._job.start()
