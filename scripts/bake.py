@@ -71,6 +71,7 @@ import json
 import math
 import os
 import re
+import struct
 import sys
 import time
 import tomllib
@@ -102,6 +103,8 @@ NEW_FIGHTER_OPERATOR = (*SIZE_PARAMETERS, "head_mass")
 EXTRA_PARAMETERS = ("bone_map", "chain_mode", "chain_quality")
 TARGETS_COLLECTION = "Flail Targets"
 NAME_MAX = 60
+MAXFRAME = 1048574  # Blender's last frame: the hard maximum of scene.frame_end (and of marker frames)
+POSITION_LIMIT = 10000.0  # m: farther out Blender's single-precision locations are coarser than 1 mm
 
 
 class UsageError(Exception):
@@ -146,13 +149,17 @@ def sanitize_name(text: str) -> str:
 
 
 def _vector(value, what: str) -> tuple[float, float, float]:
+    """A world position: three numbers within ±POSITION_LIMIT (Blender would clamp a bigger one to
+    3.4e38 without a word, and is coarse long before)."""
     if (
-        not isinstance(value, list)
+        not isinstance(value, list | tuple)
         or len(value) != 3
         or not all(isinstance(v, int | float) and not isinstance(v, bool) for v in value)
-        or not all(math.isfinite(v) for v in value)
+        or not all(math.isfinite(v) and abs(v) <= POSITION_LIMIT for v in value)
     ):
-        raise ValueError(f"{what} must be three finite numbers [x, y, z], got {value!r}")
+        raise ValueError(
+            f"{what} must be three numbers [x, y, z] from -{POSITION_LIMIT:g} to {POSITION_LIMIT:g} m, got {value!r}"
+        )
     return (float(value[0]), float(value[1]), float(value[2]))
 
 
@@ -162,16 +169,68 @@ def _number(value, what: str, lo: float, hi: float) -> float:
     return float(value)
 
 
-def allowed_parameters() -> set[str]:
-    """Names a batch file may set under ``parameters``."""
+def parameter_fields() -> dict:
+    """The solver fields a batch file may set under ``parameters``, by name (``FieldSpec``: unit, range,
+    choices); the Blender-only settings of EXTRA_PARAMETERS come on top."""
     package = _bootstrap.load_package()
     params = importlib.import_module(f"{package.__name__}.solvers.params")
-    names = {f.name for f in params.describe_fields(params.StrikeParams) if f.name != "fps"}
-    names |= {f.name for f in params.describe_fields(params.Weapon)}
-    return names | set(EXTRA_PARAMETERS)
+    specs = [f for f in params.describe_fields(params.StrikeParams) if f.name != "fps"]
+    specs += params.describe_fields(params.Weapon)
+    return {f.name: f for f in specs}
 
 
-def _strike_spec(entry: dict, index: int, defaults: dict, allowed: set[str]) -> StrikeSpec:
+def _same_float32(a: float, b: float) -> bool:
+    """True when ``a`` and ``b`` round to the same float32, which is all a Blender float property keeps."""
+    with contextlib.suppress(OverflowError):
+        return struct.pack("<f", a) == struct.pack("<f", b)
+    return False
+
+
+def _range_text(spec) -> str:
+    unit = f" {spec.unit}" if spec.unit and spec.unit != "-" else ""
+    if spec.min is not None and spec.max is not None:
+        return f"{spec.min} to {spec.max}{unit}"
+    if spec.min is not None:
+        return f">= {spec.min}{unit}"
+    return f"<= {spec.max}{unit}" if spec.max is not None else "any finite value"
+
+
+def _check_number(label: str, value, spec) -> None:
+    """ValueError naming ``label`` and the field's range unless ``value`` is a number in it. A value
+    beyond a bound by float32 rounding only is the bound (what Blender stores for it), as the solver has it."""
+    allowed = _range_text(spec)
+    if isinstance(value, bool) or not isinstance(value, int | float):
+        raise ValueError(f"{label} must be a number; allowed range: {allowed}; got {value!r}")
+    if not math.isfinite(value):
+        raise ValueError(f"{label} must be finite; allowed range: {allowed}; got {value!r}")
+    if isinstance(spec.default, int) and value != int(value):
+        raise ValueError(f"{label} must be a whole number; allowed range: {allowed}; got {value!r}")
+    below = spec.min is not None and value < spec.min and not _same_float32(value, spec.min)
+    above = spec.max is not None and value > spec.max and not _same_float32(value, spec.max)
+    if below or above:
+        raise ValueError(f"{label} = {value!r} is out of range; allowed range: {allowed}")
+
+
+def check_parameter(name: str, value, spec) -> None:
+    """Refuse, by name and allowed range, a value the solver would refuse, before Blender sees it:
+    Blender's properties clamp without a word (the add-fighter operator ``chain_length = inf`` to 3 m and
+    ``link_count = 100`` to 64, the strike settings to ±3.4e38), so the solver would never see it."""
+    if spec.choices:
+        if not isinstance(value, str) or value.lower() not in spec.choices:
+            raise ValueError(f"{name} = {value!r}; allowed: {', '.join(spec.choices)}")
+    elif spec.unit == "bool":
+        if not isinstance(value, bool):
+            raise ValueError(f"{name} must be true or false, got {value!r}")
+    elif isinstance(spec.default, tuple):
+        if not isinstance(value, list) or len(value) != len(spec.default):
+            raise ValueError(f"{name} must be a list of {len(spec.default)} numbers, got {value!r}")
+        for i, item in enumerate(value):
+            _check_number(f"{name}[{i}]", item, spec)
+    else:
+        _check_number(name, value, spec)
+
+
+def _strike_spec(entry: dict, index: int, defaults: dict, fields: dict) -> StrikeSpec:
     given = entry.get("name", f"strike_{index}")
     spec = StrikeSpec(name=sanitize_name(given), given_name=str(given))
     try:
@@ -182,9 +241,14 @@ def _strike_spec(entry: dict, index: int, defaults: dict, allowed: set[str]) -> 
             raise ValueError("parameters must be a table")
         merged = {**defaults, **entry}
         parameters = {**defaults.get("parameters", {}), **entry.get("parameters", {})}
-        bad = sorted(set(parameters) - allowed)
+        bad = sorted(set(parameters) - set(fields) - set(EXTRA_PARAMETERS))
         if bad:
             raise ValueError(f"unknown parameter(s) {', '.join(bad)}")
+        for name, value in parameters.items():
+            if name in fields:
+                check_parameter(name, value, fields[name])
+            elif not isinstance(value, str):
+                raise ValueError(f"{name} must be the name of a choice, got {value!r}")
         target = merged.get("target")
         if target is not None and not isinstance(target, str):
             target = _vector(target, "target")
@@ -232,8 +296,8 @@ def parse_batch(data: dict, source: str = "batch") -> Batch:
     gap = data.get("gap_frames", DEFAULT_GAP)
     if isinstance(gap, bool) or not isinstance(gap, int) or not 0 <= gap <= 1000:
         raise UsageError(f"{source}: gap_frames must be a whole number from 0 to 1000, got {gap!r}")
-    allowed = allowed_parameters()
-    strikes = [_strike_spec(entry, i + 1, defaults, allowed) for i, entry in enumerate(entries)]
+    fields = parameter_fields()
+    strikes = [_strike_spec(entry, i + 1, defaults, fields) for i, entry in enumerate(entries)]
     seen: dict[str, str] = {}
     for spec in strikes:
         if spec.name.lower() in seen:
@@ -345,6 +409,27 @@ def add_fighter(context, origin=(0.0, 0.0, 0.0), height: float = 1.8, sizes: dic
     return context.view_layer.objects.active
 
 
+def _same_value(given, stored) -> bool:
+    """Whether Blender stored ``given`` as given (a float to float32 rounding, a choice in any case)."""
+    if isinstance(given, str):
+        return str(stored).upper() == given.upper()
+    if isinstance(given, list | tuple):
+        return len(given) == len(stored) and all(_same_value(a, b) for a, b in zip(given, stored, strict=True))
+    if isinstance(given, float) and not isinstance(stored, bool):
+        return _same_float32(given, float(stored))
+    return given == stored
+
+
+def changed_values(settings, wanted: dict) -> list[str]:
+    """``name = wanted (stored as ...)`` for each setting Blender did not store as given (a property's
+    hard limit clamps in silence)."""
+    return [
+        f"{name} = {value!r} (Blender stored {getattr(settings, name)!r})"
+        for name, value in wanted.items()
+        if not _same_value(value, getattr(settings, name))
+    ]
+
+
 def remove_fighter(armature) -> None:
     """Take a fighter made for a strike that failed out of the file again (its data has no users
     left, so it is not saved either)."""
@@ -438,6 +523,9 @@ def apply_parameters(settings, parameters: dict, fields: dict) -> None:
             setattr(settings, name, value)
         except (TypeError, ValueError, AttributeError) as error:
             raise StrikeError(f"parameter {name} = {value!r}: {error}") from None
+        changed = changed_values(settings, {name: value})
+        if changed:
+            raise StrikeError(f"parameter {changed[0]}: not baked with a value other than the one given")
 
 
 def chain_stretch(package, strike) -> float | None:
@@ -473,6 +561,14 @@ def _operator_message(error: Exception) -> str:
     return text.removeprefix("Error: ").strip() or type(error).__name__
 
 
+def strike_message(error: Exception) -> str:
+    """Why a strike failed: the message of the errors a bake is expected to raise, else with the error's
+    type too (a bug's message alone rarely says much)."""
+    if isinstance(error, StrikeError | ValueError | TypeError | RuntimeError):
+        return str(error)
+    return f"{type(error).__name__}: {error}"
+
+
 def _optional(value) -> float | None:
     return None if value is None else float(value)
 
@@ -487,8 +583,9 @@ class Baker:
         self.gap = gap
         self.next_frame = first_frame
         self.bake = addon(package, "bake")
-        props = addon(package, "properties")
-        self.fields = {s.name: s for s in props.STRIKE_FIELDS + props.WEAPON_FIELDS}
+        self.props = addon(package, "properties")
+        self.trajectory = importlib.import_module(f"{package.__name__}.solvers.trajectory")
+        self.fields = {s.name: s for s in self.props.STRIKE_FIELDS + self.props.WEAPON_FIELDS}
         self.snapshots: dict[str, dict] = {}
         self.baked_frames: list[tuple[int, int]] = []
 
@@ -501,9 +598,14 @@ class Baker:
         if spec.fighter == "new":
             sizes = {k: spec.parameters[k] for k in NEW_FIGHTER_OPERATOR if k in spec.parameters}
             try:
-                return add_fighter(self.context, spec.origin, spec.height, sizes), True
+                armature = add_fighter(self.context, spec.origin, spec.height, sizes)
             except (TypeError, ValueError, RuntimeError) as error:  # an operator's error is a RuntimeError
                 raise StrikeError(f"new fighter: {_operator_message(error)}") from None
+            changed = changed_values(armature.flail_strike, sizes)
+            if changed:  # the operator's own limits clamp in silence: never bake another size than asked
+                remove_fighter(armature)
+                raise StrikeError(f"new fighter: {', '.join(changed)}: not built with another size than given")
+            return armature, True
         armature = bpy.data.objects.get(spec.fighter)
         if armature is None or armature.type != "ARMATURE":
             raise StrikeError(f"no armature named '{spec.fighter}' (fighter = \"{spec.fighter}\")")
@@ -550,18 +652,51 @@ class Baker:
                 {k: v for k, v in spec.parameters.items() if k not in NEW_FIGHTER_OPERATOR or not new_fighter},
                 self.fields,
             )
+            self._check_frames(settings)
             self.context.view_layer.update()
             result = self.bake.bake_strike(self.context, armature)
-        except (StrikeError, ValueError, TypeError, RuntimeError) as error:  # SceneError is a ValueError
-            restore_settings(settings, snapshot)
-            if made_target is not None:
-                remove_target(made_target)
-            if new_fighter:
-                remove_fighter(armature)
-            raise StrikeError(str(error)) from None
+        except Exception as error:  # whatever the cause, this strike only fails (SceneError is a ValueError)
+            message = strike_message(error)
+            problem = self._undo(settings, snapshot, made_target, armature if new_fighter else None)
+            if problem:
+                message += f"; taking it back failed too ({problem}): the .blend may keep part of it"
+            raise StrikeError(message) from None
         restore_settings(settings, snapshot)
         entry = self._record(spec, armature, target, result)
         return entry
+
+    def _undo(self, settings, snapshot: dict, made_target, new_armature) -> str | None:
+        """Take back what a failed strike made. A failure doing so is returned, not raised, so that it
+        never hides why the strike failed, nor stops the batch."""
+        try:
+            restore_settings(settings, snapshot)
+            if made_target is not None:
+                remove_target(made_target)
+            if new_armature is not None:
+                remove_fighter(new_armature)
+        except Exception as error:
+            return strike_message(error)
+        return None
+
+    def _check_frames(self, settings) -> None:
+        """StrikeError when the strike would run past Blender's last frame, where keys collapse and the
+        marker is clamped: its length is known before solving (the phase times at the scene's rate)."""
+        start = settings.start_frame
+        if start > MAXFRAME:
+            raise StrikeError(
+                f"it would start at frame {start}, beyond Blender's last frame {MAXFRAME} "
+                "(the strikes before it and gap_frames take the timeline that far)"
+            )
+        try:
+            params = self.props.strike_params_from(settings, self.bake.scene_fps(self.context.scene))
+        except ValueError:
+            return  # a parameter the solver refuses: the bake says which
+        last = start + self.trajectory.phase_frames(params).frame_count - 1
+        if last > MAXFRAME:
+            raise StrikeError(
+                f"it would run from frame {start} to {last}, beyond Blender's last frame {MAXFRAME} "
+                "(the strikes before it and gap_frames take the timeline that far)"
+            )
 
     def _record(self, spec: StrikeSpec, armature, target, result) -> dict:
         """Name the action, marker and tracks after the strike, stack it on the NLA, report it."""
@@ -628,9 +763,10 @@ def bake_batch(
         began = time.perf_counter()
         try:
             entry = baker.bake_one(spec)
-        except StrikeError as error:
-            entries.append({"name": spec.name, "error": str(error)})
-            log(f"bake: [{i}/{total}] {spec.name}: FAILED: {error}")
+        except Exception as error:  # a StrikeError, or a bug of ours naming the strike: the others go on
+            message = strike_message(error)
+            entries.append({"name": spec.name, "error": message})
+            log(f"bake: [{i}/{total}] {spec.name}: FAILED: {message}")
             continue
         entries.append(entry)
         seconds = time.perf_counter() - began
@@ -723,6 +859,11 @@ def parse_arguments(argv: list[str]) -> tuple[argparse.Namespace, Batch, list[st
         raise UsageError(f"--name must be a plain file name ([A-Za-z0-9_.-]), got {args.name!r}")
     if args.blend is not None and not args.blend.is_file():
         raise UsageError(f".blend not found: {args.blend}")
+    for target in args.target or []:
+        try:
+            _vector(target, "--target")
+        except ValueError as error:
+            raise UsageError(str(error)) from None
     if not 0 <= args.gap <= 1000:
         raise UsageError("--gap must be from 0 to 1000 frames")
     if args.batch:

@@ -28,6 +28,9 @@ REPORT_FIELDS = {
     "frame_count": int,
 }
 OPTIONAL_NUMBERS = ("miss_m", "head_speed_mps", "chain_stretch_max")
+MAXFRAME = 1048574
+# Targets the aim settles on quickly (a few seconds a strike on this machine), to keep the runs short.
+QUICK_TARGET = ["0", "-2.0", "0"]
 
 
 def run_script(script: str, args: list[str], home: Path, timeout: float = 240) -> subprocess.CompletedProcess:
@@ -273,8 +276,18 @@ def test_the_blend_holds_one_nla_track_per_strike(batch_run, tmp_path):
         (["--batch", "{tmp}/broken.toml"], "cannot read"),
         (["--batch", "{tmp}/twice.toml"], "two strikes"),
         (["--target", "0", "-1.5", "0", "--split"], "--split needs --export"),
+        (["--target", "inf", "-1.5", "0"], "--target must be three numbers"),
     ],
-    ids=["no-strikes", "bad-format", "short-target", "missing-batch", "broken-toml", "duplicate-names", "split-alone"],
+    ids=[
+        "no-strikes",
+        "bad-format",
+        "short-target",
+        "missing-batch",
+        "broken-toml",
+        "duplicate-names",
+        "split-alone",
+        "infinite-target",
+    ],
 )
 def test_bad_usage_exits_2_with_one_line(tmp_path, args, words):
     (tmp_path / "broken.toml").write_text("[[strike]\nname = 1\n")
@@ -349,3 +362,98 @@ def test_a_new_fighter_the_operator_refuses_fails_its_strike_only(tmp_path):
     assert track["name"] == "good_first" and track["strips"][0][1] == "good_first"
     assert found["actions"]["good_first"]["flail_strike"] == "good_first"
     assert found["markers"] == ["good_first impact"]
+
+
+# --------------------------------------------------------------------------------------------------
+# nothing clamped in silence, no frame beyond Blender's last
+
+OUT_OF_RANGE_BATCH = """
+[[strike]]
+name = "infinite_chain"
+fighter = "new"
+[strike.parameters]
+chain_length = inf
+
+[[strike]]
+name = "hundred_links"
+fighter = "new"
+[strike.parameters]
+link_count = 100
+
+[[strike]]
+name = "half_a_link"
+fighter = "new"
+[strike.parameters]
+link_count = 8.5
+
+[[strike]]
+name = "huge_swing"
+[strike.parameters]
+swing_angle = 1e40
+
+[[strike]]
+name = "infinite_share"
+[strike.parameters]
+twist_shares = [0.6, 0.4, 0.3, inf]
+
+[[strike]]
+name = "far_away"
+target = [1e39, -1.5, 0.0]
+"""
+OUT_OF_RANGE = {
+    "infinite_chain": "chain_length must be finite; allowed range: 0.05 to 3.0 m; got inf",
+    "hundred_links": "link_count = 100 is out of range; allowed range: 2 to 64",
+    "half_a_link": "link_count must be a whole number; allowed range: 2 to 64",
+    "huge_swing": "swing_angle = 1e+40 is out of range; allowed range: -75.0 to 75.0 deg",
+    "infinite_share": "twist_shares[3] must be finite; allowed range: 0.0 to 1.0",
+    "far_away": "target must be three numbers [x, y, z] from -10000 to 10000 m",
+}
+
+
+def test_values_blender_would_clamp_are_refused_by_name_and_range(tmp_path):
+    """Blender's add-fighter operator clamps chain_length = inf to 3 m and link_count = 100 to 64, the
+    strike settings clamp to ±3.4e38: each such strike is refused with the parameter and its range."""
+    batch = tmp_path / "range.toml"
+    batch.write_text(OUT_OF_RANGE_BATCH)
+    out = tmp_path / "out"
+    proc = run_script("bake.py", ["--batch", str(batch), "--out", str(out)], tmp_path / "home")
+    assert proc.returncode == 1, proc.stdout[-2000:] + proc.stderr[-2000:]
+    assert "Traceback" not in proc.stderr and proc.stderr.strip() == "", proc.stderr[-3000:]
+    report = {e["name"]: e for e in json.loads((out / "strikes_report.json").read_text())}
+    assert list(report) == list(OUT_OF_RANGE)
+    for name, words in OUT_OF_RANGE.items():
+        assert set(report[name]) == {"name", "error"} and words in report[name]["error"], report[name]
+    assert all_files(out) == {"strikes_report.json"}  # nothing baked, so no .blend
+
+
+MAKE_LATE_BLEND = """
+import json, sys
+import bpy
+bpy.ops.wm.read_factory_settings(use_empty=True)
+scene = bpy.context.scene
+scene.frame_end = 1048574
+scene.frame_start = int(sys.argv[2])
+bpy.ops.wm.save_as_mainfile(filepath=sys.argv[1])
+print("RESULT:" + json.dumps({"frame_start": scene.frame_start}))
+"""
+
+
+def test_strikes_past_blenders_last_frame_are_refused(tmp_path):
+    """A scene that starts 50 frames before Blender's last (1048574): the first strike fits, the next
+    one (gap 0) would run past it and is refused, not collapsed onto the last frame."""
+    blend = tmp_path / "late.blend"
+    start = MAXFRAME - 50
+    assert run_probe(MAKE_LATE_BLEND, [str(blend), str(start)], tmp_path / "probe") == {"frame_start": start}
+    out = tmp_path / "out"
+    proc = run_script(
+        "bake.py",
+        ["--blend", str(blend), "--target", *QUICK_TARGET, "--target", *QUICK_TARGET, "--gap", "0", "--out", str(out)],
+        tmp_path / "home",
+    )
+    assert proc.returncode == 1, proc.stdout[-2000:] + proc.stderr[-2000:]
+    assert "Traceback" not in proc.stderr, proc.stderr[-3000:]
+    first, second = json.loads((out / "strikes_report.json").read_text())
+    assert "error" not in first and first["frames"][0] == start and first["frames"][1] <= MAXFRAME
+    assert set(second) == {"name", "error"}, second
+    assert f"from frame {first['frames'][1] + 1} to " in second["error"], second
+    assert f"beyond Blender's last frame {MAXFRAME}" in second["error"], second
