@@ -20,6 +20,19 @@ Output, in ``--out DIR`` (``--name`` sets the base name, default ``strikes``):
   timeline) and a few more (``frame_count, fps, action, fighter, target, strike_type, flail_keyed,
   warnings``), or
   ``name, error`` for a strike that could not be baked. ``null`` where the solver gave no value.
+- ``NAME_manifest.json``, written last: the run's files as one set (below).
+
+Published as a set. A run replaces the files of the one before it one by one, so a folder can hold a new
+.blend beside an older run's .glb, .fbx and report, for a moment or, if the run is killed, for good. The
+manifest says which files belong together: ``{"format", "name", "strikes", "strikes_failed", "files":
+[{"path", "bytes", "sha256"}, ...], "lost": [{"path", "error"}, ...]}``, paths relative to the manifest's
+folder (the report may be elsewhere). The previous manifest is removed just before the first file is
+replaced and the new one is written, atomically, after every other file; so a manifest, when there is
+one, lists files that are all there as listed, and a folder without one holds no complete set. Read the
+manifest first (and check sizes or hashes) rather than taking the files that happen to be there. Every
+file is written to a hidden temporary name (``.NAME.part-PID.EXT``) and moved into place when complete;
+temporary files that a killed run left behind (their process gone) are removed when the next run starts
+in that folder. Two runs writing into one folder at once are not supported.
 
 Timeline: the strikes follow one another, each in its own frame range (``gap_frames`` apart), all NLA
 tracks live, every strip with extrapolation Nothing. Why not each at frame 1 in its own muted track:
@@ -28,10 +41,20 @@ range (and start each animation at time 0), so this layout exports every strike 
 toggle; in Blender pressing Play shows each strike in turn, and frame numbers (impact markers, the
 report) name one strike only.
 
-A bad strike (bad parameter, unreachable target, missing bone, ...) is reported and skipped, and
-leaves nothing behind; the others are baked. Every file is written to a temporary name and moved into
-place when complete. Exit status: 0 when every strike baked (and exported), 1 when some failed, 2 for
-bad usage (one line on stderr).
+A bad strike (bad parameter, unreachable target, missing bone, a frame beyond Blender's last,
+1048574, ...) is reported and skipped, and leaves nothing behind; the others are baked. A value Blender
+would clamp (``link_count = 100`` for a new fighter's 64 links at most, ``chain_length = inf``, an angle
+of 1e40) is refused by name with its allowed range, never baked changed. The outputs are checked before
+anything is baked: a folder that cannot be written in (no permission, /proc, a read-only mount), ``--out``
+naming a file, ``--report`` naming a folder, a ``--blend`` that is not one, all stop the run at once. A
+file that still cannot be written after the baking (a full disk, a failing exporter) is named on stderr
+as lost (``bake.py: lost: PATH: why``, and in the manifest) and the others are written all the same.
+Ctrl-C stops the run, in an exporter too; a file being written then is not moved into place, and no
+manifest is written.
+
+Exit status: 0 when every strike baked and every file was written, 1 when a strike failed or a file was
+lost, 2 for bad usage or an output that cannot be written (one line on stderr, nothing baked), 130 when
+interrupted (one line on stderr).
 
 Batch file (TOML), see scripts/example_batch.toml::
 
@@ -66,11 +89,13 @@ from __future__ import annotations
 
 import argparse
 import contextlib
+import hashlib
 import importlib
 import json
 import math
 import os
 import re
+import signal
 import struct
 import sys
 import time
@@ -331,7 +356,71 @@ def batch_from_targets(targets: list[list[float]], strike_type: str, gap: int) -
 
 
 # --------------------------------------------------------------------------------------------------
+# Ctrl-C
+
+
+class Interrupts:
+    """Ctrl-C (SIGINT) stops the run. Outside Blender's operators it raises KeyboardInterrupt at once,
+    as Python's own handler does; inside one (``held``) it is only noted and raised when the operator
+    returns, because an operator turns an exception into a printed traceback, and the glTF exporter's
+    bare ``except:`` clauses swallow it and export on."""
+
+    def __init__(self) -> None:
+        self.requested = False
+        self._holding = 0
+
+    def install(self) -> None:
+        signal.signal(signal.SIGINT, self._on_sigint)
+
+    def _on_sigint(self, signum, frame) -> None:
+        self.requested = True
+        if not self._holding:
+            raise KeyboardInterrupt
+
+    def check(self) -> None:
+        """Raise KeyboardInterrupt if Ctrl-C was pressed since the run began."""
+        if self.requested:
+            raise KeyboardInterrupt
+
+    @contextlib.contextmanager
+    def held(self) -> Iterator[None]:
+        """Run a Blender operator with Ctrl-C held back until it returns, then act on it."""
+        self._holding += 1
+        try:
+            yield
+        finally:
+            self._holding -= 1
+        self.check()
+
+
+INTERRUPTS = Interrupts()
+
+
+# --------------------------------------------------------------------------------------------------
 # output files
+
+PART_FILE = re.compile(r"\..+\.part-(\d+)(\..*)?")  # a temporary file: .NAME.part-PID[.SUFFIX[@]]
+BLEND_MAGIC = (b"BLENDER", b"\x28\xb5\x2f\xfd", b"\x1f\x8b")  # a .blend: plain, zstd or gzip compressed
+MANIFEST_FORMAT = "flail-strike batch manifest 1"
+
+
+def temp_path(final: Path) -> Path:
+    """The hidden temporary name a file is written under before it is moved into place."""
+    return final.with_name(f".{final.stem}.part-{os.getpid()}{final.suffix}")
+
+
+def _discard(temp: Path) -> str | None:
+    """Remove a temporary file (and Blender's own ``@`` file beside it); a problem doing so is returned,
+    never raised, so that it cannot replace the error that made the write fail."""
+    problems = []
+    for path in (temp, temp.with_name(temp.name + "@")):
+        try:
+            path.unlink()
+        except FileNotFoundError:
+            pass
+        except OSError as error:
+            problems.append(f"its temporary file {path} could not be removed ({error.strerror or error})")
+    return "; ".join(problems) or None
 
 
 @contextlib.contextmanager
@@ -340,15 +429,17 @@ def atomic_path(final: Path) -> Iterator[Path]:
     and is removed when it fails, so a reader never sees a half-written file."""
     final = Path(final)
     final.parent.mkdir(parents=True, exist_ok=True)
-    temp = final.with_name(f".{final.stem}.part-{os.getpid()}{final.suffix}")
+    temp = temp_path(final)
     try:
         yield temp
         if not temp.exists():
             raise RuntimeError(f"nothing was written to {temp}")
         os.replace(temp, final)
-    finally:
-        with contextlib.suppress(FileNotFoundError):
-            temp.unlink()
+    except BaseException as error:
+        problem = _discard(temp)
+        if problem:
+            error.add_note(problem)
+        raise
 
 
 def write_json(path: Path, data) -> None:
@@ -356,12 +447,213 @@ def write_json(path: Path, data) -> None:
         temp.write_text(json.dumps(data, indent=2) + "\n", encoding="utf-8")
 
 
-def save_blend(path: Path) -> None:
-    """Save a copy of the session as ``path`` (the session keeps its own file name)."""
-    import bpy
+def file_digest(path: Path) -> str:
+    digest = hashlib.sha256()
+    with open(path, "rb") as handle:
+        for block in iter(lambda: handle.read(1 << 20), b""):
+            digest.update(block)
+    return digest.hexdigest()
 
-    with atomic_path(path) as temp:
-        bpy.ops.wm.save_as_mainfile(filepath=str(temp), copy=True, check_existing=False)
+
+def one_line(error: BaseException) -> str:
+    """An error as one line: an operator's RuntimeError carries "Error: " and sometimes the whole
+    Python traceback of the operator, of which the last line says what went wrong."""
+    lines = [line.strip() for line in str(error).splitlines() if line.strip()]
+    text = lines[-1] if lines else type(error).__name__
+    text = text.removeprefix("Error: ").strip()
+    if isinstance(error, OSError) and error.strerror:
+        text = f"{error.strerror}" + (f": {error.filename}" if error.filename else "")
+    elif not isinstance(error, RuntimeError | ValueError):
+        text = f"{type(error).__name__}: {text}"
+    notes = getattr(error, "__notes__", [])
+    return "; ".join([text, *notes])
+
+
+class Outputs:
+    """The files of one run, published as a set by a manifest written last.
+
+    ``NAME_manifest.json`` lists every file of the run with its size and SHA-256. The previous run's
+    manifest is withdrawn just before this run replaces its first file, and the new one is written
+    (atomically) after every other file, so a manifest is never beside a mixed set: a run that is killed
+    or interrupted on the way leaves either the previous complete set or no manifest at all. A file that
+    cannot be written is reported, listed as lost, and the others are still written."""
+
+    def __init__(self, manifest: Path, log=None) -> None:
+        self.manifest = manifest
+        self.written: list[Path] = []
+        self.lost: list[tuple[Path, str]] = []
+        self.withdrawn = False
+        self.log = log or _progress
+
+    def _withdraw(self) -> None:
+        """Take the previous run's manifest away before the set it describes changes."""
+        if not self.withdrawn:
+            with contextlib.suppress(FileNotFoundError):
+                self.manifest.unlink()
+            self.withdrawn = True
+
+    def write(self, path: Path, writer) -> bool:
+        """Write ``path`` through ``writer(temp)`` and move it into place; False (and the file listed as
+        lost, with why) when that fails."""
+        try:
+            self._withdraw()
+            with atomic_path(path) as temp:
+                writer(temp)
+                INTERRUPTS.check()  # an interrupted write is never moved into place
+        except Exception as error:  # whatever the cause, the other files are still written
+            self.lose(path, one_line(error))
+            return False
+        self.written.append(path)
+        self.log(f"bake: wrote {path}")
+        return True
+
+    def lose(self, path: Path, why: str) -> None:
+        self.lost.append((path, why))
+        print(f"bake.py: lost: {path}: {why}", file=sys.stderr, flush=True)
+
+    def _entry(self, path: Path) -> dict:
+        relative = os.path.relpath(path.resolve(), self.manifest.parent.resolve())
+        return {"path": Path(relative).as_posix(), "bytes": path.stat().st_size, "sha256": file_digest(path)}
+
+    def publish(self, summary: dict) -> bool:
+        """Write the manifest, last; False (reported) when it cannot be written."""
+        INTERRUPTS.check()
+        try:
+            self._withdraw()
+            data = {
+                "format": MANIFEST_FORMAT,
+                **summary,
+                "files": [self._entry(p) for p in self.written],
+                "lost": [{"path": str(p), "error": why} for p, why in self.lost],
+            }
+            write_json(self.manifest, data)
+        except Exception as error:
+            self.lose(self.manifest, one_line(error))
+            return False
+        self.log(f"bake: wrote {self.manifest} ({len(self.written)} file(s) of this run)")
+        return True
+
+    def state(self) -> str:
+        """What an interrupted run leaves, in words."""
+        if not self.withdrawn:
+            return f"nothing written; the previous set in {self.manifest.parent} is as it was"
+        return f"no manifest written ({self.manifest}): the files in {self.manifest.parent} are not a complete set"
+
+
+def process_alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:  # someone else's process
+        return True
+    return True
+
+
+def remove_stale_parts(folders, log=None) -> list[Path]:
+    """Remove the temporary files that runs killed on the way left in ``folders`` (their process is
+    gone); those of running processes are left alone."""
+    log = log or _progress
+    removed = []
+    for folder in folders:
+        try:
+            names = sorted(p for p in Path(folder).iterdir() if p.is_file())
+        except OSError:
+            continue
+        for path in names:
+            match = PART_FILE.fullmatch(path.name)
+            if match is None or process_alive(int(match.group(1))):
+                continue
+            try:
+                path.unlink()
+            except OSError as error:
+                log(f"bake: could not remove stale temporary file {path} ({error.strerror or error})")
+                continue
+            removed.append(path)
+            log(f"bake: removed stale temporary file {path} (its process {match.group(1)} is gone)")
+    return removed
+
+
+# --------------------------------------------------------------------------------------------------
+# checks before anything is baked
+
+
+def _nearest_existing(path: Path) -> Path:
+    """``path`` or its nearest ancestor that exists (where missing folders would be made)."""
+    path = Path(os.path.abspath(path))
+    while not path.exists() and path.parent != path:
+        path = path.parent
+    return path
+
+
+def check_folder_writable(folder: Path, what: str, named: Path | None = None) -> None:
+    """UsageError unless files can be created in ``folder`` (or, if it is missing, in the folder it would
+    be made in); the message names ``what`` and ``named`` (default: the folder). Tried by creating and
+    removing a probe file, since os.access answers yes to root for places no one can write in, such as
+    /proc, /sys or a read-only mount."""
+    named = folder if named is None else named
+    try:
+        if folder.exists() and not folder.is_dir():
+            where = "" if folder == named else f": {folder}"
+            raise UsageError(f"{what} {named}{where} is a file, not a folder")
+        existing = _nearest_existing(folder)
+        if not existing.is_dir():
+            raise UsageError(f"{what} {named}: {existing} is a file, not a folder")
+    except OSError as error:
+        raise UsageError(f"{what} {named}: cannot look at {folder} ({error.strerror or error})") from None
+    if not os.access(existing, os.W_OK | os.X_OK):
+        raise UsageError(f"{what} {named}: no permission to write in {existing}")
+    probe = existing / f".flail-write-test.part-{os.getpid()}"
+    try:
+        probe.open("xb").close()
+        probe.unlink()
+    except OSError as error:
+        raise UsageError(f"{what} {named}: cannot create a file in {existing} ({error.strerror or error})") from None
+
+
+def check_output_file(path: Path, what: str) -> None:
+    """UsageError when an output's own path is taken by a folder (it could never be replaced)."""
+    if path.is_dir():
+        raise UsageError(f"{what} {path} is a folder: it would be replaced by a file")
+
+
+def check_blend_file(path: Path) -> None:
+    """UsageError unless ``path`` is a readable .blend (plain or compressed), checked by its first bytes."""
+    if not path.is_file():
+        raise UsageError(f".blend not found: {path}")
+    try:
+        with open(path, "rb") as handle:
+            head = handle.read(7)
+    except OSError as error:
+        raise UsageError(f"--blend {path}: cannot read it ({error.strerror or error})") from None
+    if not head.startswith(BLEND_MAGIC):
+        raise UsageError(f"--blend {path} is not a .blend file (it does not start as one)")
+
+
+def output_paths(args: argparse.Namespace, batch: Batch, formats: list[str]) -> list[tuple[Path, str]]:
+    """Every file the run may write, each with the option that names it (``--target`` strikes may be
+    renumbered later; the split files of the batch's names are checked)."""
+    out, name = args.out, args.name
+    paths = [(out / f"{name}.blend", "--out"), (out / f"{name}_manifest.json", "--out")]
+    paths.append((args.report or out / f"{name}_report.json", "--report"))
+    bases = [s.name for s in batch.strikes] if args.split else [name]
+    paths += [(out / f"{base}.{fmt}", "--out") for base in bases for fmt in formats]
+    return paths
+
+
+def check_outputs(args: argparse.Namespace, batch: Batch, formats: list[str]) -> None:
+    """Refuse, before anything is baked, outputs that could never be written."""
+    check_folder_writable(args.out, "--out")
+    if args.report is not None:
+        check_folder_writable(args.report.parent, "--report", args.report)
+    paths = output_paths(args, batch, formats)
+    for path, what in paths:
+        check_output_file(path, what)
+    if args.report is not None:
+        report = os.path.abspath(args.report)
+        clash = [p for p, what in paths if what != "--report" and os.path.abspath(p) == report]
+        if clash:
+            raise UsageError(f"--report {args.report} is also where the run writes {clash[0].name}")
 
 
 # --------------------------------------------------------------------------------------------------
@@ -401,7 +693,8 @@ def add_fighter(context, origin=(0.0, 0.0, 0.0), height: float = 1.8, sizes: dic
     previous = cursor.location.copy()
     cursor.location = origin
     try:
-        result = bpy.ops.flail.add_fighter(height=height, **(sizes or {}))
+        with INTERRUPTS.held():
+            result = bpy.ops.flail.add_fighter(height=height, **(sizes or {}))
     finally:
         cursor.location = previous
     if result != {"FINISHED"}:
@@ -767,6 +1060,7 @@ def bake_batch(
             message = strike_message(error)
             entries.append({"name": spec.name, "error": message})
             log(f"bake: [{i}/{total}] {spec.name}: FAILED: {message}")
+            INTERRUPTS.check()  # a Ctrl-C an operator swallowed fails a strike only; it stops the run here
             continue
         entries.append(entry)
         seconds = time.perf_counter() - began
@@ -778,34 +1072,66 @@ def bake_batch(
     return entries
 
 
+def save_blend_copy(temp: Path) -> None:
+    """Save a copy of the session as ``temp`` (the session keeps its own file name)."""
+    import bpy
+
+    with INTERRUPTS.held():
+        bpy.ops.wm.save_as_mainfile(filepath=str(temp), copy=True, check_existing=False)
+
+
+def export_scene_file(fmt: str, temp: Path, export) -> None:
+    """Export the prepared scene as ``fmt`` (glb or fbx) to ``temp``."""
+    import bpy
+
+    with INTERRUPTS.held():
+        if fmt == "glb":
+            bpy.ops.export_scene.gltf(filepath=str(temp), **export.gltf_settings())
+        else:
+            bpy.ops.export_scene.fbx(filepath=str(temp), **export.fbx_settings())
+
+
+def export_groups(entries: list[dict], base: str, split: bool) -> list[tuple[str, set[str]]]:
+    """(file base name, strike names) per export file: every strike in one, or one file per strike."""
+    baked = [e["name"] for e in entries if "error" not in e]
+    return [(base, set(baked))] if not split else [(name, {name}) for name in baked]
+
+
 def export_files(
-    package, blend: Path, out: Path, base: str, formats: list[str], split: bool, entries: list[dict], log=_progress
-) -> list[Path]:
+    package,
+    outputs: Outputs,
+    blend: Path,
+    out: Path,
+    base: str,
+    formats: list[str],
+    split: bool,
+    entries: list[dict],
+    log=_progress,
+) -> None:
     """Export from fresh copies of the saved .blend: every strike in one file per format, or one file
-    per strike and format."""
+    per strike and format. A file that cannot be made is listed as lost and the others are still made."""
     import bpy
 
     export = addon(package, "export")
-    baked = [e for e in entries if "error" not in e]
-    groups = [(base, {e["name"] for e in baked})] if not split else [(e["name"], {e["name"]}) for e in baked]
-    written = []
-    for file_base, names in groups:
+    fighter_of = {e["name"]: e["fighter"] for e in entries if "error" not in e}
+    for file_base, names in export_groups(entries, base, split):
+        paths = [out / f"{file_base}.{fmt}" for fmt in formats]
+        try:
+            with INTERRUPTS.held():
+                bpy.ops.wm.open_mainfile(filepath=str(blend))
+            context = bpy.context
+            fighters = {fighter_of[name] for name in names}
+            armatures = [a for a in export.strike_armatures(context.scene) if a.name in fighters]
+            export.prepare_export(context, armatures, keep=names)
+        except Exception as error:  # one file's preparation failing loses that file only
+            for path in paths:
+                outputs.lose(path, f"not exported: {one_line(error)}")
+            continue
+        for fmt, path in zip(formats, paths, strict=True):
+            log(f"bake: exporting {path}")
+            outputs.write(path, lambda temp, fmt=fmt: export_scene_file(fmt, temp, export))
+    with INTERRUPTS.held():
         bpy.ops.wm.open_mainfile(filepath=str(blend))
-        context = bpy.context
-        fighters = {e["fighter"] for e in baked if e["name"] in names}
-        armatures = [a for a in export.strike_armatures(context.scene) if a.name in fighters]
-        export.prepare_export(context, armatures, keep=names)
-        for fmt in formats:
-            path = out / f"{file_base}.{fmt}"
-            with atomic_path(path) as temp:
-                if fmt == "glb":
-                    bpy.ops.export_scene.gltf(filepath=str(temp), **export.gltf_settings())
-                else:
-                    bpy.ops.export_scene.fbx(filepath=str(temp), **export.fbx_settings())
-            written.append(path)
-            log(f"bake: wrote {path}")
-    bpy.ops.wm.open_mainfile(filepath=str(blend))
-    return written
 
 
 # --------------------------------------------------------------------------------------------------
@@ -857,8 +1183,8 @@ def parse_arguments(argv: list[str]) -> tuple[argparse.Namespace, Batch, list[st
         raise UsageError("--split needs --export")
     if sanitize_name(args.name) != args.name:
         raise UsageError(f"--name must be a plain file name ([A-Za-z0-9_.-]), got {args.name!r}")
-    if args.blend is not None and not args.blend.is_file():
-        raise UsageError(f".blend not found: {args.blend}")
+    if args.blend is not None:
+        check_blend_file(args.blend)
     for target in args.target or []:
         try:
             _vector(target, "--target")
@@ -933,42 +1259,66 @@ def run(args: argparse.Namespace, batch: Batch, formats: list[str], package) -> 
         shared = find_armature(args.armature) if bpy.data.filepath else None
         if shared is None:
             shared = add_fighter(context)
-    out = args.out
-    out.mkdir(parents=True, exist_ok=True)
     first = scene.frame_start if last is None else last + 1 + batch.gap_frames
-    entries = bake_batch(context, package, batch, shared, first_frame=first)
-    failed = [e for e in entries if "error" in e]
-    baked_any = len(failed) < len(entries)
-    export_failed = False
-    blend = out / f"{args.name}.blend"
-    if baked_any:  # with nothing baked there is no .blend worth writing
-        save_blend(blend)
-        print(f"bake: wrote {blend}")
-    if formats and baked_any:
-        try:
-            export_files(package, blend, out, args.name, formats, args.split, entries)
-        except (RuntimeError, ValueError) as error:
-            print(f"bake: export failed: {error}", file=sys.stderr)
-            export_failed = True
+    out = args.out
     report = args.report or out / f"{args.name}_report.json"
-    write_json(report, entries)
-    print(f"bake: wrote {report}")
-    print(f"bake: {len(entries) - len(failed)} of {len(entries)} strike(s) baked")
-    return 1 if failed or export_failed else 0
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as error:
+        raise UsageError(f"--out {out}: cannot make the folder ({error.strerror or error})") from None
+    remove_stale_parts(dict.fromkeys([out, report.parent]))
+    outputs = Outputs(out / f"{args.name}_manifest.json")
+    try:
+        entries = bake_batch(context, package, batch, shared, first_frame=first)
+        INTERRUPTS.check()
+        write_outputs(package, outputs, args, formats, entries, report)
+    except KeyboardInterrupt:
+        print(f"bake.py: interrupted (Ctrl-C): {outputs.state()}", file=sys.stderr, flush=True)
+        return 130
+    failed = [e for e in entries if "error" in e]
+    _progress(f"bake: {len(entries) - len(failed)} of {len(entries)} strike(s) baked")
+    return 1 if failed or outputs.lost else 0
+
+
+def write_outputs(package, outputs: Outputs, args, formats: list[str], entries: list[dict], report: Path) -> None:
+    """The .blend, the exports and the report, each written whatever became of the others, then the
+    manifest that publishes them as one set."""
+    baked_any = any("error" not in e for e in entries)
+    blend = args.out / f"{args.name}.blend"
+    saved = baked_any and outputs.write(blend, save_blend_copy)  # with nothing baked no .blend is worth writing
+    if formats and baked_any:
+        if saved:
+            export_files(package, outputs, blend, args.out, args.name, formats, args.split, entries)
+        else:
+            for file_base, _names in export_groups(entries, args.name, args.split):
+                for fmt in formats:
+                    outputs.lose(args.out / f"{file_base}.{fmt}", f"not exported: {blend.name} was not written")
+    outputs.write(report, lambda temp: temp.write_text(json.dumps(entries, indent=2) + "\n", encoding="utf-8"))
+    failed = sum("error" in e for e in entries)
+    outputs.publish({"name": args.name, "strikes": len(entries), "strikes_failed": failed})
 
 
 def main(argv: list[str]) -> int:
+    INTERRUPTS.install()
     try:
         args, batch, formats = parse_arguments(argv)
+        check_outputs(args, batch, formats)
     except UsageError as error:
         print(f"bake.py: error: {error}", file=sys.stderr)
         return 2
-    package, registered_here = open_scene(args.blend)
+    except KeyboardInterrupt:
+        print("bake.py: interrupted (Ctrl-C): nothing written", file=sys.stderr)
+        return 130
+    registered_here = False
     try:
+        package, registered_here = open_scene(args.blend)
         return run(args, batch, formats, package)
     except UsageError as error:
         print(f"bake.py: error: {error}", file=sys.stderr)
         return 2
+    except KeyboardInterrupt:
+        print("bake.py: interrupted (Ctrl-C): nothing written", file=sys.stderr)
+        return 130
     finally:
         if registered_here:
             package.unregister()  # Blender 4.2 crashes at exit with add-on classes registered

@@ -1,11 +1,16 @@
 """scripts/bake.py, run as a user runs it (a fresh Blender process each time): batches with bad strikes,
-the report, the .blend's NLA layout, split exports, usage errors, and baking on into a saved .blend."""
+the report, the .blend's NLA layout, split exports, usage errors, and baking on into a saved .blend; outputs
+checked before baking, files lost after it, the manifest that publishes a run's files as a set, SIGKILL and
+Ctrl-C on the way, values Blender would clamp and frames beyond its last."""
 
 from __future__ import annotations
 
+import hashlib
 import json
 import os
 import re
+import shutil
+import signal
 import struct
 import subprocess
 import sys
@@ -28,6 +33,7 @@ REPORT_FIELDS = {
     "frame_count": int,
 }
 OPTIONAL_NUMBERS = ("miss_m", "head_speed_mps", "chain_stretch_max")
+MANIFEST = "strikes_manifest.json"
 MAXFRAME = 1048574
 # Targets the aim settles on quickly (a few seconds a strike on this machine), to keep the runs short.
 QUICK_TARGET = ["0", "-2.0", "0"]
@@ -66,6 +72,40 @@ def run_probe(code: str, args: list[str], home: Path, timeout: float = 180) -> d
 
 def all_files(folder: Path) -> set[str]:
     return {str(p.relative_to(folder)) for p in folder.rglob("*")}
+
+
+def part_files(folder: Path) -> set[str]:
+    return {name for name in all_files(folder) if ".part-" in name}
+
+
+def sha256(path: Path) -> str:
+    return hashlib.sha256(path.read_bytes()).hexdigest()
+
+
+def checked_manifest(folder: Path, name: str = MANIFEST) -> dict | None:
+    """The run's manifest, after checking that every file it lists is there as listed (size and
+    SHA-256); None when there is none."""
+    path = folder / name
+    if not path.exists():
+        return None
+    manifest = json.loads(path.read_text())
+    for entry in manifest["files"]:
+        listed = folder / entry["path"]
+        assert listed.is_file(), (entry, sorted(all_files(folder)))
+        assert listed.stat().st_size == entry["bytes"] and sha256(listed) == entry["sha256"], entry
+    return manifest
+
+
+def listed_files(manifest: dict) -> set[str]:
+    return {entry["path"] for entry in manifest["files"]}
+
+
+def one_error_line(proc: subprocess.CompletedProcess) -> str:
+    """The one line a failed run says on stderr (and no traceback anywhere)."""
+    assert "Traceback" not in proc.stderr and "Traceback" not in proc.stdout, proc.stderr[-3000:]
+    lines = proc.stderr.strip().splitlines()
+    assert len(lines) == 1, proc.stderr
+    return lines[0]
 
 
 BATCH = """
@@ -231,10 +271,13 @@ def test_a_bad_strike_is_reported_and_the_others_are_baked(batch_run):
 def test_only_whole_files_for_the_good_strikes(batch_run):
     out, work = batch_run["out"], batch_run["work"]
     expected = {"strikes.blend", "strikes_report.json", *(f"{name}.glb" for name in GOOD)}
-    assert all_files(out) == expected  # no temporary, partial or bad-strike files, no escape from out/
+    assert all_files(out) == expected | {MANIFEST}  # no temporary, partial or bad-strike files, no escape
     assert {p.name for p in work.iterdir()} == {"strikes.toml", "out", "home"}
     for name in GOOD:
         assert glb_animations(out / f"{name}.glb") == [name]
+    manifest = checked_manifest(out)
+    assert listed_files(manifest) == expected and manifest["lost"] == []
+    assert manifest["strikes"] == 9 and manifest["strikes_failed"] == len(BAD)
 
 
 def test_the_blend_holds_one_nla_track_per_strike(batch_run, tmp_path):
@@ -320,7 +363,9 @@ def test_targets_then_more_strikes_into_the_saved_blend(tmp_path):
     (more,) = json.loads((tmp_path / "more.json").read_text())
     assert more["name"] == "strike_03" and more["strike_type"] == "overhead"
     assert more["frames"][0] > report[-1]["frames"][1]  # after the strikes already in the file
-    assert all_files(second) == {"more.blend"}
+    assert all_files(second) == {"more.blend", "more_manifest.json"}
+    manifest = checked_manifest(second, "more_manifest.json")
+    assert listed_files(manifest) == {"more.blend", "../more.json"}  # the report, wherever it went
     found = run_probe(INSPECT_BLEND, [str(second / "more.blend"), str(SCRIPTS)], tmp_path / "h3")
     tracks = found["armatures"]["Fighter_Armature"]["tracks"]
     assert [t["name"] for t in tracks] == ["strike_01", "strike_02", "strike_03"]
@@ -355,13 +400,80 @@ def test_a_new_fighter_the_operator_refuses_fails_its_strike_only(tmp_path):
     assert "error" not in good and good["decision"] in {"in_place", "lunge", "step_back"}
     assert set(bad) == {"name", "error"} and "head_mass" in bad["error"] and "finite" in bad["error"], bad
     assert not bad["error"].startswith("Error:"), bad
-    assert all_files(out) == {"strikes.blend", "strikes_report.json"}
+    assert all_files(out) == {"strikes.blend", "strikes_report.json", MANIFEST}
     found = run_probe(INSPECT_BLEND, [str(out / "strikes.blend"), str(SCRIPTS)], tmp_path / "probe")
     assert list(found["armatures"]) == ["Fighter_Armature"]  # the refused fighter left nothing behind
     (track,) = found["armatures"]["Fighter_Armature"]["tracks"]
     assert track["name"] == "good_first" and track["strips"][0][1] == "good_first"
     assert found["actions"]["good_first"]["flail_strike"] == "good_first"
     assert found["markers"] == ["good_first impact"]
+
+
+# --------------------------------------------------------------------------------------------------
+# outputs checked before anything is baked
+
+
+@pytest.mark.parametrize(
+    "args, named, problem",
+    [
+        (["--out", "{tmp}/notes.txt"], "--out {tmp}/notes.txt", "is a file, not a folder"),
+        (["--out", "{tmp}/notes.txt/out"], "--out {tmp}/notes.txt/out", "notes.txt is a file, not a folder"),
+        (["--out", "/proc/flail-out"], "--out /proc/flail-out", "cannot create a file in /proc"),
+        (
+            ["--out", "/sys/flail-out"],
+            "--out /sys/flail-out",
+            "(cannot create a file in|no permission to write in) /sys",
+        ),
+        (
+            ["--out", "{tmp}/out", "--report", "/proc/flail-report.json"],
+            "--report /proc/flail-report.json",
+            "cannot create a file in /proc",
+        ),
+        (["--out", "{tmp}/out", "--report", "{tmp}/folder"], "--report {tmp}/folder", "is a folder"),
+        (["--out", "{tmp}/out", "--blend", "{tmp}/notes.txt"], "--blend {tmp}/notes.txt", "is not a .blend file"),
+        (["--out", "{tmp}/taken"], "--out {tmp}/taken/strikes.blend", "is a folder"),
+        (
+            ["--out", "{tmp}/out", "--report", "{tmp}/out/strikes.blend"],
+            "--report {tmp}/out/strikes.blend",
+            "is also where the run writes strikes.blend",
+        ),
+    ],
+    ids=[
+        "out-is-a-file",
+        "out-under-a-file",
+        "out-in-proc",
+        "out-in-sys",
+        "report-in-proc",
+        "report-is-a-folder",
+        "blend-is-text",
+        "output-taken-by-a-folder",
+        "report-over-the-blend",
+    ],
+)
+def test_outputs_that_cannot_be_written_exit_2_before_baking(tmp_path, args, named, problem):
+    (tmp_path / "notes.txt").write_text("not a .blend\n")
+    (tmp_path / "folder").mkdir()
+    (tmp_path / "taken" / "strikes.blend").mkdir(parents=True)
+    (tmp_path / "home").mkdir()
+    before = all_files(tmp_path)
+    args = [a.format(tmp=tmp_path) for a in args]
+    proc = run_script("bake.py", ["--target", *QUICK_TARGET, *args], tmp_path / "home", timeout=120)
+    assert proc.returncode == 2, proc.stdout[-2000:] + proc.stderr[-2000:]
+    line = one_error_line(proc)
+    assert line.startswith(f"bake.py: error: {named.format(tmp=tmp_path)}"), line
+    assert re.search(problem, line), line
+    assert "bake: [" not in proc.stdout  # nothing was baked
+    assert all_files(tmp_path) == before  # nothing made, no probe file left
+
+
+@pytest.mark.skipif(os.geteuid() == 0, reason="root writes in any folder: /proc and /sys stand in above")
+def test_a_folder_without_write_permission_exits_2(tmp_path):
+    locked = tmp_path / "locked"
+    locked.mkdir(mode=0o555)
+    proc = run_script("bake.py", ["--target", *QUICK_TARGET, "--out", str(locked / "out")], tmp_path / "home")
+    assert proc.returncode == 2
+    assert f"no permission to write in {locked}" in one_error_line(proc)
+    assert not (locked / "out").exists()
 
 
 # --------------------------------------------------------------------------------------------------
@@ -423,7 +535,8 @@ def test_values_blender_would_clamp_are_refused_by_name_and_range(tmp_path):
     assert list(report) == list(OUT_OF_RANGE)
     for name, words in OUT_OF_RANGE.items():
         assert set(report[name]) == {"name", "error"} and words in report[name]["error"], report[name]
-    assert all_files(out) == {"strikes_report.json"}  # nothing baked, so no .blend
+    assert all_files(out) == {"strikes_report.json", MANIFEST}  # nothing baked, so no .blend
+    assert listed_files(checked_manifest(out)) == {"strikes_report.json"}
 
 
 MAKE_LATE_BLEND = """
@@ -457,3 +570,258 @@ def test_strikes_past_blenders_last_frame_are_refused(tmp_path):
     assert set(second) == {"name", "error"}, second
     assert f"from frame {first['frames'][1] + 1} to " in second["error"], second
     assert f"beyond Blender's last frame {MAXFRAME}" in second["error"], second
+
+
+# --------------------------------------------------------------------------------------------------
+# a file that cannot be written after the baking: the others still are, and the loss is said
+
+FAULTY_RUN = """
+import errno, sys
+from pathlib import Path
+sys.path.insert(0, sys.argv[1])
+import bake
+
+fault = sys.argv[2]
+if fault == "fbx-disk-full":  # the FBX fills the disk, and its temporary file cannot be removed either
+    real_export, real_unlink = bake.export_scene_file, Path.unlink
+
+    def export_scene_file(fmt, temp, export):
+        if fmt != "fbx":
+            return real_export(fmt, temp, export)
+        temp.write_bytes(b"half an FBX")
+        raise OSError(errno.ENOSPC, "No space left on device")
+
+    def unlink(self, missing_ok=False):
+        if ".part-" in self.name and self.suffix == ".fbx":
+            raise OSError(errno.EROFS, "Read-only file system")
+        return real_unlink(self, missing_ok)
+
+    bake.export_scene_file, Path.unlink = export_scene_file, unlink
+elif fault == "blend-disk-full":  # Blender's own save fails
+
+    def save_blend_copy(temp):
+        raise RuntimeError("Error: Cannot write file: No space left on device\\n")
+
+    bake.save_blend_copy = save_blend_copy
+elif fault == "undo-fails":  # a bug in taking a failed strike back
+
+    def remove_target(target):
+        raise AttributeError("'NoneType' object has no attribute 'children'")
+
+    bake.remove_target = remove_target
+bake.exit_with(bake.main(sys.argv[3:]))
+"""
+
+
+def run_faulty(fault: str, args: list[str], home: Path) -> subprocess.CompletedProcess:
+    """scripts/bake.py with ``fault`` injected where a full disk or a read-only mount would strike."""
+    home.mkdir(parents=True, exist_ok=True)
+    env = dict(os.environ, BLENDER_USER_RESOURCES=str(home))
+    return subprocess.run(
+        [sys.executable, "-c", FAULTY_RUN, str(SCRIPTS), fault, *args],
+        capture_output=True,
+        text=True,
+        timeout=240,
+        env=env,
+        cwd=str(home),
+    )
+
+
+def test_a_full_disk_at_the_fbx_loses_that_file_only(tmp_path):
+    """The FBX's write fails (no space), and removing its temporary file fails too (read-only): the
+    cause is what is said, the .blend, glb, report and manifest are still written, exit 1."""
+    out = tmp_path / "out"
+    args = ["--target", *QUICK_TARGET, "--out", str(out), "--export", "glb,fbx"]
+    proc = run_faulty("fbx-disk-full", args, tmp_path / "home")
+    assert proc.returncode == 1, proc.stdout[-2000:] + proc.stderr[-2000:]
+    line = one_error_line(proc)
+    assert line.startswith(f"bake.py: lost: {out / 'strikes.fbx'}: No space left on device; "), line
+    assert "could not be removed (Read-only file system)" in line, line
+    written = {"strikes.blend", "strikes.glb", "strikes_report.json"}
+    (left,) = part_files(out)  # the temporary file that could not be removed, and is named
+    assert left.endswith(".fbx") and left in line
+    assert all_files(out) == written | {MANIFEST, left}
+    manifest = checked_manifest(out)
+    assert listed_files(manifest) == written
+    assert [lost["path"] for lost in manifest["lost"]] == [str(out / "strikes.fbx")]
+
+
+def test_a_blend_that_cannot_be_saved_still_leaves_the_report(tmp_path):
+    out = tmp_path / "out"
+    args = ["--target", *QUICK_TARGET, "--out", str(out), "--export", "glb"]
+    proc = run_faulty("blend-disk-full", args, tmp_path / "home")
+    assert proc.returncode == 1, proc.stdout[-2000:] + proc.stderr[-2000:]
+    assert "Traceback" not in proc.stderr, proc.stderr[-3000:]
+    assert proc.stderr.strip().splitlines() == [
+        f"bake.py: lost: {out / 'strikes.blend'}: Cannot write file: No space left on device",
+        f"bake.py: lost: {out / 'strikes.glb'}: not exported: strikes.blend was not written",
+    ]
+    assert all_files(out) == {"strikes_report.json", MANIFEST}
+    manifest = checked_manifest(out)
+    assert listed_files(manifest) == {"strikes_report.json"} and len(manifest["lost"]) == 2
+    (entry,) = json.loads((out / "strikes_report.json").read_text())
+    assert "error" not in entry  # the strike itself was baked
+
+
+def test_a_strike_whose_undo_fails_is_reported_and_the_others_are_kept(tmp_path):
+    """Taking back a failed strike raises (an AttributeError, a bug): the strike's own error is still
+    what the report says, with the failed undo beside it, and the next strike is baked and saved."""
+    out = tmp_path / "out"
+    args = ["--target", "0", "-40", "0", "--target", *QUICK_TARGET, "--out", str(out)]
+    proc = run_faulty("undo-fails", args, tmp_path / "home")
+    assert proc.returncode == 1, proc.stdout[-2000:] + proc.stderr[-2000:]
+    assert "Traceback" not in proc.stderr and proc.stderr.strip() == "", proc.stderr[-3000:]
+    unreachable, good = json.loads((out / "strikes_report.json").read_text())
+    assert "reach" in unreachable["error"], unreachable
+    assert "taking it back failed too (AttributeError: " in unreachable["error"], unreachable
+    assert "error" not in good
+    assert listed_files(checked_manifest(out)) == {"strikes.blend", "strikes_report.json"}
+
+
+# --------------------------------------------------------------------------------------------------
+# runs killed or interrupted on the way never leave a mixed set that looks complete
+
+# The run that replaces the previous set: two strikes where it is stopped between them, else one (shorter).
+NEW_BATCHES = {
+    "two": """
+gap_frames = 4
+
+[[strike]]
+name = "new_far"
+target = [0.0, -2.0, 0.0]
+
+[[strike]]
+name = "new_right"
+target = [0.4, -1.8, 0.0]
+""",
+    "one": """
+[[strike]]
+name = "new_far"
+target = [0.0, -2.0, 0.0]
+""",
+}
+
+
+def gone_pid() -> int:
+    """The id of a process that has ended."""
+    child = subprocess.Popen(["true"])
+    child.wait()
+    return child.pid
+
+
+@pytest.fixture(scope="module")
+def previous_set(tmp_path_factory):
+    """A complete earlier run (one strike, glb and fbx) in an output folder that also holds temporary
+    files of runs killed on the way (their process gone) and one of a running process (this one)."""
+    work = tmp_path_factory.mktemp("previous")
+    out = work / "out"
+    out.mkdir()
+    gone = gone_pid()
+    stale = [f".strikes.part-{gone}.glb", f".strikes.part-{gone}.blend@", f".strikes_report.part-{gone}.json"]
+    running = f".strikes.part-{os.getpid()}.fbx"
+    for name in [*stale, running]:
+        (out / name).write_bytes(b"half a file")
+    args = ["--target", *QUICK_TARGET, "--out", str(out), "--export", "glb,fbx"]
+    proc = run_script("bake.py", args, work / "home")
+    listing = all_files(out)
+    (out / running).unlink()
+    for size, text in NEW_BATCHES.items():
+        (work / f"new_{size}.toml").write_text(text)
+    return {"proc": proc, "out": out, "work": work, "listing": listing, "stale": stale, "running": running}
+
+
+def test_temporary_files_of_runs_that_are_gone_are_removed(previous_set):
+    proc, out = previous_set["proc"], previous_set["out"]
+    assert proc.returncode == 0, proc.stdout[-2000:] + proc.stderr[-2000:]
+    complete = {"strikes.blend", "strikes.glb", "strikes.fbx", "strikes_report.json"}
+    assert previous_set["listing"] == complete | {MANIFEST, previous_set["running"]}
+    for name in previous_set["stale"]:
+        assert f"bake: removed stale temporary file {out / name}" in proc.stdout
+    assert listed_files(checked_manifest(out)) == complete
+
+
+def copy_of_previous(previous_set, folder: Path) -> Path:
+    out = folder / "out"
+    shutil.copytree(previous_set["out"], out)
+    return out
+
+
+def run_until(args: list[str], home: Path, trigger: str, signum: int) -> tuple[int, str, str, int]:
+    """Run scripts/bake.py, send ``signum`` once a stdout line matches ``trigger``; (exit status,
+    stdout, stderr, process id)."""
+    home.mkdir(parents=True, exist_ok=True)
+    env = dict(os.environ, BLENDER_USER_RESOURCES=str(home))
+    with open(home / "stderr.txt", "w+") as stderr:
+        child = subprocess.Popen(
+            [sys.executable, str(SCRIPTS / "bake.py"), *args],
+            stdout=subprocess.PIPE,
+            stderr=stderr,
+            text=True,
+            env=env,
+            cwd=str(home),
+        )
+        seen, sent = [], False
+        for line in child.stdout:
+            seen.append(line)
+            if re.search(trigger, line):
+                child.send_signal(signum)
+                sent = True
+                break
+        rest, _ = child.communicate(timeout=240)
+        stderr.seek(0)
+        assert sent, f"never saw {trigger!r}:\n{''.join(seen)[-3000:]}"
+        return child.returncode, "".join(seen) + rest, stderr.read(), child.pid
+
+
+@pytest.mark.parametrize(
+    "size, trigger",
+    [
+        ("two", r"^bake: \[1/2\] new_far"),
+        ("one", r"^bake: wrote .*strikes\.blend$"),
+        ("one", r"^bake: exporting .*strikes\.fbx$"),
+        ("one", r"^bake: wrote .*strikes_report\.json$"),
+    ],
+    ids=["during-the-second-strike", "after-the-blend", "during-the-fbx-export", "after-the-report"],
+)
+def test_a_killed_run_leaves_no_mixed_set_that_looks_complete(previous_set, tmp_path, size, trigger):
+    """SIGKILL on the way: a manifest left in the folder lists files that are all there as listed; until
+    the first file is replaced it is the previous run's, untouched."""
+    out = copy_of_previous(previous_set, tmp_path)
+    previous_manifest = (out / MANIFEST).read_bytes()
+    args = ["--batch", str(previous_set["work"] / f"new_{size}.toml"), "--out", str(out), "--export", "glb,fbx"]
+    status, stdout, _stderr, pid = run_until(args, tmp_path / "home", trigger, signal.SIGKILL)
+    assert status == -signal.SIGKILL
+    manifest = checked_manifest(out)  # whatever is left, a manifest never describes a mixed set
+    if not re.search(r"^bake: wrote ", stdout, re.M):
+        assert (out / MANIFEST).read_bytes() == previous_manifest
+    elif manifest is not None:  # killed after the new manifest was written: the new set, complete
+        assert "new_far" in (out / "strikes_report.json").read_text()
+    assert all(f".part-{pid}" in name for name in part_files(out))  # the next run's to remove
+
+
+@pytest.mark.parametrize(
+    "size, trigger",
+    [("two", r"^bake: \[1/2\] new_far"), ("one", r"^bake: exporting .*strikes\.glb$")],
+    ids=["while-baking", "inside-the-gltf-exporter"],
+)
+def test_ctrl_c_stops_the_run_with_exit_130(previous_set, tmp_path, size, trigger):
+    """SIGINT stops the run, inside the glTF exporter too (which swallows KeyboardInterrupt): exit 130,
+    one line, no temporary file; before any file is replaced the previous set is as it was, after it
+    there is no manifest, and a file being exported when it came is not moved into place."""
+    out = copy_of_previous(previous_set, tmp_path)
+    previous_manifest = (out / MANIFEST).read_bytes()
+    previous_glb = sha256(out / "strikes.glb")
+    args = ["--batch", str(previous_set["work"] / f"new_{size}.toml"), "--out", str(out), "--export", "glb,fbx"]
+    status, stdout, stderr, _pid = run_until(args, tmp_path / "home", trigger, signal.SIGINT)
+    assert status == 130, stdout[-2000:] + stderr[-2000:]
+    assert "Traceback" not in stderr and "Traceback" not in stdout, stderr[-3000:]
+    (line,) = stderr.strip().splitlines()
+    assert line.startswith("bake.py: interrupted (Ctrl-C): "), line
+    assert part_files(out) == set()
+    if not re.search(r"^bake: wrote ", stdout, re.M):
+        assert "the previous set" in line and (out / MANIFEST).read_bytes() == previous_manifest
+        checked_manifest(out)
+    else:
+        assert "not a complete set" in line and not (out / MANIFEST).exists()
+    if "strikes.glb" not in re.findall(r"^bake: wrote .*/(\S+)$", stdout, re.M):
+        assert sha256(out / "strikes.glb") == previous_glb
