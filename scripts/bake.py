@@ -48,7 +48,8 @@ of 1e40) is refused by name with its allowed range, never baked changed. The out
 anything is baked: a folder that cannot be written in (no permission, /proc, a read-only mount), ``--out``
 naming a file, ``--report`` naming a folder, a ``--blend`` that is not one, all stop the run at once. A
 file that still cannot be written after the baking (a full disk, a failing exporter) is named on stderr
-as lost (``bake.py: lost: PATH: why``, and in the manifest) and the others are written all the same.
+as lost (``bake.py: lost: PATH: why``, and in the manifest) and the others are written all the same;
+the traceback Blender prints for an exporter that raises goes to the log on stdout.
 Ctrl-C stops the run, in an exporter too; a file being written then is not moved into place, and no
 manifest is written.
 
@@ -396,6 +397,23 @@ class Interrupts:
 INTERRUPTS = Interrupts()
 
 
+@contextlib.contextmanager
+def stderr_into_stdout() -> Iterator[None]:
+    """Send what the block writes to the process's stderr to stdout instead. When an operator's Python
+    raises, Blender prints the traceback on stderr before raising its RuntimeError; the run keeps stderr
+    for its own one-line messages, and the detail stays in the log on stdout."""
+    sys.stdout.flush()
+    sys.stderr.flush()
+    saved = os.dup(2)
+    try:
+        os.dup2(1, 2)
+        yield
+    finally:
+        sys.stderr.flush()
+        os.dup2(saved, 2)
+        os.close(saved)
+
+
 # --------------------------------------------------------------------------------------------------
 # output files
 
@@ -456,9 +474,10 @@ def file_digest(path: Path) -> str:
 
 
 def one_line(error: BaseException) -> str:
-    """An error as one line: an operator's RuntimeError carries "Error: " and sometimes the whole
-    Python traceback of the operator, of which the last line says what went wrong."""
+    """An error as one line: an operator's RuntimeError carries "Error: " and, when the operator's Python
+    raised, its whole traceback and a "Location:" line; the traceback's last line says what went wrong."""
     lines = [line.strip() for line in str(error).splitlines() if line.strip()]
+    lines = [line for line in lines if not line.startswith("Location: ")] or lines
     text = lines[-1] if lines else type(error).__name__
     text = text.removeprefix("Error: ").strip()
     if isinstance(error, OSError) and error.strerror:
@@ -693,7 +712,7 @@ def add_fighter(context, origin=(0.0, 0.0, 0.0), height: float = 1.8, sizes: dic
     previous = cursor.location.copy()
     cursor.location = origin
     try:
-        with INTERRUPTS.held():
+        with INTERRUPTS.held(), stderr_into_stdout():
             result = bpy.ops.flail.add_fighter(height=height, **(sizes or {}))
     finally:
         cursor.location = previous
@@ -1084,7 +1103,7 @@ def export_scene_file(fmt: str, temp: Path, export) -> None:
     """Export the prepared scene as ``fmt`` (glb or fbx) to ``temp``."""
     import bpy
 
-    with INTERRUPTS.held():
+    with INTERRUPTS.held(), stderr_into_stdout():
         if fmt == "glb":
             bpy.ops.export_scene.gltf(filepath=str(temp), **export.gltf_settings())
         else:

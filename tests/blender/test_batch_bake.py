@@ -603,6 +603,23 @@ elif fault == "blend-disk-full":  # Blender's own save fails
         raise RuntimeError("Error: Cannot write file: No space left on device\\n")
 
     bake.save_blend_copy = save_blend_copy
+elif fault == "gltf-raises":  # the glTF exporter itself fails, with a Python traceback
+    import importlib
+
+    real_export = bake.export_scene_file
+
+    def save(context, settings):
+        raise ValueError("the glTF exporter broke")
+
+    def export_scene_file(fmt, temp, export):  # break the exporter as loaded by now, then export
+        for module in ("io_scene_gltf2.blender.exp.export", "io_scene_gltf2.blender.exp.gltf2_blender_export"):
+            try:
+                importlib.import_module(module).save = save  # the module Blender 5.0 or 4.2 saves with
+            except ImportError:
+                pass
+        return real_export(fmt, temp, export)
+
+    bake.export_scene_file = export_scene_file
 elif fault == "undo-fails":  # a bug in taking a failed strike back
 
     def remove_target(target):
@@ -644,6 +661,23 @@ def test_a_full_disk_at_the_fbx_loses_that_file_only(tmp_path):
     manifest = checked_manifest(out)
     assert listed_files(manifest) == written
     assert [lost["path"] for lost in manifest["lost"]] == [str(out / "strikes.fbx")]
+
+
+def test_an_exporter_that_raises_loses_its_file_only(tmp_path):
+    """The glTF exporter raises (Blender prints its traceback and raises a RuntimeError): stderr has the
+    one line that names the lost file and why, the traceback goes to the log on stdout, the FBX and
+    everything else is written."""
+    out = tmp_path / "out"
+    args = ["--target", *QUICK_TARGET, "--out", str(out), "--export", "glb,fbx"]
+    proc = run_faulty("gltf-raises", args, tmp_path / "home")
+    assert proc.returncode == 1, proc.stdout[-2000:] + proc.stderr[-2000:]
+    assert "Traceback" not in proc.stderr, proc.stderr[-3000:]
+    lost = f"bake.py: lost: {out / 'strikes.glb'}: ValueError: the glTF exporter broke"
+    assert proc.stderr.strip().splitlines() == [lost]
+    assert "Traceback" in proc.stdout  # Blender's own print of it, kept in the log
+    written = {"strikes.blend", "strikes.fbx", "strikes_report.json"}
+    assert all_files(out) == written | {MANIFEST}
+    assert listed_files(checked_manifest(out)) == written
 
 
 def test_a_blend_that_cannot_be_saved_still_leaves_the_report(tmp_path):
