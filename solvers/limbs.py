@@ -200,8 +200,40 @@ def solve_limb(
     target = np.asarray(target, float)
     lo, hi = limb.reach_at(max_flexion), limb.reach_at(min_flexion)
     offset = target - root
-    dist = np.linalg.norm(offset, axis=-1, keepdims=True)
     direction = normalized(offset, fallback=normalized(limb.rest_mid_offset + limb.rest_end_offset))
+    return _solve_along(limb, root, target, direction, pole, lo, hi)
+
+
+def solve_limb_path(
+    limb: Limb,
+    root: np.ndarray,
+    target: np.ndarray,
+    pole: np.ndarray,
+    min_flexion: float = 0.0,
+    max_flexion: float = MAX_FLEXION,
+) -> LimbPose:
+    """:func:`solve_limb` for a limb moving along a path: axis 0 of ``target`` and ``pole`` (F, 3) is time.
+
+    Two things a single frame cannot define are carried from the frame before instead of guessed
+    (:func:`reach_directions`, :func:`elbow_sides`): where the end goes when the target is nearer the
+    root than the fully folded limb reaches, and which side of the root→end line the elbow is on when the
+    pole lies (almost) on that line. Frames where both are well defined get exactly ``solve_limb``'s answer.
+    """
+    target = np.asarray(target, float)
+    root = np.broadcast_to(np.asarray(root, float), target.shape)
+    pole = np.broadcast_to(np.asarray(pole, float), target.shape)
+    lo, hi = limb.reach_at(max_flexion), limb.reach_at(min_flexion)
+    fallback = normalized(limb.rest_mid_offset + limb.rest_end_offset)
+    direction = reach_directions(target - root, lo, fallback)
+    side_pole = elbow_poles(root, direction, pole, limb.max_reach)
+    return _solve_along(limb, root, target, direction, side_pole, lo, hi)
+
+
+def _solve_along(
+    limb: Limb, root: np.ndarray, target: np.ndarray, direction: np.ndarray, pole: np.ndarray, lo: float, hi: float
+) -> LimbPose:
+    """The IK with the end on the ray root + t·``direction``, t clamped to the reach [lo, hi]."""
+    dist = np.linalg.norm(target - root, axis=-1, keepdims=True)
     reach = np.clip(dist, lo, hi)
     goal = root + direction * reach
     mid_guess = root + limb.rest_mid_offset
@@ -210,6 +242,87 @@ def solve_limb(
     pose = limb_rotations(limb, root, mid, end, pole)
     error = np.linalg.norm(end - target, axis=-1)
     return LimbPose(pose.mid, pose.end, pose.upper_rotation, pose.lower_rotation, pose.flexion, error)
+
+
+# --------------------------------------------------------------------------------------------------
+# continuity along a path: what one frame leaves undefined, the frame before decides
+
+POLE_FADE = math.sin(math.radians(10.0))  # a pole closer than 10° to the root→end line loses its pull on the
+#   elbow's side in proportion (1 at 10°, 0 on the line), and the side the elbow was on is carried instead;
+#   the continuity comes from the carrying, this only sets how wide the hand-over is
+
+
+def turn_toward(a: np.ndarray, b: np.ndarray, share: float) -> np.ndarray:
+    """Unit vector ``a`` (3,) turned ``share`` (0..1) of the way toward unit ``b`` on the great circle."""
+    axis = np.cross(a, b)
+    sin = float(np.linalg.norm(axis))
+    angle = math.atan2(sin, float(a @ b))
+    if sin < 1e-12:  # parallel (nothing to do) or opposite (any great circle: a fixed one)
+        if angle < 0.5 * math.pi:
+            return a
+        axis, sin = any_perpendicular(a), 1.0
+    k = axis / sin
+    phi = share * angle
+    return a * math.cos(phi) + np.cross(k, a) * math.sin(phi)
+
+
+def reach_directions(offset: np.ndarray, lo: float, fallback: np.ndarray) -> np.ndarray:
+    """Unit directions (F, 3) from the root toward where the limb's end goes, for root→target ``offset`` (F, 3).
+
+    A target at least ``lo`` (the folded limb's reach) from the root: its own direction, as in
+    :func:`solve_limb`. A nearer one cannot be reached, and the nearest reachable end (along its
+    direction) jumps around the root when the target passes close by it: a hand planned 10 cm from the
+    shoulder moving 7 cm a frame turns that direction 60–85° a frame. No rule of the frame alone can
+    avoid that (a continuous map from the ball onto its surface that fixes the surface does not exist:
+    Brouwer's no-retraction theorem), so inside the ball the end moves as if the target's step had
+    been made on the ball's surface, from where the end was the frame before, and is drawn toward the
+    target's own direction by depth r/lo (fully at the surface, where this meets the outside exactly).
+    """
+    offset = np.asarray(offset, float)
+    r = np.linalg.norm(offset, axis=-1)
+    direction = normalized(offset, fallback=fallback)
+    inside = np.flatnonzero(r < lo)
+    if offset.ndim != 2 or not inside.size:
+        return direction
+    for f in inside[inside > 0]:
+        carried = normalized(lo * direction[f - 1] + (offset[f] - offset[f - 1]), fallback=direction[f - 1])
+        direction[f] = turn_toward(carried, direction[f], float(r[f]) / lo)
+    return direction
+
+
+def transport(side: np.ndarray, before: np.ndarray, after: np.ndarray) -> np.ndarray:
+    """Unit ``side`` (3,) ⟂ unit ``before`` carried by the smallest rotation taking ``before`` to ``after``
+    (parallel transport): it stays ⟂ the line and turns about it not at all."""
+    c = float(before @ after)
+    if c <= -1.0 + 1e-12:  # the line reversed in one frame: no smallest rotation, keep the side
+        return normalized(side - (side @ after) * after, fallback=any_perpendicular(after))
+    return side - (side @ after) / (1.0 + c) * (before + after)
+
+
+def elbow_poles(root: np.ndarray, direction: np.ndarray, pole: np.ndarray, length: float) -> np.ndarray:
+    """Poles (F, 3) that put the elbow on a side of the root→end line (unit ``direction`` (F, 3)) that turns
+    continuously: ``pole`` itself where it lies at least POLE_FADE (sine) off the line; nearer the line,
+    the side the elbow was on the frame before, carried with the line, and turned toward the pole's side
+    by the pole's sine / POLE_FADE. A pole on the line picks no side (the old rule then spun the elbow
+    about the arm, the upper arm rolling with it)."""
+    pole = np.asarray(pole, float)
+    if pole.ndim != 2:
+        return pole
+    out = np.array(pole)
+    to_pole = pole - root
+    along = np.sum(to_pole * direction, axis=-1, keepdims=True)
+    perp = to_pole - along * direction
+    sine = np.linalg.norm(perp, axis=-1) / np.maximum(np.linalg.norm(to_pole, axis=-1), 1e-12)
+    wanted = normalized(perp, fallback=any_perpendicular(direction))
+    side = wanted[0]
+    for f in range(1, len(pole)):
+        if sine[f] >= POLE_FADE:
+            side = wanted[f]
+            continue
+        carried = normalized(transport(side, direction[f - 1], direction[f]), fallback=wanted[f])
+        side = turn_toward(carried, wanted[f], float(sine[f]) / POLE_FADE)
+        out[f] = root[f] + length * side
+    return out
 
 
 def swing_twist_clamp(local: np.ndarray, cone: float, twist_limit: float) -> np.ndarray:

@@ -31,6 +31,7 @@ from .limbs import (
     limit_rotation_rate,
     rotate_toward,
     solve_limb,
+    solve_limb_path,
 )
 from .params import StrikeParams, Target, Weapon
 from .rig import (
@@ -541,7 +542,7 @@ def plan_strike(
     world, heads = _world_pass(srig, frames, explicit, located)
 
     # the arms: two-bone IK, hinge elbows, wrists within their cone
-    strike_arm = solve_limb(arm, heads[:, upper], traj.positions, traj.poles, min_flexion=MIN_ARM_FLEXION)
+    strike_arm = solve_limb_path(arm, heads[:, upper], traj.positions, traj.poles, min_flexion=MIN_ARM_FLEXION)
     explicit[arm.upper] = strike_arm.upper_rotation
     explicit[arm.lower] = strike_arm.lower_rotation
     # the hand: the forearm rolls and the wrist bends the handle toward its planned direction
@@ -556,7 +557,7 @@ def plan_strike(
     explicit[arm.end] = limit_rotation_rate(explicit[arm.end], traj.phases.follow_end, RECOVERY_TURN_RATE / params.fps)
     off_pole_dir = yaw_vectors(normalized(body_vector((0.5, 0.4, -0.8), off)), twist)
     off_pole = 0.5 * (heads[:, off_upper] + guard) + 0.5 * off_arm.max_reach * off_pole_dir
-    guard_arm = solve_limb(off_arm, heads[:, off_upper], guard, off_pole)
+    guard_arm = solve_limb_path(off_arm, heads[:, off_upper], guard, off_pole)
     explicit[off_arm.upper] = guard_arm.upper_rotation
     explicit[off_arm.lower] = guard_arm.lower_rotation
     explicit[off_arm.end] = guard_arm.lower_rotation @ off_arm.end_relative

@@ -157,3 +157,31 @@ def pose_violations(
     if twist.max() > twist_limit + SPINE_TWIST_MARGIN:
         out.append(f"spine twists {twist.max():.1f} deg > the limit {twist_limit:g}")
     return out
+
+
+def rotation_angle(m: np.ndarray) -> np.ndarray:
+    """Angle (…,) in radians of rotation matrices (…, 3, 3), accurate near 0 and near 180°.
+
+    atan2 of the axis part |vee(M − Mᵀ)|/2 = sin θ against (tr M − 1)/2 = cos θ, so neither end loses
+    digits the way arccos of the trace alone does near 0."""
+    vee = np.stack([m[..., 2, 1] - m[..., 1, 2], m[..., 0, 2] - m[..., 2, 0], m[..., 1, 0] - m[..., 0, 1]], axis=-1)
+    trace = m[..., 0, 0] + m[..., 1, 1] + m[..., 2, 2]
+    return np.arctan2(0.5 * np.linalg.norm(vee, axis=-1), 0.5 * (trace - 1.0))
+
+
+def bone_turns(rig: Rig, pose: Pose) -> np.ndarray:
+    """Degrees (F − 1, B) each bone turns against its parent between consecutive frames (a root bone:
+    against the world).
+
+    Measured on the parent-relative rotation Rₚᵀ·R, so a bone carried rigidly by its parent (the whole
+    arm while the torso twists) does not count: what is left is what its own joint does in one frame.
+    """
+    rot = pose.rotations  # (F, B, 3, 3), world
+    relative = rot.copy()
+    for i, p in enumerate(rig.parents):
+        if p >= 0:
+            relative[:, i] = np.swapaxes(rot[:, p], -1, -2) @ rot[:, i]
+    if len(relative) < 2:
+        return np.zeros((0, rig.bone_count))
+    step = np.swapaxes(relative[:-1], -1, -2) @ relative[1:]
+    return np.degrees(rotation_angle(step))

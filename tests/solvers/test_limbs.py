@@ -21,8 +21,10 @@ from solvers.limbs import (
     limit_rotation_rate,
     rotate_toward,
     solve_limb,
+    solve_limb_path,
     swing_twist_clamp,
 )
+from solvers.quality.pose import rotation_angle
 from solvers.rig import Rig, forward_kinematics, local_quats_from_world, rest_matrix_from_axes
 
 RIG = fighter_rig()
@@ -247,3 +249,46 @@ def test_limit_rotation_rate_caps_each_step_and_keeps_the_rest(seed: int, first:
     np.testing.assert_allclose(limit_rotation_rate(slow, first, max_step), slow, atol=1e-12)  # slow enough: kept
     np.testing.assert_array_equal(limit_rotation_rate(rots[:1], 0, max_step), rots[:1])  # nothing after ``first``
     np.testing.assert_array_equal(limit_rotation_rate(rots, 30, max_step), rots)  # ``first`` past the clip
+
+
+def _largest_turn(pose) -> float:
+    """Degrees: the most the upper bone (world) or the lower bone (against the upper) turns in one frame."""
+    up = pose.upper_rotation
+    rel = np.swapaxes(up, -1, -2) @ pose.lower_rotation
+    turns = [rotation_angle(np.swapaxes(r[:-1], -1, -2) @ r[1:]) for r in (up, rel)]
+    return float(np.degrees(max(t.max() for t in turns)))
+
+
+@settings(max_examples=40, deadline=None)
+@given(
+    miss=st.floats(0.02, 0.3),
+    heading=st.floats(0.0, 2.0 * math.pi),
+    step=st.floats(0.005, 0.02),
+)
+def test_a_hand_passing_by_the_shoulder_turns_the_arm_a_bounded_amount_per_frame(
+    miss: float, heading: float, step: float
+) -> None:
+    """A target moving ``step`` m a frame on a straight line ``miss`` m from the shoulder, through the ball
+    the folded arm cannot enter, the pole well off the line: every frame's turn stays under 45° per
+    centimetre of the target's step (the frame-by-frame clamp turned it up to ~100°/cm: a flip). A path
+    exactly through the shoulder is left out: which way round the arm goes there is decided by rounding."""
+    root = RIG.heads[ARM.upper]
+    along = np.array([math.cos(heading), 0.0, math.sin(heading)])
+    aside = np.array([-math.sin(heading), 0.0, math.cos(heading)])
+    target = root + miss * aside + np.arange(-40, 41)[:, None] * step * along
+    pole = root + 0.5 * (target - root) + [0.0, -0.6, 0.0]
+    pose = solve_limb_path(ARM, root, target, pole, min_flexion=math.radians(8.0))
+    assert _largest_turn(pose) <= 45.0 * step / 0.01
+    outside = np.linalg.norm(target - root, axis=-1) >= ARM.reach_at(MAX_FLEXION)
+    frame = solve_limb(ARM, root, target, pole, min_flexion=math.radians(8.0))
+    np.testing.assert_array_equal(pose.mid[outside], frame.mid[outside])  # reachable frames: solve_limb's answer
+
+
+def test_solve_limb_path_is_solve_limb_where_every_frame_is_well_defined() -> None:
+    root = RIG.heads[ARM.upper]
+    t = np.linspace(0.0, 1.0, 30)[:, None]
+    target = root + [0.1, -0.3, -0.2] + 0.1 * np.hstack([np.sin(3 * t), np.cos(2 * t), t])
+    pole = root + [-0.2, 0.0, -0.5]
+    a, b = solve_limb_path(ARM, root, target, pole), solve_limb(ARM, root, target, pole)
+    np.testing.assert_array_equal(a.upper_rotation, b.upper_rotation)
+    np.testing.assert_array_equal(a.lower_rotation, b.lower_rotation)
