@@ -48,6 +48,7 @@ from .pose import (
     KNEE_RANGE,
     SHOULDER_CONE,
     bone_length_error,
+    bone_turns,
     elbow_angles,
     joint_offset_error,
     knee_angles,
@@ -58,6 +59,8 @@ from .pose import (
 __all__ = [
     "BODY_PENETRATION_LIMIT",
     "BONE_STRETCH_LIMIT",
+    "BONE_TURN_RATE_LIMIT",
+    "BONE_TURN_STEP_LIMIT",
     "ELBOW_OFF_AXIS_LIMIT",
     "FLEXION_TOLERANCE",
     "HAND_PEAK_WINDOW",
@@ -114,6 +117,17 @@ MISS_LIMIT = 0.05  # m from the head's surface to the aimed point E at the impac
 IMPACT_SPEED_MIN = 8.0  # m/s the flail head must at least be moving at the impact: a boxer's straight lands at
 #   about 8-10 m/s with a glove's mass behind it; a 1.5 kg head slower than a punch is a touch, not a blow
 MIN_BLOW_SPEED = 0.5  # m/s: a hand or head never faster than a slow walk strikes no blow whose peak could be timed
+BONE_TURN_RATE_LIMIT = 2300.0  # deg/s a bone may turn against its parent (the root: the world), frame to frame.
+#   The fastest joint motions measured in people are in overhand throwing: Fleisig, Andrews, Dillman and
+#   Escamilla (1995), "Kinetics of baseball pitching with implications about injury mechanisms", Am. J. Sports
+#   Med. 23(2):233–239, report elbow extension peaking near 2,300°/s and shoulder internal rotation near
+#   7,000°/s. Both whip a 0.145 kg ball; the 7,000 is the humerus spinning about its own long axis, with
+#   almost no load, for a few milliseconds (less than one 30 fps frame). A 1.5 kg head on a chain pulls the
+#   fist with hundreds of newtons at speed, so a flail arm is no faster than a pitcher's elbow: 2,300°/s,
+#   measured as the whole turn of the joint between two keys (all three axes), is the ceiling
+BONE_TURN_STEP_LIMIT = 90.0  # deg a bone may turn between two keys at any fps: Blender interpolates the keys'
+#   rotations along the shorter arc, so a turn near 180° may play either way round, and past 90° the in-between
+#   pose no longer looks like the motion asked for (at 30 fps the rate limit binds first: 2,300°/s is 77°)
 
 
 @dataclass(frozen=True)
@@ -141,6 +155,8 @@ METRICS: tuple[MetricSpec, ...] = (
     MetricSpec("shoulder_cone", "deg", SHOULDER_CONE, "the upper arm off its rest direction"),
     MetricSpec("spine_twist", "deg", SPINE_TWIST_LIMIT, "the chest turned against the feet"),
     MetricSpec("bone_stretch", "-", BONE_STRETCH_LIMIT, "a bone or joint stretched (relative)"),
+    MetricSpec("bone_turn_rate", "deg/s", BONE_TURN_RATE_LIMIT, "the fastest turn of a bone against its parent"),
+    MetricSpec("bone_turn_step", "deg", BONE_TURN_STEP_LIMIT, "the most a bone turns against its parent in a frame"),
     MetricSpec("foot_slide", "m", SLIDE_LIMIT, "a touching sole point drifting while planted"),
     MetricSpec("ground_penetration", "m", PENETRATION_LIMIT, "a foot below the ground"),
     MetricSpec("com_stance", "m", COM_STANCE_LIMIT, "centre of mass outside the support, both feet down"),
@@ -171,6 +187,7 @@ class Metric:
     frame: int | None = None  # sample frame of the worst value (None: not tied to one frame)
     description: str = ""
     at_least: bool = False  # the value must reach the threshold rather than stay under it
+    where: str | None = None  # the bone (or part) where the worst value is, where the metric names one
 
     @property
     def ratio(self) -> float:
@@ -185,13 +202,16 @@ class Metric:
         return bool(self.value >= self.threshold if self.at_least else self.value <= self.threshold)
 
     def as_dict(self) -> dict[str, object]:
-        return {
+        out: dict[str, object] = {
             "value": self.value,
             "threshold": self.threshold,
             "unit": self.unit,
             "passed": self.passed,
             "frame": self.frame,
         }
+        if self.where is not None:
+            out["where"] = self.where
+        return out
 
 
 @dataclass(frozen=True)
@@ -251,6 +271,8 @@ class QualityReport:
         rows = ["| metric | value | threshold | unit | frame | |", "|---|---:|---:|---|---:|---|"]
         for m in self.metrics:
             frame = "" if m.frame is None else str(m.frame)
+            if m.where:
+                frame = f"{frame} ({m.where})"
             verdict = "ok" if m.passed else "FAIL"
             limit = f"≥ {m.threshold:.4g}" if m.at_least else f"{m.threshold:.4g}"
             rows.append(f"| {m.name} | {m.value:.4g} | {limit} | {m.unit} | {frame} | {verdict} |")
@@ -472,6 +494,14 @@ def _worst(values: np.ndarray) -> tuple[float, int | None]:
     return worst, (int(np.unravel_index(flat, v.shape)[0]) if worst > 0.0 else None)
 
 
+def _worst_bone(turns: np.ndarray) -> tuple[float, int | None, int | None]:
+    """The largest turn (deg) of a (F, B) bone-turn series, the frame it ends on and the bone (None: no turn)."""
+    if turns.size == 0 or not np.any(turns > 0.0):
+        return 0.0, None, None
+    frame, bone = np.unravel_index(int(np.argmax(turns)), turns.shape)
+    return float(turns[frame, bone]), int(frame), int(bone)
+
+
 def jerk_series(path: np.ndarray, fps: float) -> np.ndarray:
     """|third difference| · fps³ per frame (F,), m/s³, at the frame after its centre; NaN at the ends."""
     out = np.full(len(path), np.nan)
@@ -493,6 +523,7 @@ class MotionSeries:
     series: Mapping[str, np.ndarray]
     scalars: Mapping[str, float]
     skipped: Mapping[str, str]
+    bone_names: tuple[str, ...] = ()  # the columns of ``series['bone_turn']``
 
     @property
     def time(self) -> np.ndarray:
@@ -521,6 +552,9 @@ def motion_series(sample: MotionSample) -> MotionSeries:
     out["spine_twist"] = spine_twist(rig, pose)
     located = tuple(rig.index(r) for r in ("root", "pelvis") if rig.has_role(r))
     scalars["bone_stretch"] = max(bone_length_error(rig, pose), joint_offset_error(rig, pose, located))
+    turns = np.zeros((sample.frame_count, rig.bone_count))
+    turns[1:] = bone_turns(rig, pose)  # row f: the turn from frame f − 1 to f
+    out["bone_turn"] = turns
 
     # feet: a foot is planted where a sole point touches the ground (what a viewer sees)
     soles = sole_positions(rig, pose)  # (F, 2, 5, 3)
@@ -565,7 +599,9 @@ def motion_series(sample: MotionSample) -> MotionSeries:
         scalars["miss_distance"] = float(sample.miss_m)
     elif "miss" not in out:
         skipped["miss_distance"] = "no chain and aim point (or solver miss) to measure the miss with"
-    return MotionSeries(fps=fps, impact=sample.impact, series=out, scalars=scalars, skipped=skipped)
+    return MotionSeries(
+        fps=fps, impact=sample.impact, series=out, scalars=scalars, skipped=skipped, bone_names=rig.names
+    )
 
 
 def report_from_series(ms: MotionSeries) -> QualityReport:
@@ -573,6 +609,13 @@ def report_from_series(ms: MotionSeries) -> QualityReport:
     s, impact, fps = ms.series, ms.impact, ms.fps
     found: dict[str, tuple[float, int | None]] = {name: (value, None) for name, value in ms.scalars.items()}
     details: dict[str, float] = {}
+    where: dict[str, str] = {}
+    if "bone_turn" in s:
+        step, frame, bone = _worst_bone(s["bone_turn"])
+        found["bone_turn_step"] = (step, frame)
+        found["bone_turn_rate"] = (step * fps, frame)
+        if bone is not None and bone < len(ms.bone_names):
+            where["bone_turn_step"] = where["bone_turn_rate"] = ms.bone_names[bone]
     for joint in ("elbow", "knee"):
         found[f"{joint}_hyperextension"] = _worst(np.maximum(-s[f"{joint}_flexion"], 0.0))
         found[f"{joint}_flexion"] = _worst(s[f"{joint}_flexion"])
@@ -613,7 +656,7 @@ def report_from_series(ms: MotionSeries) -> QualityReport:
     metrics = tuple(
         Metric(
             spec.name, float(found[spec.name][0]), spec.threshold, spec.unit, found[spec.name][1],
-            spec.description, spec.at_least,
+            spec.description, spec.at_least, where.get(spec.name),
         )
         for spec in METRICS
         if spec.name in found

@@ -201,6 +201,46 @@ def test_a_spine_turned_past_the_anatomical_limit_fails() -> None:
     assert not report["spine_twist"].passed
 
 
+def _upper_arm_turning(steps_deg: np.ndarray, axis: str) -> dict[str, np.ndarray]:
+    """Keys for upperarm_r turning about its own ``axis`` by ``steps_deg`` (F − 1,) from frame to frame."""
+    angles = np.concatenate([[0.0], np.cumsum(steps_deg)])
+    return {"upperarm_r": np.stack([about(axis, a) for a in angles])}
+
+
+def test_a_smooth_swing_turns_the_bone_at_its_own_rate_and_passes() -> None:
+    report = qr.motion_report(sample(quats=_upper_arm_turning(np.full(11, 10.0), "x")))
+    rate, step = report["bone_turn_rate"], report["bone_turn_step"]
+    assert step.value == pytest.approx(10.0, abs=1e-9) and step.unit == "deg"
+    assert rate.value == pytest.approx(10.0 * FPS, abs=1e-7) and rate.unit == "deg/s"
+    assert rate.where == RIG.roles["upperarm_r"] and rate.passed and step.passed
+    assert report["bone_turn_rate"].as_dict()["where"] == RIG.roles["upperarm_r"]
+
+
+def test_an_upper_arm_flipping_about_its_own_axis_fails_at_its_frame() -> None:
+    steps = np.full(11, 3.0)
+    steps[5] = 141.0  # the issue's Mixamo arm: 141° of twist about the bone between two frames
+    report = qr.motion_report(sample(quats=_upper_arm_turning(steps, "y")))
+    rate, step = report["bone_turn_rate"], report["bone_turn_step"]
+    assert step.value == pytest.approx(141.0, abs=1e-9) and step.frame == 6  # the frame the turn ends on
+    assert rate.value == pytest.approx(141.0 * FPS, abs=1e-6)
+    assert not rate.passed and not step.passed and rate.where == RIG.roles["upperarm_r"]
+    assert RIG.roles["upperarm_r"] in report.table()
+
+
+def test_a_bone_carried_by_its_turning_parent_does_not_turn() -> None:
+    """The forearm rides on the swinging upper arm: only the upper arm's own joint turns."""
+    report = qr.motion_report(sample(quats=_upper_arm_turning(np.full(11, 20.0), "z")))
+    assert report["bone_turn_step"].value == pytest.approx(20.0, abs=1e-9)
+    assert report["bone_turn_step"].where == RIG.roles["upperarm_r"]
+
+
+def test_a_turn_of_almost_half_a_circle_is_measured_as_such() -> None:
+    steps = np.zeros(11)
+    steps[3] = 179.0
+    report = qr.motion_report(sample(quats=_upper_arm_turning(steps, "x")))
+    assert report["bone_turn_step"].value == pytest.approx(179.0, abs=1e-7)
+
+
 def test_jerk_of_a_cubic_path_is_six_times_its_coefficient() -> None:
     frames = 12
     t = np.arange(frames) / FPS
