@@ -22,8 +22,8 @@ from mathutils import Matrix
 
 from ..solvers import meshes
 from . import keys
+from .ownership import flail_parts
 from .properties import weapon_from
-from .scene_io import flail_parts
 
 FLAIL_BONE_PREFIX = "flail_"
 STRIKE_KEY = "flail_decision"  # every baked strike action has it

@@ -1,7 +1,8 @@
-"""Build the built-in fighter in the scene: armature, skinned body, flail and target.
+"""Build the built-in fighter in the scene (armature, skinned body, flail and target), and give any
+fighter the flail its strike needs (``ensure_flail``).
 
-Geometry and proportions come from ``solvers`` (fighter_rig, meshes); this module only creates
-data-blocks from those arrays.
+Geometry, proportions and where the hand holds the handle come from ``solvers`` (fighter_rig, meshes,
+strike.rest_grip); this module only creates data-blocks from those arrays and places them.
 """
 
 from __future__ import annotations
@@ -13,10 +14,9 @@ from mathutils import Matrix, Vector
 from ..solvers import meshes
 from ..solvers.fighter_rig import fighter_bones
 from ..solvers.params import Weapon
-from .scene_io import SceneError, flail_parts, role_map
-
-ROLE = "flail_role"
-INDEX = "flail_index"
+from ..solvers.strike import rest_grip
+from . import ownership
+from .scene_io import SceneError, read_rig, role_map, world_matrix
 
 TARGET_DISTANCE = 1.5  # metres in front of the fighter: inside striking distance of the default flail
 TARGET_HALF_HEIGHT = 0.9
@@ -34,7 +34,7 @@ def _mesh(name: str, data: meshes.MeshData) -> bpy.types.Mesh:
 def _new_object(collection: bpy.types.Collection, name: str, data, role: str) -> bpy.types.Object:
     obj = bpy.data.objects.new(name, data)
     collection.objects.link(obj)
-    obj[ROLE] = role
+    obj[ownership.ROLE] = role
     return obj
 
 
@@ -84,42 +84,30 @@ def _build_body(collection, prefix: str, armature: bpy.types.Object, height: flo
     return obj
 
 
-def _build_flail(
-    context, collection, prefix: str, armature: bpy.types.Object, size: Weapon, socket_name: str = "weapon_r"
-) -> list:
-    socket = armature.data.bones[socket_name]
-    world = armature.matrix_world
-    socket_rot = np.array(socket.matrix_local.to_3x3())
-    layout = meshes.flail_rest_layout(
-        np.array(socket.head_local), socket_rot, size.handle_length, size.chain_length, size.link_count
-    )
+def _build_flail(collection, prefix: str, armature: bpy.types.Object, size: Weapon, seat: tuple[str, Matrix]) -> dict:
+    """A new flail of ``size`` for ``armature``, marked as its own, held at ``seat`` (see ``_rest_seat``);
+    returns its parts by role."""
     grip = 0.015
     handle_mesh = meshes.cylinder([0, -0.03, 0], [0, size.handle_length, 0], grip)
     handle = _new_object(collection, f"{prefix}_Handle", _mesh(f"{prefix}_Handle", handle_mesh), "handle")
-    handle.parent = armature
-    handle.parent_type = "BONE"
-    handle.parent_bone = socket_name
-    context.view_layer.update()
-    handle.matrix_world = world @ Matrix.Translation(layout.handle_base) @ Matrix(socket_rot.tolist()).to_4x4()
-
+    ownership.mark(handle, armature, "handle")
+    _record_sizes(handle, size)
     seg = size.chain_length / size.link_count
     link_mesh = _mesh(
         f"{prefix}_Link", meshes.torus([0, 0, 0], [1, 0, 0], [0, 1, 0], seg * 1.45, seg * 0.9, seg * 0.22)
     )
-    objects = [handle]
-    for i, (centre, rot) in enumerate(zip(layout.link_centres, layout.link_rotations, strict=True)):
+    links = []
+    for i in range(size.link_count):
         link = _new_object(collection, f"{prefix}_Link_{i:02d}", link_mesh, "link")
-        link[INDEX] = i
-        link.matrix_world = world @ Matrix.Translation(centre) @ Matrix(rot.tolist()).to_4x4()
-        objects.append(link)
+        ownership.mark(link, armature, "link", i)
+        links.append(link)
     head_mesh = meshes.spiked_ball([0, 0, 0], size.head_radius)
     head = _new_object(collection, f"{prefix}_Head", _mesh(f"{prefix}_Head", head_mesh), "head")
+    ownership.mark(head, armature, "head")
     head["flail_mass"] = size.head_mass
-    head.matrix_world = world @ Matrix.Translation(layout.head_centre)
-    objects.append(head)
-    for obj in objects:
-        obj["flail_owner"] = armature.name
-    return objects
+    parts = {"handle": [handle], "link": links, "head": [head]}
+    _place(armature, parts, seat)
+    return parts
 
 
 def _build_target(collection, prefix: str, location: Vector) -> bpy.types.Object:
@@ -149,38 +137,177 @@ def build_fighter(context, height: float = 1.8, size: Weapon | None = None) -> d
     armature.location = cursor
     context.view_layer.update()
     body = _build_body(collection, prefix, armature, height)
-    flail = _build_flail(context, collection, prefix, armature, size)
+    flail = _build_flail(collection, prefix, armature, size, _rest_seat(armature, "r"))
     target = _build_target(collection, prefix, cursor + Vector((0.0, -TARGET_DISTANCE, 0.0)))
     return {"collection": collection, "armature": armature, "body": body, "flail": flail, "target": target}
 
 
-def build_flail_for(context, armature: bpy.types.Object, size: Weapon, socket_name: str | None = None) -> dict:
-    """Give any armature a flail at its weapon socket (or at its hand, where it has no socket), tagged
-    like the built-in fighter's; returns its parts by role."""
-    bones = armature.data.bones
-    socket_name = socket_name or next((n for n in ("weapon_r", "hand_r") if n in bones), None)
-    if socket_name is None or socket_name not in bones:
-        raise ValueError(f"'{armature.name}' has no bone to hold a flail: map its hand (hand_r) in the bone map")
+def build_flail_for(context, armature: bpy.types.Object, size: Weapon, side: str = "r") -> dict:
+    """Give any armature a flail in its ``side`` hand (at its weapon socket where the bone map has one),
+    marked like the built-in fighter's; returns its parts by role."""
+    seat = _rest_seat(armature, side)  # first: a rig that cannot hold a flail gets no half-built one
     collection = bpy.data.collections.new(f"{armature.name}_Flail")
     context.scene.collection.children.link(collection)
-    objects = _build_flail(context, collection, collection.name, armature, size, socket_name)
-    return {
-        "handle": [o for o in objects if o[ROLE] == "handle"],
-        "link": [o for o in objects if o[ROLE] == "link"],
-        "head": [o for o in objects if o[ROLE] == "head"],
-    }
+    return _build_flail(collection, collection.name, armature, size, seat)
 
 
-def ensure_flail(armature, side: str, weapon) -> dict:
-    """The armature's flail parts; any rig without one gets one at its mapped weapon socket or hand."""
-    parts = flail_parts(armature)
-    if parts["link"] and parts["head"]:
-        return parts
-    roles = role_map(armature.flail_strike, armature)
-    socket = next(
-        (roles[r] for r in (f"weapon_{side}", f"hand_{side}") if roles.get(r, "") in armature.data.bones), None
-    )
+def ensure_flail(armature: bpy.types.Object, side: str, weapon: Weapon) -> dict:
+    """The fighter's flail parts by role, with the handle in the ``side`` hand as the solver holds it.
+
+    A rig without a flail gets one. A flail the bake cannot use as it is (a part missing or doubled, a
+    size other than the Weapon settings, linked from a library) is refused with a SceneError that says
+    what to do, before anything is changed: nothing of the user's is deleted to build another. Otherwise
+    the flail is seated on the striking hand (moved over from the other hand if it was there) and hung
+    from it in the rig's rest pose, whatever pose or action the rig has now."""
+    parts = ownership.flail_parts(armature)
+    if not any(parts.values()):
+        return build_flail_for(bpy.context, armature, weapon, side)
+    seat = _rest_seat(armature, side)
+    _check_complete(armature, parts)
+    _check_sizes(armature, parts, weapon)
+    _check_editable(parts)
+    # Checked: from here on the flail is changed, never refused.
+    for obj in (o for objs in parts.values() for o in objs):
+        _make_editable(obj)
+        if ownership.OWNER not in obj and obj.override_library is None:  # marked by an earlier version
+            ownership.mark(obj, armature, obj[ownership.ROLE], obj.get(ownership.INDEX))
+    handle = parts["handle"][0]
+    if BUILT_SIZES["handle_length"] not in handle and handle.override_library is None:
+        _record_sizes(handle, weapon)  # an earlier version's flail, taken to be as the settings say
+    _place(armature, parts, seat)
+    return parts
+
+
+# --------------------------------------------------------------------------------------------------
+# Where the flail sits: the solver's grip, in the rig's rest pose
+
+
+def _rest_seat(armature: bpy.types.Object, side: str) -> tuple[str, Matrix]:
+    """The bone that carries the handle and the grip's world matrix (metres, no scale, +Y along the
+    handle) in the rig's rest pose: ``solvers.strike.rest_grip`` read through the fighter's bone map."""
     try:
-        return build_flail_for(bpy.context, armature, weapon, socket)
-    except ValueError as error:
-        raise SceneError(str(error)) from error
+        rig = read_rig(armature, role_map(armature.flail_strike, armature))
+        grip = rest_grip(rig, world_matrix(armature), side)
+    except (ValueError, KeyError) as error:
+        raise SceneError(f"'{armature.name}' cannot hold a flail in its {side} hand: {error}") from error
+    bone = rig.names[rig.index(grip.role)]
+    return bone, Matrix.Translation(grip.position.tolist()) @ Matrix(grip.rotation.tolist()).to_4x4()
+
+
+def _bone_rest_world(armature: bpy.types.Object, bone_name: str) -> Matrix:
+    """The world matrix a child parented to the bone follows, with the rig in its rest pose: Blender
+    hangs a bone's children from its tail."""
+    bone = armature.data.bones[bone_name]
+    return armature.matrix_world @ bone.matrix_local @ Matrix.Translation((0.0, bone.length, 0.0))
+
+
+def _place(armature: bpy.types.Object, parts: dict, seat: tuple[str, Matrix]) -> None:
+    """Put the handle in the hand at ``seat`` (parented to that bone) and hang the chain and head
+    straight down from its tip, all as in the rig's rest pose."""
+    bone, grip = seat
+    (handle,) = parts["handle"]
+    handle.parent = armature
+    handle.parent_type = "BONE"
+    handle.parent_bone = bone
+    handle.matrix_parent_inverse = Matrix.Identity(4)
+    handle.matrix_basis = _bone_rest_world(armature, bone).inverted() @ grip
+    layout = meshes.flail_rest_layout(
+        np.array(grip.translation),
+        np.array(grip.to_3x3()),
+        built_size(handle, "handle_length"),
+        built_size(handle, "chain_length"),
+        len(parts["link"]),
+    )
+    for link, centre, rot in zip(parts["link"], layout.link_centres, layout.link_rotations, strict=True):
+        link.matrix_world = Matrix.Translation(centre.tolist()) @ Matrix(rot.tolist()).to_4x4()
+    parts["head"][0].matrix_world = Matrix.Translation(layout.head_centre.tolist())
+
+
+# --------------------------------------------------------------------------------------------------
+# What the flail was built as, and the checks before it is used
+
+
+BUILT_SIZES = {  # Weapon field → the mark on the handle recording what the flail was built with
+    "handle_length": "flail_built_handle_length",
+    "chain_length": "flail_built_chain_length",
+    "link_count": "flail_built_link_count",
+}
+SIZE_TOLERANCE = 1e-6  # m: the panel and the record hold the same float32 value; this only absorbs noise
+
+
+def _record_sizes(handle: bpy.types.Object, size: Weapon) -> None:
+    for field, key in BUILT_SIZES.items():
+        handle[key] = getattr(size, field)
+
+
+def built_size(handle: bpy.types.Object, field: str) -> float:
+    """What the flail was built with (``BUILT_SIZES``), from the mark on its handle."""
+    return handle[BUILT_SIZES[field]]
+
+
+def _names(objects: list) -> str:
+    return ", ".join(o.name for o in objects)
+
+
+def _check_complete(armature: bpy.types.Object, parts: dict) -> None:
+    """One handle, one head and the links numbered from the handle, as many as it was built with."""
+    everything = [o for objs in parts.values() for o in objs]
+    for role in ("handle", "head"):
+        if len(parts[role]) > 1:
+            raise SceneError(
+                f"'{armature.name}' has {len(parts[role])} flails ({role}s {_names(parts[role])}): delete all "
+                "but one of them, with their links and heads"
+            )
+    missing = [role for role in ("handle", "link", "head") if not parts[role]]
+    handle = parts["handle"][0] if parts["handle"] else None
+    built = handle.get(BUILT_SIZES["link_count"]) if handle is not None else None
+    numbers = [link.get(ownership.INDEX) for link in parts["link"]]
+    if not missing and numbers != list(range(built if built is not None else len(numbers))):
+        missing.append("links (it has links numbered " + ", ".join(str(n) for n in numbers) + ")")
+    if missing:
+        raise SceneError(
+            f"The flail of '{armature.name}' is missing its {' and '.join(missing)}: delete the rest of it "
+            f"({_names(everything)}) and bake again to build a new one"
+        )
+
+
+def _check_sizes(armature: bpy.types.Object, parts: dict, weapon: Weapon) -> None:
+    """The Weapon settings must be what the flail was built with: the chain hangs from the handle's tip."""
+    handle = parts["handle"][0]
+    built = {"link_count": len(parts["link"])}
+    for field in ("handle_length", "chain_length"):
+        if BUILT_SIZES[field] in handle:
+            built[field] = float(handle[BUILT_SIZES[field]])
+    settings = armature.flail_strike.bl_rna.properties
+    wrong = [
+        f"{settings[field].name} is {_size(getattr(weapon, field))} but the flail was built with {_size(value)}"
+        for field, value in built.items()
+        if abs(getattr(weapon, field) - value) > SIZE_TOLERANCE
+    ]
+    if wrong:
+        everything = [o for objs in parts.values() for o in objs]
+        raise SceneError(
+            f"The flail of '{armature.name}' does not match the Weapon settings: {'; '.join(wrong)}. Set them "
+            f"back, or delete the flail ({_names(everything)}) and bake again to build one to the new settings"
+        )
+
+
+def _size(value: float) -> str:
+    return str(value) if isinstance(value, int) else f"{value:.3f}"
+
+
+def _check_editable(parts: dict) -> None:
+    """A part linked from a library cannot be keyed; its library override can."""
+    linked = [o for objs in parts.values() for o in objs if o.library is not None]
+    if linked:
+        raise SceneError(
+            f"The flail parts {_names(linked)} are linked from a library: override them with the fighter "
+            "(Object ▸ Library Override ▸ Make), then bake the override"
+        )
+
+
+def _make_editable(obj: bpy.types.Object) -> None:
+    """A part Blender overrode only to carry the fighter's hierarchy (a system override) must become an
+    editable override to take keys that stay (what the Outliner's Library Override ▸ Make does)."""
+    if obj.override_library is not None and obj.override_library.is_system_override:
+        obj.override_library.is_system_override = False

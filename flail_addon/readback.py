@@ -13,8 +13,9 @@ import numpy as np
 
 from ..solvers.quality.report import MotionSample, chain_spec_for, sample_from_armature
 from .bake import scene_fps
+from .ownership import flail_parts
 from .properties import weapon_from
-from .scene_io import SceneError, flail_parts, read_rig, role_map, world_matrix
+from .scene_io import SceneError, read_rig, role_map, world_matrix
 
 
 def baked_action(armature):

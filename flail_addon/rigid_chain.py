@@ -1,8 +1,8 @@
 """The flail as Blender rigid bodies: a kinematic handle, active links and head, joined by point constraints.
 
 The alternative to the add-on's own chain solver: slower and less exact, but the chain then collides
-with the user's other rigid bodies. Everything made here is tagged with the armature's name, so building
-again replaces only our parts and the user's own rigid bodies are never touched.
+with the user's other rigid bodies. Everything made here is marked as the fighter's (``ownership``), so
+building again replaces only our parts and the user's own rigid bodies are never touched.
 
 Choices (measured on the built-in fighter, see tests/blender/test_rigid_chain.py):
 
@@ -29,12 +29,14 @@ import numpy as np
 from mathutils import Matrix, Quaternion, Vector
 
 from ..solvers import meshes
+from . import ownership
+from .fighter import BUILT_SIZES
+from .ownership import INDEX
 
-ROLE = "flail_role"
-OWNER = "flail_owner"
-INDEX = "flail_index"
 CONSTRAINT_ROLE = "chain_constraint"
-BAKE_TAG = "flail_rigid_bake"  # on our bake actions: the armature's name
+COLLECTION_ROLE = "chain_constraints"
+BAKE_ROLE = "rigid_bake"
+BAKE_TAG = "flail_rigid_bake"  # on bake actions of earlier versions: the armature's name
 STASH = "flail_stashed_action"  # on a link or head: the action it had before the rigid chain took over
 
 # Substeps per frame and solver iterations. Substeps close the joints far more than iterations do, and
@@ -46,10 +48,8 @@ MARGIN = 0.0005  # m
 
 def flail_parts(armature: bpy.types.Object) -> tuple[bpy.types.Object, list[bpy.types.Object], bpy.types.Object]:
     """The handle, the links in chain order and the head of the fighter ``armature``."""
-    ours = [o for o in bpy.data.objects if o.get(OWNER) == armature.name]
-    handles = [o for o in ours if o.get(ROLE) == "handle"]
-    heads = [o for o in ours if o.get(ROLE) == "head"]
-    links = sorted((o for o in ours if o.get(ROLE) == "link"), key=lambda o: o.get(INDEX, 0))
+    parts = ownership.flail_parts(armature)
+    handles, links, heads = parts["handle"], parts["link"], parts["head"]
     if len(handles) != 1 or len(heads) != 1 or not links:
         raise ValueError(f"{armature.name} has no complete flail (one handle, links and one head)")
     if [o.get(INDEX) for o in links] != list(range(len(links))):
@@ -58,6 +58,12 @@ def flail_parts(armature: bpy.types.Object) -> tuple[bpy.types.Object, list[bpy.
         if obj.parent is not None:
             raise ValueError(f"{obj.name} is parented: a simulated rigid body must not be")
     return handles[0], links, heads[0]
+
+
+def _built_size(armature: bpy.types.Object, handle: bpy.types.Object, name: str) -> float:
+    """A flail dimension as the flail was built (recorded on its handle), else as the settings say."""
+    key = BUILT_SIZES.get(name)
+    return float(handle[key]) if key is not None and key in handle else _weapon_size(armature, name)
 
 
 def _weapon_size(armature: bpy.types.Object, name: str) -> float:
@@ -73,20 +79,22 @@ def find_armature(context) -> bpy.types.Object | None:
     obj = context.active_object
     if obj is None:
         return None
-    if obj.type == "ARMATURE":
-        return obj
-    owner = bpy.data.objects.get(obj.get(OWNER, ""))
-    return owner if owner is not None and owner.type == "ARMATURE" else None
+    return ownership.fighter_of(obj)
 
 
 def _constraint_objects(armature: bpy.types.Object) -> list[bpy.types.Object]:
-    ours = [o for o in bpy.data.objects if o.get(ROLE) == CONSTRAINT_ROLE and o.get(OWNER) == armature.name]
-    return sorted(ours, key=lambda o: o.get(INDEX, 0))
+    return ownership.owned(armature, (CONSTRAINT_ROLE,))
+
+
+def _is_bake(action: bpy.types.Action | None) -> bool:
+    """Whether ``action`` is one our rigid-body bake made (for any fighter)."""
+    return action is not None and (action.get(ownership.ROLE) == BAKE_ROLE or BAKE_TAG in action)
 
 
 def bake_actions(armature: bpy.types.Object) -> list[bpy.types.Action]:
     """The actions our bake made for this fighter's links and head."""
-    return [a for a in bpy.data.actions if a.get(BAKE_TAG) == armature.name]
+    ours = (a for a in bpy.data.actions if _is_bake(a))
+    return [a for a in ours if ownership.owner_of(a, legacy_key=BAKE_TAG) == armature]
 
 
 def _prefix(armature: bpy.types.Object) -> str:
@@ -139,12 +147,10 @@ def _ensure_body(context, world, obj: bpy.types.Object, shape: str, mass: float,
 
 
 def _chain_collection(context, armature: bpy.types.Object) -> bpy.types.Collection:
-    for collection in bpy.data.collections:
-        if collection.get(OWNER) == armature.name and collection.get(ROLE) == "chain_constraints":
-            return collection
+    for collection in ownership.owned(armature, (COLLECTION_ROLE,), bpy.data.collections):
+        return collection
     collection = bpy.data.collections.new(f"{_prefix(armature)}_ChainConstraints")
-    collection[OWNER] = armature.name
-    collection[ROLE] = "chain_constraints"
+    ownership.mark(collection, armature, COLLECTION_ROLE)
     parent = armature.users_collection[0] if armature.users_collection else context.scene.collection
     parent.children.link(collection)
     return collection
@@ -167,9 +173,7 @@ def _add_constraint(
     empty.empty_display_size = 0.006
     empty.location = pivot
     collection.objects.link(empty)
-    empty[ROLE] = CONSTRAINT_ROLE
-    empty[OWNER] = armature.name
-    empty[INDEX] = index
+    ownership.mark(empty, armature, CONSTRAINT_ROLE, index)
     _as_active(context, empty)
     bpy.ops.rigidbody.constraint_add(type=kind)
     constraint = empty.rigid_body_constraint
@@ -188,7 +192,7 @@ def _stash_animation(obj: bpy.types.Object) -> None:
     if animation is None or animation.action is None:
         return
     action = animation.action
-    if action.get(BAKE_TAG) is None:
+    if not _is_bake(action):
         action.use_fake_user = True
         obj[STASH] = action.name
     animation.action = None
@@ -225,8 +229,8 @@ def build_rigid_chain(
     if frame_end <= frame_start:
         raise ValueError(f"frame_end ({frame_end}) must come after frame_start ({frame_start})")
     handle, links, head = flail_parts(armature)
-    handle_length = _weapon_size(armature, "handle_length")
-    chain_length = _weapon_size(armature, "chain_length")
+    handle_length = _built_size(armature, handle, "handle_length")
+    chain_length = _built_size(armature, handle, "chain_length")
     if handle_length <= 0 or chain_length <= 0:
         raise ValueError(f"{armature.name} has no handle or chain length")
     link_mass = link_mass or _weapon_size(armature, "link_mass") or LINK_MASS
@@ -378,7 +382,7 @@ def bake_rigid_chain(context, armature: bpy.types.Object, progress: Callable[[in
         obj["flail_rigid_start"] = [v for row in obj.matrix_basis for v in row]
         animation = obj.animation_data or obj.animation_data_create()
         action = bpy.data.actions.new(f"{obj.name}_RigidBake")
-        action[BAKE_TAG] = armature.name
+        ownership.mark(action, armature, BAKE_ROLE)
         animation.action = action
         obj.rotation_mode = "QUATERNION"
         channels = [("location", i, locations[b, :, i]) for i in range(3)]
@@ -406,7 +410,7 @@ def free_rigid_chain_bake(context, armature: bpy.types.Object) -> dict:
     baked = bake_actions(armature)
     for obj in [*links, head]:
         animation = obj.animation_data
-        if animation is not None and animation.action is not None and animation.action.get(BAKE_TAG):
+        if animation is not None and _is_bake(animation.action):
             animation.action = None
         start = obj.get("flail_rigid_start")
         if start is not None:

@@ -2,14 +2,12 @@
 
 from __future__ import annotations
 
-import bpy
 import numpy as np
 
 from ..solvers import bone_maps
 from ..solvers.params import Target
 from ..solvers.rig import Rig, rig_from_arrays
-
-ROLE = "flail_role"
+from . import ownership
 
 
 class SceneError(ValueError):
@@ -82,10 +80,4 @@ def read_target(obj) -> Target:
 
 def flail_parts(armature) -> dict[str, list]:
     """The flail objects that belong to this armature, by role; links sorted by their index."""
-    parts: dict[str, list] = {"handle": [], "link": [], "head": []}
-    for obj in bpy.data.objects:
-        role = obj.get(ROLE)
-        if role in parts and obj.get("flail_owner") == armature.name:
-            parts[role].append(obj)
-    parts["link"].sort(key=lambda o: o.get("flail_index", 0))
-    return parts
+    return ownership.flail_parts(armature)

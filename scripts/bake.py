@@ -749,7 +749,7 @@ def remove_fighter(armature) -> None:
 
     collections = list(armature.users_collection)
     doomed = {armature, *armature.children_recursive}
-    doomed |= {o for o in bpy.data.objects if o.get("flail_owner") == armature.name}
+    doomed |= set(addon(_bootstrap.load_package(), "ownership").owned_objects(armature))
     for collection in collections:
         doomed |= set(collection.all_objects)
     for obj in doomed:

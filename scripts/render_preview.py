@@ -94,11 +94,10 @@ def pick_strike(strikes: list[StrikeInfo], name: str | None) -> StrikeInfo:
 
 def fighter_objects(strike: StrikeInfo) -> list:
     """The fighter's meshes: body and anything else on the armature, and its flail."""
-    import bpy
 
     armature = strike.armature
     ours = {o for o in armature.children_recursive if o.type == "MESH"}
-    ours |= {o for o in bpy.data.objects if o.get("flail_owner") == armature.name and o.type == "MESH"}
+    ours |= {o for o in addon(_bootstrap.load_package(), "ownership").owned_objects(armature) if o.type == "MESH"}
     return sorted(ours, key=lambda o: o.name)
 
 

@@ -28,6 +28,7 @@ PRELUDE = textwrap.dedent(
     assert bpy.ops.extensions.package_install_files(
         filepath=sys.argv[1], repo="user_default", enable_on_install=True) == {"FINISHED"}
     rc = importlib.import_module(sys.argv[2] + ".flail_addon.rigid_chain")
+    ownership = importlib.import_module(sys.argv[2] + ".flail_addon.ownership")
     bpy.ops.wm.read_homefile(use_empty=True)
     scene = bpy.context.scene
     view_layer = bpy.context.view_layer
@@ -52,8 +53,7 @@ PRELUDE = textwrap.dedent(
             return ["error", str(error)]
 
     def ours(armature, role):
-        found = [o for o in bpy.data.objects if o.get("flail_owner") == armature.name and o.get("flail_role") == role]
-        return sorted(found, key=lambda o: o.get("flail_index", 0))
+        return ownership.owned(armature, (role,))
     """
 )
 
@@ -133,6 +133,7 @@ SWING = textwrap.dedent(
         upper.keyframe_insert("rotation_quaternion", frame=frame)
     make_active(arm)
     assert bpy.ops.flail.build_rigid_chain(quality="HIGH", frame_start=1, frame_end=40) == {"FINISHED"}
+    arm.name = "Renamed"  # the chain is the fighter's by its identity, not its name
     handle, links, head = ours(arm, "handle")[0], ours(arm, "link"), ours(arm, "head")[0]
     moving = [*links, head]
 
@@ -157,6 +158,7 @@ SWING = textwrap.dedent(
 
     make_active(head)  # the operators also find the armature from a flail part
     out["bake"] = error_of(bpy.ops.flail.bake_rigid_chain)
+    out["bake_actions"] = sorted(a.name for a in rc.bake_actions(arm))
     keys = {}
     for obj in moving:
         action = obj.animation_data.action if obj.animation_data else None
@@ -187,7 +189,7 @@ SWING = textwrap.dedent(
 
     out["free"] = error_of(bpy.ops.flail.free_rigid_chain)
     out["after_free"] = {
-        "actions": sorted(a.name for a in bpy.data.actions if a.get("flail_rigid_bake")),
+        "actions": sorted(a.name for a in bpy.data.actions if a.get("flail_role") == "rigid_bake"),
         "assigned": [o.name for o in moving if o.animation_data and o.animation_data.action],
         "simulated": [o.rigid_body.enabled and not o.rigid_body.kinematic for o in moving],
         "in_world": [o.name in scene.rigidbody_world.collection.objects for o in moving],
@@ -297,6 +299,7 @@ def test_bake_keys_every_frame_and_the_keys_reproduce_the_simulation(swung):
         assert keys["curves"] == channels
         assert keys["frames"] == [[float(f) for f in range(1, 41)]]
         assert keys["animated"] is True  # out of the simulation: the keys drive it
+    assert swung["bake_actions"] == sorted(keys["action"] for keys in swung["keys"].values())  # the renamed fighter's
     for frame, poses in [*swung["jumped"].items(), ("12", swung["world_off"])]:
         for name, pose in poses.items():
             expected = np.array(swung["live"][name][int(frame) - 1])
