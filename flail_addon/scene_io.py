@@ -15,12 +15,24 @@ class SceneError(ValueError):
 
 
 def check_armature(armature) -> None:
+    """Refuse a rig the bake cannot key: none, or one that cannot take a new action of its own.
+
+    A library override can: its action is local, and so are its pose bones' rotation modes, even while
+    its armature data is still linked (the bake only reads the bones). A linked rig, or an override that
+    Blender made as part of another's hierarchy (a system override, not editable), cannot."""
     if armature is None or armature.type != "ARMATURE":
         raise SceneError("Select an armature (the fighter) to bake a strike")
-    if armature.library is not None or (armature.data and armature.data.library is not None):
-        raise SceneError(f"'{armature.name}' is linked from a library: make it local (Object ▸ Library Override)")
-    if armature.override_library is not None and not armature.override_library.is_system_override:
-        pass  # an editable override is fine: keys go into a new local action
+    if armature.library is not None:
+        raise SceneError(
+            f"'{armature.name}' is linked from the library '{armature.library.name}' and cannot be keyed: "
+            "select it and use Object ▸ Library Override ▸ Make, then bake the override"
+        )
+    override = armature.override_library
+    if override is not None and override.is_system_override:
+        raise SceneError(
+            f"'{armature.name}' is a library override that is not editable: in the Outliner, right-click it ▸ "
+            "Library Override ▸ Make ▸ Selected, then bake"
+        )
 
 
 def role_map(settings, armature) -> dict[str, str]:
