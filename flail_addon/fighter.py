@@ -106,7 +106,7 @@ def _build_flail(collection, prefix: str, armature: bpy.types.Object, size: Weap
     ownership.mark(head, armature, "head")
     head["flail_mass"] = size.head_mass
     parts = {"handle": [handle], "link": links, "head": [head]}
-    _place(armature, parts, seat)
+    _place(armature, parts, seat, size)
     return parts
 
 
@@ -174,7 +174,7 @@ def ensure_flail(armature: bpy.types.Object, side: str, weapon: Weapon) -> dict:
     handle = parts["handle"][0]
     if BUILT_SIZES["handle_length"] not in handle and handle.override_library is None:
         _record_sizes(handle, weapon)  # an earlier version's flail, taken to be as the settings say
-    _place(armature, parts, seat)
+    _place(armature, parts, seat, weapon)  # the sizes it was built with: checked above
     return parts
 
 
@@ -201,9 +201,9 @@ def _bone_rest_world(armature: bpy.types.Object, bone_name: str) -> Matrix:
     return armature.matrix_world @ bone.matrix_local @ Matrix.Translation((0.0, bone.length, 0.0))
 
 
-def _place(armature: bpy.types.Object, parts: dict, seat: tuple[str, Matrix]) -> None:
+def _place(armature: bpy.types.Object, parts: dict, seat: tuple[str, Matrix], size: Weapon) -> None:
     """Put the handle in the hand at ``seat`` (parented to that bone) and hang the chain and head
-    straight down from its tip, all as in the rig's rest pose."""
+    straight down from its tip, all as in the rig's rest pose; ``size`` is the flail's."""
     bone, grip = seat
     (handle,) = parts["handle"]
     handle.parent = armature
@@ -214,8 +214,8 @@ def _place(armature: bpy.types.Object, parts: dict, seat: tuple[str, Matrix]) ->
     layout = meshes.flail_rest_layout(
         np.array(grip.translation),
         np.array(grip.to_3x3()),
-        built_size(handle, "handle_length"),
-        built_size(handle, "chain_length"),
+        size.handle_length,
+        size.chain_length,
         len(parts["link"]),
     )
     for link, centre, rot in zip(parts["link"], layout.link_centres, layout.link_rotations, strict=True):
@@ -238,11 +238,6 @@ SIZE_TOLERANCE = 1e-6  # m: the panel and the record hold the same float32 value
 def _record_sizes(handle: bpy.types.Object, size: Weapon) -> None:
     for field, key in BUILT_SIZES.items():
         handle[key] = getattr(size, field)
-
-
-def built_size(handle: bpy.types.Object, field: str) -> float:
-    """What the flail was built with (``BUILT_SIZES``), from the mark on its handle."""
-    return handle[BUILT_SIZES[field]]
 
 
 def _names(objects: list) -> str:

@@ -24,7 +24,19 @@ def addon_module(name: str):
 @pytest.fixture
 def library(empty_scene, tmp_path):
     """A .blend holding one built-in fighter in its collection 'Fighter'; the session is left empty."""
+    return save_library(tmp_path)
+
+
+def save_library(tmp_path, as_earlier_versions: bool = False):
+    """Add the built-in fighter, save it as a library and empty the session; ``as_earlier_versions``
+    takes off the marks earlier versions did not write (the pointer to the fighter, the built sizes)."""
     assert bpy.ops.flail.add_fighter() == {"FINISHED"}
+    if as_earlier_versions:
+        ownership, fighter = addon_module("ownership"), addon_module("fighter")
+        for obj in bpy.data.objects:
+            for key in (ownership.OWNER, *fighter.BUILT_SIZES.values()):
+                if key in obj:
+                    del obj[key]
     path = tmp_path / "fighter_library.blend"
     bpy.ops.wm.save_as_mainfile(filepath=str(path))
     bpy.ops.wm.read_homefile(use_empty=True)
@@ -150,6 +162,14 @@ def test_a_part_pointing_into_the_library_belongs_to_the_override_beside_it(libr
     parts = ownership.flail_parts(armature)
     assert len(parts["head"]) == 1 and parts["head"][0].library is None
     assert ownership.flail_parts(linked_armature)["head"][0].library is not None  # the linked one's own
+
+
+def test_an_override_of_a_library_from_an_earlier_version_bakes(empty_scene, tmp_path):
+    """Its parts name their fighter by name only, and record no sizes."""
+    override_as_the_viewport_does(save_library(tmp_path, as_earlier_versions=True))
+    armature = local_armature()
+    assert addon_module("ownership").OWNER not in addon_module("ownership").flail_parts(armature)["head"][0]
+    bake_and_check_override(armature)
 
 
 def test_a_linked_fighter_is_refused_with_how_to_override_it(library):
