@@ -17,6 +17,7 @@ from ..solvers.aim import best_aimed_strike
 from ..solvers.chain import link_frames
 from ..solvers.footwork import strike_footwork
 from ..solvers.params import StrikeParams, Target, Weapon
+from ..solvers.plan_view import impact_index
 from ..solvers.rig import Rig, continuous_hemisphere
 from ..solvers.rotation_modes import identity_values
 from ..solvers.strike import Strike
@@ -154,11 +155,6 @@ def _key_object(obj, frames, locations, quats, name) -> bpy.types.Action:
     return action
 
 
-def impact_index(strike) -> int:
-    """The frame (from the strike's first) where the head meets the target, else the planned impact."""
-    return int(strike.impact_frame if getattr(strike, "impact_frame", None) is not None else strike.phases["impact"])
-
-
 def _record(action, strike, frame_start: int) -> None:
     plan = strike.plan
     action["flail_decision"] = plan.decision
@@ -228,13 +224,22 @@ def object_mode(context) -> Iterator[None]:
         return_to_mode(context, saved)
 
 
-def bake_strike(context, armature, progress=None) -> BakeResult:
-    """Solve and key one strike on ``armature``; raises SceneError (nothing changed) when it cannot."""
+def bake_strike(
+    context,
+    armature,
+    progress: Callable[[int, int], None] | None = None,
+    planned: Callable[[SolverInputs], Strike | None] | None = None,
+) -> BakeResult:
+    """Solve and key one strike on ``armature``; raises SceneError (nothing changed) when it cannot.
+    ``planned(inputs)`` may hand over a strike already solved from exactly these inputs (the live
+    preview's), which is then keyed as it is."""
     with object_mode(context):
         inputs = prepare(context, armature)
         strike_start_frame(context.scene, armature.flail_strike)  # a start off the timeline fails at once
-        strike, weapon, params = solve(inputs, progress), inputs.weapon, inputs.params
-        return write_strike(context, armature, strike, weapon, params)
+        strike = planned(inputs) if planned is not None else None
+        if strike is None:
+            strike = solve(inputs, progress)
+        return write_strike(context, armature, strike, inputs.weapon, inputs.params)
 
 
 def strike_start_frame(scene, settings, frame_count: int = 1) -> int:

@@ -10,9 +10,10 @@ from bpy.props import FloatProperty
 from ..solvers.aim import AIM_RETRY_EVALUATIONS
 from ..solvers.fighter_rig import FIGHTER_HEIGHT, HEIGHT_RANGE
 from ..solvers.rig import ALL_ROLES
-from .bake import bake_strike, clear_strike, enter_object_mode, impact_index, return_to_mode
+from .bake import bake_strike, clear_strike, enter_object_mode, impact_index, prepare, return_to_mode
 from .fighter import build_fighter
 from .job import BakeJob
+from .live_preview import planned_strike
 from .properties import WEAPON_FIELDS, properties_for, set_weapon, weapon_from
 from .scene_io import SceneError, check_armature, guess_roles, missing_roles
 from .transaction import all_or_nothing
@@ -91,7 +92,9 @@ def bake_now(operator: bpy.types.Operator, context) -> set[str]:
     wm = context.window_manager
     wm.progress_begin(0, AIM_RETRY_EVALUATIONS + 1)  # the aim's candidate strikes, then the keys
     try:
-        result = bake_strike(context, armature, progress=lambda done, most: wm.progress_update(done))
+        result = bake_strike(
+            context, armature, progress=lambda done, most: wm.progress_update(done), planned=planned_strike
+        )
     except Exception as error:
         _report_failure(operator, error)
         return {"CANCELLED"}
@@ -99,6 +102,15 @@ def bake_now(operator: bpy.types.Operator, context) -> set[str]:
         wm.progress_end()
     _report_baked(operator, result)
     return {"FINISHED"}
+
+
+def _previewed(context) -> bool:
+    """Whether the live preview holds the active armature's strike for its current inputs."""
+    armature = _active_armature(context)
+    try:
+        return armature is not None and planned_strike(prepare(context, armature)) is not None
+    except SceneError:
+        return False
 
 
 class FLAIL_OT_bake_strike(bpy.types.Operator):
@@ -113,7 +125,7 @@ class FLAIL_OT_bake_strike(bpy.types.Operator):
         return bake_now(self, context)
 
     def invoke(self, context, event):
-        if context.window is None:  # no window to keep live: bake in one go
+        if context.window is None or _previewed(context):  # nothing to wait for, or no window to keep live
             return self.execute(context)
         self._mode = enter_object_mode(context)
         try:

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import bpy
 
+from . import live_preview
 from .properties import STRIKE_FIELDS, WEAPON_FIELDS
 
 # How the strike parameters are grouped in the panel (fields not listed go under "More").
@@ -80,6 +81,7 @@ class FLAIL_PT_main(bpy.types.Panel):
         sub.enabled = not settings.use_current_frame
         sub.prop(settings, "start_frame", text="")
         col.prop(settings, "push_to_nla")
+        _draw_preview(layout, context)
         col = layout.column(align=True)
         col.scale_y = 1.3
         col.operator("flail.bake_strike", icon="ACTION")
@@ -87,6 +89,21 @@ class FLAIL_PT_main(bpy.types.Panel):
         row.operator("flail.bake_chain", icon="LINKED")
         row.operator("flail.clear_strike", icon="X")
         _draw_last_bake(layout, armature)
+
+
+def _draw_preview(layout, context) -> None:
+    row = layout.row(align=True)
+    row.prop(context.window_manager, "flail_live_preview", toggle=True, icon="HIDE_OFF")
+    preview = live_preview.active_preview()
+    if preview is None:
+        return
+    if preview.job is not None:
+        layout.label(text="Planning…", icon="SORTTIME")
+    elif preview.message:
+        layout.label(text=preview.message, icon="ERROR")
+    elif preview.plan is not None:
+        plan = preview.plan.strike().plan
+        layout.label(text=f"Preview: {plan.decision.replace('_', ' ')}, zone {plan.zone}", icon="HIDE_OFF")
 
 
 def _draw_last_bake(layout, armature) -> None:
