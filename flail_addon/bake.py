@@ -7,6 +7,10 @@ leaves the scene exactly as it was.
 from __future__ import annotations
 
 import contextlib
+import hashlib
+import pickle
+import threading
+from collections import OrderedDict
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 
@@ -88,8 +92,54 @@ def prepare(context, armature) -> SolverInputs:
     return SolverInputs(rig, weapon, read_target(target), world_matrix(armature), params)
 
 
+def fingerprint(inputs: SolverInputs) -> str:
+    """A digest of everything the solver reads: equal digests, equal strikes (the solver is deterministic)."""
+    return hashlib.sha256(pickle.dumps(inputs, protocol=4)).hexdigest()
+
+
+class _SolvedStrikes:
+    """The last few strikes solved, by the fingerprint of their inputs: baking the same inputs again (after
+    an undo, a Clear, a batch's repeat) keys the same strike without solving it again."""
+
+    def __init__(self, size: int) -> None:
+        self.size = size
+        self._strikes: OrderedDict[str, Strike] = OrderedDict()
+        self._lock = threading.Lock()  # the modal bake and the live preview solve on worker threads
+
+    def get(self, key: str) -> Strike | None:
+        with self._lock:
+            strike = self._strikes.get(key)
+            if strike is not None:
+                self._strikes.move_to_end(key)
+            return strike
+
+    def put(self, key: str, strike: Strike) -> None:
+        with self._lock:
+            self._strikes[key] = strike
+            self._strikes.move_to_end(key)
+            while len(self._strikes) > self.size:
+                self._strikes.popitem(last=False)
+
+    def clear(self) -> None:
+        with self._lock:
+            self._strikes.clear()
+
+
+SOLVED = _SolvedStrikes(size=16)  # a strike's arrays are well under a megabyte
+
+
 def solve(inputs: SolverInputs, progress: Callable[[int, int], None] | None = None) -> Strike:
-    """The aimed strike for ``inputs``; touches no Blender data, so it may run on a worker thread."""
+    """The aimed strike for ``inputs``; touches no Blender data, so it may run on a worker thread.
+    Inputs solved before (by their fingerprint) give the same strike at once."""
+    key = fingerprint(inputs)
+    strike = SOLVED.get(key)
+    if strike is None:
+        strike = _aimed_strike(inputs, progress)
+        SOLVED.put(key, strike)
+    return strike
+
+
+def _aimed_strike(inputs: SolverInputs, progress: Callable[[int, int], None] | None) -> Strike:
     try:
         return best_aimed_strike(
             inputs.rig,

@@ -8,23 +8,16 @@ timer; a test can drive the same objects without any window.
 
 from __future__ import annotations
 
-import hashlib
-import pickle
 import threading
 from dataclasses import dataclass
 
 from ..solvers.strike import Strike
-from .bake import BakeResult, SolverInputs, prepare, solve, strike_start_frame, write_strike
+from .bake import BakeResult, SolverInputs, fingerprint, prepare, solve, strike_start_frame, write_strike
 from .scene_io import SceneError
 
 
 class BakeCancelledError(Exception):
     """The user pressed Esc (or the preview's inputs changed): the worker stops at the next candidate."""
-
-
-def fingerprint(inputs: SolverInputs) -> str:
-    """A digest of everything the solver reads: equal digests, equal strikes (the solver is deterministic)."""
-    return hashlib.sha256(pickle.dumps(inputs, protocol=4)).hexdigest()
 
 
 class SolveJob:

@@ -20,8 +20,8 @@ import bpy
 
 from ..solvers.plan_view import PlanView, plan_view
 from ..solvers.strike import Strike
-from .bake import SolverInputs, prepare
-from .job import SolveJob, fingerprint
+from .bake import SolverInputs, fingerprint, prepare
+from .job import SolveJob
 from .scene_io import SceneError
 
 DEBOUNCE_S = 0.25  # s the inputs must rest before a re-plan: a drag of the target re-plans once, at its end

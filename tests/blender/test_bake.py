@@ -115,7 +115,10 @@ def test_bake_with_the_armature_placed_anywhere(fighter, placement, centimetres)
 def test_rebake_is_identical_and_ten_bakes_leave_ten_actions(fighter):
     before_objects = len(bpy.data.objects)
     actions = []
-    for _ in range(10):
+    solved = addon_module("flail_addon.bake").SOLVED
+    for k in range(10):
+        if k in (0, 9):
+            solved.clear()  # the first and the last bake solve afresh: the solver, not its cache, is compared
         assert bpy.ops.flail.bake_strike() == {"FINISHED"}
         actions.append(fighter.animation_data.action)
     assert len({a.name for a in actions}) == 10
@@ -125,6 +128,31 @@ def test_rebake_is_identical_and_ten_bakes_leave_ten_actions(fighter):
     last = [np.array([p.co[:] for p in fc.keyframe_points]) for fc in keys.action_fcurves(actions[-1], fighter)]
     assert len(first) == len(last) and all(np.array_equal(a, b) for a, b in zip(first, last, strict=True))
     assert all(a.use_fake_user for a in actions[:-1])
+
+
+def test_a_rebake_of_the_same_inputs_reuses_the_solve_and_any_change_solves_again(fighter, monkeypatch):
+    bake = addon_module("flail_addon.bake")
+    bake.SOLVED.clear()
+    calls = []
+    real = bake._aimed_strike
+    monkeypatch.setattr(bake, "_aimed_strike", lambda *args: calls.append(1) or real(*args))
+    assert bpy.ops.flail.bake_strike() == {"FINISHED"}
+    assert bpy.ops.flail.bake_strike() == {"FINISHED"}
+    assert len(calls) == 1
+    # the cache's key: any change of what the solver reads is another strike
+    keys = {bake.fingerprint(bake.prepare(bpy.context, fighter))}
+    fighter.flail_strike.target.location.x += 0.001  # a millimetre
+    bpy.context.view_layer.update()
+    keys.add(bake.fingerprint(bake.prepare(bpy.context, fighter)))
+    fighter.flail_strike.windup_time += 0.01
+    keys.add(bake.fingerprint(bake.prepare(bpy.context, fighter)))
+    fighter.flail_strike.head_mass += 0.1
+    keys.add(bake.fingerprint(bake.prepare(bpy.context, fighter)))
+    fighter.location.z += 0.001
+    bpy.context.view_layer.update()
+    keys.add(bake.fingerprint(bake.prepare(bpy.context, fighter)))
+    assert len(keys) == 5
+    assert bake.fingerprint(bake.prepare(bpy.context, fighter)) in keys  # and reading again changes nothing
 
 
 def test_saved_file_reopens_with_the_action(fighter, tmp_path):

@@ -197,6 +197,7 @@ def test_bake_chain_reports_the_inner_bakes_errors(fighter, breakage, message):
 
 def test_a_cancelled_bake_stops_early_and_changes_nothing(fighter):
     job_module = addon_module("flail_addon.job")
+    addon_module("flail_addon.bake").SOLVED.clear()  # a real solve, to be stopped
     fighter.flail_strike.target.location = (0.9, -1.9, 0.0)  # a lunge: a long search
     bpy.context.view_layer.update()
     before = scene_state(fighter)
@@ -219,6 +220,7 @@ def test_the_background_job_bakes_exactly_what_the_operator_bakes(fighter):
     job.wait(300)
     outcome = job.poll(bpy.context)
     assert outcome.result is not None and not outcome.cancelled
+    addon_module("flail_addon.bake").SOLVED.clear()  # the operator solves afresh
     keys = addon_module("flail_addon.keys")
     first = {
         (fc.data_path, fc.array_index): [tuple(k.co) for k in fc.keyframe_points]
