@@ -17,7 +17,7 @@ from tests.blender.ext_tools import MODULE  # noqa: E402
 # How close the read-back values must be: Blender stores the pose in float32 (~1e-7 relative); jerk
 # multiplies a third difference of positions by fps³ (27 000 at 30 fps); the chain's particles are rebuilt
 # from float32 link midpoints, each carrying the rounding of the links beyond it (~1e-5 of a 4 cm link).
-ABS_TOLERANCE = {"deg": 1e-3, "m": 1e-5, "-": 2e-4, "m/s": 1e-4, "m/s³": 0.5, "s": 1e-9}
+ABS_TOLERANCE = {"deg": 1e-3, "deg/s": 0.05, "m": 1e-5, "-": 2e-4, "m/s": 1e-4, "m/s³": 0.5, "s": 1e-9}
 REL_TOLERANCE = 1e-4
 
 
