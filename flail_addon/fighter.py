@@ -261,8 +261,8 @@ def _check_complete(armature: bpy.types.Object, parts: dict) -> None:
         missing.append("links (it has links numbered " + ", ".join(str(n) for n in numbers) + ")")
     if missing:
         raise SceneError(
-            f"The flail of '{armature.name}' is missing its {' and '.join(missing)}: delete the rest of it "
-            f"({_names(everything)}) and bake again to build a new one"
+            f"The flail of '{armature.name}' is missing its {' and '.join(missing)}: delete the rest of it and "
+            f"bake again to build a new one (what is left: {_names(everything)})"
         )
 
 
@@ -283,7 +283,8 @@ def _check_sizes(armature: bpy.types.Object, parts: dict, weapon: Weapon) -> Non
         everything = [o for objs in parts.values() for o in objs]
         raise SceneError(
             f"The flail of '{armature.name}' does not match the Weapon settings: {'; '.join(wrong)}. Set them "
-            f"back, or delete the flail ({_names(everything)}) and bake again to build one to the new settings"
+            f"back, or delete the flail and bake again to build one to the new settings (its parts: "
+            f"{_names(everything)})"
         )
 
 

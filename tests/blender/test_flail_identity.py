@@ -147,7 +147,7 @@ def test_ensure_flail_on_a_rig_that_cannot_hold_one_creates_nothing(empty_scene)
 def test_a_missing_part_is_refused_naming_what_is_left(fighter):
     bpy.data.objects.remove(parts_of(fighter)["head"][0])
     before = counts()
-    with pytest.raises(RuntimeError, match=r"missing its head: delete the rest of it \(Fighter_Handle, "):
+    with pytest.raises(RuntimeError, match=r"missing its head: delete the rest of it .*\(what is left: Fighter_Handle"):
         bpy.ops.flail.bake_strike()
     assert counts() == before
 
