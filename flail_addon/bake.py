@@ -171,15 +171,6 @@ def _key_armature(armature, strike, frames: np.ndarray, name: str) -> bpy.types.
     return action
 
 
-def _check_links(parts: dict, strike: Strike) -> None:
-    links = len(parts["link"])
-    solved = strike.chain.positions.shape[1] - 1
-    if links != solved:
-        raise SceneError(
-            f"The flail has {links} links but the weapon settings say {solved}: set Links in the Weapon panel to match"
-        )
-
-
 def _key_chain(parts: dict, strike: Strike, frames: np.ndarray, name: str) -> list:
     """Key the link and head objects from the solver's chain (Solver mode)."""
     from scipy.spatial.transform import Rotation
@@ -321,8 +312,6 @@ def write_strike(context, armature, strike: Strike, weapon: Weapon, params: Stri
         parts = None
         if keys_chain or settings.chain_mode == "RIGID_BODY":
             parts = ensure_flail(armature, strike.strike_side, weapon)  # before any key: its rest is the rig's
-        if keys_chain:
-            _check_links(parts, strike)
         action = _key_armature(armature, strike, frames, name)
         _record(action, strike, start)
         chain_actions = _key_chain(parts, strike, frames, name) if keys_chain else []

@@ -37,6 +37,9 @@ CHAIN_QUALITY = [
     ("MEDIUM", "Medium", "Rigid Body mode: 30 substeps × 30 iterations"),
     ("HIGH", "High", "Rigid Body mode: 100 substeps × 100 iterations"),
 ]
+# Every setting may be edited on a library override (a studio's linked character) and keeps its value
+# on reload; without the flag Blender takes an override's settings back from the library.
+OVERRIDABLE = {"LIBRARY_OVERRIDABLE"}
 # Taken from the scene or set elsewhere, so not shown as strike settings.
 SKIPPED_FIELDS = {"fps"}
 UNIT_SUFFIX = {"m": "m", "deg": "°", "s": "s", "kg": "kg", "rad/s": "rad/s"}
@@ -55,11 +58,16 @@ def properties_for(spec) -> dict:
     props = {}
     if spec.choices:
         items = [(c.upper(), c.replace("_", " ").title(), c) for c in spec.choices]
-        props[spec.name] = EnumProperty(name=label, items=items, default=str(spec.default).upper())
+        props[spec.name] = EnumProperty(
+            override=OVERRIDABLE, name=label, items=items, default=str(spec.default).upper()
+        )
     elif spec.unit == "bool":
-        props[spec.name] = BoolProperty(name=label, default=bool(spec.default), description=description)
+        props[spec.name] = BoolProperty(
+            override=OVERRIDABLE, name=label, default=bool(spec.default), description=description
+        )
     elif isinstance(spec.default, tuple):
         props[spec.name] = FloatVectorProperty(
+            override=OVERRIDABLE,
             name=label,
             size=len(spec.default),
             default=spec.default,
@@ -69,11 +77,17 @@ def properties_for(spec) -> dict:
         )
     elif isinstance(spec.default, int) and not isinstance(spec.default, bool):
         props[spec.name] = IntProperty(
-            name=label, default=spec.default, soft_min=int(spec.min), soft_max=int(spec.max), description=description
+            override=OVERRIDABLE,
+            name=label,
+            default=spec.default,
+            soft_min=int(spec.min),
+            soft_max=int(spec.max),
+            description=description,
         )
     else:
         default = spec.default if spec.default is not None else (spec.min + spec.max) / 2
         props[spec.name] = FloatProperty(
+            override=OVERRIDABLE,
             name=label,
             default=float(default),
             soft_min=spec.min,
@@ -82,7 +96,9 @@ def properties_for(spec) -> dict:
             precision=3,
         )
     if spec.optional:
-        props[f"use_{spec.name}"] = BoolProperty(name=f"Set {label}", default=False, description=description)
+        props[f"use_{spec.name}"] = BoolProperty(
+            override=OVERRIDABLE, name=f"Set {label}", default=False, description=description
+        )
     return props
 
 
@@ -93,24 +109,34 @@ WEAPON_FIELDS = describe_fields(Weapon)
 class FLAIL_PG_bone_role(bpy.types.PropertyGroup):
     """One entry of a custom bone map: which bone plays a role."""
 
-    role: StringProperty(name="Role")
-    bone: StringProperty(name="Bone")
+    role: StringProperty(override=OVERRIDABLE, name="Role")
+    bone: StringProperty(override=OVERRIDABLE, name="Bone")
 
 
 class FLAIL_PG_settings(bpy.types.PropertyGroup):
     """The strike settings of one fighter."""
 
-    target: PointerProperty(name="Target", type=bpy.types.Object, description="The object to strike at")
-    bone_map: EnumProperty(name="Bone Map", items=BONE_MAPS, default="FIGHTER")
-    custom_bone_map: CollectionProperty(type=FLAIL_PG_bone_role)
-    chain_mode: EnumProperty(name="Chain", items=CHAIN_MODES, default="SOLVER")
-    chain_quality: EnumProperty(name="Chain Quality", items=CHAIN_QUALITY, default="MEDIUM")
-    use_current_frame: BoolProperty(
-        name="Start at Current Frame", default=True, description="Start the strike at the scene's current frame"
+    target: PointerProperty(
+        override=OVERRIDABLE, name="Target", type=bpy.types.Object, description="The object to strike at"
     )
-    start_frame: IntProperty(name="Start Frame", default=1, description="First frame of the strike")
+    bone_map: EnumProperty(override=OVERRIDABLE, name="Bone Map", items=BONE_MAPS, default="FIGHTER")
+    custom_bone_map: CollectionProperty(type=FLAIL_PG_bone_role, override={"LIBRARY_OVERRIDABLE", "USE_INSERTION"})
+    chain_mode: EnumProperty(override=OVERRIDABLE, name="Chain", items=CHAIN_MODES, default="SOLVER")
+    chain_quality: EnumProperty(override=OVERRIDABLE, name="Chain Quality", items=CHAIN_QUALITY, default="MEDIUM")
+    use_current_frame: BoolProperty(
+        override=OVERRIDABLE,
+        name="Start at Current Frame",
+        default=True,
+        description="Start the strike at the scene's current frame",
+    )
+    start_frame: IntProperty(
+        override=OVERRIDABLE, name="Start Frame", default=1, description="First frame of the strike"
+    )
     push_to_nla: BoolProperty(
-        name="Push to NLA", default=False, description="Stack each baked strike as its own NLA strip"
+        override=OVERRIDABLE,
+        name="Push to NLA",
+        default=False,
+        description="Stack each baked strike as its own NLA strip",
     )
 
 
@@ -125,7 +151,7 @@ _register_classes, _unregister_classes = bpy.utils.register_classes_factory(clas
 
 def register() -> None:
     _register_classes()
-    bpy.types.Object.flail_strike = PointerProperty(type=FLAIL_PG_settings)
+    bpy.types.Object.flail_strike = PointerProperty(override=OVERRIDABLE, type=FLAIL_PG_settings)
 
 
 def unregister() -> None:

@@ -63,8 +63,12 @@ def gltf_validator() -> Path:
 
 
 def test_files(exported):
-    names = {p.name for p in exported["out"].iterdir()}
-    assert names == {"strikes.blend", "strikes_report.json", "strikes.glb", "strikes.fbx"}
+    out = exported["out"]
+    files = {"strikes.blend", "strikes_report.json", "strikes.glb", "strikes.fbx"}
+    assert {p.name for p in out.iterdir()} == files | {"strikes_manifest.json"}
+    manifest = json.loads((out / "strikes_manifest.json").read_text())
+    listed = {Path(entry["path"]).name for entry in manifest["files"]}
+    assert listed == files  # the set the run published, written last
 
 
 def test_glb_passes_the_khronos_validator(exported, gltf_validator):

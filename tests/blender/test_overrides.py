@@ -142,10 +142,10 @@ def test_an_override_keeps_its_flail_through_save_and_reload(library, tmp_path):
     (head,) = ownership.flail_parts(armature)["head"]
     assert head.library is None and ownership.owner_of(head) == armature
     assert head[ownership.OWNER] == armature  # the pointer itself came through (it is overridable)
-    # The add-on's settings are not library-overridable (yet): on reload Blender takes them back from the
-    # library, so the target is the linked one again, which no scene evaluates (it sits at the origin).
+    # The add-on's settings are library-overridable: the override keeps its own target through the reload
+    # (without the flag Blender would take back the linked one, which no scene evaluates).
     (target,) = [o for o in bpy.data.objects if o.get("flail_role") == "target" and o.library is None]
-    armature.flail_strike.target = target
+    assert armature.flail_strike.target == target
     bake_and_check_override(armature)
 
 
