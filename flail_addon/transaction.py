@@ -33,6 +33,7 @@ class _ObjectState:
     scale: tuple
     bone_rotation_modes: dict = field(default_factory=dict)
     marks: dict = field(default_factory=dict)  # the add-on's own custom properties (flail_*)
+    system_override: bool | None = None  # a library override's "system" flag (None: not an override)
 
 
 @dataclass
@@ -105,6 +106,7 @@ def _object_state(obj) -> _ObjectState:
         scale=tuple(obj.scale),
         bone_rotation_modes={b.name: b.rotation_mode for b in pose.bones} if pose else {},
         marks={key: _plain(obj[key]) for key in _marks(obj)},
+        system_override=obj.override_library.is_system_override if obj.override_library else None,
     )
 
 
@@ -142,6 +144,8 @@ def _restore_object(obj, state: _ObjectState) -> None:
         del obj[key]
     for key, value in state.marks.items():
         obj[key] = value
+    if state.system_override is not None and obj.override_library is not None:
+        obj.override_library.is_system_override = state.system_override  # the flail made editable, undone
 
 
 @contextlib.contextmanager

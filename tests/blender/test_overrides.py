@@ -130,6 +130,22 @@ def test_the_viewport_override_bakes_its_system_overridden_flail(library):
     assert not parts["head"][0].override_library.is_system_override  # made editable to keep its keys
 
 
+def test_a_failed_bake_on_the_viewport_override_leaves_its_flail_system_overridden(library, monkeypatch):
+    override_as_the_viewport_does(library)
+    armature = local_armature()
+    (head,) = addon_module("ownership").flail_parts(armature)["head"]
+    make_active(armature)
+
+    def broken_record(*args, **kwargs):
+        raise RuntimeError("the disk is on fire")
+
+    monkeypatch.setattr(addon_module("bake"), "_record", broken_record)
+    with pytest.raises(RuntimeError, match="disk is on fire"):
+        bpy.ops.flail.bake_strike()
+    assert head.override_library.is_system_override
+    assert armature.animation_data is None or armature.animation_data.action is None
+
+
 def test_an_override_keeps_its_flail_through_save_and_reload(library, tmp_path):
     override(link_fighter(library), fully_editable=True)
     armature = local_armature()
