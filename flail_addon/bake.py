@@ -27,7 +27,7 @@ from ..solvers.rotation_modes import identity_values
 from ..solvers.strike import Strike
 from . import keys, rigid_chain
 from .fighter import ensure_flail
-from .ownership import is_baked
+from .ownership import is_baked, mark_replaced, replaced_by_bake
 from .properties import strike_params_from, weapon_from
 from .scene_io import (
     SceneError,
@@ -44,7 +44,6 @@ from .transaction import all_or_nothing
 # Blender's timeline (MINAFRAME..MAXFRAME): keys beyond it collapse, markers are clamped.
 FIRST_FRAME = bpy.types.Scene.bl_rna.properties["frame_current"].hard_min
 LAST_FRAME = bpy.types.Scene.bl_rna.properties["frame_current"].hard_max
-PREVIOUS_ACTION = "flail_previous_action"  # on a baked action: the user's action it replaced, for Clear
 
 
 @dataclass
@@ -83,13 +82,16 @@ def prepare(context, armature) -> SolverInputs:
     missing = missing_roles(settings, armature)
     if missing:
         raise SceneError(f"Bone map '{settings.bone_map}' cannot find: {', '.join(missing)}")
-    rig = read_rig(armature, role_map(settings, armature))
-    try:
-        params = strike_params_from(settings, scene_fps(context.scene))
-        weapon = weapon_from(settings)
-    except ValueError as error:  # the solvers' validation: names the parameter and the allowed range
+    try:  # the solvers' validation of the rig, the target and the settings names the value and its range
+        return SolverInputs(
+            rig=read_rig(armature, role_map(settings, armature)),
+            weapon=weapon_from(settings),
+            target=read_target(target),
+            world=world_matrix(armature),
+            params=strike_params_from(settings, scene_fps(context.scene)),
+        )
+    except ValueError as error:
         raise SceneError(str(error)) from error
-    return SolverInputs(rig, weapon, read_target(target), world_matrix(armature), params)
 
 
 def fingerprint(inputs: SolverInputs) -> str:
@@ -160,10 +162,10 @@ def _key_armature(armature, strike, frames: np.ndarray, name: str) -> bpy.types.
     """A new action keying each bone in the rotation mode it already has (a user's Euler bones stay Euler)."""
     animation = armature.animation_data
     replaced = animation.action if animation else None
-    users_action = replaced.get(PREVIOUS_ACTION, "") if is_baked(replaced) else (replaced.name if replaced else "")
+    users_action = replaced_by_bake(replaced) if is_baked(replaced) else replaced
     modes = [armature.pose.bones[bone_name].rotation_mode for bone_name in strike.bone_names]
     action = keys.assign_new_action(armature, name)
-    action[PREVIOUS_ACTION] = users_action
+    mark_replaced(action, users_action)
     channels = keys.pose_bone_channels(
         strike.bone_names, frames, strike.local_quats, strike.local_locations, modes=modes
     )
@@ -352,6 +354,6 @@ def clear_strike(armature) -> int:
         if obj.type == "ARMATURE":
             _reset_pose(obj, action.get("flail_bones", []))
         action.use_fake_user = True
-        animation.action = bpy.data.actions.get(action.get(PREVIOUS_ACTION, ""))
+        animation.action = replaced_by_bake(action)
         count += 1
     return count

@@ -41,7 +41,13 @@ class SolveJob:
 
     @property
     def cancelled(self) -> bool:
-        return self._cancel.is_set() or isinstance(self._error, BakeCancelledError)
+        """Cancel was asked for (its strike, if it got one, is not to be used)."""
+        return self._cancel.is_set() or self.stopped_early
+
+    @property
+    def stopped_early(self) -> bool:
+        """The solve itself was stopped by a cancel, before it had a strike."""
+        return isinstance(self._error, BakeCancelledError)
 
     @property
     def running(self) -> bool:
@@ -114,4 +120,8 @@ class BakeJob:
         if armature is None:
             raise SceneError(f"'{self.armature_name}' left the scene while its strike was solved: nothing baked")
         inputs = self._solve.inputs
+        if fingerprint(prepare(context, armature)) != self._solve.fingerprint:
+            raise SceneError(
+                "The fighter, its target or a setting changed while the strike was solved: nothing baked. Bake again"
+            )
         return Outcome(result=write_strike(context, armature, strike, inputs.weapon, inputs.params))

@@ -41,7 +41,7 @@ class Preview:
     armature_name: str
     changed_at: float | None = 0.0  # monotonic seconds of the last change not yet looked at
     job: SolveJob | None = None  # a re-plan in flight
-    plan: SolveJob | None = None  # the finished re-plan whose strike is shown
+    shown: SolveJob | None = None  # the finished re-plan whose strike is drawn
     message: str = ""  # why there is no plan (the inputs' error), for the panel
 
     def note_change(self, now: float) -> None:
@@ -59,11 +59,13 @@ class Preview:
             return redraw
         try:
             inputs = prepare(context, armature)
-        except SceneError as error:
-            self.message, self.plan = str(error), None
+        except SceneError as error:  # nothing to plan until the user fixes it; a re-plan in flight is stale
+            if self.job is not None:
+                self.job.cancel()
+            self.job, self.shown, self.message = None, None, str(error)
             return True
         digest = fingerprint(inputs)
-        latest = self.job or self.plan
+        latest = self.job or self.shown
         if latest is None or latest.fingerprint != digest:
             if self.job is not None:
                 self.job.cancel()  # planned from inputs that are gone
@@ -80,21 +82,21 @@ class Preview:
         try:
             job.strike()
         except Exception as error:  # the solver's refusal, shown in the panel instead of a plan
-            self.message, self.plan = str(error), None
+            self.message, self.shown = str(error), None
             return True
-        self.message, self.plan = "", job
+        self.message, self.shown = "", job
         return True
 
     def plan_for(self, inputs: SolverInputs) -> Strike | None:
         """The previewed strike if it was planned from exactly ``inputs``, else None."""
-        if self.plan is None or self.plan.fingerprint != fingerprint(inputs):
+        if self.shown is None or self.shown.fingerprint != fingerprint(inputs):
             return None
-        return self.plan.strike()
+        return self.shown.strike()
 
     def stop(self) -> None:
         if self.job is not None:
             self.job.cancel()
-        self.job = self.plan = None
+        self.job = self.shown = None
 
 
 @dataclass
@@ -173,7 +175,12 @@ def _tick() -> float | None:
     preview = _state.preview
     if preview is None:
         return None
-    if preview.tick(bpy.context, time.monotonic()):
+    try:
+        changed = preview.tick(bpy.context, time.monotonic())
+    except Exception as error:  # a bug of ours: keep the timer, say it in the panel and the viewport
+        preview.message, preview.shown = f"{type(error).__name__}: {error}", None
+        changed = True
+    if changed:
         _tag_redraw()
     return TICK_S
 
@@ -188,14 +195,14 @@ def _tag_redraw() -> None:
 def current_view(context) -> PlanView | None:
     """The shown plan as lines and points at the scene's current frame, or None."""
     preview = _state.preview
-    if preview is None or preview.plan is None:
+    if preview is None or preview.shown is None:
         return None
     armature = context.scene.objects.get(preview.armature_name)
     settings = armature.flail_strike if armature is not None else None
     start_frame = settings.start_frame if settings is not None and not settings.use_current_frame else None
     scene_frame = context.scene.frame_current
     offset = 0 if start_frame is None else scene_frame - start_frame
-    return plan_view(preview.plan.strike(), offset)
+    return plan_view(preview.shown.strike(), offset)
 
 
 def path_colours() -> tuple[tuple[float, ...], tuple[float, ...], tuple[float, ...]]:
@@ -248,23 +255,27 @@ def _draw_label() -> None:
     blf.draw(0, text)
 
 
-def toggled(settings_owner, context) -> None:
-    """The toggle's update: start or stop (an error, such as no armature, turns it back off)."""
-    if not context.window_manager.flail_live_preview:
+def _is_on(window_manager) -> bool:
+    """The toggle shows whether the preview runs: it stores nothing, so no file or reload can disagree."""
+    return _state.preview is not None
+
+
+def _turn(window_manager, on: bool) -> None:
+    if not on:
         stop()
         return
     try:
-        start(context)
-    except SceneError:
-        context.window_manager.flail_live_preview = False
+        start(bpy.context)
+    except SceneError:  # no armature active: the toggle stays off
+        stop()
 
 
 def register() -> None:
     bpy.app.handlers.load_pre.append(_on_load)
     bpy.types.WindowManager.flail_live_preview = bpy.props.BoolProperty(
         name="Live Preview",
-        default=False,
-        update=toggled,
+        get=_is_on,
+        set=_turn,
         description="Re-plan the strike in the background while you move the target, the fighter or a "
         "setting, and draw its hand and head paths in the viewport",
     )

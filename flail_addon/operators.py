@@ -12,7 +12,7 @@ from ..solvers.fighter_rig import FIGHTER_HEIGHT, HEIGHT_RANGE
 from ..solvers.rig import ALL_ROLES
 from .bake import bake_strike, clear_strike, enter_object_mode, impact_index, prepare, return_to_mode
 from .fighter import build_fighter
-from .job import BakeJob
+from .job import BakeJob, Outcome
 from .live_preview import planned_strike
 from .properties import WEAPON_FIELDS, properties_for, set_weapon, weapon_from
 from .scene_io import SceneError, check_armature, guess_roles, missing_roles
@@ -155,10 +155,16 @@ class FLAIL_OT_bake_strike(bpy.types.Operator):
             return {"RUNNING_MODAL"}
         return self._finish(context, outcome=outcome)
 
+    def cancel(self, context) -> None:
+        """Blender ends the modal (a file is loaded, the window closes): stop the worker, tidy up."""
+        self._job.cancel()
+        self._finish(context, outcome=Outcome(message="Bake cancelled: nothing was changed", cancelled=True))
+
     def _finish(self, context, outcome=None, error=None) -> set[str]:
         wm = context.window_manager
         if getattr(self, "_timer", None) is not None:
             wm.event_timer_remove(self._timer)
+            self._timer = None
             wm.progress_end()
             context.workspace.status_text_set(None)
         return_to_mode(context, self._mode)

@@ -32,11 +32,28 @@ OWNER = "flail_owner_object"  # on a flail part (or a rigid-body bake): the arma
 OWNER_NAME = "flail_owner"  # the same by name: what versions before OWNER wrote (a rename breaks it)
 FLAIL_ROLES = ("handle", "link", "head")
 BAKED = "flail_baked"  # on an action: made by a bake of this add-on (any truthy value)
+REPLACED = "flail_previous_action"  # on a baked action: the user's action it replaced, for Clear
 
 
 def mark_baked(action: bpy.types.Action) -> None:
     """Mark ``action`` as made by a bake, so Clear may take it off again."""
     action[BAKED] = True
+
+
+def mark_replaced(action: bpy.types.Action, replaced: bpy.types.Action | None) -> None:
+    """Note on a baked ``action`` the user's action it replaced, so Clear can give it back (a pointer, so
+    a rename keeps it; the user's action also gets a fake user, as it has no other user now)."""
+    if replaced is not None:
+        action[REPLACED] = replaced
+        replaced.use_fake_user = True
+
+
+def replaced_by_bake(action: bpy.types.Action) -> bpy.types.Action | None:
+    """The user's action a baked ``action`` replaced (None when the rig had none)."""
+    replaced = action.get(REPLACED)
+    if isinstance(replaced, str):  # strikes baked before the pointer: by name
+        return bpy.data.actions.get(replaced)
+    return replaced if isinstance(replaced, bpy.types.Action) else None
 
 
 def is_baked(action: bpy.types.Action | None) -> bool:

@@ -43,9 +43,9 @@ class SceneSnapshot:
     ids: dict[str, set[int]]
     markers: set[int]
     fake_users: dict[int, bool]
-    objects: dict[str, _ObjectState]
-    selected: list[str]
-    active: str | None
+    objects: list[tuple[bpy.types.Object, _ObjectState]]  # by reference: an override shares its name
+    selected: set[int]  # as_pointer() of each selected object
+    active: bpy.types.Object | None
     had_rigid_world: bool
     frame_current: int
 
@@ -57,9 +57,9 @@ class SceneSnapshot:
             ids={kind: {id_.as_pointer() for id_ in getattr(bpy.data, kind)} for kind in CREATED_KINDS},
             markers={m.as_pointer() for m in scene.timeline_markers},
             fake_users={a.as_pointer(): a.use_fake_user for a in bpy.data.actions},
-            objects={obj.name: _object_state(obj) for obj in owners},
-            selected=[o.name for o in context.selected_objects],
-            active=view_layer.objects.active.name if view_layer.objects.active else None,
+            objects=[(obj, _object_state(obj)) for obj in owners],
+            selected={o.as_pointer() for o in context.selected_objects},
+            active=view_layer.objects.active,
             had_rigid_world=scene.rigidbody_world is not None,
             frame_current=scene.frame_current,
         )
@@ -69,10 +69,8 @@ class SceneSnapshot:
         scene = context.scene
         for marker in [m for m in scene.timeline_markers if m.as_pointer() not in self.markers]:
             scene.timeline_markers.remove(marker)
-        for name, state in self.objects.items():
-            obj = bpy.data.objects.get(name)
-            if obj is not None:
-                _restore_object(obj, state)
+        for obj, state in self.objects:
+            _restore_object(obj, state)
         for kind in CREATED_KINDS:
             collection = getattr(bpy.data, kind)
             for id_ in [i for i in collection if i.as_pointer() not in self.ids[kind]]:
@@ -84,8 +82,8 @@ class SceneSnapshot:
                 bpy.ops.rigidbody.world_remove()
         view_layer = context.view_layer
         for obj in view_layer.objects:
-            obj.select_set(obj.name in self.selected)
-        view_layer.objects.active = bpy.data.objects.get(self.active) if self.active else None
+            obj.select_set(obj.as_pointer() in self.selected)
+        view_layer.objects.active = self.active
         if scene.frame_current != self.frame_current:
             scene.frame_set(self.frame_current)
 
@@ -154,6 +152,9 @@ def all_or_nothing(context, owners) -> Iterator[SceneSnapshot]:
     snapshot = SceneSnapshot.take(context, list(owners))
     try:
         yield snapshot
-    except BaseException:
-        snapshot.restore(context)
+    except BaseException as error:  # Ctrl-C in a batch too: an interrupted bake leaves nothing behind
+        try:
+            snapshot.restore(context)
+        except Exception as undo_error:  # say so, but keep the reason the bake failed in front
+            error.add_note(f"and putting the scene back failed too: {type(undo_error).__name__}: {undo_error}")
         raise

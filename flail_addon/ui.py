@@ -5,6 +5,7 @@ from __future__ import annotations
 import bpy
 
 from . import live_preview
+from .ownership import is_baked
 from .properties import STRIKE_FIELDS, WEAPON_FIELDS
 
 # How the strike parameters are grouped in the panel (fields not listed go under "More").
@@ -101,14 +102,14 @@ def _draw_preview(layout, context) -> None:
         layout.label(text="Planning…", icon="SORTTIME")
     elif preview.message:
         layout.label(text=preview.message, icon="ERROR")
-    elif preview.plan is not None:
-        plan = preview.plan.strike().plan
+    elif preview.shown is not None:
+        plan = preview.shown.strike().plan
         layout.label(text=f"Preview: {plan.decision.replace('_', ' ')}, zone {plan.zone}", icon="HIDE_OFF")
 
 
 def _draw_last_bake(layout, armature) -> None:
     action = armature.animation_data.action if armature.animation_data else None
-    if action is None or "flail_decision" not in action:
+    if not is_baked(action) or "flail_decision" not in action:  # the rig's strike, not a chain's
         return
     box = layout.box()
     box.label(text=f"Last bake: {action.name}", icon="CHECKMARK")

@@ -560,6 +560,10 @@ class Outputs:
 
 
 def process_alive(pid: int) -> bool:
+    """Whether process ``pid`` still runs; on Windows, where signal 0 would be a Ctrl-C event, every
+    process is taken to be alive (its stale files are then kept, never a live run's removed)."""
+    if os.name == "nt":
+        return True
     try:
         os.kill(pid, 0)
     except ProcessLookupError:
@@ -895,6 +899,8 @@ class Baker:
         self.gap = gap
         self.next_frame = first_frame
         self.bake = addon(package, "bake")
+        self.ownership = addon(package, "ownership")
+        self.transaction = addon(package, "transaction")
         self.props = addon(package, "properties")
         self.trajectory = importlib.import_module(f"{package.__name__}.solvers.trajectory")
         self.fields = {s.name: s for s in self.props.STRIKE_FIELDS + self.props.WEAPON_FIELDS}
@@ -966,15 +972,20 @@ class Baker:
             )
             self._check_frames(settings)
             self.context.view_layer.update()
-            result = self.bake.bake_strike(self.context, armature)
+            owners = [armature, *(o for parts in self.ownership.flail_parts(armature).values() for o in parts)]
+            with self.transaction.all_or_nothing(self.context, owners):  # recorded, or not baked at all
+                result = self.bake.bake_strike(self.context, armature)
+                restore_settings(settings, snapshot)
+                entry = self._record(spec, armature, target, result)
         except Exception as error:  # whatever the cause, this strike only fails (SceneError is a ValueError)
             message = strike_message(error)
             problem = self._undo(settings, snapshot, made_target, armature if new_fighter else None)
             if problem:
                 message += f"; taking it back failed too ({problem}): the .blend may keep part of it"
             raise StrikeError(message) from None
-        restore_settings(settings, snapshot)
-        entry = self._record(spec, armature, target, result)
+        last = entry["frames"][1]
+        self.baked_frames.append((entry["frames"][0], last))
+        self.next_frame = last + 1 + self.gap
         return entry
 
     def _undo(self, settings, snapshot: dict, made_target, new_armature) -> str | None:
@@ -1027,8 +1038,6 @@ class Baker:
             chain_action.name = f"{spec.name}_{obj.name}"
             push_to_track(obj, chain_action, spec.name, start)
         last = start + count - 1
-        self.baked_frames.append((start, last))
-        self.next_frame = last + 1 + self.gap
         entry = {
             "name": spec.name,
             "decision": action["flail_decision"],

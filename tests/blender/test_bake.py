@@ -151,8 +151,8 @@ def test_a_rebake_of_the_same_inputs_reuses_the_solve_and_any_change_solves_agai
     fighter.location.z += 0.001
     bpy.context.view_layer.update()
     keys.add(bake.fingerprint(bake.prepare(bpy.context, fighter)))
-    assert len(keys) == 5
-    assert bake.fingerprint(bake.prepare(bpy.context, fighter)) in keys  # and reading again changes nothing
+    last = bake.fingerprint(bake.prepare(bpy.context, fighter))
+    assert len(keys) == 5 and bake.fingerprint(bake.prepare(bpy.context, fighter)) == last  # reading is stable
 
 
 def test_saved_file_reopens_with_the_action(fighter, tmp_path):

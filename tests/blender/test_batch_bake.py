@@ -626,6 +626,17 @@ elif fault == "undo-fails":  # a bug in taking a failed strike back
         raise AttributeError("'NoneType' object has no attribute 'children'")
 
     bake.remove_target = remove_target
+elif fault == "record-fails":  # naming and stacking the first strike fails, after it was keyed
+    real_record = bake.Baker._record
+    calls = []
+
+    def _record(self, *args):
+        calls.append(1)
+        if len(calls) == 1:
+            raise RuntimeError("the NLA is on fire")
+        return real_record(self, *args)
+
+    bake.Baker._record = _record
 bake.exit_with(bake.main(sys.argv[3:]))
 """
 
@@ -710,6 +721,30 @@ def test_a_strike_whose_undo_fails_is_reported_and_the_others_are_kept(tmp_path)
     assert "taking it back failed too (AttributeError: " in unreachable["error"], unreachable
     assert "error" not in good
     assert listed_files(checked_manifest(out)) == {"strikes.blend", "strikes_report.json"}
+
+
+def test_a_strike_that_fails_after_its_keys_leaves_no_action_behind(tmp_path):
+    """Recording the first strike (names, NLA track) fails after it was keyed: it is reported as failed,
+    and the saved .blend holds the second strike's action only, not a half-recorded first."""
+    out = tmp_path / "out"
+    args = ["--target", *QUICK_TARGET, "--target", "0.4", "-1.8", "0", "--out", str(out)]
+    proc = run_faulty("record-fails", args, tmp_path / "home")
+    assert proc.returncode == 1, proc.stdout[-2000:] + proc.stderr[-2000:]
+    assert "Traceback" not in proc.stderr, proc.stderr[-3000:]
+    failed, good = json.loads((out / "strikes_report.json").read_text())
+    assert "the NLA is on fire" in failed["error"] and "error" not in good
+    check = "import bpy, json; print(json.dumps(sorted(a.name for a in bpy.data.actions if 'flail_decision' in a)))"
+    listing = subprocess.run(
+        [
+            sys.executable,
+            "-c",
+            f"import bpy; bpy.ops.wm.open_mainfile(filepath={str(out / 'strikes.blend')!r}); {check}",
+        ],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert json.loads(listing.stdout.strip().splitlines()[-1]) == [good["action"]], listing.stdout[-2000:]
 
 
 # --------------------------------------------------------------------------------------------------

@@ -58,13 +58,14 @@ def test_loading_a_file_stops_the_preview(fighter, preview_module):
     bpy.context.window_manager.flail_live_preview = True
     bpy.ops.wm.read_homefile(use_empty=True)
     assert not preview_module.is_running()
+    assert not bpy.context.window_manager.flail_live_preview  # the toggle shows it: it stores nothing
 
 
 def test_it_re_plans_once_the_inputs_settle_and_only_when_they_changed(fighter, preview_module):
     bpy.context.window_manager.flail_live_preview = True
     preview = preview_module.active_preview()
     now = settle(preview, time.monotonic())
-    first = preview.plan
+    first = preview.shown
     assert first is not None and preview.job is None
     view = preview_module.current_view(bpy.context)
     assert view.label.startswith(first.strike().plan.decision.replace("_", " "))
@@ -72,7 +73,18 @@ def test_it_re_plans_once_the_inputs_settle_and_only_when_they_changed(fighter, 
     preview.note_change(now)
     fighter.select_set(False)
     preview.tick(bpy.context, now + preview_module.DEBOUNCE_S + 0.01)
-    assert preview.job is None and preview.plan is first
+    assert preview.job is None and preview.shown is first
+    # an input the preview cannot plan: the message instead of a stale plan, and the timer keeps going
+    fighter.flail_strike.target = None
+    preview.note_change(now)
+    assert preview.tick(bpy.context, now + preview_module.DEBOUNCE_S + 0.01)
+    assert preview.shown is None and "No target" in preview.message
+    assert preview_module.current_view(bpy.context) is None
+    fighter.flail_strike.target = bpy.data.objects["Fighter_Target"]
+    preview.note_change(now)  # what the depsgraph handler does
+    now = settle(preview, now)
+    first = preview.shown
+    assert first is not None
     # the target moves: nothing before the debounce has passed, then one re-plan
     fighter.flail_strike.target.location.x += 0.3
     bpy.context.view_layer.update()
@@ -80,8 +92,8 @@ def test_it_re_plans_once_the_inputs_settle_and_only_when_they_changed(fighter, 
     preview.tick(bpy.context, now + 0.5 * preview_module.DEBOUNCE_S)
     assert preview.job is None
     settle(preview, now)
-    assert preview.plan is not first and preview.plan.fingerprint != first.fingerprint
-    moved = preview.plan.strike()
+    assert preview.shown is not first and preview.shown.fingerprint != first.fingerprint
+    moved = preview.shown.strike()
     assert not np.allclose(moved.hand_path, first.strike().hand_path)
 
 
@@ -89,7 +101,7 @@ def test_bake_writes_exactly_the_previewed_strike_without_solving_again(fighter,
     bpy.context.window_manager.flail_live_preview = True
     preview = preview_module.active_preview()
     settle(preview, time.monotonic())
-    shown = preview.plan.strike()
+    shown = preview.shown.strike()
 
     def no_second_solve(*args, **kwargs):
         raise AssertionError("the bake solved again instead of taking the preview's plan")
@@ -109,7 +121,7 @@ def test_bake_writes_exactly_the_previewed_strike_without_solving_again(fighter,
     ).impact_index(shown)
 
 
-def test_bake_solves_again_when_the_inputs_moved_on_from_the_preview(fighter, preview_module):
+def test_the_previewed_plan_is_not_taken_once_the_inputs_moved_on(fighter, preview_module):
     bpy.context.window_manager.flail_live_preview = True
     preview = preview_module.active_preview()
     settle(preview, time.monotonic())

@@ -108,19 +108,14 @@ def test_a_start_frame_beyond_the_timeline_is_refused_with_its_range(fighter):
     assert scene_state(fighter) == before
 
 
-def test_the_flail_not_matching_the_weapon_settings_is_rebuilt_or_refused(fighter):
-    """Links changed in the Weapon panel: either the flail follows the settings, or nothing changes."""
+def test_the_flail_not_matching_the_weapon_settings_is_refused_before_any_change(fighter):
+    """Links changed in the Weapon panel after the flail was built: refused by name, nothing changes."""
     fighter.flail_strike.link_count = 3
     before = scene_state(fighter)
-    try:
-        result = bpy.ops.flail.bake_strike()
-    except RuntimeError as error:
-        assert "Link" in str(error) and "Traceback" not in str(error)
-        assert scene_state(fighter) == before
-        return
-    assert result == {"FINISHED"}
-    links = [o for o in bpy.data.objects if o.get("flail_role") == "link" and o.animation_data]
-    assert len([o for o in links if o.animation_data.action]) == 3
+    with pytest.raises(RuntimeError, match="Link Count is 3 but the flail was built with 10") as error:
+        bpy.ops.flail.bake_strike()
+    assert "Traceback" not in str(error.value)
+    assert scene_state(fighter) == before
 
 
 def test_a_users_rotation_modes_are_kept_and_play_the_strike_and_clear_gives_their_action_back(fighter):
@@ -171,9 +166,21 @@ def test_bake_from_pose_mode_in_rigid_body_mode_works_and_returns_to_pose_mode(f
 
 
 def test_bake_from_edit_mode_reads_the_edited_bones_and_returns_to_edit_mode(fighter):
+    """Edit Mode keeps bone edits out of the armature until it is left: the bake must see them."""
     bpy.ops.object.mode_set(mode="EDIT")
+    bones = fighter.data.edit_bones
+    along = (bones["lowerarm_r"].tail - bones["lowerarm_r"].head).normalized() * 0.03
+    for name in ("hand_r", "weapon_r"):  # a longer forearm: the hand and its socket move out 3 cm
+        bones[name].head += along
+        bones[name].tail += along
+    bones["lowerarm_r"].tail += along
     assert bpy.ops.flail.bake_strike() == {"FINISHED"}
     assert bpy.context.mode == "EDIT_ARMATURE"
+    bpy.ops.object.mode_set(mode="OBJECT")
+    strike = solve_like_the_operator(fighter)  # from the edited bones, as the bake should have read them
+    index = addon_module("flail_addon.bake").impact_index(strike)
+    bpy.context.scene.frame_set(1 + index)
+    assert np.linalg.norm(evaluated_hand(fighter) - strike.hand_path[index]) < 1e-3
 
 
 @pytest.mark.parametrize(
@@ -209,7 +216,7 @@ def test_a_cancelled_bake_stops_early_and_changes_nothing(fighter):
     job.wait(30)
     outcome = job.poll(bpy.context)
     assert outcome.cancelled and "nothing was changed" in outcome.message
-    assert job.done < addon_module("solvers.aim").AIM_RETRY_EVALUATIONS
+    assert job._solve.stopped_early  # the search itself stopped, before it had a strike
     assert scene_state(fighter) == before
 
 
