@@ -1,7 +1,8 @@
 """Baking a strike: read the scene, call the solvers, write a new action and key the flail.
 
-Everything the user could have got wrong is checked before anything is created, so a failed bake
-leaves the scene exactly as it was.
+What the user could have got wrong is checked before anything is created; whatever fails after that
+is rolled back (``transaction.all_or_nothing``), so a failed bake leaves the scene as it was. The one
+gap is a Rigid Body bake that fails half-way through building the chain: docs/design.md says what stays.
 """
 
 from __future__ import annotations
