@@ -129,7 +129,6 @@ NEW_FIGHTER_OPERATOR = (*SIZE_PARAMETERS, "head_mass")
 EXTRA_PARAMETERS = ("bone_map", "chain_mode", "chain_quality")
 TARGETS_COLLECTION = "Flail Targets"
 NAME_MAX = 60
-MAXFRAME = 1048574  # Blender's last frame: the hard maximum of scene.frame_end (and of marker frames)
 POSITION_LIMIT = 10000.0  # m: farther out Blender's single-precision locations are coarser than 1 mm
 
 
@@ -193,6 +192,22 @@ def _number(value, what: str, lo: float, hi: float) -> float:
     if isinstance(value, bool) or not isinstance(value, int | float) or not lo <= value <= hi:
         raise ValueError(f"{what} must be a number from {lo} to {hi}, got {value!r}")
     return float(value)
+
+
+def _solver(name: str):
+    """A module of the solvers, as the batch reads them before Blender is loaded."""
+    return importlib.import_module(f"{_bootstrap.load_package().__name__}.solvers.{name}")
+
+
+def _target_range(name: str) -> tuple[float, float]:
+    """The allowed range of a target capsule's field (``radius``, ``half_height``), as the solver has it."""
+    params = _solver("params")
+    spec = next(f for f in params.describe_fields(params.Target) if f.name == name)
+    return spec.min, spec.max
+
+
+def _height_range() -> tuple[float, float]:
+    return _solver("fighter_rig").HEIGHT_RANGE
 
 
 def parameter_fields() -> dict:
@@ -291,12 +306,14 @@ def _strike_spec(entry: dict, index: int, defaults: dict, fields: dict) -> Strik
         return replace(
             spec,
             target=target,
-            target_radius=None if radius is None else _number(radius, "target_radius", 0.05, 2.0),
-            target_half_height=None if half is None else _number(half, "target_half_height", 0.2, 3.0),
+            target_radius=None if radius is None else _number(radius, "target_radius", *_target_range("radius")),
+            target_half_height=None
+            if half is None
+            else _number(half, "target_half_height", *_target_range("half_height")),
             strike_type=strike_type,
             fighter=fighter,
             origin=_vector(merged.get("origin", [0.0, 0.0, 0.0]), "origin"),
-            height=_number(merged.get("height", 1.8), "height", 1.0, 2.5),
+            height=_number(merged.get("height", _solver("fighter_rig").FIGHTER_HEIGHT), "height", *_height_range()),
             parameters=parameters,
         )
     except ValueError as error:
@@ -1005,9 +1022,9 @@ class Baker:
         """StrikeError when the strike would run past Blender's last frame, where keys collapse and the
         marker is clamped: its length is known before solving (the phase times at the scene's rate)."""
         start = settings.start_frame
-        if start > MAXFRAME:
+        if start > self.bake.LAST_FRAME:
             raise StrikeError(
-                f"it would start at frame {start}, beyond Blender's last frame {MAXFRAME} "
+                f"it would start at frame {start}, beyond Blender's last frame {self.bake.LAST_FRAME} "
                 "(the strikes before it and gap_frames take the timeline that far)"
             )
         try:
@@ -1015,9 +1032,9 @@ class Baker:
         except ValueError:
             return  # a parameter the solver refuses: the bake says which
         last = start + self.trajectory.phase_frames(params).frame_count - 1
-        if last > MAXFRAME:
+        if last > self.bake.LAST_FRAME:
             raise StrikeError(
-                f"it would run from frame {start} to {last}, beyond Blender's last frame {MAXFRAME} "
+                f"it would run from frame {start} to {last}, beyond Blender's last frame {self.bake.LAST_FRAME} "
                 "(the strikes before it and gap_frames take the timeline that far)"
             )
 
