@@ -54,7 +54,8 @@ def main(argv: list[str]) -> int:
             context, package, strikes[0], args.out, args.engine, resolution, log=lambda line: print(f"demo: {line}")
         )
         blend = args.out / f"{NAME}.blend"
-        bake_cli.save_blend(blend)
+        with bake_cli.atomic_path(blend) as temp:  # written whole, or not at all
+            bake_cli.save_blend_copy(temp)
         report = args.out / f"{NAME}_report.json"
         bake_cli.write_json(report, entries)
     finally:
