@@ -35,3 +35,18 @@ def empty_scene(installed_addon):
     """A fresh empty scene for each test (the add-on stays enabled)."""
     bpy.ops.wm.read_homefile(use_empty=True)
     yield bpy.context.scene
+
+
+@pytest.fixture
+def rigify_metarig(empty_scene):
+    """Blender's Rigify human metarig (a rig this project did not design), in Object Mode; the rigify
+    add-on is enabled for the test only."""
+    import addon_utils
+
+    addon_utils.enable("rigify", default_set=True)
+    try:
+        bpy.ops.object.armature_human_metarig_add()
+        bpy.ops.object.mode_set(mode="OBJECT")
+        yield bpy.context.view_layer.objects.active
+    finally:
+        addon_utils.disable("rigify", default_set=True)

@@ -230,25 +230,17 @@ def test_no_armature_active(fighter):
     assert counts() == before
 
 
-def test_bake_on_rigify_metarig(empty_scene):
-    import addon_utils
-
-    addon_utils.enable("rigify", default_set=True)
-    try:
-        bpy.ops.object.armature_human_metarig_add()
-        metarig = bpy.context.view_layer.objects.active
-        bpy.ops.object.mode_set(mode="OBJECT")
-        bpy.ops.object.empty_add(location=(0.0, -1.5, 0.0))
-        target = bpy.context.view_layer.objects.active
-        bpy.context.view_layer.objects.active = metarig
-        metarig.flail_strike.target = target
-        metarig.flail_strike.bone_map = "RIGIFY"
-        assert bpy.ops.flail.check_rig() == {"FINISHED"}
-        bake_and_check(metarig, hand_bone="hand.R")
-        parts = [o for o in bpy.data.objects if o.get("flail_owner") == metarig.name]
-        assert {o["flail_role"] for o in parts} >= {"handle", "link", "head"}
-    finally:
-        addon_utils.disable("rigify", default_set=True)
+def test_bake_on_rigify_metarig(rigify_metarig):
+    metarig = rigify_metarig
+    bpy.ops.object.empty_add(location=(0.0, -1.5, 0.0))
+    target = bpy.context.view_layer.objects.active
+    bpy.context.view_layer.objects.active = metarig
+    metarig.flail_strike.target = target
+    metarig.flail_strike.bone_map = "RIGIFY"
+    assert bpy.ops.flail.check_rig() == {"FINISHED"}
+    bake_and_check(metarig, hand_bone="hand.R")
+    parts = [o for o in bpy.data.objects if o.get("flail_owner") == metarig.name]
+    assert {o["flail_role"] for o in parts} >= {"handle", "link", "head"}
 
 
 # Zone angles whose bounds the ordering right_min < front_min <= 0 <= front_max < left_max may refuse on its

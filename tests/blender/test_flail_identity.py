@@ -207,22 +207,14 @@ def aim_target(armature, distance: float = 1.5) -> bpy.types.Object:
     return target
 
 
-def test_the_flail_is_in_the_fist_of_a_rigify_metarig(empty_scene):
-    import addon_utils
-
-    addon_utils.enable("rigify", default_set=True)
-    try:
-        bpy.ops.object.armature_human_metarig_add()
-        metarig = bpy.context.view_layer.objects.active
-        bpy.ops.object.mode_set(mode="OBJECT")
-        metarig.flail_strike.bone_map = "RIGIFY"
-        aim_target(metarig)
-        pose_away_from_rest(metarig, "forearm.R")
-        grip_error, tip_gap = bake_and_follow(metarig)
-        assert grip_error < GRIP_TOLERANCE and tip_gap < TIP_TOLERANCE, (grip_error, tip_gap)
-        assert parts_of(metarig)["handle"][0].parent_bone == "hand.R"
-    finally:
-        addon_utils.disable("rigify", default_set=True)
+def test_the_flail_is_in_the_fist_of_a_rigify_metarig(rigify_metarig):
+    metarig = rigify_metarig
+    metarig.flail_strike.bone_map = "RIGIFY"
+    aim_target(metarig)
+    pose_away_from_rest(metarig, "forearm.R")
+    grip_error, tip_gap = bake_and_follow(metarig)
+    assert grip_error < GRIP_TOLERANCE and tip_gap < TIP_TOLERANCE, (grip_error, tip_gap)
+    assert parts_of(metarig)["handle"][0].parent_bone == "hand.R"
 
 
 def mixamo_rig(scale: float, turn_deg: float) -> bpy.types.Object:
