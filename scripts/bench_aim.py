@@ -33,6 +33,7 @@ import scipy  # noqa: E402
 from solvers.aim import AIM_EVALUATIONS, AIM_RETRY_EVALUATIONS, plan_aimed_strike  # noqa: E402
 from solvers.decision import plan  # noqa: E402
 from solvers.fighter_rig import fighter_rig  # noqa: E402
+from solvers.head_first import plan_head_first_strike  # noqa: E402
 from solvers.params import StrikeParams, Target, Weapon  # noqa: E402
 
 TARGET_RADIUS = 0.3
@@ -62,6 +63,7 @@ def parse_args(argv: list[str]) -> argparse.Namespace:
         help="more candidates while the head still misses (the bake's best_aimed_strike); 0 for plan_aimed_strike's",
     )
     p.add_argument("--tolerance", type=float, default=0.05, help="m")
+    p.add_argument("--planner", choices=("search", "head-first"), default="search", help="how the head is aimed")
     p.add_argument("--fps", type=float, default=30.0)
     p.add_argument("--json", metavar="FILE", help="write the results as JSON")
     return p.parse_args(argv)
@@ -82,6 +84,9 @@ def main(argv: list[str]) -> dict:
 
     def aim(params: StrikeParams, target: Target):
         t0 = time.perf_counter()
+        if args.planner == "head-first":
+            strike = plan_head_first_strike(rig, weapon, target, world, params, tolerance=args.tolerance)
+            return strike, time.perf_counter() - t0
         strike = plan_aimed_strike(
             rig,
             weapon,
@@ -102,7 +107,11 @@ def main(argv: list[str]) -> dict:
     single = {"median_s": statistics.median(times), "min_s": min(times), "max_s": max(times), "repeats": len(times)}
     print(
         f"numpy {np.__version__}, scipy {scipy.__version__}, Python {platform.python_version()}; {args.fps:g} fps, "
-        f"at most {args.max_evaluations} (+{args.extra_evaluations} while missing) candidates"
+        + (
+            "the head-first planner"
+            if args.planner == "head-first"
+            else f"at most {args.max_evaluations} (+{args.extra_evaluations} while missing) candidates"
+        )
     )
     print(
         f"one aimed strike (side swing, middle of the zone, front): median {single['median_s']:.2f} s, "

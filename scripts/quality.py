@@ -174,23 +174,24 @@ def grid(reduced: bool = False) -> list[Case]:
     return cases
 
 
-def solve(rig: Any, weapon: Any, target: Any, params: Any) -> Any:
-    """The Strike the Bake operator would make: head-aimed with footwork when solvers.aim exists."""
+PLANNERS = ("search", "head-first")  # solvers.aim's search (the Bake operator's) and solvers.head_first
+
+
+def solve(rig: Any, weapon: Any, target: Any, params: Any, planner: str = "search") -> Any:
+    """The Strike the Bake operator would make (``planner`` "search"), or the head-first planner's."""
     world = np.eye(4)
-    try:
-        aim = _mod("aim")
-    except ImportError:
-        aim = None
-    if aim is not None and hasattr(aim, "best_aimed_strike"):
-        return aim.best_aimed_strike(rig, weapon, target, world, params, footwork=footwork_mod.strike_footwork)
-    return strike_mod.plan_strike(rig, weapon, target, world, params, footwork=footwork_mod.strike_footwork)
+    if planner == "head-first":
+        return _mod("head_first").plan_head_first_strike(
+            rig, weapon, target, world, params, footwork=footwork_mod.strike_footwork
+        )
+    return _mod("aim").best_aimed_strike(rig, weapon, target, world, params, footwork=footwork_mod.strike_footwork)
 
 
-def run_case(case: Case) -> CaseResult:
+def run_case(case: Case, planner: str = "search") -> CaseResult:
     rig = fighter_mod.fighter_rig()
     weapon = params_mod.Weapon()
     t0 = time.perf_counter()
-    strike = solve(rig, weapon, case.target, case.params)
+    strike = solve(rig, weapon, case.target, case.params, planner)
     result = CaseResult(case, strike.plan.decision, strike.plan.zone, strike=strike, warnings=list(strike.warnings))
     if strike.frame_count:
         result.sample = report_mod.sample_from_strike(strike, rig, weapon)
@@ -200,10 +201,10 @@ def run_case(case: Case) -> CaseResult:
     return result
 
 
-def run_grid(cases: list[Case], log: Any = None) -> list[CaseResult]:
+def run_grid(cases: list[Case], log: Any = None, planner: str = "search") -> list[CaseResult]:
     results = []
     for i, case in enumerate(cases):
-        r = run_case(case)
+        r = run_case(case, planner)
         results.append(r)
         if log is not None:
             verdict = "pass" if r.passed else "FAIL"
@@ -519,12 +520,13 @@ def main(argv: list[str]) -> int:
     parser = argparse.ArgumentParser(prog="quality.py", description=__doc__.splitlines()[0])
     parser.add_argument("--out", type=Path, default=_bootstrap.ROOT / "out" / "quality", help="output folder")
     parser.add_argument("--reduced", action="store_true", help="the small grid the tests run")
+    parser.add_argument("--planner", choices=PLANNERS, default="search", help="how the head is aimed")
     args = parser.parse_args(argv)
     cases = grid(reduced=args.reduced)
-    results = run_grid(cases, log=sys.stdout)
+    results = run_grid(cases, log=sys.stdout, planner=args.planner)
     paths = write_outputs(results, args.out)
     s = summary(results)
-    print(f"quality: {s['passed']}/{s['cases']} cases pass")
+    print(f"quality: {s['passed']}/{s['cases']} cases pass ({args.planner} planner)")
     for name in s["failed"]:
         print(f"  FAIL {name}")
     for p in paths.values():

@@ -12,7 +12,7 @@ Everything is vectorised over leading (frame) dimensions.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 from scipy.spatial.transform import Rotation
@@ -131,6 +131,29 @@ def limb_from_rig(rig: Rig, upper_role: str, lower_role: str, end_role: str, ben
         lower_relative=upper_rest.T @ lower_rest,
         end_relative=lower_rest.T @ end_rest,
         rest_mid_offset=s1,
+        rest_end_offset=s2,
+    )
+
+
+def offset_limb(limb: Limb, rig: Rig, end_offset_local: np.ndarray) -> Limb:
+    """``limb`` whose end is a point rigid with its end bone held as the lower bone carries it (no wrist
+    motion): ``end_offset_local`` (3,) from the end bone's head in the end bone's rest frame, e.g. a
+    weapon's tip in the fist. The hinge stays the limb's own; the point's lean off the hinge plane is the
+    new limb's carrying angle, so :func:`solve_limb` puts that point exactly on reachable targets."""
+    upper_rest = rig.rest_rotations[limb.upper]
+    y1 = upper_rest @ limb.segment_local
+    axis = upper_rest @ limb.hinge_local
+    s2 = limb.rest_end_offset + rig.rest_rotations[limb.end] @ np.asarray(end_offset_local, float)
+    l2 = float(np.linalg.norm(s2))
+    if l2 < 1e-6:
+        raise ValueError("end_offset_local puts the limb's end on its mid joint; allowed: a point >= 1e-6 m from it")
+    v0 = s2 / l2
+    in_plane = np.cross(axis, y1)
+    return replace(
+        limb,
+        length_lower=l2,
+        rest_flexion=float(np.arctan2(v0 @ in_plane, v0 @ y1)),
+        carry_sin=float(np.clip(v0 @ axis, -1.0, 1.0)),
         rest_end_offset=s2,
     )
 

@@ -21,14 +21,17 @@ import numpy as np
 
 from .decision import ARM_USE, FORWARD, Plan, arm_reach, grip_offset, leg_length, plan, signed_angle
 from .frame import SolveFrame
+from .head_path import TipPath
 from .limbs import (
     MAX_FLEXION,
     MIN_ARM_FLEXION,
     Limb,
     aim_end,
+    axis_angle_matrix,
     hip_positions,
     limb_from_rig,
     limit_rotation_rate,
+    offset_limb,
     rotate_toward,
     solve_limb,
     solve_limb_path,
@@ -72,6 +75,7 @@ GUARD_BRACE = 0.03  # m the guard hand pulls in toward the chest at the impact
 TORSO_SHARE_OF_SHOULDERS = 0.9  # torso radius as a share of half the shoulder width
 HAND_CLEARANCE = 0.06  # m kept between a hand's path and the torso
 IMPACT_TOLERANCE = 1e-3  # m: the hand reaches the planned impact point within this, or a warning says why
+TIP_FLEXION_MARGIN = math.radians(5.0)  # the tip-reaching arm's virtual flexion stays this short of 180°
 HAND_AIM_RANGE = 100.0  # m: a hand_aim farther than this from the armature's origin is an input error
 LEG_ROLES = tuple(f"{p}_{s}" for s in ("l", "r") for p in ("thigh", "calf", "foot", "ball"))
 
@@ -196,8 +200,10 @@ class Strike:
     frame: SolveFrame | None = None
     pose: Pose | None = None  # (F, all bones) in the solve frame, from forward kinematics of the keys
     trajectory: HandTrajectory | None = None  # the planned hand, body frame
-    planned_hand: np.ndarray | None = None  # (F, 3) planned wrist in the solve frame
-    impact_hand_error: float = 0.0  # m between the reached and the planned wrist at the impact
+    planned_hand: np.ndarray | None = None  # (F, 3) planned wrist in the solve frame (the reached one under a tip_path)
+    impact_hand_error: float = (
+        0.0  # m between the reached and the planned wrist (the tip, under a tip_path) at the impact
+    )
     strike_side: str = "r"
     chain: object | None = None
     impact_frame: int | None = None
@@ -241,6 +247,16 @@ def _check_inputs(rig: object, weapon: object, target: object, params: object, f
         raise ValueError("footwork must be None or a callable taking a FootworkRequest")
     weapon.__post_init__()
     params.validate()
+
+
+def _check_tip_path(tip_path: object, frames: int) -> np.ndarray:
+    """``tip_path``'s tip (frames, 3), or ValueError naming what is wrong."""
+    if not isinstance(tip_path, TipPath):
+        raise ValueError(f"tip_path must be a solvers.head_path.TipPath; got {type(tip_path).__name__}")
+    tip = np.asarray(tip_path.tip, dtype=float)
+    if tip.shape != (frames, 3) or not np.all(np.isfinite(tip)):
+        raise ValueError(f"tip_path.tip must be finite with shape ({frames}, 3), one point per frame; got {tip.shape}")
+    return tip
 
 
 def _check_hand_aim(hand_aim: object, world_matrix: np.ndarray) -> np.ndarray | None:
@@ -314,6 +330,21 @@ def _handle_axis_local(rig: Rig, side: str) -> np.ndarray:
     y = hand_rest[:, 1]
     ahead = normalized(FORWARD - (FORWARD @ y) * y, fallback=np.cross(y, UP))
     return hand_rest.T @ ahead
+
+
+def _wrist_bend(rig: Rig, side: str, angle: float) -> np.ndarray:
+    """The hand's rotation off its forearm (hand-local) that tilts the handle ``angle`` toward the hand's +Y."""
+    h = _handle_axis_local(rig, side)
+    axis = normalized(np.cross(h, np.array([0.0, 1.0, 0.0])), fallback=np.array([1.0, 0.0, 0.0]))
+    return axis_angle_matrix(axis, angle)
+
+
+def _tip_local(rig: Rig, side: str, handle_length: float, bend: np.ndarray) -> np.ndarray:
+    """The handle's tip from the hand bone's head, in the hand's rest frame, the wrist bent by ``bend``."""
+    hand = rig.index(f"hand_{side}")
+    socket, socket_rot = _grip_frame(rig, side, rig.heads, rig.rest_rotations)
+    tip = socket + handle_length * socket_rot[:, 1]
+    return bend @ (rig.rest_rotations[hand].T @ (tip - rig.heads[hand]))
 
 
 def _socket_local(rig: Rig, side: str) -> tuple[np.ndarray, np.ndarray]:
@@ -403,6 +434,7 @@ def plan_strike(
     footwork: Footwork | None = None,
     *,
     hand_aim: np.ndarray | None = None,
+    tip_path: TipPath | None = None,
 ) -> Strike:
     """Solve one strike of ``rig`` (armature space, as Blender stores it) at ``target`` (world).
 
@@ -412,6 +444,8 @@ def plan_strike(
     ``hand_aim`` ((3,) world) replaces the point the hand's path aims at (E of formula 3.2: B lies on
     the line shoulder → E, the weapon's reach short of it) without touching the decision or the torso's
     turn: the head-aimed planner (solvers.aim) uses it to make the hand lead the lagging head.
+    ``tip_path`` replaces the hand's plan: the arm then puts the handle's tip on it at every frame, the
+    wrist held still (the head-first planner, solvers.aim, derives it from the head's path).
     """
     params = StrikeParams() if params is None else params
     _check_inputs(rig, weapon, target, params, footwork)
@@ -434,6 +468,7 @@ def plan_strike(
 
     phases = phase_frames(params)
     frames = phases.frame_count
+    planned_tip = None if tip_path is None else _check_tip_path(tip_path, frames)
     centre = the_plan.centre
     if footwork is None:
         if the_plan.decision in ("lunge", "step_back"):
@@ -542,19 +577,40 @@ def plan_strike(
     world, heads = _world_pass(srig, frames, explicit, located)
 
     # the arms: two-bone IK, hinge elbows, wrists within their cone
-    strike_arm = solve_limb_path(arm, heads[:, upper], traj.positions, traj.poles, min_flexion=MIN_ARM_FLEXION)
-    explicit[arm.upper] = strike_arm.upper_rotation
-    explicit[arm.lower] = strike_arm.lower_rotation
-    # the hand: the forearm rolls and the wrist bends the handle toward its planned direction
-    explicit[arm.end] = aim_end(
-        arm,
-        strike_arm.lower_rotation,
-        arm_setup.handle_axis_local,
-        traj.handle_directions,
-        math.radians(params.wrist_cone),
-        HAND_TWIST_LIMIT,
-    )
-    explicit[arm.end] = limit_rotation_rate(explicit[arm.end], traj.phases.follow_end, RECOVERY_TURN_RATE / params.fps)
+    if tip_path is not None:
+        # the head-first planner's handle tip, reached exactly by an arm whose wrist holds still
+        bend = _wrist_bend(srig, side, tip_path.wrist_bend)
+        tip_local = _tip_local(srig, side, weapon.handle_length, bend)
+        virtual = offset_limb(arm, srig, tip_local)
+        shift = virtual.rest_flexion - arm.rest_flexion
+        tip_body = np.einsum("fji,fj->fi", rb, frame.to_solve(planned_tip) - tb)
+        strike_arm = solve_limb_path(
+            virtual,
+            heads[:, upper],
+            tip_body,
+            traj.poles,
+            min_flexion=max(MIN_ARM_FLEXION + shift, 0.0),
+            max_flexion=min(MAX_FLEXION + shift, math.pi - TIP_FLEXION_MARGIN),
+        )
+        explicit[arm.upper] = strike_arm.upper_rotation
+        explicit[arm.lower] = strike_arm.lower_rotation
+        explicit[arm.end] = strike_arm.lower_rotation @ arm.end_relative @ bend
+    else:
+        strike_arm = solve_limb_path(arm, heads[:, upper], traj.positions, traj.poles, min_flexion=MIN_ARM_FLEXION)
+        explicit[arm.upper] = strike_arm.upper_rotation
+        explicit[arm.lower] = strike_arm.lower_rotation
+        # the hand: the forearm rolls and the wrist bends the handle toward its planned direction
+        explicit[arm.end] = aim_end(
+            arm,
+            strike_arm.lower_rotation,
+            arm_setup.handle_axis_local,
+            traj.handle_directions,
+            math.radians(params.wrist_cone),
+            HAND_TWIST_LIMIT,
+        )
+        explicit[arm.end] = limit_rotation_rate(
+            explicit[arm.end], traj.phases.follow_end, RECOVERY_TURN_RATE / params.fps
+        )
     off_pole_dir = yaw_vectors(normalized(body_vector((0.5, 0.4, -0.8), off)), twist)
     off_pole = 0.5 * (heads[:, off_upper] + guard) + 0.5 * off_arm.max_reach * off_pole_dir
     guard_arm = solve_limb_path(off_arm, heads[:, off_upper], guard, off_pole)
@@ -594,12 +650,21 @@ def plan_strike(
     # world outputs
     hand = srig.index(f"hand_{side}")
     socket_s, socket_rot_s = _grip_frame(srig, side, pose.heads, pose.rotations)
-    planned_hand = np.einsum("fij,fj->fi", rb, traj.positions) + tb
-    impact_error = float(np.linalg.norm(pose.heads[phases.impact, hand] - planned_hand[phases.impact]))
-    if impact_error > IMPACT_TOLERANCE:
-        warnings.append(f"the hand misses its planned impact point by {impact_error * 1000:.1f} mm (out of reach)")
     socket_w = frame.to_world(socket_s)
     socket_rot_w = frame.rotations_to_world(socket_rot_s)
+    handle_tip = socket_w + weapon.handle_length * socket_rot_w[:, :, 1]
+    if tip_path is None:
+        planned_hand = np.einsum("fij,fj->fi", rb, traj.positions) + tb
+        impact_error = float(np.linalg.norm(pose.heads[phases.impact, hand] - planned_hand[phases.impact]))
+        if impact_error > IMPACT_TOLERANCE:
+            warnings.append(f"the hand misses its planned impact point by {impact_error * 1000:.1f} mm (out of reach)")
+    else:  # the plan was the handle's tip: the wrist is where reaching it put it
+        planned_hand = pose.heads[:, hand].copy()
+        impact_error = float(np.linalg.norm(handle_tip[phases.impact] - planned_tip[phases.impact]))
+        if impact_error > IMPACT_TOLERANCE:
+            warnings.append(
+                f"the handle's tip misses its planned impact point by {impact_error * 1000:.1f} mm (out of reach)"
+            )
     return Strike(
         bone_names=names,
         local_quats=local_quats,
@@ -612,7 +677,7 @@ def plan_strike(
         hand_path=frame.to_world(pose.heads[:, hand]),
         socket_path=socket_w,
         socket_rotation=socket_rot_w,
-        handle_tip=socket_w + weapon.handle_length * socket_rot_w[:, :, 1],
+        handle_tip=handle_tip,
         frame=frame,
         pose=pose,
         trajectory=traj,

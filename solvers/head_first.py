@@ -1,0 +1,190 @@
+"""Head-first aimed strikes (issue 14): plan the head's path, derive the handle's tip, correct by Newton.
+
+1. The thesis's strike (``plan_strike``) gives the body: the decision, the footwork, the torso, the timing.
+   Its hand path is not used; its striking shoulder, stance and recovery are.
+2. ``solvers.head_path`` spins the head from hanging at rest to the target point at the impact and
+   inverts the chain into the handle's tip path.
+3. ``plan_strike(tip_path=…)`` puts the tip there with the arm (the wrist held), so the keys are the
+   thesis's body with an arm that carries the planned tip.
+4. The chain is simulated forward; it lands the head a few centimetres from the plan (the rod is only a
+   reading of a chain of links with mass). Newton's method on the planned aim point closes the gap: a
+   finite-difference Jacobian from one batched run of 4 candidates, then ``NEWTON_STEPS`` single steps.
+   The step count is fixed, so the result is a continuous function of the inputs: there is no search,
+   no valley to choose, nothing a rounding bit can tip.
+
+The keyed chain is the forward-simulated one; the planned head is the aim, never keys pasted onto it.
+This planner is an alternative to ``solvers.aim.plan_aimed_strike`` (the default, a search over the
+thesis's hand path): it is about 5× faster and smooth by construction, but on the full quality grid it
+fails more thresholds than the search does (docs/design.md has the numbers), so it is not the default.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Mapping
+from dataclasses import replace
+
+import numpy as np
+
+from .aim import SETTLE_FRAMES, _FootworkOnce, attach_chain, chain_spec, chain_substeps
+from .body import body_capsules
+from .chain import Capsules, ChainSpec, simulate_chain
+from .head_path import LOOP_TILT, TipPath, plan_head_path, recover, spin_basis
+from .params import StrikeParams, Target, Weapon
+from .rig import Pose, Rig
+from .strike import Footwork, Strike, plan_strike
+from .trajectory import SHAPES
+
+__all__ = ["HEAD_FIRST_CANDIDATES", "NEWTON_STEPS", "plan_head_first_strike"]
+
+PROBE = 0.01  # m: the finite-difference step of the aim point for Newton's Jacobian
+NEWTON_STEPS = 3  # Newton steps on the aim point after the Jacobian (the first lands within millimetres)
+MAX_STEP = 0.1  # m: the most one Newton step moves the aim point (a trust region for a poor Jacobian)
+JACOBIAN_RCOND = 1e-3  # singular values below this share of the largest are ignored: a direction the head
+#   cannot be moved in (pressed on the ground, say) is left alone rather than pushed without end
+HEAD_FIRST_CANDIDATES = 4 + NEWTON_STEPS  # candidate strikes one aimed strike simulates
+
+
+def head_centre_aim(aim_point: np.ndarray, target: Target, head_radius: float) -> np.ndarray:
+    """Where the head's centre goes so that its surface touches E: one head radius out of the target,
+    level (E is on the capsule's side facing the shoulder, at formula 3.2's height)."""
+    out = np.asarray(aim_point, float) - np.asarray(target.position, float)
+    out[2] = 0.0
+    return np.asarray(aim_point, float) + head_radius * out / max(float(np.linalg.norm(out)), 1e-9)
+
+
+class _Spin:
+    """The head plan for a seed strike: its shoulder, the head hanging under the stance's tip, the body's
+    axis, and the tip path for an aim point."""
+
+    def __init__(self, seed: Strike, params: StrikeParams, spec: ChainSpec) -> None:
+        srig, side = seed.frame.rig, params.strike_side
+        self.seed, self.params, self.spec = seed, params, spec
+        self.shoulder = seed.frame.to_world(seed.pose.heads[:, srig.index(f"upperarm_{side}")])
+        self.hanging = seed.handle_tip[0] - np.array([0.0, 0.0, spec.chain_length])
+        self.body_axis = seed.frame.to_world(np.array([*seed.plan.centre, 0.0]))
+
+    def tip_path(self, aim: np.ndarray) -> TipPath:
+        """The tip that carries the head to ``aim`` at the impact, then back to the stance."""
+        seed, params, spec = self.seed, self.params, self.spec
+        impact, follow_end = seed.phases["impact"], seed.phases["follow_end"]
+        tilt = math.radians(SHAPES[params.strike_type].tilt)
+        basis = spin_basis(
+            self.shoulder[impact], aim, params.strike_side, tilt, LOOP_TILT[params.strike_type], self.body_axis
+        )
+        plan = plan_head_path(
+            self.shoulder,
+            self.hanging,
+            aim,
+            basis,
+            seed.fps,
+            impact,
+            follow_end,
+            spec.chain_length,
+            np.asarray(spec.gravity, float),
+        )
+        return TipPath(tip=recover(plan.tip, seed.handle_tip[-1], self.shoulder, basis, follow_end))
+
+
+def _first(pose: Pose, frames: int) -> Pose:
+    return Pose(rotations=pose.rotations[:frames], heads=pose.heads[:frames], tails=pose.tails[:frames])
+
+
+def _heads_at(
+    strikes: list[Strike], spec: ChainSpec, frame: int, ground_z: float, radii: Mapping[str, float] | None
+) -> np.ndarray:
+    """The simulated heads (C, 3) at ``frame`` of a batch of strikes, the wielder's capsules and the ground
+    in, the target out: Newton aims the head's free flight (the target would pin it, and the Jacobian
+    with it); the final run meets the target."""
+    frames = frame + 2  # the frame's motion needs the anchor one frame on (its tangent)
+    caps = [body_capsules(s.frame.rig, _first(s.pose, frames), radii, to_world=s.frame) for s in strikes]
+    capsules = Capsules(
+        a=np.stack([c.a for c in caps]),
+        b=np.stack([c.b for c in caps]),
+        radius=caps[0].radius,
+        is_target=caps[0].is_target,
+    )
+    motion = simulate_chain(
+        np.stack([s.handle_tip[:frames] for s in strikes]),
+        spec,
+        strikes[0].fps,
+        substeps=chain_substeps(strikes[0].fps),
+        capsules=capsules,
+        ground_z=ground_z,
+        settle_frames=SETTLE_FRAMES,
+    )
+    return motion.positions[:, frame, motion.head_index]
+
+
+def _check_number(name: str, value: object, lo: float, hi: float) -> float:
+    if isinstance(value, bool) or not isinstance(value, int | float | np.integer | np.floating):
+        raise ValueError(f"{name} must be a number in {lo:g} to {hi:g} m; got {value!r}")
+    if not (math.isfinite(float(value)) and lo <= float(value) <= hi):
+        raise ValueError(f"{name} = {value!r} is out of range; allowed range: {lo:g} to {hi:g} m")
+    return float(value)
+
+
+def plan_head_first_strike(
+    rig: Rig,
+    weapon: Weapon,
+    target: Target,
+    world_matrix: np.ndarray,
+    params: StrikeParams | None = None,
+    footwork: Footwork | None = None,
+    tolerance: float = 0.05,
+    *,
+    radii: Mapping[str, float] | None = None,
+    ground_z: float = 0.0,
+    progress: Callable[[int, int], None] | None = None,
+) -> Strike:
+    """A strike planned head first whose simulated head lands on the target point (module docstring).
+
+    Arguments as for ``solvers.aim.plan_aimed_strike``: ``tolerance`` (0.001 to 1 m) only decides whether a
+    miss is reported in ``warnings``; ``progress`` hears (candidates simulated, HEAD_FIRST_CANDIDATES)
+    after each batch. The impact frame is the thesis's (``phases['impact']``). An out-of-reach target gives
+    ``plan_strike``'s empty Strike.
+    """
+    tolerance = _check_number("tolerance", tolerance, 0.001, 1.0)
+    ground_z = _check_number("ground_z", ground_z, -1e5, 1e5)
+    params = StrikeParams() if params is None else params
+    if not isinstance(params, StrikeParams):
+        raise ValueError(f"params must be a solvers.params.StrikeParams; got {type(params).__name__}")
+    once = None if footwork is None else _FootworkOnce(footwork, params)
+    seed = plan_strike(rig, weapon, target, world_matrix, params, once)  # validates everything else
+    if seed.frame_count == 0:
+        return seed
+    spec = chain_spec(weapon)
+    impact = seed.phases["impact"]
+    aim = head_centre_aim(seed.aim_point, target, spec.head_radius)
+    spin = _Spin(seed, params, spec)
+    done = 0
+
+    def candidates(offsets: list[np.ndarray]) -> tuple[list[Strike], np.ndarray]:
+        """Strikes whose planned head goes to aim + offset, and their simulated heads' errors at the impact."""
+        nonlocal done
+        strikes = [
+            plan_strike(rig, weapon, target, world_matrix, params, once, tip_path=spin.tip_path(aim + o))
+            for o in offsets
+        ]
+        errors = _heads_at(strikes, spec, impact, ground_z, radii) - aim
+        done += len(strikes)
+        if progress is not None:
+            progress(done, HEAD_FIRST_CANDIDATES)
+        return strikes, errors
+
+    offset = np.zeros(3)
+    strikes, errors = candidates([offset] + [PROBE * axis for axis in np.eye(3)])
+    jacobian = (errors[1:] - errors[0]).T / PROBE
+    best, error = strikes[0], errors[0]
+    for _ in range(NEWTON_STEPS):
+        step = -np.linalg.lstsq(jacobian, error, rcond=JACOBIAN_RCOND)[0]
+        offset = offset + step * min(1.0, MAX_STEP / max(float(np.linalg.norm(step)), 1e-12))
+        (best,), (error,) = candidates([offset])
+    aimed = attach_chain(best, weapon, target, impact_frame=impact, radii=radii, ground_z=ground_z)
+    warnings = list(aimed.warnings)
+    if aimed.miss_m > tolerance:
+        warnings.append(
+            f"the head-first strike misses the target point by {aimed.miss_m * 100:.1f} cm at frame {impact} "
+            f"(tolerance {tolerance * 100:.1f} cm): the chain does not follow the planned head closely enough here"
+        )
+    return replace(aimed, warnings=warnings, aim_evaluations=done)

@@ -1,0 +1,226 @@
+"""The flail head's planned path, and the handle tip that makes the chain follow it (issue 14).
+
+The blow is planned where it must land: on the head. The thesis builds the *hand's* path (formulas
+3.1–3.3) and lets the chain trail it, so where the head lands is an outcome of a chaotic whip; here the
+head's path is the plan and the hand is derived from it, as the thesis's conclusion proposes ("compute
+the movements from the chain's trajectory").
+
+**The head's path: a spin about the shoulder.** The head starts hanging at rest under the stance's
+handle tip and is spun up about the striking shoulder, in the blow's own sense, until it passes the
+target point with its speed at its peak. In spherical coordinates about the shoulder (moving with the
+body) the turn φ, the lift ψ out of the spin's plane and the radius R are each one C² piecewise quintic
+in time (``scipy.interpolate.BPoly.from_derivatives``), starting at rest with no acceleration, so the
+chain's straight hanging start is already the plan's first frame. Why a spin, not the thesis's arc from
+a wind-up point held still: the thesis's own advice is that the head must be kept spinning, and the
+numbers agree. A head brought to rest behind the shoulder and whipped through 180° in the strike's
+0.3 s needs 50 g, the tip's path then turns 60–70° a frame, and the arm cannot follow. Spun over the
+whole wind-up and strike, the head needs at most 15–35 g, and the tip turns at most 35–40° a frame.
+- The spin's plane holds the shoulder→E line and the blow's direction at E: level for a side swing (the
+  thesis's construction plane tilted by the blow's ``tilt``), down the front for an overhead.
+- The overhead's vertical loop is tilted about shoulder→E by ``LOOP_TILT`` so it passes beside the
+  legs, not through them.
+- The turn is the way round from the hanging head to E in the blow's sense, once more round when that
+  is shorter than ``MIN_TURN``, so the head has the swing it needs to gather speed.
+- The turn rate at the impact is ``END_RATE`` times the mean rate: the speed rises to the blow and peaks
+  there.
+- After the impact the spin slows to rest by the follow-through's end, where the caller blends back to
+  the stance.
+
+**The tip from the head, by inverting the chain** (issue 14, step 2). While the chain is taut, the head's
+acceleration says where the chain pulls from: for a rod with a heavy head, ``tip = head + L·(a − g)/|a − g|``.
+The chain's links have mass and the rod is a reading of it, so the simulated head lands centimetres
+from the plan; the aimed planner (solvers.aim) corrects the plan's target point by Newton's method on
+the simulated head.
+
+Everything is in world metres; time runs from the strike's frame 0.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.interpolate import BPoly
+
+from .rig import normalized
+
+__all__ = ["SUBSAMPLES", "WRIST_BEND", "HeadPlan", "TipPath", "plan_head_path", "recover", "rod_tip", "spin_basis"]
+
+SUBSAMPLES = 8  # path samples per frame for its derivatives (the tip needs the head's acceleration)
+MIN_TURN = 3.5  # rad (200°): the least the head turns about the shoulder before the blow; a shorter way
+#   round spins once more (a head swung through less gathers too little speed)
+END_RATE = 2.0  # the turn rate at the impact, as a multiple of the mean: s ∝ t², speed peaking at the blow
+LIFT_SHARE = 0.55  # share of the time to the impact by which the head has risen into the spin's plane
+LOOP_TILT = {"side_swing": 0.0, "overhead": math.radians(35.0)}  # the loop's plane turned about shoulder→E
+WRIST_BEND = math.radians(35.0)  # the wrist cocks the handle this far toward the forearm's line, and holds
+#   (the handle across the fist alone reaches 0.79 m from the shoulder; cocked, 0.9 m: a spin's reach)
+
+
+@dataclass(frozen=True)
+class TipPath:
+    """Where the handle's tip should be at each frame (world), for :func:`solvers.strike.plan_strike`: the
+    arm reaches it exactly, with the wrist cocked by ``wrist_bend`` radians and held."""
+
+    tip: np.ndarray  # (F, 3)
+    wrist_bend: float = WRIST_BEND
+
+
+@dataclass(frozen=True)
+class HeadPlan:
+    """The planned head, per frame (world), and the tip that makes a taut chain carry it there."""
+
+    head: np.ndarray  # (F, 3) planned head centre
+    tip: np.ndarray  # (F, 3) the chain's inverse: where the handle's tip must be
+    speed: np.ndarray  # (F,) planned head speed, m/s
+    turn: float  # rad the head turns about the shoulder from the start to the impact
+
+
+def rod_tip(head: np.ndarray, dt: float, chain_length: float, gravity: np.ndarray) -> np.ndarray:
+    """The taut chain's inverse: ``head`` (N, 3) sampled every ``dt`` s → its pivot (N, 3),
+    ``head + L·(a − g)/|a − g|`` with the head's acceleration a by central differences."""
+    acc = np.gradient(np.gradient(head, dt, axis=0), dt, axis=0)
+    return head + chain_length * normalized(acc - np.asarray(gravity, float))
+
+
+def spin_basis(
+    shoulder: np.ndarray, aim: np.ndarray, side: str, tilt: float, loop_tilt: float, body_axis: np.ndarray
+) -> np.ndarray:
+    """Columns (e1, e2, k): e1 the unit shoulder→aim, k the spin's axis (its positive turn is the blow's
+    sense), e2 = k × e1, the head's direction of travel at the aim.
+
+    The blow's direction at the aim is level (across the body, right to left for a right hand), tilted
+    ``tilt`` toward straight down. A ``loop_tilt`` turns the plane about e1, the way that keeps the loop
+    farther from the vertical ``body_axis`` (a point on it)."""
+    e1 = normalized(np.asarray(aim, float) - shoulder)
+    up = np.array([0.0, 0.0, 1.0])
+    level = normalized(np.cross(up, e1)) * (1.0 if side == "r" else -1.0)
+    down = normalized(-up - (-up @ e1) * e1)
+    travel = normalized(math.cos(tilt) * level + math.sin(tilt) * down)
+    k = normalized(np.cross(e1, travel))
+    if loop_tilt:
+        reach = float(np.linalg.norm(np.asarray(aim, float) - shoulder))
+        angles = np.linspace(0.0, 2.0 * math.pi, 25)[:-1]
+
+        def clearance(axis: np.ndarray) -> float:
+            e2 = np.cross(axis, e1)
+            loop = shoulder + reach * (np.cos(angles)[:, None] * e1 + np.sin(angles)[:, None] * e2)
+            return float(np.min(np.linalg.norm((loop - body_axis)[:, :2], axis=1)))
+
+        turned = [k * math.cos(s * loop_tilt) + np.cross(e1, k) * math.sin(s * loop_tilt) for s in (1.0, -1.0)]
+        k = normalized(max(turned, key=clearance))
+    return np.stack([e1, np.cross(k, e1), k], axis=1)
+
+
+def plan_head_path(
+    shoulder: np.ndarray,
+    hanging: np.ndarray,
+    aim: np.ndarray,
+    basis: np.ndarray,
+    fps: float,
+    impact: int,
+    follow_end: int,
+    chain_length: float,
+    gravity: np.ndarray,
+) -> HeadPlan:
+    """The head spun from ``hanging`` (3,), at rest at frame 0, to ``aim`` (3,) at frame ``impact``.
+
+    ``shoulder`` (F, 3) is the striking shoulder per frame; the spin's centre moves from its frame-0 to its
+    impact position on a quintic ease (a lunge's steps would otherwise shake the head's acceleration, and
+    so the tip, at every footfall). ``basis`` is :func:`spin_basis`'s. After the impact the spin slows to
+    rest at ``follow_end`` and holds.
+    """
+    shoulder = np.asarray(shoulder, float)
+    frames = len(shoulder)
+    dt = 1.0 / (fps * SUBSAMPLES)
+    t = np.arange((frames - 1) * SUBSAMPLES + 1) * dt
+    ti, tf = impact / fps, follow_end / fps
+    e1, e2, k = basis.T
+    ease = np.clip(t / ti, 0.0, 1.0)[:, None]
+    centre = shoulder[0] + (shoulder[impact] - shoulder[0]) * (ease**3 * (10.0 - 15.0 * ease + 6.0 * ease**2))
+
+    start = np.asarray(hanging, float) - shoulder[0]
+    r0, r_e = float(np.linalg.norm(start)), float(np.linalg.norm(np.asarray(aim, float) - shoulder[impact]))
+    lift0 = math.asin(float(np.clip(normalized(start) @ k, -1.0, 1.0)))
+    flat = start - (start @ k) * k
+    turn = (-math.atan2(float(flat @ e2), float(flat @ e1))) % (2.0 * math.pi)  # hanging → aim, blow's sense
+    if turn < MIN_TURN:
+        turn += 2.0 * math.pi
+    rate = END_RATE * turn / ti
+    # each coordinate a C² quintic in time, at rest with no acceleration at the start (the hanging chain)
+    phi = BPoly.from_derivatives([0.0, ti], [[-turn, 0.0, 0.0], [0.0, rate, 0.0]])
+    lift = BPoly.from_derivatives([0.0, LIFT_SHARE * ti, ti], [[lift0, 0.0, 0.0], [0.0, 0.0, 0.0], [0.0, 0.0, 0.0]])
+    radius = BPoly.from_derivatives([0.0, ti], [[r0, 0.0, 0.0], [r_e, 0.0, 0.0]])
+    blow = t <= ti + 0.5 * dt
+    # the spin is carried on at its impact rate for a few samples past the blow, so that the head's
+    # acceleration (and so the tip) at the impact comes from central differences
+    on = t <= ti + 4.5 * dt
+    before = np.minimum(t[on], ti)
+    up, r = lift(before), radius(before)
+    angle = np.where(t[on] > ti, rate * (t[on] - ti), phi(before))
+    head = centre[on] + r[:, None] * _spin_way(angle, up, basis)
+    spun_tip = rod_tip(head, dt, chain_length, gravity)
+    n = int(blow.sum())
+    tip = np.empty((len(t), 3))
+    tip[blow] = spun_tip[:n]
+    tip[~blow] = _slowing(spun_tip[n - 3 : n + 2], dt, centre[-1], basis, t[~blow] - ti, tf - ti)
+    speed = np.linalg.norm(np.gradient(head, dt, axis=0), axis=1)[:n]
+    every = slice(None, None, SUBSAMPLES)
+    head_frames = np.concatenate([head[:n][every], np.repeat(head[n - 1 : n], frames - impact - 1, axis=0)])
+    speed_frames = np.concatenate([speed[every], np.zeros(frames - impact - 1)])
+    return HeadPlan(head=head_frames, tip=tip[every], speed=speed_frames, turn=turn)
+
+
+def recover(
+    tip: np.ndarray, stance: np.ndarray, shoulder: np.ndarray, basis: np.ndarray, follow_end: int
+) -> np.ndarray:
+    """``tip`` (F, 3) after frame ``follow_end`` brought back to the ``stance`` tip (3,) at the last frame.
+
+    In the spin's coordinates about the shoulder (F, 3): the turn comes back the way the blow went (never
+    on round, through the back), lift and reach ease across; a quintic ease, so the arm starts and ends
+    at rest. The shoulder carries it, so the return steps of a lunge take the weapon home with them."""
+    tip = np.array(tip, dtype=float)
+    frames = len(tip)
+    if follow_end >= frames - 1:
+        return tip
+    start, end = _spin_coords(tip[follow_end] - shoulder[follow_end], basis), _spin_coords(stance - shoulder[-1], basis)
+    end[0] = start[0] - (start[0] - end[0]) % (2.0 * math.pi)  # back against the blow's sense
+    x = (np.arange(follow_end + 1, frames) - follow_end) / (frames - 1 - follow_end)
+    ease = x**3 * (10.0 - 15.0 * x + 6.0 * x * x)
+    angle, up, reach = (a + (b - a) * ease for a, b in zip(start, end, strict=True))
+    tip[follow_end + 1 :] = shoulder[follow_end + 1 :] + reach[:, None] * _spin_way(angle, up, basis)
+    return tip
+
+
+def _spin_coords(rel: np.ndarray, basis: np.ndarray) -> np.ndarray:
+    """(turn, lift, reach) of a vector (3,) in the spin's basis."""
+    e1, e2, k = basis.T
+    reach = float(np.linalg.norm(rel))
+    flat = rel - (rel @ k) * k
+    return np.array(
+        [math.atan2(float(flat @ e2), float(flat @ e1)), math.asin(float(np.clip(rel @ k / reach, -1, 1))), reach]
+    )
+
+
+def _spin_way(angle: np.ndarray, up: np.ndarray, basis: np.ndarray) -> np.ndarray:
+    """Unit directions (N, 3) at turns ``angle`` and lifts ``up`` (N,) in the spin's basis."""
+    e1, e2, k = basis.T
+    return np.cos(up)[:, None] * (np.cos(angle)[:, None] * e1 + np.sin(angle)[:, None] * e2) + np.sin(up)[:, None] * k
+
+
+def _slowing(tip: np.ndarray, dt: float, centre: np.ndarray, basis: np.ndarray, after: np.ndarray, span: float):
+    """The tip after the blow: its turn, lift and reach about ``centre`` carried on from the five samples
+    ``tip`` (5, 3) centred on the impact (value, rate and acceleration, so the arm's path stays C²) and
+    brought to rest ``span`` seconds later, then held. The head meets the target and slows by itself; the
+    arm follows through."""
+    coords = np.stack([_spin_coords(rel, basis) for rel in tip[1:4] - centre], axis=1)  # (coordinate, sample)
+    coords[0] = np.unwrap(coords[0])
+    value, rate = coords[:, 1], (coords[:, 2] - coords[:, 0]) / (2.0 * dt)
+    accel = (coords[:, 2] - 2.0 * coords[:, 1] + coords[:, 0]) / dt**2
+    rest = value + 0.5 * rate * span + accel * span**2 / 10.0
+    curves = [
+        BPoly.from_derivatives([0.0, span], [[v, r, a], [e, 0.0, 0.0]])
+        for v, r, a, e in zip(value, rate, accel, rest, strict=True)
+    ]
+    angle, up, reach = (c(np.minimum(after, span)) for c in curves)
+    return centre + reach[:, None] * _spin_way(angle, up, basis)

@@ -1,0 +1,188 @@
+"""Head-first strikes (issue 14): the head's planned spin, the chain's inverse, the arm that holds the
+planned tip, and the planner's hit, smoothness and placement invariance. No Blender."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from solvers.decision import FORWARD
+from solvers.fighter_rig import fighter_rig
+from solvers.footwork import strike_footwork
+from solvers.frame import SolveFrame
+from solvers.head_first import HEAD_FIRST_CANDIDATES, head_centre_aim, plan_head_first_strike
+from solvers.head_path import TipPath, rod_tip
+from solvers.limbs import limb_from_rig, offset_limb, solve_limb
+from solvers.params import StrikeParams, Target, Weapon
+from solvers.rig import forward_kinematics, local_quats_from_world
+from solvers.strike import plan_strike
+
+FIGHTER = fighter_rig()
+WEAPON = Weapon()
+G = np.array([0.0, 0.0, -9.81])
+CASES = {  # target positions round the built-in fighter (facing −Y): in place, to the right, a lunge left
+    "front": (0.0, -1.5, 0.0),
+    "right": (-1.0, -1.1, 0.0),
+    "left_lunge": (1.1, -0.9, 0.0),
+}
+
+
+def _strike(position: tuple[float, float, float], world: np.ndarray | None = None, **params):
+    return plan_head_first_strike(
+        FIGHTER, WEAPON, Target(position=position), np.eye(4) if world is None else world, StrikeParams(**params),
+        strike_footwork,
+    )  # fmt: skip
+
+
+@pytest.fixture(scope="module")
+def struck() -> dict:
+    return {name: _strike(pos) for name, pos in CASES.items()}
+
+
+# --------------------------------------------------------------------------------------------------
+# the chain's inverse
+
+
+@settings(max_examples=40, deadline=None)
+@given(
+    amplitude=st.lists(st.floats(0.0, 0.5), min_size=3, max_size=3),
+    frequency=st.lists(st.floats(0.1, 4.0), min_size=3, max_size=3),
+    length=st.floats(0.1, 1.5),
+)
+def test_the_tip_is_always_a_chain_length_from_the_head(amplitude, frequency, length) -> None:
+    t = np.linspace(0.0, 1.0, 241)
+    head = np.stack([a * np.sin(2 * math.pi * f * t) for a, f in zip(amplitude, frequency, strict=True)], axis=1)
+    tip = rod_tip(head, t[1] - t[0], length, G)
+    assert np.allclose(np.linalg.norm(tip - head, axis=1), length, atol=1e-12)
+
+
+def test_a_head_at_rest_hangs_under_the_tip_and_a_spinning_one_is_pulled_from_inside() -> None:
+    t = np.linspace(0.0, 1.0, 801)
+    still = np.zeros((len(t), 3))
+    assert np.allclose(rod_tip(still, t[1] - t[0], 0.4, G), [0.0, 0.0, 0.4])
+    radius, rate = 1.1, 12.0  # a level circle: the pull is toward its centre, tilted up against gravity
+    head = np.stack([radius * np.cos(rate * t), radius * np.sin(rate * t), np.zeros_like(t)], axis=1)
+    tip = rod_tip(head, t[1] - t[0], 0.4, G)
+    k = slice(10, -10)  # away from the one-sided differences at the ends
+    inward = -head[k] / radius
+    want = rate**2 * radius * inward + np.array([0.0, 0.0, 9.81])
+    want /= np.linalg.norm(want, axis=1, keepdims=True)
+    assert np.allclose((tip[k] - head[k]) / 0.4, want, atol=1e-4)
+
+
+# --------------------------------------------------------------------------------------------------
+# the arm that holds the planned tip
+
+
+@settings(max_examples=30, deadline=None)
+@given(
+    offset=st.tuples(st.floats(-0.1, 0.1), st.floats(0.05, 0.6), st.floats(-0.1, 0.5)),
+    direction=st.tuples(st.floats(-1, 1), st.floats(-1, -0.2), st.floats(-1, 1)),
+    share=st.floats(0.1, 0.95),
+)
+def test_an_offset_limb_puts_a_point_rigid_with_the_hand_on_its_target(offset, direction, share) -> None:
+    rig = SolveFrame.from_armature(np.eye(4), FIGHTER).rig
+    arm = limb_from_rig(rig, "upperarm_r", "lowerarm_r", "hand_r", FORWARD)
+    virtual = offset_limb(arm, rig, np.array(offset))
+    lo, hi = virtual.reach_at(math.radians(150.0)), virtual.reach_at(math.radians(10.0))
+    shoulder = rig.heads[arm.upper]
+    d = np.array(direction) / np.linalg.norm(direction)
+    target = shoulder + (lo + share * (hi - lo)) * d
+    pose = solve_limb(virtual, shoulder, target, shoulder + np.array([0.5, 0.3, -0.8]), 0.0, math.radians(150.0))
+    world = np.array(rig.rest_rotations)
+    world[arm.upper], world[arm.lower] = pose.upper_rotation, pose.lower_rotation
+    world[arm.end] = pose.lower_rotation @ arm.end_relative
+    for child in range(rig.bone_count):  # the hand's children follow it
+        parent = rig.parents[child]
+        if parent >= 0 and child not in (arm.upper, arm.lower, arm.end) and parent in (arm.lower, arm.end):
+            world[child] = world[parent] @ rig.rest_rotations[parent].T @ rig.rest_rotations[child]
+    fk = forward_kinematics(rig, local_quats_from_world(rig, world[None]), np.zeros((1, rig.bone_count, 3)))
+    point = fk.heads[0, arm.end] + fk.rotations[0, arm.end] @ np.array(offset)
+    assert np.linalg.norm(point - target) < 1e-9
+
+
+def test_the_arm_holds_the_handle_tip_on_the_planned_path(struck) -> None:
+    seed = plan_strike(FIGHTER, WEAPON, Target(position=CASES["front"]), np.eye(4), StrikeParams(), strike_footwork)
+    tip = struck["front"].handle_tip  # a reachable tip path: the one the planner made
+    held = plan_strike(
+        FIGHTER, WEAPON, Target(position=CASES["front"]), np.eye(4), StrikeParams(), strike_footwork,
+        tip_path=TipPath(tip=tip),
+    )  # fmt: skip
+    assert np.abs(held.handle_tip - tip).max() < 1e-6
+    assert held.impact_hand_error < 1e-6 and held.frame_count == seed.frame_count
+    assert not any("misses its planned" in w for w in held.warnings)
+
+
+def test_a_tip_path_of_the_wrong_shape_is_refused_by_name() -> None:
+    with pytest.raises(ValueError, match=r"tip_path.tip must be finite with shape \(49, 3\)"):
+        plan_strike(FIGHTER, WEAPON, Target(), np.eye(4), StrikeParams(), tip_path=TipPath(tip=np.zeros((3, 3))))
+    with pytest.raises(ValueError, match="tip_path must be a solvers.head_path.TipPath"):
+        plan_strike(FIGHTER, WEAPON, Target(), np.eye(4), StrikeParams(), tip_path=np.zeros((49, 3)))
+
+
+# --------------------------------------------------------------------------------------------------
+# the planner
+
+
+@pytest.mark.parametrize("name", list(CASES))
+def test_the_head_lands_on_the_target_point_at_speed(struck, name: str) -> None:
+    s = struck[name]
+    assert s.miss_m <= 0.02, f"{name}: miss {s.miss_m * 100:.1f} cm"
+    assert s.head_speed >= 8.0
+    assert s.aim_evaluations == HEAD_FIRST_CANDIDATES
+    assert s.impact_frame == s.phases["impact"] == s.hand_impact_frame
+    hanging = s.chain.positions[0]  # the chain starts hanging under the tip (the thigh's capsule may nudge it)
+    assert np.abs(hanging[:, :2] - hanging[0, :2]).max() < 0.01 and np.all(np.diff(hanging[:, 2]) < 0)
+
+
+def test_moving_the_target_a_millimetre_moves_the_blow_by_at_most_three(struck) -> None:
+    base = struck["front"]
+    impact = base.impact_frame
+    for axis in np.eye(3):
+        moved = _strike(tuple(np.add(CASES["front"], 0.001 * axis)))
+        shift = np.linalg.norm(moved.chain.positions[impact, -1] - base.chain.positions[impact, -1])
+        assert shift <= 0.003, f"1 mm along {axis} moved the head {shift * 1000:.2f} mm"
+
+
+def test_the_fighters_placement_changes_nothing_in_its_own_frame(struck) -> None:
+    yaw = math.radians(-121.0)
+    rot = np.array([[math.cos(yaw), -math.sin(yaw), 0.0], [math.sin(yaw), math.cos(yaw), 0.0], [0.0, 0.0, 1.0]])
+    world = np.eye(4)
+    world[:3, :3], world[:3, 3] = rot, (3.0, -2.0, 0.0)
+    placed = _strike(tuple(rot @ np.array(CASES["right"]) + world[:3, 3]), world)
+    base = struck["right"]
+    head = (placed.chain.positions[:, -1] - world[:3, 3]) @ rot
+    assert np.abs(head - base.chain.positions[:, -1]).max() < 5e-4
+    assert np.abs(placed.local_quats - base.local_quats).max() < 1e-6
+
+
+def test_the_same_inputs_give_the_same_strike_and_progress_hears_every_batch(struck) -> None:
+    heard: list[tuple[int, int]] = []
+    again = plan_head_first_strike(
+        FIGHTER, WEAPON, Target(position=CASES["front"]), np.eye(4), StrikeParams(), strike_footwork,
+        progress=lambda done, most: heard.append((done, most)),
+    )  # fmt: skip
+    base = struck["front"]
+    assert np.array_equal(again.local_quats, base.local_quats)
+    assert np.array_equal(again.chain.positions, base.chain.positions)
+    assert heard == [(4 + n, HEAD_FIRST_CANDIDATES) for n in range(HEAD_FIRST_CANDIDATES - 3)]
+
+
+def test_the_head_is_aimed_a_head_radius_out_of_the_target() -> None:
+    target = Target(position=(0.0, -1.5, 0.0))
+    e = np.array([0.0, -1.2, 1.3])
+    centre = head_centre_aim(e, target, 0.04)
+    assert np.allclose(centre, [0.0, -1.16, 1.3])
+
+
+def test_out_of_reach_and_bad_arguments() -> None:
+    far = plan_head_first_strike(FIGHTER, WEAPON, Target(position=(0.0, -9.0, 0.0)), np.eye(4))
+    assert far.frame_count == 0 and far.chain is None
+    with pytest.raises(ValueError, match=r"tolerance = 0 is out of range; allowed range: 0.001 to 1 m"):
+        plan_head_first_strike(FIGHTER, WEAPON, Target(), np.eye(4), tolerance=0)
+    with pytest.raises(ValueError, match=r"ground_z must be a number"):
+        plan_head_first_strike(FIGHTER, WEAPON, Target(), np.eye(4), ground_z="0")
