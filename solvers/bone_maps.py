@@ -17,6 +17,7 @@ required roles wins, then the one whose bones hang as the roles do (:data:`ROLE_
 from __future__ import annotations
 
 import difflib
+import functools
 import re
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, field
@@ -214,13 +215,20 @@ class BoneMap:
     roles: dict[str, str]  # role → bone name on the rig
     missing_required: tuple[str, ...]
     missing_optional: tuple[str, ...]
-    closest: dict[str, tuple[str, ...]] = field(default_factory=dict)  # missing required role → nearest names
     breaks: tuple[tuple[str, str], ...] = ()  # ROLE_CHAINS pairs whose bones do not hang one below the other
     note: str = ""  # what else the user should know about this convention
+    free: tuple[str, ...] = field(default=(), repr=False)  # the bones no role has
+    wanted: Mapping[str, tuple[str, ...]] = field(default_factory=dict, repr=False)  # role → names looked for
 
     @property
     def complete(self) -> bool:
         return not self.missing_required
+
+    @functools.cached_property
+    def closest(self) -> dict[str, tuple[str, ...]]:
+        """Missing required role → the free bones whose names came closest (worked out when first asked:
+        on a large rig with nothing found it takes a few seconds)."""
+        return {r: closest_bones(self.wanted.get(r, (r,)), self.free) for r in self.missing_required}
 
     def summary(self) -> str:
         """One line naming the map: "AUTO: found Mixamo (prefix 'mixamorig1:')", "Bone map 'RIGIFY'"."""
@@ -452,6 +460,20 @@ def _dcc(names: list[str], parents) -> _Found:
     return _Found("DCC", roles, "", hierarchy_breaks(roles, parents))
 
 
+def _with_extra_roles(found: _Found, dcc: _Found, parents) -> _Found:
+    """A table convention's roles, and the roles its table has no name for (Mixamo's and the metarig's
+    root and weapon sockets) as the DCC reading finds them."""
+    if not found.roles:
+        return found
+    table = _TABLES["RIGIFY" if found.convention == "RIGIFY_GENERATED" else found.convention]
+    taken = set(found.roles.values())
+    extra = {r: b for r, b in dcc.roles.items() if r not in table and b not in taken}
+    if not extra:
+        return found
+    roles = {**found.roles, **extra}
+    return _Found(found.convention, roles, found.prefix, hierarchy_breaks(roles, parents))
+
+
 _ORDER = ("FIGHTER", "RIGIFY_GENERATED", "RIGIFY", "MIXAMO", "DCC")  # equally good: the first listed
 
 
@@ -483,7 +505,7 @@ def _spellings(role: str, prefix: str) -> list[str]:
     out = [prefix + table[role] for table in _TABLES.values() if role in table]
     part, _, side = role.rpartition("_") if role.endswith(("_l", "_r")) else (role, "", "")
     part = "spine" if part.startswith("spine_") else part
-    words = _PART_WORDS.get(part, (part,))[:2]
+    words = _PART_WORDS.get(part, (part,))
     if side:
         out += [f"{w}_{side}" for w in words] + [f"{'Left' if side == 'l' else 'Right'}{w.title()}" for w in words]
     else:
@@ -533,8 +555,6 @@ def _bone_map(
     note: str = "",
 ) -> BoneMap:
     missing = tuple(r for r in REQUIRED_ROLES if r not in roles)
-    free = sorted(set(names) - set(roles.values()))  # a bone another role has is no candidate
-    closest = {r: closest_bones(wanted[r], free) for r in missing}
     return BoneMap(
         choice=choice,
         convention=convention,
@@ -542,9 +562,10 @@ def _bone_map(
         roles={r: roles[r] for r in ALL_ROLES if r in roles},
         missing_required=missing,
         missing_optional=tuple(r for r in OPTIONAL_ROLES if r not in roles),
-        closest=closest,
         breaks=hierarchy_breaks(roles, parents),
         note=note,
+        free=tuple(sorted(set(names) - set(roles.values()))),  # a bone another role has is no candidate
+        wanted={r: tuple(wanted[r]) for r in missing},
     )
 
 
@@ -554,13 +575,14 @@ def detect(bone_names: Iterable[str], parents: Mapping[str, str | None] | None =
     ``parents`` (bone → its parent's name, None at a root) lets the hierarchy choose between bone sets that
     are named alike (a Rigify-generated rig's ORG- and DEF- bones) and orders a DCC rig's spine."""
     names = list(dict.fromkeys(bone_names))
-    candidates = [
+    dcc = _dcc(names, parents)
+    tables = [
         _best_table("FIGHTER", names, parents, lambda p: True),
         _rigify_generated(names, parents),
         _best_table("RIGIFY", names, parents, lambda p: not p.endswith(("ORG-", "DEF-", "MCH-"))),
         _best_table("MIXAMO", names, parents, lambda p: True),
-        _dcc(names, parents),
     ]
+    candidates = [_with_extra_roles(f, dcc, parents) for f in tables] + [dcc]
     found = max(candidates, key=lambda f: (*_score(f), -_ORDER.index(f.convention)))
     if not any(r in found.roles for r in REQUIRED_ROLES):
         found = _Found("", {})

@@ -396,7 +396,7 @@ def generated_rigify(org_sound: bool, def_sound: bool) -> dict[str, str | None]:
 def test_a_rigify_generated_rig_maps_the_bone_set_that_hangs_as_the_roles_do(org_sound, def_sound, chosen) -> None:
     found = detect(shuffled(generated_rigify(org_sound, def_sound), 7))
     assert found.convention == "RIGIFY_GENERATED"
-    assert found.roles == {role: chosen + bone for role, bone in bone_maps.RIGIFY.items()}
+    assert found.roles == {role: chosen + bone for role, bone in bone_maps.RIGIFY.items()} | {"root": "root"}
     assert found.summary() == f"AUTO: found a Rigify-generated rig (its {chosen} bones)"
     if org_sound or def_sound:
         assert found.breaks == () and found.note == ""
