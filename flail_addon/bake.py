@@ -32,12 +32,12 @@ from .ownership import is_baked, mark_replaced, replaced_by_bake
 from .properties import strike_params_from, weapon_from
 from .scene_io import (
     SceneError,
+    bone_map,
     check_armature,
+    check_hierarchy,
     flail_parts,
-    missing_roles,
     read_rig,
     read_target,
-    role_map,
     world_matrix,
 )
 from .transaction import all_or_nothing
@@ -80,17 +80,21 @@ def prepare(context, armature) -> SolverInputs:
         raise SceneError("No target: pick the object to strike at in the Flail panel (Target)")
     if target == armature:
         raise SceneError("The target must be another object, not the fighter itself")
-    missing = missing_roles(settings, armature)
-    if missing:
-        raise SceneError(f"Bone map '{settings.bone_map}' cannot find: {', '.join(missing)}")
+    mapped = bone_map(settings, armature)  # resolved once: the roles, what is missing, which map found them
+    if not mapped.complete:
+        raise SceneError(mapped.problem())
     try:  # the solvers' validation of the rig, the target and the settings names the value and its range
+        rig = read_rig(armature, mapped.roles)
+        check_hierarchy(rig, mapped)
         return SolverInputs(
-            rig=read_rig(armature, role_map(settings, armature)),
+            rig=rig,
             weapon=weapon_from(settings),
             target=read_target(target),
             world=world_matrix(armature),
             params=strike_params_from(settings, scene_fps(context.scene)),
         )
+    except SceneError:
+        raise
     except ValueError as error:
         raise SceneError(str(error)) from error
 
@@ -317,6 +321,7 @@ def write_strike(context, armature, strike: Strike, weapon: Weapon, params: Stri
             parts = ensure_flail(armature, strike.strike_side, weapon)  # before any key: its rest is the rig's
         action = _key_armature(armature, strike, frames, name)
         _record(action, strike, start)
+        action["flail_bone_map"] = bone_map(settings, armature).summary()  # the panel's and the report's
         chain_actions = _key_chain(parts, strike, frames, name) if keys_chain else []
         if settings.chain_mode == "RIGID_BODY":
             end = int(start + strike.frame_count - 1)

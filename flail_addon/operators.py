@@ -15,7 +15,7 @@ from .fighter import build_fighter
 from .job import BakeJob, Outcome
 from .live_preview import planned_strike
 from .properties import WEAPON_FIELDS, properties_for, set_weapon, weapon_from
-from .scene_io import SceneError, check_armature, guess_roles, missing_roles
+from .scene_io import SceneError, bone_map, check_armature, check_hierarchy, guess_roles, read_rig
 from .transaction import all_or_nothing
 
 
@@ -74,7 +74,12 @@ def _report_baked(operator: bpy.types.Operator, result) -> None:
     for warning in strike.warnings:
         operator.report({"WARNING"}, warning)
     impact = result.frame_start + impact_index(strike)
-    operator.report({"INFO"}, f"Baked {result.action.name}: {strike.plan.decision}, impact at frame {impact}")
+    found = result.action.get("flail_bone_map", "")
+    operator.report(
+        {"INFO"},
+        f"Baked {result.action.name}: {strike.plan.decision}, impact at frame {impact}"
+        + (f" ({found})" if found else ""),
+    )
 
 
 def _report_failure(operator: bpy.types.Operator, error: Exception) -> None:
@@ -222,8 +227,25 @@ class FLAIL_OT_clear_strike(bpy.types.Operator):
         return {"FINISHED"}
 
 
+def rig_check(armature) -> tuple[str, str]:
+    """(report level, message) of Check Rig: which convention the bone map found, the roles it cannot find
+    with the bones whose names came closest, or why the solver cannot pose the bones it found."""
+    mapped = bone_map(armature.flail_strike, armature)
+    if not mapped.complete:
+        return "WARNING", mapped.problem()
+    try:
+        check_hierarchy(read_rig(armature, mapped.roles), mapped)
+    except SceneError as error:
+        return "WARNING", str(error)
+    except ValueError as error:  # the rig itself (a zero-length bone, ...), as the solver says it
+        return "WARNING", f"{mapped.summary()}: {error}"
+    optional = f"; optional roles not found: {', '.join(mapped.missing_optional)}" if mapped.missing_optional else ""
+    return "INFO", f"{mapped.summary()}: all required roles found{optional}"
+
+
 class FLAIL_OT_check_rig(bpy.types.Operator):
-    """List the roles (pelvis, spine, arms, legs) the chosen bone map cannot find on this armature"""
+    """Say which bone naming the bone map found on this armature, and the roles (pelvis, spine, arms, legs)
+    it cannot find, with the bones whose names came closest"""
 
     bl_idname = "flail.check_rig"
     bl_label = "Check Rig"
@@ -233,19 +255,16 @@ class FLAIL_OT_check_rig(bpy.types.Operator):
         if armature is None:
             self.report({"ERROR"}, "Select an armature to check")
             return {"CANCELLED"}
-        missing = missing_roles(armature.flail_strike, armature)
-        if missing:
-            self.report({"WARNING"}, f"Missing roles: {', '.join(missing)}")
-        else:
-            self.report({"INFO"}, f"All roles found with the {armature.flail_strike.bone_map} map")
+        level, message = rig_check(armature)
+        self.report({level}, message)
         return {"FINISHED"}
 
 
 class FLAIL_OT_init_custom_map(bpy.types.Operator):
-    """Fill the custom bone map with every role, guessing bones from the presets"""
+    """Fill the custom bone map with every role: the bones the AUTO map finds, to edit from there"""
 
     bl_idname = "flail.init_custom_map"
-    bl_label = "Fill Roles from Presets"
+    bl_label = "Fill Roles from Auto"
     bl_options = {"REGISTER", "UNDO"}
 
     def execute(self, context):
@@ -260,7 +279,7 @@ class FLAIL_OT_init_custom_map(bpy.types.Operator):
             item = settings.custom_bone_map.add()
             item.role = role
             item.bone = guess.get(role, "")
-        self.report({"INFO"}, f"Guessed {len(guess)} of {len(ALL_ROLES)} roles")
+        self.report({"INFO"}, f"Found {len(guess)} of {len(ALL_ROLES)} roles as AUTO does")
         return {"FINISHED"}
 
 

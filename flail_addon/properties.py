@@ -22,11 +22,19 @@ from bpy.props import (
 
 from ..solvers.params import StrikeParams, Weapon, describe_fields
 
+# The numbers are what a .blend stores: FIGHTER..CUSTOM keep the ones they had before AUTO came first.
 BONE_MAPS = [
-    ("FIGHTER", "Fighter / UE Mannequin", "The built-in fighter's bone names (Unreal Mannequin)"),
-    ("RIGIFY", "Rigify", "Rigify's human metarig"),
-    ("MIXAMO", "Mixamo", "Mixamo's 'mixamorig:' bone names"),
-    ("CUSTOM", "Custom", "A bone map edited in the panel"),
+    (
+        "AUTO",
+        "Auto",
+        "Find the rig's naming from its bone names and hierarchy: UE Mannequin, Rigify, Mixamo with any "
+        "prefix, common DCC names (upper_arm.L, LeftArm, Arm_L, l_upperarm, ...)",
+        4,
+    ),
+    ("FIGHTER", "Fighter / UE Mannequin", "The built-in fighter's bone names (Unreal Mannequin)", 0),
+    ("RIGIFY", "Rigify", "Rigify's human metarig", 1),
+    ("MIXAMO", "Mixamo", "Mixamo's 'mixamorig:' bone names", 2),
+    ("CUSTOM", "Custom", "A bone map edited in the panel", 3),
 ]
 CHAIN_MODES = [
     ("SOLVER", "Solver", "The add-on's chain: fast, deterministic and aimed, keyed directly"),
@@ -119,7 +127,7 @@ class FLAIL_PG_settings(bpy.types.PropertyGroup):
     target: PointerProperty(
         override=OVERRIDABLE, name="Target", type=bpy.types.Object, description="The object to strike at"
     )
-    bone_map: EnumProperty(override=OVERRIDABLE, name="Bone Map", items=BONE_MAPS, default="FIGHTER")
+    bone_map: EnumProperty(override=OVERRIDABLE, name="Bone Map", items=BONE_MAPS, default="AUTO")
     custom_bone_map: CollectionProperty(type=FLAIL_PG_bone_role, override={"LIBRARY_OVERRIDABLE", "USE_INSERTION"})
     chain_mode: EnumProperty(override=OVERRIDABLE, name="Chain", items=CHAIN_MODES, default="SOLVER")
     chain_quality: EnumProperty(override=OVERRIDABLE, name="Chain Quality", items=CHAIN_QUALITY, default="MEDIUM")

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import functools
+
 import numpy as np
 
 from ..solvers import bone_maps
@@ -35,28 +37,57 @@ def check_armature(armature) -> None:
         )
 
 
+def _custom_items(settings) -> tuple[tuple[str, str], ...]:
+    return tuple((item.role, item.bone) for item in settings.custom_bone_map if item.bone)
+
+
+@functools.lru_cache(maxsize=32)
+def _bone_map_of(choice: str, names: tuple, parents: tuple, custom: tuple) -> bone_maps.BoneMap:
+    return bone_maps.choose(choice, names, dict(zip(names, parents, strict=True)), dict(custom))
+
+
+def bone_map(settings, armature) -> bone_maps.BoneMap:
+    """The bone map the settings choose, matched against the armature's bones: AUTO's detection, a preset
+    or the custom map edited in the panel, with what is missing (cached: the panel draws it often)."""
+    bones = armature.data.bones
+    names = tuple(b.name for b in bones)
+    parents = tuple(b.parent.name if b.parent else None for b in bones)
+    return _bone_map_of(settings.bone_map, names, parents, _custom_items(settings))
+
+
 def role_map(settings, armature) -> dict[str, str]:
-    """The role → bone map the settings choose (a preset, or the custom map edited in the panel)."""
-    if settings.bone_map == "CUSTOM":
-        return {item.role: item.bone for item in settings.custom_bone_map if item.bone}
-    return dict(bone_maps.PRESETS[settings.bone_map])
+    """Role → the armature's bone, under the map the settings choose (only the roles it finds)."""
+    return dict(bone_map(settings, armature).roles)
 
 
 def missing_roles(settings, armature) -> list[str]:
     """Required roles the armature's bones do not provide under the chosen map."""
-    names = [b.name for b in armature.data.bones]
-    return bone_maps.resolve(role_map(settings, armature), names).missing_required
+    return list(bone_map(settings, armature).missing_required)
 
 
 def guess_roles(armature) -> dict[str, str]:
-    """The roles of the preset that finds the most bones on this armature (a start for a custom map)."""
-    names = [b.name for b in armature.data.bones]
-    found = [bone_maps.resolve(preset, names).roles for preset in bone_maps.PRESETS.values()]
-    return max(found, key=len)
+    """The roles AUTO finds on this armature (a start for a custom map)."""
+    bones = armature.data.bones
+    return dict(
+        bone_maps.detect([b.name for b in bones], {b.name: b.parent.name if b.parent else None for b in bones}).roles
+    )
+
+
+def check_hierarchy(rig: Rig, mapped: bone_maps.BoneMap) -> None:
+    """SceneError when the solver cannot pose the mapped bones (their hierarchy is not the chain it needs),
+    saying which map found them."""
+    from ..solvers.strike import check_rig
+
+    try:
+        check_rig(rig)
+    except ValueError as error:
+        note = f" ({mapped.note})" if mapped.note else ""
+        raise SceneError(f"{mapped.summary()}: {error}{note}") from error
 
 
 def read_rig(armature, roles: dict[str, str]) -> Rig:
-    """The armature's rest pose (armature space, its own units) with the roles that exist on it."""
+    """The armature's rest pose (armature space, its own units) with ``roles`` (role → bone name, as
+    :func:`role_map` gives them) that name one of its bones."""
     bones = armature.data.bones
     names = [b.name for b in bones]
     index = {name: i for i, name in enumerate(names)}
@@ -64,7 +95,7 @@ def read_rig(armature, roles: dict[str, str]) -> Rig:
     heads = np.array([b.head_local[:] for b in bones], dtype=float)
     tails = np.array([b.tail_local[:] for b in bones], dtype=float)
     rest = np.array([np.array(b.matrix_local.to_3x3()) for b in bones], dtype=float)
-    present = bone_maps.resolve(roles, names).roles
+    present = {role: bone for role, bone in roles.items() if bone in index}
     return rig_from_arrays(names, parents, heads, tails, rest, present)
 
 

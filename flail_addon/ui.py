@@ -7,6 +7,7 @@ import bpy
 from . import live_preview
 from .ownership import is_baked
 from .properties import STRIKE_FIELDS, WEAPON_FIELDS
+from .scene_io import bone_map
 
 # How the strike parameters are grouped in the panel (fields not listed go under "More").
 PARAM_GROUPS = {
@@ -71,6 +72,7 @@ class FLAIL_PT_main(bpy.types.Panel):
         row = col.row(align=True)
         row.prop(settings, "bone_map")
         row.operator("flail.check_rig", text="", icon="VIEWZOOM")
+        _draw_bone_map(col, settings, armature)
         col.prop(settings, "strike_type")
         col.prop(settings, "strike_side")
         col.prop(settings, "chain_mode")
@@ -90,6 +92,16 @@ class FLAIL_PT_main(bpy.types.Panel):
         row.operator("flail.bake_chain", icon="LINKED")
         row.operator("flail.clear_strike", icon="X")
         _draw_last_bake(layout, armature)
+
+
+def _draw_bone_map(layout, settings, armature) -> None:
+    """What the bone map found: the convention (AUTO's), or the roles it cannot find (Check Rig says more)."""
+    mapped = bone_map(settings, armature)
+    if not mapped.complete:
+        missing = ", ".join(mapped.missing_required)
+        layout.label(text=f"{mapped.summary()}: missing {missing}", icon="ERROR")
+    elif mapped.choice == "AUTO":
+        layout.label(text=mapped.summary(), icon="ERROR" if mapped.breaks else "CHECKMARK")
 
 
 def _draw_preview(layout, context) -> None:
@@ -120,6 +132,8 @@ def _draw_last_bake(layout, armature) -> None:
         icon = "CHECKMARK" if action["flail_quality"] == "pass" else "ERROR"
         worst = action.get("flail_worst_metric", "-")
         box.label(text=f"Quality: {action['flail_quality']} (worst: {worst})", icon=icon)
+    if "flail_bone_map" in action:
+        box.label(text=action["flail_bone_map"], icon="BONE_DATA")
 
 
 class _FighterSubPanel:
