@@ -18,7 +18,7 @@ Output, in ``--out DIR`` (``--name`` sets the base name, default ``strikes``):
 - ``--report FILE.json`` (default ``DIR/NAME_report.json``): a list with, per strike, ``name, decision,
   zone, impact_frame, miss_m, head_speed_mps, chain_stretch_max, frames`` ([first, last] on the
   timeline) and a few more (``frame_count, fps, action, fighter, target, strike_type, flail_keyed,
-  warnings``), or
+  warnings``, ``bone_map``: the map used, e.g. "AUTO: found Mixamo (prefix 'mixamorig1:')"), or
   ``name, error`` for a strike that could not be baked. ``null`` where the solver gave no value.
 - ``NAME_manifest.json``, written last: the run's files as one set (below).
 
@@ -83,7 +83,10 @@ Batch file (TOML), see scripts/example_batch.toml::
                                     #   only for fighter = "new": a built flail keeps its size
 
 ``parameters`` takes the strike and weapon fields (solvers/params.py: StrikeParams, Weapon) plus
-``bone_map`` (FIGHTER, RIGIFY, MIXAMO, CUSTOM), ``chain_mode`` and ``chain_quality``.
+``bone_map`` (AUTO, FIGHTER, RIGIFY, MIXAMO, CUSTOM), ``chain_mode`` and ``chain_quality``. A strike's
+``bone_map`` (its own, else [defaults.parameters]') wins over ``--bone-map`` (default AUTO: the rig's naming
+found from its bone names and hierarchy), which is used for every other strike, also on a fighter whose
+saved setting differs (give ``--bone-map CUSTOM`` for a map edited in the panel).
 """
 
 from __future__ import annotations
@@ -1072,6 +1075,7 @@ class Baker:
             "strike_type": spec.strike_type,
             "flail_keyed": bool(result.chain_actions),
             "warnings": list(strike.warnings),
+            "bone_map": action.get("flail_bone_map"),
         }
         if spec.given_name != spec.name:
             entry["given_name"] = spec.given_name
@@ -1111,7 +1115,8 @@ def bake_batch(
         seconds = time.perf_counter() - began
         log(
             f"bake: [{i}/{total}] {spec.name}: {entry['decision']} ({entry['zone']}), frames "
-            f"{entry['frames'][0]}-{entry['frames'][1]}, impact at {entry['impact_frame']} ({seconds:.2f} s)"
+            f"{entry['frames'][0]}-{entry['frames'][1]}, impact at {entry['impact_frame']} ({seconds:.2f} s); "
+            f"{entry['bone_map']}"
         )
     baker.finish(keep_start)
     return entries
@@ -1213,6 +1218,14 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--split", action="store_true", help="one export file per strike")
     parser.add_argument("--report", type=Path, help="JSON report (default: OUT/NAME_report.json)")
     parser.add_argument("--gap", type=int, default=DEFAULT_GAP, help="frames between --target strikes")
+    parser.add_argument(
+        "--bone-map",
+        type=str.upper,
+        choices=_solver("bone_maps").CHOICES,
+        default="AUTO",
+        help="the fighter's bone map, for strikes whose batch entry sets none (default: AUTO, found from the "
+        "bone names)",
+    )
     return parser
 
 
@@ -1241,7 +1254,9 @@ def parse_arguments(argv: list[str]) -> tuple[argparse.Namespace, Batch, list[st
         batch = load_batch(args.batch)
     else:
         batch = batch_from_targets(args.target, args.strike_type, args.gap)
-    return args, batch, list(dict.fromkeys(formats))
+    # --bone-map for every strike; a batch entry's own bone_map (or its [defaults.parameters]') wins
+    strikes = [replace(s, parameters={"bone_map": args.bone_map, **s.parameters}) for s in batch.strikes]
+    return args, replace(batch, strikes=strikes), list(dict.fromkeys(formats))
 
 
 def open_scene(blend: Path | None):
