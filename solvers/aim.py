@@ -8,14 +8,7 @@ plane ``z = ground_z`` (0: Blender's world ground), the wielder's own capsules f
 (``solvers.body``) and the target's capsule, flagged so the head's touching it is reported. It starts
 hanging at rest from the stance's handle tip and settles ``SETTLE_FRAMES`` frames before the clip.
 
-Time step: ``substeps = ceil(CHAIN_RATE / fps)``, about 1 ms. Why: a strike whips the chain, and at the
-chain's default 8 substeps (4 ms at 30 fps) the head's path is numerically chaotic — moving the hand's
-aim by 1 mm moved the head by up to 34 cm at the impact (the built-in fighter's side swing); at 1 ms the
-same change moves it by at most 5 mm. The weapon's chain also has friction in its joints
-(``JOINT_DAMPING``, ``solvers.chain``): without it the light links whip and 1 cm of the hand's aim moved
-the head by up to 4.8 cm on some blows; with it by at most 1.3 cm, so where the head lands is a smooth
-function of the hand's plan (and the same on every CPU: the rounding of other floating-point kernels no
-longer tips the search into another valley).
+Time step, joint friction and the miss: :mod:`solvers.flail`.
 
 Definitions
 -----------
@@ -85,36 +78,26 @@ from scipy.optimize import least_squares
 
 from .body import body_capsules, join_capsules, target_capsule
 from .chain import Capsules, ChainMotion, ChainSpec, simulate_chain
-from .decision import ARM_USE, FORWARD, arm_reach, grip_offset
-from .limbs import MIN_ARM_FLEXION, limb_from_rig
+from .decision import ARM_USE, arm_reach, grip_offset
+from .flail import SETTLE_FRAMES, chain_spec, chain_substeps, head_miss, impact_window_frames
+from .footwork_plan import Footwork, FootworkRequest, FootworkResult
+from .geometry import FORWARD, UP, angle_about, rodrigues
+from .limbs import IMPACT_MAX_FLEXION, MIN_ARM_FLEXION, limb_from_rig
 from .params import StrikeParams, Target, Weapon
 from .quality.chain import chain_length_error
-from .quality.pose import JERK_LIMIT
-from .quality.report import HAND_PEAK_WINDOW, HEAD_PEAK_WINDOW, jerk_series, path_speed
+from .quality.kinematics import HAND_PEAK_WINDOW, HEAD_PEAK_WINDOW, JERK_LIMIT, jerk_series, path_speed
 from .rig import Rig
-from .strike import Footwork, FootworkRequest, FootworkResult, Strike, plan_strike
+from .strike import Strike, plan_strike
 
 __all__ = [
     "AIM_EVALUATIONS",
     "AIM_RETRY_EVALUATIONS",
-    "CHAIN_RATE",
-    "IMPACT_WINDOW",
-    "JOINT_DAMPING",
-    "SETTLE_FRAMES",
     "attach_chain",
     "best_aimed_strike",
-    "chain_spec",
-    "chain_substeps",
-    "head_miss",
-    "impact_window_frames",
     "plan_aimed_strike",
     "strike_capsules",
 ]
 
-CHAIN_RATE = 960.0  # Hz: chain substeps per second (see the module docstring)
-JOINT_DAMPING = 200.0  # 1/s: friction in the weapon's chain joints damps its bending (module docstring)
-SETTLE_FRAMES = 2  # frames the chain hangs still before the clip (it starts at rest; contacts settle)
-IMPACT_WINDOW = 0.07  # s either side of the hand's impact in which the head may land (2 frames at 24-30 fps)
 AIM_EVALUATIONS = 40  # default bound on the candidate strikes simulated per aimed strike
 AIM_RETRY_EVALUATIONS = 320  # best_aimed_strike's bound: it searches on past AIM_EVALUATIONS until a clean hit
 GOOD_SHARE = 0.5  # the search stops at a clean hit (_Search.score) whose miss is below this share of the tolerance
@@ -144,38 +127,6 @@ RESTART_VALLEYS = 2  # valleys refined per restart
 
 # --------------------------------------------------------------------------------------------------
 # the chain on a strike
-
-
-def chain_spec(weapon: Weapon, **overrides: object) -> ChainSpec:
-    """The chain model of ``weapon``: its links, length (handle tip → head centre), masses and head."""
-    if not isinstance(weapon, Weapon):
-        raise ValueError(f"weapon must be a solvers.params.Weapon; got {type(weapon).__name__}")
-    values: dict[str, object] = dict(
-        link_count=int(weapon.link_count),
-        chain_length=float(weapon.chain_length),
-        link_mass=float(weapon.link_mass),
-        head_mass=float(weapon.head_mass),
-        head_radius=float(weapon.head_radius),
-        joint_damping=JOINT_DAMPING,
-    )
-    values.update(overrides)
-    return ChainSpec(**values)  # type: ignore[arg-type]
-
-
-def chain_substeps(fps: float) -> int:
-    """Substeps per frame for a ~1 ms step (CHAIN_RATE), at least 1."""
-    return max(1, math.ceil(CHAIN_RATE / float(fps) - 1e-9))
-
-
-def impact_window_frames(fps: float) -> int:
-    """Frames either side of the hand's impact the aimed head may land in (IMPACT_WINDOW, at least 1)."""
-    return max(1, round(IMPACT_WINDOW * float(fps)))
-
-
-def head_miss(head: np.ndarray, aim_point: np.ndarray, head_radius: float) -> np.ndarray:
-    """Distance (…) from the head's surface to the target point: max(0, |centre − E| − radius), m."""
-    d = np.asarray(head, dtype=float) - np.asarray(aim_point, dtype=float)
-    return np.maximum(np.sqrt(np.sum(d * d, axis=-1)) - head_radius, 0.0)
 
 
 def strike_capsules(
@@ -334,12 +285,6 @@ def _unit(v: np.ndarray, fallback: np.ndarray) -> np.ndarray:
     return v / n if n > 1e-9 else np.asarray(fallback, float) / float(np.linalg.norm(fallback))
 
 
-def _rotate(v: np.ndarray, axis: np.ndarray, angle: float) -> np.ndarray:
-    """Rodrigues: ``v`` turned about the unit ``axis`` by ``angle`` radians."""
-    c, s = math.cos(angle), math.sin(angle)
-    return v * c + np.cross(axis, v) * s + axis * float(axis @ v) * (1.0 - c)
-
-
 @dataclass(frozen=True)
 class _Geometry:
     """What the thesis's own strike fixes for the search (world): E, the shoulder, the swing's axes, the
@@ -371,8 +316,7 @@ class _Geometry:
         velocity = (hand[min(impact + 1, len(hand) - 1)] - hand[max(impact - 1, 0)]) * (0.5 * seed.fps)
         w = np.cross(hand[impact] - shoulder, velocity)
         w = w - (w @ to_e) * to_e
-        up = np.array([0.0, 0.0, 1.0])
-        swing = _unit(w, _unit(up - (up @ to_e) * to_e, np.cross(to_e, forward)))
+        swing = _unit(w, _unit(UP - (UP @ to_e) * to_e, np.cross(to_e, forward)))
         across = np.cross(swing, to_e) * (1.0 if side == "r" else -1.0)  # mirrored: + tilts down for both hands
         arm = limb_from_rig(srig, f"upperarm_{side}", f"lowerarm_{side}", f"hand_{side}", FORWARD)
         grip = grip_offset(srig, side)
@@ -386,7 +330,7 @@ class _Geometry:
             swing=swing,
             across=across,
             weapon_reach=grip + weapon.length,
-            reach_lo=arm.reach_at(math.radians(100.0)),
+            reach_lo=arm.reach_at(IMPACT_MAX_FLEXION),
             reach_hi=min(ARM_USE * arm_reach(srig, side) - grip, arm.reach_at(MIN_ARM_FLEXION)),
             window=(lo, hi),
             frames=min(hi + 2, seed.frame_count),  # frame hi's motion needs the anchor at hi + 1 (its tangent)
@@ -396,7 +340,7 @@ class _Geometry:
 
     def hand_aim(self, x: np.ndarray) -> np.ndarray:
         """The point the hand aims at for parameters x (lead, tilt, reach, Δalpha, i)."""
-        u = _rotate(_rotate(self.to_e, self.across, math.radians(x[1])), self.swing, math.radians(x[0]))
+        u = rodrigues(rodrigues(self.to_e, self.across, math.radians(x[1])), self.swing, math.radians(x[0]))
         return self.shoulder + (self.weapon_reach + self.reach_lo + x[2] * (self.reach_hi - self.reach_lo)) * u
 
     def seed_x(self, params: StrikeParams) -> np.ndarray:
@@ -642,12 +586,6 @@ def _refine(search: _Search, start: _Candidate, frame: int) -> None:
     least_squares(residual, z0, jac=jacobian, bounds=(lower, upper), max_nfev=LS_EVALUATIONS, method="trf")
 
 
-def _signed_angle(a: np.ndarray, b: np.ndarray, axis: np.ndarray) -> float:
-    """Degrees turning ``a`` to ``b`` about ``axis`` (both projected off it)."""
-    pa, pb = a - (a @ axis) * axis, b - (b @ axis) * axis
-    return math.degrees(math.atan2(float(np.cross(pa, pb) @ axis), float(pa @ pb)))
-
-
 def _correction(cand: _Candidate, geo: _Geometry) -> tuple[float, float]:
     """The lead and tilt that would turn the head's closest pass onto E (about the shoulder)."""
     lo, hi = geo.window
@@ -655,8 +593,8 @@ def _correction(cand: _Candidate, geo: _Geometry) -> tuple[float, float]:
     j = int(np.clip(round(when), lo, hi))
     head = cand.head[j]
     v_h, v_e = head - geo.shoulder, geo.e - geo.shoulder
-    lead = _signed_angle(v_h, v_e, geo.swing) + cand.x[0]
-    tilt = _signed_angle(v_h, v_e, geo.across) + cand.x[1]
+    lead = math.degrees(float(angle_about(v_h, v_e, geo.swing))) + cand.x[0]
+    tilt = math.degrees(float(angle_about(v_h, v_e, geo.across))) + cand.x[1]
     return float(np.clip(lead, LOWER[0], UPPER[0])), float(np.clip(tilt, LOWER[1], UPPER[1]))
 
 

@@ -24,11 +24,9 @@ from typing import Protocol
 import numpy as np
 
 from .chain import Capsules
+from .geometry import SIDES, UP
 from .params import Target
 from .rig import Pose, Rig
-
-UP = np.array([0.0, 0.0, 1.0])
-SIDES = ("l", "r")
 
 # Radius shares, calibrated on the built-in fighter (half shoulder width 0.17 m; see the module docstring).
 TORSO_SHARE = 0.85  # of half the shoulder width (fighter: 0.145 m against 0.13-0.15 m for its spine bones)

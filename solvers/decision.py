@@ -12,7 +12,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .frame import FORWARD
+from .geometry import FORWARD, signed_angle
 from .params import StrikeParams, Weapon
 from .rig import Rig
 from .trajectory import end_point_height
@@ -64,17 +64,6 @@ class Plan:
 
 def _wrap_deg(a: float) -> float:
     return (a + 180.0) % 360.0 - 180.0
-
-
-def signed_angle(forward: np.ndarray, to_target: np.ndarray) -> float:
-    """Formula 3.4 (cos a = a·b / |a||b|) with its sign from the cross product: degrees, left (+X) positive.
-
-    atan2(cross, dot) gives the same magnitude as arccos of 3.4 but is exact near 0 and 180 degrees.
-    """
-    a = np.asarray(forward, dtype=float)[:2]
-    b = np.asarray(to_target, dtype=float)[:2]
-    cross = a[0] * b[1] - a[1] * b[0]
-    return float(np.degrees(np.arctan2(cross, a @ b)))
 
 
 def cos_angle(forward: np.ndarray, to_target: np.ndarray) -> float:

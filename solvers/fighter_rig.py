@@ -13,13 +13,14 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .geometry import UP as _UP
 from .rig import Rig, rest_matrix_from_axes
 
 FIGHTER_HEIGHT = 1.8  # metres, top of the head
 HEIGHT_RANGE = (1.0, 2.5)  # metres: the built-in fighter's proportions hold from a child to a giant
 FRONT = (0.0, -1.0, 0.0)
 BACK = (0.0, 1.0, 0.0)
-UP = (0.0, 0.0, 1.0)
+UP = tuple(float(v) for v in _UP)  # as data: each bone's local Z faces it (the solve frame's up)
 
 
 @dataclass(frozen=True)

@@ -41,7 +41,7 @@ Readings of the thesis:
 - The thesis starts the step at the wind-up (its start point is "the foot's position at the moment of
   the wind-up"), so steps run from the wind-up, back to back, each after a short toe-off, and the
   last one plants ``PLANT_LEAD_TIME`` before the impact; when they do not fit at speed V they are
-  compressed (``Footwork.compressed``): the blow's timing wins over V.
+  compressed (``FootworkPlan.compressed``): the blow's timing wins over V.
 - A turn (behind zone) yaws the body about its centre in turns of at most 90°, each two steps (the
   foot on the turning side first, then the other); 90° is the most one pair can turn on the built-in
   fighter's 19 cm stance before a heel lands on the other foot.
@@ -59,19 +59,20 @@ import math
 import operator
 from collections.abc import Mapping
 from dataclasses import dataclass
-from typing import Any
 
 import numpy as np
 
 from .decision import DECISIONS
-from .legs import SIDES, foot_pose, heel_lift, leg_geometry, rot_z, solve_legs, toe_rotation
+from .footwork_plan import LEG_ROLES, FootworkPlan, FootworkRequest, FootworkResult, Step
+from .geometry import SIDES, rot_z
+from .legs import foot_pose, heel_lift, leg_geometry, solve_legs, toe_rotation
 from .limbs import hip_positions
 from .params import StrikeParams
 from .rig import Rig
 
 __all__ = [
     "PHASE_KEYS",
-    "Footwork",
+    "FootworkPlan",
     "Step",
     "nominal_footwork_time",
     "plan_footwork",
@@ -114,83 +115,6 @@ def _smoothstep(x: np.ndarray) -> np.ndarray:
 def _rot2(angle: float) -> np.ndarray:
     c, s = math.cos(angle), math.sin(angle)
     return np.array([[c, -s], [s, c]])
-
-
-@dataclass(frozen=True)
-class Step:
-    """One foot's step: lift-off at ``start``, touch-down at ``end`` (seconds), toe-off from ``push_start``.
-
-    The ball joint's ground path is ``pivot + R(s·turn)(from_ball − pivot) + s·shift`` (formula 3.9
-    plus the turn about the body's centre); ``to_ball`` is its end, given exactly.
-    """
-
-    foot: int  # 0 left, 1 right
-    kind: str  # 'turn', 'advance', 'lunge', 'step_back' or 'return'
-    push_start: float
-    start: float
-    end: float
-    pivot: np.ndarray  # (2,)
-    turn: float  # rad
-    shift: np.ndarray  # (2,)
-    from_ball: np.ndarray  # (2,) ground position of the ball joint
-    to_ball: np.ndarray  # (2,)
-    from_yaw: float  # the foot's yaw: the stance's plus its toe-out
-    to_yaw: float
-    from_toe: float = 0.0  # the foot's yaw against the stance (toe-out toward a diagonal move)
-    to_toe: float = 0.0
-
-    def stance_yaw(self, s: np.ndarray) -> np.ndarray:
-        """The stance's (the body's) yaw as this foot sees it at progress s: it turns by ``turn`` only."""
-        s = np.asarray(s, dtype=float)
-        return np.where(s >= 1.0, self.to_yaw - self.to_toe, self.from_yaw - self.from_toe + s * self.turn)
-
-    def path(self, s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Ground position (…, 2) and yaw (…) at progress s in [0, 1]; s = 1 gives the end exactly."""
-        s = np.asarray(s, dtype=float)
-        a = s * self.turn
-        c, sn = np.cos(a)[..., None], np.sin(a)[..., None]
-        rel = self.from_ball - self.pivot
-        turned = np.concatenate([c * rel[0] - sn * rel[1], sn * rel[0] + c * rel[1]], axis=-1)
-        pos = self.pivot + turned + s[..., None] * self.shift
-        yaw = self.from_yaw + s * (self.to_yaw - self.from_yaw)
-        end = s >= 1.0
-        return np.where(end[..., None], self.to_ball, pos), np.where(end, self.to_yaw, yaw)
-
-
-@dataclass(frozen=True)
-class Footwork:
-    """Per-frame footwork in the solve frame; F frames, feet [left, right].
-
-    The character's motion is ``x ↦ centre + Rz(root_yaw)·(x − rest_centre)`` on the ground (rest_centre
-    = the rest pelvis over the ground); ``root_translation`` is where it carries the root bone's head
-    (the armature origin if the rig has no root). ``pelvis_position`` = that motion applied to the
-    rest pelvis head + ``pelvis_offset`` (sway and drop, world axes); ``pelvis_rotation`` is
-    ``Rz(root_yaw) @ rest`` before any torso twist. Foot arrays are the plan for this pelvis;
-    :func:`solvers.legs.solve_legs` may lift a heel further for a twisted pelvis (a planted ball stays)
-    and turns a foot in the air into its leg's plane.
-    """
-
-    root_translation: np.ndarray  # (F, 3)
-    root_yaw: np.ndarray  # (F,) rad, + = left
-    centre: np.ndarray  # (F, 2) the body's centre on the ground
-    pelvis_offset: np.ndarray  # (F, 3) sway (x, y) and drop (−z) relative to the root motion
-    pelvis_position: np.ndarray  # (F, 3) pelvis head, world
-    pelvis_rotation: np.ndarray  # (F, 3, 3) pelvis world rotation without the torso twist
-    foot_positions: np.ndarray  # (F, 2, 3) ankle (foot bone head) targets
-    foot_rotations: np.ndarray  # (F, 2, 3, 3) foot bone world rotations
-    ball_positions: np.ndarray  # (F, 2, 3) ball joint (ball bone head) positions
-    ball_rotations: np.ndarray  # (F, 2, 3, 3) ball (toe) bone world rotations, level unless high in the air
-    foot_yaw: np.ndarray  # (F, 2) rad
-    heel_roll: np.ndarray  # (F, 2) rad, + = heel up about the ball
-    lift: np.ndarray  # (F, 2) m: formula 3.7's height of each foot's ball joint over its ground line
-    planted: np.ndarray  # (F, 2) bool: on the ground and not moving (flat or on the ball)
-    ball_contact: np.ndarray  # (F, 2) bool: planted with the heel up (only the ball bone touches)
-    steps: tuple[Step, ...]
-    step_duration: float  # s, the swing of one approach step (π/V unless compressed)
-    return_step_duration: float  # s, the swing of one return step (0 without a return)
-    compressed: bool  # the approach did not fit before the impact at speed V and was sped up
-    return_compressed: bool  # the return did not fit in the recovery at speed V and was sped up
-    shortfall: float  # m of |displacement| the steps do not cover (beyond one advance-lunge)
 
 
 def _check_int(name: str, value: object, lo: int, hi: int) -> int:
@@ -407,7 +331,7 @@ def plan_footwork(
     frame_count: int,
     fps: float,
     params: StrikeParams,
-) -> Footwork:
+) -> FootworkPlan:
     """Plan the feet, root and pelvis for one strike (fig. 4.1 steps 3–4 and 8), per frame.
 
     ``rig`` is in the solve frame; ``kind`` is the decision ('lunge', 'step_back', 'in_place',
@@ -562,7 +486,7 @@ def plan_footwork(
     offset = np.zeros((count, 3))
     offset[:, :2] = sway + balance
     offset[:, 2] = pelvis_pos[:, 2] - pelvis_rest[2]
-    return Footwork(
+    return FootworkPlan(
         root_translation=root_t,
         root_yaw=root_yaw,
         centre=centre,
@@ -587,15 +511,13 @@ def plan_footwork(
     )
 
 
-def strike_footwork(request: Any) -> Any:
+def strike_footwork(request: FootworkRequest) -> FootworkResult:
     """The hook for ``strike.plan_strike(..., footwork=strike_footwork)``: FootworkRequest → FootworkResult.
 
     The body transform is the footwork's motion ``x ↦ centre + Rz(root_yaw)·(x − rest_centre)``; the pelvis
     offset is what takes strike.py's crouched body-frame pelvis to the footwork's pelvis; the legs are
     solved for the pelvis as the torso twists it (the request's rotation, carried by the body transform).
     """
-    from .strike import LEG_ROLES, FootworkResult  # here, not at the top: strike.py takes this as a callable
-
     rig, plan, params, phases = request.rig, request.plan, request.params, request.phases
     frames = phases.frame_count
     fw = plan_footwork(

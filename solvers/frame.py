@@ -14,18 +14,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .geometry import FORWARD, UP, rot_z
 from .rig import Pose, Rig, normalized
 
-UP = np.array([0.0, 0.0, 1.0])
-FORWARD = np.array([0.0, -1.0, 0.0])
 MIN_SCALE, MAX_SCALE = 1e-4, 1e4  # metres per armature unit
 MAX_FORWARD_DISAGREEMENT = 60.0  # degrees between the feet's forward and the hips' forward
 MAX_UPRIGHT_TILT = 45.0  # degrees the feet→head line may lean off world up
-
-
-def _rot_z(angle: float) -> np.ndarray:
-    c, s = np.cos(angle), np.sin(angle)
-    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
 
 
 def decompose_world_matrix(world_matrix: np.ndarray) -> tuple[np.ndarray, float, np.ndarray]:
@@ -133,7 +127,7 @@ class SolveFrame:
         fwd = rest_forward(heads_w, tails_w, rig)
         yaw = float(np.arctan2(FORWARD[1], FORWARD[0]) - np.arctan2(fwd[1], fwd[0]))
         yaw = float(np.arctan2(np.sin(yaw), np.cos(yaw)))
-        rz = _rot_z(yaw)
+        rz = rot_z(yaw)
         arm_rot = rz @ rot
         solve_rig = transform_rig(rig, arm_rot, scale, np.zeros(3))
         return cls(

@@ -14,17 +14,14 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
 
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from .frame import FORWARD
+from .footwork_plan import FootworkPlan
+from .geometry import FORWARD, SIDES, angle_about, rot_x, rot_z
 from .limbs import Limb, LimbPose, hip_positions, limb_from_rig, solve_limb
 from .rig import Rig
-
-if TYPE_CHECKING:  # only for the annotation: footwork imports this module
-    from .footwork import Footwork
 
 __all__ = [
     "ANKLE_DORSI_COMFORT",
@@ -36,15 +33,12 @@ __all__ = [
     "heel_lift",
     "knee_pole",
     "leg_geometry",
-    "rot_x",
-    "rot_z",
     "solve_knee",
     "solve_leg",
     "solve_legs",
     "toe_rotation",
 ]
 
-SIDES = ("l", "r")  # index 0 = left, 1 = right, as in Footwork's (F, 2, ...) arrays
 PARTS = ("thigh", "calf", "foot", "ball")
 POLE_DISTANCE = 0.5  # m in front of the mid-leg: far enough that the knee plane is the foot's sagittal plane
 ANKLE_DORSI_COMFORT = math.radians(25.0)  # dorsiflexion above which the heel lifts (quality limit 45°)
@@ -55,31 +49,8 @@ REACH_SLACK = 1e-6  # m: a hip this much beyond a straight leg still counts as r
 _BISECTIONS = 14  # 45° / 2^14 = 0.003°: the heel stands within 0.01 mm of exact, at half the cost of finer
 
 
-def rot_z(angle: np.ndarray) -> np.ndarray:
-    """Rotations (…, 3, 3) about +Z by ``angle`` (radians, counter-clockwise seen from above)."""
-    a = np.asarray(angle, dtype=float)
-    c, s = np.cos(a), np.sin(a)
-    z, o = np.zeros_like(a), np.ones_like(a)
-    return np.stack([np.stack([c, -s, z], -1), np.stack([s, c, z], -1), np.stack([z, z, o], -1)], -2)
-
-
-def rot_x(angle: np.ndarray) -> np.ndarray:
-    """Rotations (…, 3, 3) about +X (the character's left at rest): + lifts the heel about the ball."""
-    a = np.asarray(angle, dtype=float)
-    c, s = np.cos(a), np.sin(a)
-    z, o = np.zeros_like(a), np.ones_like(a)
-    return np.stack([np.stack([o, z, z], -1), np.stack([z, c, -s], -1), np.stack([z, s, c], -1)], -2)
-
-
 def _mv(m: np.ndarray, v: np.ndarray) -> np.ndarray:
     return np.einsum("...ij,...j->...i", m, v)
-
-
-def _signed_angle(a: np.ndarray, b: np.ndarray, axis: np.ndarray) -> np.ndarray:
-    """Signed angle a→b about unit ``axis`` (both projected onto its plane), radians."""
-    a_p = a - np.sum(a * axis, -1, keepdims=True) * axis
-    b_p = b - np.sum(b * axis, -1, keepdims=True) * axis
-    return np.arctan2(np.sum(axis * np.cross(a_p, b_p), -1), np.sum(a_p * b_p, -1))
 
 
 @dataclass(frozen=True)
@@ -125,7 +96,7 @@ def leg_geometry(rig: Rig, side: str) -> LegGeometry:
         toe_length=float(rig.lengths[ball]),
         foot_rest=rig.rest_rotations[foot].copy(),
         ball_rest=rig.rest_rotations[ball].copy(),
-        rest_ankle_angle=float(_signed_angle(ankle - knee, ball_joint - ankle, hinge)),
+        rest_ankle_angle=float(angle_about(ankle - knee, ball_joint - ankle, hinge)),
     )
 
 
@@ -154,7 +125,7 @@ def solve_knee(geom: LegGeometry, hip: np.ndarray, ankle: np.ndarray, yaw: np.nd
 def ankle_flexion(geom: LegGeometry, leg: LimbPose, ball_joint: np.ndarray) -> np.ndarray:
     """Ankle flexion (F,) radians from the rest angle about the knee's hinge: + plantar, − dorsiflexion."""
     hinge = _mv(leg.upper_rotation, geom.limb.hinge_local)
-    return _signed_angle(leg.end - leg.mid, ball_joint - leg.end, hinge) - geom.rest_ankle_angle
+    return angle_about(leg.end - leg.mid, ball_joint - leg.end, hinge) - geom.rest_ankle_angle
 
 
 def heel_lift(
@@ -249,7 +220,7 @@ def solve_leg(
 
 
 def solve_legs(
-    rig: Rig, pelvis_rotation: np.ndarray, pelvis_position: np.ndarray, footwork: Footwork
+    rig: Rig, pelvis_rotation: np.ndarray, pelvis_position: np.ndarray, footwork: FootworkPlan
 ) -> dict[str, np.ndarray]:
     """Bone name → solve-frame world rotation (F, 3, 3) for thigh, calf, foot and ball of both legs.
 

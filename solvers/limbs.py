@@ -23,6 +23,7 @@ from .rig import Rig, normalized
 STRAIGHT_REST = math.radians(3.0)  # a rest limb bent less than this counts as straight (use the hint)
 MAX_FLEXION = math.radians(150.0)  # elbow and knee flexion limit
 MIN_ARM_FLEXION = math.radians(8.0)  # the striking arm never locks fully straight (IK singularity)
+IMPACT_MAX_FLEXION = math.radians(100.0)  # the striking elbow bends at most this at the impact (the reach range)
 
 
 def axis_angle_matrix(axis: np.ndarray, angle: np.ndarray) -> np.ndarray:

@@ -14,14 +14,17 @@ armature-unit locations) and world-space paths for the chain solver.
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Iterator, Mapping
+from collections.abc import Iterator, Mapping
 from dataclasses import dataclass, field
 
 import numpy as np
 
-from .decision import ARM_USE, FORWARD, Plan, arm_reach, grip_offset, leg_length, plan, signed_angle
+from .decision import ARM_USE, Plan, arm_reach, grip_offset, leg_length, plan
+from .footwork_plan import LEG_ROLES, Footwork, FootworkRequest, FootworkResult
 from .frame import SolveFrame
+from .geometry import FORWARD, UP, rot_z, signed_angle
 from .limbs import (
+    IMPACT_MAX_FLEXION,
     MAX_FLEXION,
     MIN_ARM_FLEXION,
     Limb,
@@ -45,13 +48,12 @@ from .rig import (
     local_quats_from_world,
     normalized,
 )
-from .torso import TWIST_ROLES, look_curve, rot_z, torso_world_rotations, twist_curve
+from .torso import TWIST_ROLES, look_curve, torso_world_rotations, twist_curve
 from .trajectory import (
     AimTarget,
     ArmSetup,
     BodyCylinder,
     HandTrajectory,
-    Phases,
     body_vector,
     end_point,
     end_point_height,
@@ -61,7 +63,6 @@ from .trajectory import (
     yaw_vectors,
 )
 
-UP = np.array([0.0, 0.0, 1.0])
 BACK = -FORWARD
 CLAVICLE_SHARE = 0.15  # the clavicle turns this share of the way toward the hand ...
 CLAVICLE_MAX = math.radians(12.0)  # ... but no more than this
@@ -73,45 +74,10 @@ TORSO_SHARE_OF_SHOULDERS = 0.9  # torso radius as a share of half the shoulder w
 HAND_CLEARANCE = 0.06  # m kept between a hand's path and the torso
 IMPACT_TOLERANCE = 1e-3  # m: the hand reaches the planned impact point within this, or a warning says why
 HAND_AIM_RANGE = 100.0  # m: a hand_aim farther than this from the armature's origin is an input error
-LEG_ROLES = tuple(f"{p}_{s}" for s in ("l", "r") for p in ("thigh", "calf", "foot", "ball"))
 
 
 # --------------------------------------------------------------------------------------------------
 # the footwork hook
-
-
-@dataclass(frozen=True)
-class FootworkRequest:
-    """What the footwork needs: the plan, the timing and the pelvis as the upper body moves it (body frame)."""
-
-    rig: Rig  # the solve-frame rig
-    plan: Plan
-    phases: Phases
-    params: StrikeParams
-    pelvis_rotation: np.ndarray  # (F, 3, 3) pelvis world rotation in the body frame (its share of the twist)
-    pelvis_head: np.ndarray  # (F, 3) pelvis head in the body frame (with the stance crouch)
-
-
-@dataclass(frozen=True)
-class FootworkResult:
-    """What the footwork gives back.
-
-    ``body_transform`` (F, 4, 4) maps the body frame into the solve frame per frame (a turn about +Z
-    and a move on the ground: the lunge, the step back, the turn of the behind zone); it should reach
-    the plan's ``turn_yaw``/``displacement`` by the impact. ``leg_rotations`` are world rotations in the
-    solve frame for the leg roles (thigh/calf/foot/ball _l/_r); roles left out follow their parents.
-    ``pelvis_offset`` moves the pelvis head (and the upper body with it) on top of the request's
-    ``pelvis_head``, which already carries the stance crouch; the legs must be solved for that pelvis.
-    The upper body is planned after the footwork, so the hands stay exact whatever the body does.
-    """
-
-    body_transform: np.ndarray
-    leg_rotations: Mapping[str, np.ndarray]
-    pelvis_offset: np.ndarray | None = None  # (F, 3) solve frame: sway/drop added to the pelvis head
-    warnings: tuple[str, ...] = ()
-
-
-Footwork = Callable[[FootworkRequest], FootworkResult]
 
 
 def leg_limb(rig: Rig, side: str) -> Limb:
@@ -496,7 +462,7 @@ def plan_strike(
     grip = grip_offset(srig, side)
     arm_setup = ArmSetup(
         length=arm.max_reach,
-        min_reach=arm.reach_at(math.radians(100.0)),
+        min_reach=arm.reach_at(IMPACT_MAX_FLEXION),
         max_reach=min(ARM_USE * arm_reach(srig, side) - grip, arm.reach_at(MIN_ARM_FLEXION)),
         limit_min=arm.reach_at(MAX_FLEXION),
         limit_max=arm.reach_at(MIN_ARM_FLEXION),

@@ -15,6 +15,7 @@ import math
 import numpy as np
 from scipy.interpolate import CubicHermiteSpline, PchipInterpolator
 
+from .geometry import rot_z
 from .params import StrikeParams
 from .rig import Rig
 from .trajectory import Phases, phase_curve
@@ -22,17 +23,6 @@ from .trajectory import Phases, phase_curve
 TWIST_ROLES: tuple[str, ...] = ("pelvis", "spine_01", "spine_02", "spine_03")
 FOLLOW_HOLD = 0.85  # share of the peak twist still held at the end of the follow-through
 LOOK_LIMIT = 80.0  # degrees the head turns toward the target at most, relative to the body
-UP = np.array([0.0, 0.0, 1.0])
-
-
-def zone_pelvis_turn(zone: str) -> float:
-    """The thesis's per-zone pelvis turn converted from Unreal bone space to ours (degrees, left positive).
-
-    Kept for reference and tests: the continuous twist of :func:`twist_keys` equals these at the zones'
-    typical angles; it just has no jumps at the zone boundaries.
-    """
-    ue = {"front": -90.0, "left": -20.0, "right": -150.0}
-    return 0.0 if zone not in ue else ue[zone] + 90.0
 
 
 def share_weights(rig: Rig, params: StrikeParams) -> dict[str, float]:
@@ -83,19 +73,6 @@ def look_curve(strike_angle: float, phases: Phases, params: StrikeParams) -> np.
     look = math.radians(float(np.clip(strike_angle, -LOOK_LIMIT, LOOK_LIMIT)))
     t = np.arange(phases.frame_count) / phases.fps
     return phase_curve(phases, np.array([0.0, look, look, look, 0.0 if params.return_to_stance else look]), t)
-
-
-def rot_z(angle: np.ndarray) -> np.ndarray:
-    """Rotations (…, 3, 3) about +Z by ``angle`` radians."""
-    a = np.asarray(angle, dtype=float)
-    c, s = np.cos(a), np.sin(a)
-    out = np.zeros((*a.shape, 3, 3))
-    out[..., 0, 0] = c
-    out[..., 0, 1] = -s
-    out[..., 1, 0] = s
-    out[..., 1, 1] = c
-    out[..., 2, 2] = 1.0
-    return out
 
 
 def torso_world_rotations(rig: Rig, twist: np.ndarray, look: np.ndarray, params: StrikeParams) -> dict[str, np.ndarray]:

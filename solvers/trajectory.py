@@ -20,10 +20,10 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.interpolate import CubicSpline, PchipInterpolator
 
+from .geometry import UP, rodrigues
 from .params import StrikeParams
 from .rig import normalized
 
-UP = np.array([0.0, 0.0, 1.0])
 SPEED_PEAK = 0.9  # share of the strike phase at which the hand is fastest (just before the impact)
 FOLLOW_RADIUS_SHARE = 0.8  # the arm draws in to this share of its impact extension by the follow-through's end
 MIN_PHASE_FRAMES = 2  # every phase spans at least this many frames
@@ -408,12 +408,6 @@ def _integrate_sweep(start: np.ndarray, axes: np.ndarray, steps: np.ndarray) -> 
     return np.array(out)
 
 
-def _rodrigues(axis: np.ndarray, angle: np.ndarray, v: np.ndarray) -> np.ndarray:
-    c = np.cos(angle)[..., None]
-    s = np.sin(angle)[..., None]
-    return v * c + np.cross(axis, v) * s + axis * (axis @ v) * (1 - c)
-
-
 def around_body(p0: np.ndarray, p1: np.ndarray, tau: np.ndarray, centre: np.ndarray) -> np.ndarray:
     """From rest at ``p0`` to rest at ``p1`` (smoothstep in τ) round the body's vertical axis, not through it.
 
@@ -776,12 +770,6 @@ def elbow_poles(
     angle = np.full(len(t), math.radians(params.elbow_pole_offset))
     if params.strike_side == "l":
         angle = -angle
-    direction = _rodrigues_many(axis, angle, direction)
+    direction = rodrigues(direction, axis, angle)
     mid = 0.5 * (shoulders + hands)
     return mid + 0.5 * arm_length * direction
-
-
-def _rodrigues_many(axis: np.ndarray, angle: np.ndarray, v: np.ndarray) -> np.ndarray:
-    c = np.cos(angle)[:, None]
-    s = np.sin(angle)[:, None]
-    return v * c + np.cross(axis, v) * s + axis * np.sum(axis * v, axis=1, keepdims=True) * (1 - c)

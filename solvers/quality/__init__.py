@@ -6,12 +6,12 @@ from __future__ import annotations
 import importlib
 import importlib.util
 
+from .kinematics import JERK_LIMIT, jerk, jerk_stats
 from .pose import (
     BONE_LENGTH_TOLERANCE,
     ELBOW_RANGE,
     HAND_TARGET_TOLERANCE,
     HINGE_TOLERANCE,
-    JERK_LIMIT,
     KNEE_RANGE,
     SHOULDER_CONE,
     HingeAngles,
@@ -19,8 +19,6 @@ from .pose import (
     elbow_angles,
     hand_target_error,
     hinge_angles,
-    jerk,
-    jerk_stats,
     joint_offset_error,
     knee_angles,
     pose_violations,

@@ -88,6 +88,8 @@ def head_body_penetration(
         raise ValueError(
             f"capsules of shape {capsules.a.shape} do not match head positions of shape {head.shape}"
         ) from None
+    # the distance to each segment, in einsum's rounding (solvers.geometry.segment_distance, which the
+    # report's link metric uses, sums with np.sum: the last bit differs, and this metric keeps its own)
     ab = b - a
     ap = head[..., None, :] - a
     t = np.clip(np.einsum("...i,...i->...", ap, ab) / np.maximum(np.einsum("...i,...i->...", ab, ab), 1e-300), 0, 1)
@@ -112,6 +114,7 @@ def head_speed_profile(motion: ChainMotion | np.ndarray, fps: float | None = Non
     if head.shape[-2] < 2:
         speed = np.zeros(head.shape[:-1])
     else:
+        # quality.kinematics.path_speed's numbers but for the norm's rounding (einsum here: kept, bit for bit)
         vel = np.gradient(head, 1.0 / fps_f, axis=-2)
         speed = np.sqrt(np.einsum("...i,...i->...", vel, vel))
     peak_frame = np.argmax(speed, axis=-1)

@@ -14,7 +14,8 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from ..legs import SIDES, leg_geometry
+from ..geometry import SIDES
+from ..legs import leg_geometry
 from ..rig import Pose, Rig
 from .pose import KNEE_RANGE
 from .pose import knee_angles as _knee_hinge

@@ -23,7 +23,6 @@ KNEE_RANGE = (0.0, 150.0)
 HINGE_TOLERANCE = 1e-6  # degrees a hinge may stray outside its range or off its axis (rounding)
 SHOULDER_CONE = 165.0  # degrees the upper arm may swing off its rest direction in the clavicle's frame
 SPINE_TWIST_MARGIN = 1e-6  # degrees beyond the twist limit (rounding)
-JERK_LIMIT = 1.0e4  # m/s³: peak finite-difference jerk of a hand path; these strikes peak at 2–8·10³ at 30 fps
 
 
 def bone_length_error(rig: Rig, pose: Pose) -> float:
@@ -109,22 +108,6 @@ def spine_twist(rig: Rig, pose: Pose) -> np.ndarray:
     cross = base_fwd[..., 0] * chest_fwd[..., 1] - base_fwd[..., 1] * chest_fwd[..., 0]
     dot = base_fwd[..., 0] * chest_fwd[..., 0] + base_fwd[..., 1] * chest_fwd[..., 1]
     return np.degrees(np.arctan2(cross, dot))
-
-
-def jerk(path: np.ndarray, fps: float) -> np.ndarray:
-    """Third finite difference of a path (F, 3) times fps³: m/s³ per frame (F − 3 rows)."""
-    p = np.asarray(path, float)
-    if len(p) < 4:
-        return np.zeros((0, p.shape[-1]))
-    return np.diff(p, n=3, axis=0) * fps**3
-
-
-def jerk_stats(path: np.ndarray, fps: float) -> tuple[float, float]:
-    """(RMS, peak) magnitude of the path's jerk, m/s³."""
-    j = np.linalg.norm(jerk(path, fps), axis=-1)
-    if j.size == 0:
-        return 0.0, 0.0
-    return float(math.sqrt(np.mean(j * j))), float(j.max())
 
 
 def pose_violations(

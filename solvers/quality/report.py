@@ -22,8 +22,11 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from ..body import body_capsules
 from ..chain import Capsules, ChainSpec
+from ..flail import chain_spec, head_miss
 from ..frame import SolveFrame, decompose_world_matrix
+from ..geometry import SIDES, segment_distance
 from ..params import Weapon
 from ..rig import Pose, Rig
 from .chain import LENGTH_ERROR_MAX, SUSPICIOUS_HEAD_SPEED, chain_length_error, head_body_penetration
@@ -42,9 +45,9 @@ from .feet import (
     foot_slide,
     sole_positions,
 )
+from .kinematics import HAND_PEAK_WINDOW, HEAD_PEAK_WINDOW, JERK_LIMIT, jerk_series, path_speed
 from .pose import (
     ELBOW_RANGE,
-    JERK_LIMIT,
     KNEE_RANGE,
     SHOULDER_CONE,
     bone_length_error,
@@ -63,10 +66,8 @@ __all__ = [
     "BONE_TURN_STEP_LIMIT",
     "ELBOW_OFF_AXIS_LIMIT",
     "FLEXION_TOLERANCE",
-    "HAND_PEAK_WINDOW",
     "HAND_SPEED_LIMIT",
     "HEAD_JERK_LIMIT",
-    "HEAD_PEAK_WINDOW",
     "HYPEREXTENSION_LIMIT",
     "IMPACT_SPEED_MIN",
     "METRICS",
@@ -81,11 +82,8 @@ __all__ = [
     "QualityReport",
     "chain_from_link_centres",
     "chain_spec_for",
-    "head_miss",
-    "jerk_series",
     "motion_report",
     "motion_series",
-    "path_speed",
     "report_from_series",
     "sample_from_armature",
     "sample_from_strike",
@@ -106,10 +104,6 @@ PELVIS_JERK_LIMIT = 2.0e3  # m/s³ peak: the pelvis carries the body's mass, so 
 #   lunging trunk gains about 1 g over a tenth of a second: above it the whole body visibly jolts
 HEAD_JERK_LIMIT = 2.0e3  # m/s³ peak: the skull rides on the trunk and the neck damps it, so the trunk's limit
 HAND_SPEED_LIMIT = 15.0  # m/s: the fastest human hands (a boxer's straight, a tennis serve) reach 10–14 m/s
-HEAD_PEAK_WINDOW = 0.1  # s between the flail head's peak speed and the impact: the blow lands at the head's
-#   fastest, within three frames at 30 fps (a third of the default strike phase)
-HAND_PEAK_WINDOW = 0.25  # s between the hand's peak speed and the impact: the hand leads the head (a whip)
-#   and keeps driving through the blow, so its peak lies within the strike phase around the impact
 BODY_PENETRATION_LIMIT = 0.01  # m the flail may sink into its wielder's body capsules (solvers.body, the ones
 #   the chain collides with): 1 cm is the capsules' own fit to the body mesh, so deeper shows through it
 MISS_LIMIT = 0.05  # m from the head's surface to the aimed point E at the impact (solvers.aim's definition and
@@ -458,29 +452,12 @@ def sample_from_armature(
 
 
 def chain_spec_for(weapon: Weapon, link_count: int | None = None) -> ChainSpec:
-    """The chain model the strike was simulated with (``solvers.aim.chain_spec``), for a weapon."""
-    from ..aim import chain_spec  # here: solvers.aim imports solvers.quality, which re-exports this module
-
+    """The chain model the strike was simulated with (``solvers.flail.chain_spec``), for a weapon."""
     return chain_spec(weapon) if link_count is None else chain_spec(weapon, link_count=int(link_count))
 
 
 # --------------------------------------------------------------------------------------------------
 # helpers that the metrics above them lacked
-
-
-def path_speed(path: np.ndarray, fps: float) -> np.ndarray:
-    """Speed (F,) of a path (F, 3), m/s, by central differences (one-sided at the ends), as head_speed_profile."""
-    p = np.asarray(path, float)
-    if len(p) < 2:
-        return np.zeros(len(p))
-    return np.linalg.norm(np.gradient(p, 1.0 / fps, axis=0), axis=-1)
-
-
-def head_miss(head: np.ndarray, aim_point: np.ndarray, head_radius: float) -> np.ndarray:
-    """Distance (…) from the head's surface to the aimed point E, m: ``solvers.aim``'s miss (``Strike.miss_m``)."""
-    from ..aim import head_miss as aim_head_miss  # here: solvers.aim imports solvers.quality
-
-    return aim_head_miss(head, aim_point, head_radius)
 
 
 def _worst(values: np.ndarray) -> tuple[float, int | None]:
@@ -500,14 +477,6 @@ def _worst_bone(turns: np.ndarray) -> tuple[float, int | None, int | None]:
         return 0.0, None, None
     frame, bone = np.unravel_index(int(np.argmax(turns)), turns.shape)
     return float(turns[frame, bone]), int(frame), int(bone)
-
-
-def jerk_series(path: np.ndarray, fps: float) -> np.ndarray:
-    """|third difference| · fps³ per frame (F,), m/s³, at the frame after its centre; NaN at the ends."""
-    out = np.full(len(path), np.nan)
-    if len(path) >= 4:
-        out[2 : len(path) - 1] = np.linalg.norm(np.diff(path, n=3, axis=0), axis=-1) * fps**3
-    return out
 
 
 @dataclass(frozen=True)
@@ -544,11 +513,11 @@ def motion_series(sample: MotionSample) -> MotionSeries:
 
     # joints
     for joint, measure in (("elbow", elbow_angles), ("knee", knee_angles)):
-        angles = [measure(rig, pose, side) for side in ("l", "r")]
+        angles = [measure(rig, pose, side) for side in SIDES]
         out[f"{joint}_flexion"] = np.stack([a.flexion for a in angles], axis=-1)  # (F, 2)
         out[f"{joint}_off_axis"] = np.stack([a.off_axis for a in angles], axis=-1)
     out["ankle_flexion"], out["ankle_off_axis"] = ankle_angles(rig, pose)
-    out["shoulder_cone"] = np.stack([shoulder_cone(rig, pose, s) for s in ("l", "r")], axis=-1)
+    out["shoulder_cone"] = np.stack([shoulder_cone(rig, pose, s) for s in SIDES], axis=-1)
     out["spine_twist"] = spine_twist(rig, pose)
     located = tuple(rig.index(r) for r in ("root", "pelvis") if rig.has_role(r))
     scalars["bone_stretch"] = max(bone_length_error(rig, pose), joint_offset_error(rig, pose, located))
@@ -573,7 +542,7 @@ def motion_series(sample: MotionSample) -> MotionSeries:
     out["head_jerk"] = jerk_series(skull, fps)
     out["hand_speed"] = path_speed(hand, fps)
 
-    # the flail
+    # the flail (its collision capsules: the chain's own, solvers.body)
     if sample.chain is None:
         chain_metrics = ("head_in_body", "chain_in_body", "head_speed", "head_peak_timing", "impact_speed")
         for name in (*chain_metrics, "chain_length_error"):
@@ -586,8 +555,6 @@ def motion_series(sample: MotionSample) -> MotionSeries:
             for name in ("head_in_body", "chain_in_body", "chain_length_error"):
                 skipped[name] = "no chain spec (weapon) to measure against"
         else:
-            from ..body import body_capsules  # the chain's own collision capsules, needed only with a chain
-
             body = body_capsules(rig, pose)
             out["head_in_body"] = head_body_penetration(chain, body, spec)
             out["chain_in_body"] = _link_penetration(chain, body, spec)
@@ -672,10 +639,7 @@ def motion_report(sample: MotionSample) -> QualityReport:
 def _link_penetration(chain: np.ndarray, body: Capsules, spec: ChainSpec) -> np.ndarray:
     """(F, N−1) overlap of each inner chain particle (radius ``spec.link_radius``) with the body capsules, m."""
     p = chain[:, 1:-1, None, :]  # (F, N−1, 1, 3): the anchor is in the hand's grip, the head measured apart
-    a, b = body.a[:, None], body.b[:, None]  # (F, 1, K, 3)
-    ab = b - a
-    t = np.clip(np.sum((p - a) * ab, axis=-1) / np.maximum(np.sum(ab * ab, axis=-1), 1e-300), 0.0, 1.0)
-    dist = np.linalg.norm(p - (a + t[..., None] * ab), axis=-1)
+    dist = segment_distance(p, body.a[:, None], body.b[:, None])  # (F, N−1, K); capsules (F, 1, K, 3)
     return np.maximum(body.radius + spec.link_radius - dist, 0.0).max(axis=-1)
 
 

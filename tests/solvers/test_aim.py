@@ -20,16 +20,13 @@ from solvers.aim import (
     _simulate,
     attach_chain,
     best_aimed_strike,
-    chain_spec,
-    chain_substeps,
-    head_miss,
-    impact_window_frames,
     plan_aimed_strike,
     strike_capsules,
 )
 from solvers.body import target_segment
 from solvers.decision import plan
 from solvers.fighter_rig import fighter_rig
+from solvers.flail import chain_spec, chain_substeps, head_miss, impact_window_frames
 from solvers.frame import transform_rig
 from solvers.params import StrikeParams, Target, Weapon
 from solvers.quality.chain import LENGTH_ERROR_MAX, chain_length_error, head_body_penetration

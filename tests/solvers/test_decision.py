@@ -22,9 +22,9 @@ from solvers.decision import (
     head_reach,
     leg_length,
     plan,
-    signed_angle,
 )
 from solvers.fighter_rig import fighter_rig
+from solvers.geometry import signed_angle
 from solvers.params import StrikeParams, Weapon
 from solvers.trajectory import end_point_height
 

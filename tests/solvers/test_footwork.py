@@ -10,16 +10,17 @@ import pytest
 from hypothesis import Phase, given, settings
 from hypothesis import strategies as st
 
-from solvers.decision import classify_zone, plan, signed_angle
+from solvers.decision import classify_zone, plan
 from solvers.fighter_rig import fighter_rig
 from solvers.footwork import (
     PHASE_KEYS,
     PLANT_LEAD_TIME,
-    Footwork,
     nominal_footwork_time,
     plan_footwork,
     step_lift,
 )
+from solvers.footwork_plan import FootworkPlan
+from solvers.geometry import signed_angle
 from solvers.legs import ANKLE_DORSI_COMFORT, leg_geometry, solve_legs
 from solvers.params import StrikeParams, Weapon
 from solvers.quality.feet import (
@@ -66,7 +67,7 @@ def target_at(distance: float, angle_deg: float) -> np.ndarray:
     return np.array([CENTRE[0] + d * math.sin(a), CENTRE[1] - d * math.cos(a), 0.0])
 
 
-def solve(target: np.ndarray, params: StrikeParams) -> tuple[object, Footwork, dict[str, int]]:
+def solve(target: np.ndarray, params: StrikeParams) -> tuple[object, FootworkPlan, dict[str, int]]:
     """Decision → footwork for a target, as strike.py would run them."""
     the_plan = plan(RIG, WEAPON, target, 0.9, TARGET_RADIUS, params)
     phases, count = phases_for(params)
@@ -75,7 +76,7 @@ def solve(target: np.ndarray, params: StrikeParams) -> tuple[object, Footwork, d
     return the_plan, fw, phases
 
 
-def pose_of(rig: Rig, fw: Footwork, pelvis_rotation: np.ndarray | None = None) -> Pose:
+def pose_of(rig: Rig, fw: FootworkPlan, pelvis_rotation: np.ndarray | None = None) -> Pose:
     """Forward kinematics of the footwork: pelvis (and the upper body rigidly on it), root and legs."""
     pelvis_rot = fw.pelvis_rotation if pelvis_rotation is None else pelvis_rotation
     legs = solve_legs(rig, pelvis_rot, fw.pelvis_position, fw)
@@ -98,7 +99,7 @@ def pose_of(rig: Rig, fw: Footwork, pelvis_rotation: np.ndarray | None = None) -
     return forward_kinematics(rig, quats, local_locations_from_world(rig, world, heads))
 
 
-def approach_steps(fw: Footwork) -> list:
+def approach_steps(fw: FootworkPlan) -> list:
     return [s for s in fw.steps if s.kind != "return"]
 
 
@@ -106,7 +107,7 @@ def surface_distance(centre: np.ndarray, target: np.ndarray) -> float:
     return float(np.linalg.norm(target[:2] - centre)) - TARGET_RADIUS
 
 
-def assert_feet_sane(fw: Footwork, pose: Pose) -> None:
+def assert_feet_sane(fw: FootworkPlan, pose: Pose) -> None:
     """The issue's acceptance bounds on a posed clip."""
     report = feet_report(RIG, pose, fw.planted)
     assert report.slide < 0.005, report  # a planted foot moves < 5 mm
@@ -118,7 +119,7 @@ def assert_feet_sane(fw: Footwork, pose: Pose) -> None:
     assert report.ankle_off_axis <= ANKLE_OFF_AXIS_LIMIT, report
 
 
-def ankle_targets_met(fw: Footwork, pose: Pose) -> float:
+def ankle_targets_met(fw: FootworkPlan, pose: Pose) -> float:
     """Largest distance (m) between a planted foot's posed ball joint and the footwork's.
 
     In the air the foot may turn about its ankle into the leg's plane, so only planted frames count.
@@ -379,7 +380,7 @@ def test_same_inputs_give_bit_identical_outputs() -> None:
     params = StrikeParams()
     _, a, _ = solve(target_at(1.8, 150.0), params)
     _, b, _ = solve(target_at(1.8, 150.0), params)
-    for f in fields(Footwork):
+    for f in fields(FootworkPlan):
         x, y = getattr(a, f.name), getattr(b, f.name)
         if isinstance(x, np.ndarray):
             assert np.array_equal(x, y), f.name
@@ -407,7 +408,7 @@ def test_generated_strikes_stay_finite_and_sane(
 ) -> None:
     params = StrikeParams(step_height=height, step_speed=speed, crouch=crouch, strike_side=side, return_to_stance=back)
     the_plan, fw, phases = solve(target_at(distance, angle), params)
-    for f in fields(Footwork):
+    for f in fields(FootworkPlan):
         value = getattr(fw, f.name)
         if isinstance(value, np.ndarray):
             assert np.all(np.isfinite(value)), f.name
@@ -443,7 +444,7 @@ def test_any_move_and_turn_gives_finite_footwork(
     params = StrikeParams(fps=fps, step_height=height, step_speed=speed, crouch=crouch)
     phases, count = phases_for(params)
     fw = plan_footwork(RIG, kind, np.array([dx, dy]), yaw, phases, count, fps, params)
-    assert all(np.all(np.isfinite(getattr(fw, f.name))) for f in fields(Footwork) if f.name != "steps")
+    assert all(np.all(np.isfinite(getattr(fw, f.name))) for f in fields(FootworkPlan) if f.name != "steps")
     assert fw.shortfall >= 0.0
     legs = solve_legs(RIG, fw.pelvis_rotation, fw.pelvis_position, fw)
     assert all(np.all(np.isfinite(r)) for r in legs.values())
@@ -456,7 +457,7 @@ def test_any_move_and_turn_gives_finite_footwork(
 # validation
 
 
-def _call(**changes: object) -> Footwork:
+def _call(**changes: object) -> FootworkPlan:
     params = StrikeParams()
     phases, count = phases_for(params)
     args = dict(

@@ -20,6 +20,7 @@ from solvers.footwork import strike_footwork
 from solvers.frame import SolveFrame, transform_rig
 from solvers.params import StrikeParams, Target, Weapon
 from solvers.quality import report as qr
+from solvers.quality.kinematics import path_speed
 from solvers.rig import forward_kinematics, identity_quats
 from solvers.strike import plan_strike
 
@@ -349,7 +350,7 @@ def test_strike_report_is_the_report_of_the_strikes_sample() -> None:
     again = qr.motion_report(qr.sample_from_strike(strike))
     assert report.values() == again.values()
     hand = strike.pose.heads[:, RIG.index("hand_r")]
-    assert report["hand_speed"].value == pytest.approx(qr.path_speed(hand, params.fps).max(), rel=1e-9)
+    assert report["hand_speed"].value == pytest.approx(path_speed(hand, params.fps).max(), rel=1e-9)
     with pytest.raises(ValueError, match="no frames"):
         far = plan_strike(RIG, Weapon(), Target(position=(0.0, -9.0, 0.0)), np.eye(4), params, strike_footwork)
         qr.strike_report(far)

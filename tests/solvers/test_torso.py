@@ -1,4 +1,4 @@
-"""Torso twist (section 3.4, formula 3.5): the normalised shares, the per-zone reading, the curve."""
+"""Torso twist (section 3.4, formula 3.5): the normalised shares, the curve."""
 
 from __future__ import annotations
 
@@ -10,18 +10,17 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from solvers.fighter_rig import fighter_rig
+from solvers.geometry import rot_z
 from solvers.params import StrikeParams, Target, Weapon
 from solvers.quality import spine_twist
 from solvers.rig import Rig
 from solvers.strike import plan_strike
 from solvers.torso import (
     FOLLOW_HOLD,
-    rot_z,
     share_weights,
     torso_world_rotations,
     twist_curve,
     twist_keys,
-    zone_pelvis_turn,
 )
 from solvers.trajectory import phase_frames
 
@@ -59,14 +58,6 @@ def test_each_bone_turns_by_its_cumulative_share_about_world_up() -> None:
         np.testing.assert_allclose(yaw_of(rots[role], rest), share * twist, atol=1e-12)
         np.testing.assert_allclose(rots[role] @ rest.T @ [0.0, 0.0, 1.0], np.tile([0.0, 0.0, 1.0], (3, 1)), atol=1e-12)
     np.testing.assert_allclose(yaw_of(rots["spine_03"], RIG.rest_rotations[RIG.index("spine_03")]), twist, atol=1e-12)
-
-
-def test_thesis_zone_turns_in_our_rig_space() -> None:
-    # Unreal pelvis turns (front −90, left −20, right −150) on a pelvis resting at −90
-    assert zone_pelvis_turn("front") == 0.0
-    assert zone_pelvis_turn("left") == 70.0
-    assert zone_pelvis_turn("right") == -60.0
-    assert zone_pelvis_turn("behind") == 0.0
 
 
 def test_twist_keys_counter_twist_then_drive_past_the_target() -> None:

@@ -1,0 +1,75 @@
+"""The geometry every solver shares: the solve frame's axes, the sides' order, rotations, signed angles.
+
+A leaf: it imports numpy only, so any solver module may use it. Solve frame (:mod:`solvers.frame`):
+metres, +Z up, the fighter's rest forward −Y, its left +X; yaw is counter-clockwise seen from above
+(+ = turning left). Every function is vectorised over leading dimensions.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+__all__ = [
+    "FORWARD",
+    "SIDES",
+    "UP",
+    "angle_about",
+    "rodrigues",
+    "rot_x",
+    "rot_z",
+    "segment_distance",
+    "signed_angle",
+]
+
+UP = np.array([0.0, 0.0, 1.0])
+FORWARD = np.array([0.0, -1.0, 0.0])
+SIDES: tuple[str, ...] = ("l", "r")  # index 0 = left, 1 = right in every per-side array ((F, 2, ...) feet)
+
+
+def rot_z(angle: np.ndarray) -> np.ndarray:
+    """Rotations (…, 3, 3) about +Z by ``angle`` (radians, counter-clockwise seen from above)."""
+    a = np.asarray(angle, dtype=float)
+    c, s = np.cos(a), np.sin(a)
+    z, o = np.zeros_like(a), np.ones_like(a)
+    return np.stack([np.stack([c, -s, z], -1), np.stack([s, c, z], -1), np.stack([z, z, o], -1)], -2)
+
+
+def rot_x(angle: np.ndarray) -> np.ndarray:
+    """Rotations (…, 3, 3) about +X (the character's left at rest): + lifts the heel about the ball."""
+    a = np.asarray(angle, dtype=float)
+    c, s = np.cos(a), np.sin(a)
+    z, o = np.zeros_like(a), np.ones_like(a)
+    return np.stack([np.stack([o, z, z], -1), np.stack([z, c, -s], -1), np.stack([z, s, c], -1)], -2)
+
+
+def rodrigues(v: np.ndarray, axis: np.ndarray, angle: np.ndarray) -> np.ndarray:
+    """Vectors ``v`` (…, 3) turned about unit ``axis`` (…, 3) by ``angle`` (…) radians (Rodrigues' formula)."""
+    c = np.cos(angle)[..., None]
+    s = np.sin(angle)[..., None]
+    return v * c + np.cross(axis, v) * s + axis * np.sum(axis * v, axis=-1, keepdims=True) * (1 - c)
+
+
+def signed_angle(forward: np.ndarray, to_target: np.ndarray) -> float:
+    """Formula 3.4 (cos a = a·b / |a||b|) with its sign from the cross product: degrees, left (+X) positive.
+
+    Seen from above: only x and y count. atan2(cross, dot) gives the same magnitude as arccos of 3.4 but
+    is exact near 0 and 180 degrees.
+    """
+    a = np.asarray(forward, dtype=float)[:2]
+    b = np.asarray(to_target, dtype=float)[:2]
+    cross = a[0] * b[1] - a[1] * b[0]
+    return float(np.degrees(np.arctan2(cross, a @ b)))
+
+
+def angle_about(a: np.ndarray, b: np.ndarray, axis: np.ndarray) -> np.ndarray:
+    """Signed angle a → b about unit ``axis`` (both projected onto its plane), radians."""
+    a_p = a - np.sum(a * axis, -1, keepdims=True) * axis
+    b_p = b - np.sum(b * axis, -1, keepdims=True) * axis
+    return np.arctan2(np.sum(axis * np.cross(a_p, b_p), -1), np.sum(a_p * b_p, -1))
+
+
+def segment_distance(p: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Distance (…) from points ``p`` to the segments a → b (…, 3; broadcast), m."""
+    ab = b - a
+    t = np.clip(np.sum((p - a) * ab, axis=-1) / np.maximum(np.sum(ab * ab, axis=-1), 1e-300), 0.0, 1.0)
+    return np.linalg.norm(p - (a + t[..., None] * ab), axis=-1)
