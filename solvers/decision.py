@@ -12,7 +12,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .geometry import FORWARD, signed_angle
+from .geometry import FORWARD, SIDES, signed_angle
 from .params import StrikeParams, Weapon
 from .rig import Rig
 from .trajectory import end_point_height
@@ -103,7 +103,7 @@ def grip_offset(rig: Rig, side: str) -> float:
 def leg_length(rig: Rig) -> float:
     """Mean hip → knee → ankle length of both legs (m)."""
     total = 0.0
-    for side in ("l", "r"):
+    for side in SIDES:
         hip, knee, ankle = (rig.heads[rig.index(f"{b}_{side}")] for b in ("thigh", "calf", "foot"))
         total += np.linalg.norm(knee - hip) + np.linalg.norm(ankle - knee)
     return float(total / 2.0)

@@ -14,7 +14,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .geometry import FORWARD, UP, rot_z
+from .geometry import FORWARD, SIDES, UP, rot_z
 from .rig import Pose, Rig, normalized
 
 MIN_SCALE, MAX_SCALE = 1e-4, 1e4  # metres per armature unit
@@ -60,7 +60,7 @@ def rest_forward(heads: np.ndarray, tails: np.ndarray, rig: Rig) -> np.ndarray:
     """
     idx = rig.index
     toe = np.zeros(3)
-    for side in ("l", "r"):
+    for side in SIDES:
         toe += normalized((tails[idx(f"ball_{side}")] - heads[idx(f"foot_{side}")]) * [1.0, 1.0, 0.0])
     lr = (heads[idx("thigh_l")] - heads[idx("thigh_r")]) * [1.0, 1.0, 0.0]
     if np.linalg.norm(lr) < 1e-9:

@@ -22,7 +22,7 @@ import numpy as np
 from .decision import ARM_USE, Plan, arm_reach, grip_offset, leg_length, plan
 from .footwork_plan import LEG_ROLES, Footwork, FootworkRequest, FootworkResult
 from .frame import SolveFrame
-from .geometry import FORWARD, UP, rot_z, signed_angle
+from .geometry import FORWARD, SIDES, UP, rot_z, signed_angle
 from .limbs import (
     IMPACT_MAX_FLEXION,
     MAX_FLEXION,
@@ -101,7 +101,7 @@ def planted_legs(
     """
     out: dict[str, np.ndarray] = {}
     frames = pelvis_head.shape[0]
-    for side in ("l", "r"):
+    for side in SIDES:
         limb = leg_limb(rig, side)
         hip = hips_for(rig, pelvis_rotation, pelvis_head, side)
         ankle = rig.heads[limb.end] if feet is None else feet[side]
@@ -230,13 +230,13 @@ _CHAINS = (
     ("pelvis", "spine_01"),
     ("spine_01", "neck"),
     ("neck", "head"),
-    *(("spine_01", f"clavicle_{s}") for s in ("l", "r")),
-    *((f"clavicle_{s}", f"upperarm_{s}") for s in ("l", "r")),
-    *((f"upperarm_{s}", f"lowerarm_{s}") for s in ("l", "r")),
-    *((f"lowerarm_{s}", f"hand_{s}") for s in ("l", "r")),
-    *((f"thigh_{s}", f"calf_{s}") for s in ("l", "r")),
-    *((f"calf_{s}", f"foot_{s}") for s in ("l", "r")),
-    *((f"foot_{s}", f"ball_{s}") for s in ("l", "r")),
+    *(("spine_01", f"clavicle_{s}") for s in SIDES),
+    *((f"clavicle_{s}", f"upperarm_{s}") for s in SIDES),
+    *((f"upperarm_{s}", f"lowerarm_{s}") for s in SIDES),
+    *((f"lowerarm_{s}", f"hand_{s}") for s in SIDES),
+    *((f"thigh_{s}", f"calf_{s}") for s in SIDES),
+    *((f"calf_{s}", f"foot_{s}") for s in SIDES),
+    *((f"foot_{s}", f"ball_{s}") for s in SIDES),
 )
 
 
@@ -317,7 +317,7 @@ def rest_grip(rig: Rig, world_matrix: np.ndarray, side: str) -> RestGrip:
     (``Strike.socket_path`` and ``socket_rotation``), so a handle built here rides in the fist.
 
     ``rig`` is in armature space as Blender stores it, ``world_matrix`` the armature object's."""
-    if side not in ("l", "r"):
+    if side not in SIDES:
         raise ValueError(f"side must be 'l' or 'r'; got {side!r}")
     frame = SolveFrame.from_armature(world_matrix, rig)
     srig = frame.rig
@@ -389,7 +389,7 @@ def plan_strike(
     off = "l" if side == "r" else "r"
     arm = limb_from_rig(srig, f"upperarm_{side}", f"lowerarm_{side}", f"hand_{side}", FORWARD)
     off_arm = limb_from_rig(srig, f"upperarm_{off}", f"lowerarm_{off}", f"hand_{off}", FORWARD)
-    for leg_side in ("l", "r"):  # measured here so a broken leg fails before anything is computed
+    for leg_side in SIDES:  # measured here so a broken leg fails before anything is computed
         leg_limb(srig, leg_side)
 
     base = frame.to_solve(np.asarray(target.position, float))

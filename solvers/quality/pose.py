@@ -1,7 +1,7 @@
 """Pose quality metrics: what "the strike looks physically sane" means, as numbers with thresholds.
 
 The thesis judged naturalness by eye only (chapter 5); these make the obvious failures measurable:
-stretched bones, a hand that misses its mark, joints past their anatomical range, jerky paths.
+stretched bones, a hand that misses its mark, joints past their anatomical range (jerky paths: quality.kinematics).
 All take the solve-frame rig and a pose from ``rig.forward_kinematics`` (leading frame dimension).
 """
 
@@ -12,6 +12,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..geometry import SIDES
 from ..limbs import Limb, limb_from_rig
 from ..rig import Pose, Rig, normalized
 
@@ -111,7 +112,7 @@ def spine_twist(rig: Rig, pose: Pose) -> np.ndarray:
 
 
 def pose_violations(
-    rig: Rig, pose: Pose, twist_limit: float, located: tuple[int, ...] = (), sides: tuple[str, ...] = ("l", "r")
+    rig: Rig, pose: Pose, twist_limit: float, located: tuple[int, ...] = (), sides: tuple[str, ...] = SIDES
 ) -> list[str]:
     """Every threshold above that the pose breaks, as readable lines (empty when all is well)."""
     out = []

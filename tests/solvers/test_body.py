@@ -18,7 +18,7 @@ from solvers.body import (
     target_segment,
 )
 from solvers.chain import Capsules
-from solvers.fighter_rig import fighter_bones, fighter_rig
+from solvers.fighter_rig import FIGHTER_HEIGHT, fighter_bones, fighter_rig
 from solvers.frame import SolveFrame, transform_rig
 from solvers.params import StrikeParams, Target, Weapon
 from solvers.rig import Pose, forward_kinematics, identity_quats
@@ -55,7 +55,7 @@ def test_radii_scale_with_the_body_and_ignore_placement_and_units(height: float,
     base = {p.name: p.radius for p in body_parts(FIGHTER)}
     scaled = {p.name: p.radius for p in body_parts(fighter_rig(height))}
     for name, r in base.items():
-        assert scaled[name] == pytest.approx(r * height / 1.8, rel=1e-9)
+        assert scaled[name] == pytest.approx(r * height / FIGHTER_HEIGHT, rel=1e-9)
     m = np.eye(4)
     m[:3, :3] = scale * Rotation.from_euler("z", yaw, degrees=True).as_matrix()
     armature = transform_rig(FIGHTER, np.eye(3), 1.0 / scale, np.zeros(3))

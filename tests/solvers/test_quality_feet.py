@@ -12,7 +12,7 @@ from hypothesis.extra import numpy as hnp
 from scipy.spatial import ConvexHull, Delaunay
 from scipy.spatial.transform import Rotation
 
-from solvers.fighter_rig import fighter_rig
+from solvers.fighter_rig import FIGHTER_HEIGHT, fighter_rig
 from solvers.quality.feet import (
     CONTACT_HEIGHT,
     SEGMENT_MASS_SHARES,
@@ -171,7 +171,7 @@ def test_segment_shares_sum_to_one_and_the_rest_com_is_central() -> None:
     assert sum(SEGMENT_MASS_SHARES.values()) == pytest.approx(1.0, abs=1e-12)
     com = centre_of_mass(RIG, posed())[0]
     assert abs(com[0]) < 1e-12  # left/right symmetric
-    assert 0.5 * 1.8 < com[2] < 0.62 * 1.8  # about 55 % of the height, as measured on people
+    assert 0.5 * FIGHTER_HEIGHT < com[2] < 0.62 * FIGHTER_HEIGHT  # about 55 % of the height, as measured on people
     shifted = centre_of_mass(RIG, posed(1, root=np.array([[0.1, -0.2, 0.0]])))[0]
     np.testing.assert_allclose(shifted - com, [0.1, -0.2, 0.0], atol=1e-12)
 
