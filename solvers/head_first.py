@@ -26,13 +26,15 @@ from dataclasses import replace
 
 import numpy as np
 
-from .aim import SETTLE_FRAMES, _FootworkOnce, attach_chain, chain_spec, chain_substeps
+from .aim import attach_chain
 from .body import body_capsules
 from .chain import Capsules, ChainSpec, simulate_chain
+from .flail import SETTLE_FRAMES, chain_spec, chain_substeps
+from .footwork_plan import Footwork, FootworkOnce
 from .head_path import LOOP_TILT, TipPath, plan_head_path, recover, spin_basis
 from .params import StrikeParams, Target, Weapon
 from .rig import Pose, Rig
-from .strike import Footwork, Strike, plan_strike
+from .strike import Strike, plan_strike
 from .trajectory import SHAPES
 
 __all__ = ["HEAD_FIRST_CANDIDATES", "NEWTON_STEPS", "plan_head_first_strike"]
@@ -149,7 +151,7 @@ def plan_head_first_strike(
     params = StrikeParams() if params is None else params
     if not isinstance(params, StrikeParams):
         raise ValueError(f"params must be a solvers.params.StrikeParams; got {type(params).__name__}")
-    once = None if footwork is None else _FootworkOnce(footwork, params)
+    once = None if footwork is None else FootworkOnce(footwork, params)
     seed = plan_strike(rig, weapon, target, world_matrix, params, once)  # validates everything else
     if seed.frame_count == 0:
         return seed

@@ -29,7 +29,7 @@ whole wind-up and strike, the head needs at most 15–35 g, and the tip turns at
 **The tip from the head, by inverting the chain** (issue 14, step 2). While the chain is taut, the head's
 acceleration says where the chain pulls from: for a rod with a heavy head, ``tip = head + L·(a − g)/|a − g|``.
 The chain's links have mass and the rod is a reading of it, so the simulated head lands centimetres
-from the plan; the aimed planner (solvers.aim) corrects the plan's target point by Newton's method on
+from the plan; the head-first planner (solvers.head_first) corrects the plan's target point by Newton's method on
 the simulated head.
 
 Everything is in world metres; time runs from the strike's frame 0.

@@ -1,7 +1,7 @@
 """Pose quality metrics: what "the strike looks physically sane" means, as numbers with thresholds.
 
 The thesis judged naturalness by eye only (chapter 5); these make the obvious failures measurable:
-stretched bones, a hand that misses its mark, joints past their anatomical range, jerky paths.
+stretched bones, a hand that misses its mark, joints past their anatomical range (jerky paths: quality.kinematics).
 All take the solve-frame rig and a pose from ``rig.forward_kinematics`` (leading frame dimension).
 """
 
@@ -12,6 +12,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..geometry import SIDES
 from ..limbs import Limb, limb_from_rig
 from ..rig import Pose, Rig, normalized
 
@@ -23,7 +24,6 @@ KNEE_RANGE = (0.0, 150.0)
 HINGE_TOLERANCE = 1e-6  # degrees a hinge may stray outside its range or off its axis (rounding)
 SHOULDER_CONE = 165.0  # degrees the upper arm may swing off its rest direction in the clavicle's frame
 SPINE_TWIST_MARGIN = 1e-6  # degrees beyond the twist limit (rounding)
-JERK_LIMIT = 1.0e4  # m/s³: peak finite-difference jerk of a hand path; these strikes peak at 2–8·10³ at 30 fps
 
 
 def bone_length_error(rig: Rig, pose: Pose) -> float:
@@ -111,24 +111,8 @@ def spine_twist(rig: Rig, pose: Pose) -> np.ndarray:
     return np.degrees(np.arctan2(cross, dot))
 
 
-def jerk(path: np.ndarray, fps: float) -> np.ndarray:
-    """Third finite difference of a path (F, 3) times fps³: m/s³ per frame (F − 3 rows)."""
-    p = np.asarray(path, float)
-    if len(p) < 4:
-        return np.zeros((0, p.shape[-1]))
-    return np.diff(p, n=3, axis=0) * fps**3
-
-
-def jerk_stats(path: np.ndarray, fps: float) -> tuple[float, float]:
-    """(RMS, peak) magnitude of the path's jerk, m/s³."""
-    j = np.linalg.norm(jerk(path, fps), axis=-1)
-    if j.size == 0:
-        return 0.0, 0.0
-    return float(math.sqrt(np.mean(j * j))), float(j.max())
-
-
 def pose_violations(
-    rig: Rig, pose: Pose, twist_limit: float, located: tuple[int, ...] = (), sides: tuple[str, ...] = ("l", "r")
+    rig: Rig, pose: Pose, twist_limit: float, located: tuple[int, ...] = (), sides: tuple[str, ...] = SIDES
 ) -> list[str]:
     """Every threshold above that the pose breaks, as readable lines (empty when all is well)."""
     out = []
