@@ -11,6 +11,8 @@ import sys
 import tempfile
 from pathlib import Path
 
+from hypothesis import settings
+
 ROOT = Path(__file__).resolve().parent.parent
 if str(ROOT) not in sys.path:
     sys.path.insert(0, str(ROOT))
@@ -18,6 +20,12 @@ if str(ROOT) not in sys.path:
 if "BLENDER_USER_RESOURCES" not in os.environ or "PYTEST_XDIST_WORKER" in os.environ:
     os.environ["BLENDER_USER_RESOURCES"] = tempfile.mkdtemp(prefix="flail-blender-user-")
 
+
+# Property tests draw the same examples on every run and machine, so CI's verdict is the code's, not the
+# draw's (HYPOTHESIS_PROFILE=explore draws fresh ones, to hunt for new failures by hand).
+settings.register_profile("reproducible", derandomize=True)
+settings.register_profile("explore", derandomize=False)
+settings.load_profile(os.environ.get("HYPOTHESIS_PROFILE", "reproducible"))
 
 _exit_status = 0
 
