@@ -85,7 +85,10 @@ class _Spin:
             spec.chain_length,
             np.asarray(spec.gravity, float),
         )
-        return TipPath(tip=recover(plan.tip, seed.handle_tip[-1], self.shoulder, basis, follow_end))
+        tip = recover(plan.tip, seed.handle_tip[-1], self.shoulder, basis, follow_end)
+        # the elbow points against the spin's axis (down, for a level swing): the thesis's per-blow poles
+        # were made for its hand paths, and under a spin they flipped the overhead's arm
+        return TipPath(tip=tip, elbow_side=-basis[:, 2])
 
 
 def _first(pose: Pose, frames: int) -> Pose:

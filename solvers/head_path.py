@@ -64,6 +64,7 @@ class TipPath:
 
     tip: np.ndarray  # (F, 3)
     wrist_bend: float = WRIST_BEND
+    elbow_side: np.ndarray | None = None  # (3,) world: the elbow points this way (None: the blow type's poles)
 
 
 @dataclass(frozen=True)

@@ -550,11 +550,15 @@ def plan_strike(
         virtual = offset_limb(arm, srig, tip_local)
         shift = virtual.rest_flexion - arm.rest_flexion
         tip_body = np.einsum("fji,fj->fi", rb, frame.to_solve(planned_tip) - tb)
+        poles = traj.poles
+        if tip_path.elbow_side is not None:  # the spin's own elbow: off the shoulder→tip line, that way
+            side_body = np.einsum("fji,j->fi", rb, frame.directions_to_solve(np.asarray(tip_path.elbow_side, float)))
+            poles = 0.5 * (heads[:, upper] + tip_body) + 0.5 * arm.max_reach * side_body
         strike_arm = solve_limb_path(
             virtual,
             heads[:, upper],
             tip_body,
-            traj.poles,
+            poles,
             min_flexion=max(MIN_ARM_FLEXION + shift, 0.0),
             max_flexion=min(MAX_FLEXION + shift, math.pi - TIP_FLEXION_MARGIN),
         )
