@@ -94,7 +94,9 @@ __all__ = [
     "AIM_RETRY_EVALUATIONS",
     "attach_chain",
     "best_aimed_strike",
+    "check_number",
     "plan_aimed_strike",
+    "simulate_strikes",
     "strike_capsules",
 ]
 
@@ -130,27 +132,28 @@ RESTART_VALLEYS = 2  # valleys refined per restart
 
 
 def strike_capsules(
-    strike: Strike, target: Target, frames: int | None = None, radii: Mapping[str, float] | None = None
+    strike: Strike, target: Target | None, frames: int | None = None, radii: Mapping[str, float] | None = None
 ) -> Capsules:
     """World capsules of ``strike``'s wielder (from its pose) over its first ``frames`` frames, then the
-    target's (the last, flagged)."""
+    target's (the last, flagged) unless ``target`` is None."""
     strike = _check_strike(strike)
     frames = strike.frame_count if frames is None else int(frames)
     pose = strike.pose
     part = type(pose)(rotations=pose.rotations[:frames], heads=pose.heads[:frames], tails=pose.tails[:frames])
     body = body_capsules(strike.frame.rig, part, radii, to_world=strike.frame)
-    return join_capsules(body, target_capsule(target, frames))
+    return body if target is None else join_capsules(body, target_capsule(target, frames))
 
 
-def _simulate(
+def simulate_strikes(
     strikes: list[Strike],
-    target: Target,
+    target: Target | None,
     spec: ChainSpec,
     frames: int,
     ground_z: float,
     radii: Mapping[str, float] | None,
 ) -> ChainMotion:
-    """One batched chain run over the first ``frames`` frames of ``strikes`` (all with the same timing)."""
+    """One batched chain run over the first ``frames`` frames of ``strikes`` (all with the same timing);
+    ``target`` None leaves the target's capsule out."""
     anchor = np.stack([s.handle_tip[:frames] for s in strikes])
     caps = [strike_capsules(s, target, frames, radii) for s in strikes]
     capsules = Capsules(
@@ -178,7 +181,7 @@ def _check_strike(strike: object) -> Strike:
     return strike
 
 
-def _check_number(name: str, value: object, lo: float, hi: float, unit: str = "m") -> float:
+def check_number(name: str, value: object, lo: float, hi: float, unit: str = "m") -> float:
     if isinstance(value, bool) or not isinstance(value, int | float | np.integer | np.floating):
         raise ValueError(f"{name} must be a number in {lo:g} to {hi:g} {unit}; got {value!r}")
     if not (math.isfinite(float(value)) and lo <= float(value) <= hi):
@@ -205,14 +208,14 @@ def attach_chain(
     spec = chain_spec(weapon)
     if not isinstance(target, Target):
         raise ValueError(f"target must be a solvers.params.Target; got {type(target).__name__}")
-    ground_z = _check_number("ground_z", ground_z, -1e5, 1e5)
+    ground_z = check_number("ground_z", ground_z, -1e5, 1e5)
     if strike.frame_count == 0:
         return strike
     frames = strike.frame_count
     impact = strike.phases["impact"] if impact_frame is None else impact_frame
     if isinstance(impact, bool) or not isinstance(impact, int | np.integer) or not 0 <= impact < frames:
         raise ValueError(f"impact_frame must be a whole number in 0 to {frames - 1}; got {impact_frame!r}")
-    motion = _simulate([strike], target, spec, frames, ground_z, radii)
+    motion = simulate_strikes([strike], target, spec, frames, ground_z, radii)
     return _measured(strike, _unbatch(motion), spec, int(impact))
 
 
@@ -431,7 +434,7 @@ class _Search:
             )
             for x in xs
         ]
-        motion = _simulate(strikes, self.target, self.spec, self.geo.frames, self.ground_z, self.radii)
+        motion = simulate_strikes(strikes, self.target, self.spec, self.geo.frames, self.ground_z, self.radii)
         heads = motion.positions[:, :, motion.head_index]
         vels = motion.velocities[:, :, motion.head_index]
         misses = head_miss(heads, self.geo.e, self.geo.head_radius)
@@ -686,9 +689,9 @@ def _check_count(name: str, value: object, lo: int, hi: int) -> int:
 
 
 def _check_aim_args(tolerance: object, max_evaluations: object, ground_z: object) -> tuple[float, int, float]:
-    tol = _check_number("tolerance", tolerance, 0.001, 1.0)
+    tol = check_number("tolerance", tolerance, 0.001, 1.0)
     budget = _check_count("max_evaluations", max_evaluations, 1, 1000)
-    return tol, budget, _check_number("ground_z", ground_z, -1e5, 1e5)
+    return tol, budget, check_number("ground_z", ground_z, -1e5, 1e5)
 
 
 def plan_aimed_strike(
@@ -738,7 +741,7 @@ def plan_aimed_strike(
     except (_BudgetSpentError, _GoodEnoughError):
         pass
     best, frame = search.best, search.best_frame
-    final = _simulate([best.strike], target, search.spec, best.strike.frame_count, ground_z, radii)
+    final = simulate_strikes([best.strike], target, search.spec, best.strike.frame_count, ground_z, radii)
     aimed = _measured(best.strike, _unbatch(final), search.spec, frame)
     warnings = list(aimed.warnings)
     if aimed.miss_m > tolerance:

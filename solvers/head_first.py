@@ -26,14 +26,13 @@ from dataclasses import replace
 
 import numpy as np
 
-from .aim import attach_chain
-from .body import body_capsules
-from .chain import Capsules, ChainSpec, simulate_chain
-from .flail import SETTLE_FRAMES, chain_spec, chain_substeps
+from .aim import attach_chain, check_number, simulate_strikes
+from .chain import ChainSpec
+from .flail import chain_spec
 from .footwork_plan import Footwork, FootworkOnce
 from .head_path import LOOP_TILT, TipPath, plan_head_path, recover, spin_basis
 from .params import StrikeParams, Target, Weapon
-from .rig import Pose, Rig
+from .rig import Rig
 from .strike import Strike, plan_strike
 from .trajectory import SHAPES
 
@@ -91,44 +90,6 @@ class _Spin:
         return TipPath(tip=tip, elbow_side=-basis[:, 2])
 
 
-def _first(pose: Pose, frames: int) -> Pose:
-    return Pose(rotations=pose.rotations[:frames], heads=pose.heads[:frames], tails=pose.tails[:frames])
-
-
-def _heads_at(
-    strikes: list[Strike], spec: ChainSpec, frame: int, ground_z: float, radii: Mapping[str, float] | None
-) -> np.ndarray:
-    """The simulated heads (C, 3) at ``frame`` of a batch of strikes, the wielder's capsules and the ground
-    in, the target out: Newton aims the head's free flight (the target would pin it, and the Jacobian
-    with it); the final run meets the target."""
-    frames = frame + 2  # the frame's motion needs the anchor one frame on (its tangent)
-    caps = [body_capsules(s.frame.rig, _first(s.pose, frames), radii, to_world=s.frame) for s in strikes]
-    capsules = Capsules(
-        a=np.stack([c.a for c in caps]),
-        b=np.stack([c.b for c in caps]),
-        radius=caps[0].radius,
-        is_target=caps[0].is_target,
-    )
-    motion = simulate_chain(
-        np.stack([s.handle_tip[:frames] for s in strikes]),
-        spec,
-        strikes[0].fps,
-        substeps=chain_substeps(strikes[0].fps),
-        capsules=capsules,
-        ground_z=ground_z,
-        settle_frames=SETTLE_FRAMES,
-    )
-    return motion.positions[:, frame, motion.head_index]
-
-
-def _check_number(name: str, value: object, lo: float, hi: float) -> float:
-    if isinstance(value, bool) or not isinstance(value, int | float | np.integer | np.floating):
-        raise ValueError(f"{name} must be a number in {lo:g} to {hi:g} m; got {value!r}")
-    if not (math.isfinite(float(value)) and lo <= float(value) <= hi):
-        raise ValueError(f"{name} = {value!r} is out of range; allowed range: {lo:g} to {hi:g} m")
-    return float(value)
-
-
 def plan_head_first_strike(
     rig: Rig,
     weapon: Weapon,
@@ -149,8 +110,8 @@ def plan_head_first_strike(
     after each batch. The impact frame is the thesis's (``phases['impact']``). An out-of-reach target gives
     ``plan_strike``'s empty Strike.
     """
-    tolerance = _check_number("tolerance", tolerance, 0.001, 1.0)
-    ground_z = _check_number("ground_z", ground_z, -1e5, 1e5)
+    tolerance = check_number("tolerance", tolerance, 0.001, 1.0)
+    ground_z = check_number("ground_z", ground_z, -1e5, 1e5)
     params = StrikeParams() if params is None else params
     if not isinstance(params, StrikeParams):
         raise ValueError(f"params must be a solvers.params.StrikeParams; got {type(params).__name__}")
@@ -171,7 +132,10 @@ def plan_head_first_strike(
             plan_strike(rig, weapon, target, world_matrix, params, once, tip_path=spin.tip_path(aim + o))
             for o in offsets
         ]
-        errors = _heads_at(strikes, spec, impact, ground_z, radii) - aim
+        # the target left out: Newton aims the head's free flight (the target would pin the head, and the
+        # Jacobian with it); the final run meets the target. A frame's motion needs the anchor one frame on.
+        motion = simulate_strikes(strikes, None, spec, impact + 2, ground_z, radii)
+        errors = motion.positions[:, impact, motion.head_index] - aim
         done += len(strikes)
         if progress is not None:
             progress(done, HEAD_FIRST_CANDIDATES)

@@ -17,10 +17,10 @@ from solvers import aim
 from solvers.aim import (
     AIM_EVALUATIONS,
     AIM_RETRY_EVALUATIONS,
-    _simulate,
     attach_chain,
     best_aimed_strike,
     plan_aimed_strike,
+    simulate_strikes,
     strike_capsules,
 )
 from solvers.body import target_segment
@@ -192,8 +192,8 @@ def test_a_short_or_batched_run_is_bit_identical_to_the_full_run() -> None:
     target = Target(position=(0.3, -1.4, 0.0))
     a = plan_strike(FIGHTER, WEAPON, target, np.eye(4), StrikeParams())
     b = plan_strike(FIGHTER, WEAPON, target, np.eye(4), StrikeParams(), hand_aim=a.aim_point + [0.4, 0.1, -0.3])
-    full = _simulate([b], target, SPEC, b.frame_count, 0.0, None)
-    short = _simulate([a, b], target, SPEC, 26, 0.0, None)
+    full = simulate_strikes([b], target, SPEC, b.frame_count, 0.0, None)
+    short = simulate_strikes([a, b], target, SPEC, 26, 0.0, None)
     np.testing.assert_array_equal(short.positions[1, :25], full.positions[0, :25])
     np.testing.assert_array_equal(short.velocities[1, :25], full.velocities[0, :25])
 
@@ -427,7 +427,7 @@ def test_the_head_lands_as_a_smooth_function_of_the_hand_plan():
     ]
 
     def gains(spec) -> np.ndarray:
-        motion = _simulate(strikes, target, spec, impact + 2, 0.0, None)
+        motion = simulate_strikes(strikes, target, spec, impact + 2, 0.0, None)
         heads = motion.positions[:, impact, -1]
         return np.linalg.norm(np.diff(heads, axis=0), axis=1) / np.diff(offsets)
 
