@@ -39,7 +39,8 @@ from .trajectory import SHAPES
 __all__ = ["HEAD_FIRST_CANDIDATES", "NEWTON_STEPS", "plan_head_first_strike"]
 
 PROBE = 0.01  # m: the finite-difference step of the aim point for Newton's Jacobian
-NEWTON_STEPS = 3  # Newton steps on the aim point after the Jacobian (the first lands within millimetres)
+NEWTON_STEPS = 5  # Newton steps on the aim point after the Jacobian, each one chain run (bench grid: 5 steps
+#   with Broyden's update leave 13 of 72 free-flight heads over 2 cm off; 3 plain steps left 21)
 MAX_STEP = 0.1  # m: the most one Newton step moves the aim point (a trust region for a poor Jacobian)
 JACOBIAN_RCOND = 1e-3  # singular values below this share of the largest are ignored: a direction the head
 #   cannot be moved in (pressed on the ground, say) is left alone rather than pushed without end
@@ -83,6 +84,7 @@ class _Spin:
             follow_end,
             spec.chain_length,
             np.asarray(spec.gravity, float),
+            spec.damping,
         )
         tip = recover(plan.tip, seed.handle_tip[-1], self.shoulder, basis, follow_end)
         # the elbow points against the spin's axis (down, for a level swing): the thesis's per-blow poles
@@ -147,8 +149,12 @@ def plan_head_first_strike(
     best, error = strikes[0], errors[0]
     for _ in range(NEWTON_STEPS):
         step = -np.linalg.lstsq(jacobian, error, rcond=JACOBIAN_RCOND)[0]
-        offset = offset + step * min(1.0, MAX_STEP / max(float(np.linalg.norm(step)), 1e-12))
+        step = step * min(1.0, MAX_STEP / max(float(np.linalg.norm(step)), 1e-12))
+        offset, previous = offset + step, error
         (best,), (error,) = candidates([offset])
+        # Broyden's update: the Jacobian corrected along the step just taken (a secant), the rest kept, so
+        # a map that bends away from the first differences is followed without another batch of probes
+        jacobian = jacobian + np.outer(error - previous - jacobian @ step, step) / float(step @ step)
     aimed = attach_chain(best, weapon, target, impact_frame=impact, radii=radii, ground_z=ground_z)
     warnings = list(aimed.warnings)
     if aimed.miss_m > tolerance:

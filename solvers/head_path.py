@@ -51,7 +51,8 @@ SUBSAMPLES = 8  # path samples per frame for its derivatives (the tip needs the 
 MIN_TURN = 3.5  # rad (200°): the least the head turns about the shoulder before the blow; a shorter way
 #   round spins once more (a head swung through less gathers too little speed)
 END_RATE = 2.0  # the turn rate at the impact, as a multiple of the mean: s ∝ t², speed peaking at the blow
-LIFT_SHARE = 0.55  # share of the time to the impact by which the head has risen into the spin's plane
+LIFT_SHARE = 0.55  # share of the time to the impact by which the head has risen into the spin's plane and
+#   gone out to the blow's radius
 LOOP_TILT = {"side_swing": 0.0, "overhead": math.radians(35.0)}  # the loop's plane turned about shoulder→E
 WRIST_BEND = math.radians(35.0)  # the wrist cocks the handle this far toward the forearm's line, and holds
 #   (the handle across the fist alone reaches 0.79 m from the shoulder; cocked, 0.9 m: a spin's reach)
@@ -77,11 +78,15 @@ class HeadPlan:
     turn: float  # rad the head turns about the shoulder from the start to the impact
 
 
-def rod_tip(head: np.ndarray, dt: float, chain_length: float, gravity: np.ndarray) -> np.ndarray:
+def rod_tip(
+    head: np.ndarray, dt: float, chain_length: float, gravity: np.ndarray, drag: float = 0.0
+) -> np.ndarray:
     """The taut chain's inverse: ``head`` (N, 3) sampled every ``dt`` s → its pivot (N, 3),
-    ``head + L·(a − g)/|a − g|`` with the head's acceleration a by central differences."""
-    acc = np.gradient(np.gradient(head, dt, axis=0), dt, axis=0)
-    return head + chain_length * normalized(acc - np.asarray(gravity, float))
+    ``head + L·(a − g + c·v)/|a − g + c·v|`` with the head's velocity v and acceleration a by central
+    differences; ``drag`` c (1/s) is the chain model's damping (dv/dt = −c·v), which the pull must beat."""
+    vel = np.gradient(head, dt, axis=0)
+    acc = np.gradient(vel, dt, axis=0)
+    return head + chain_length * normalized(acc - np.asarray(gravity, float) + drag * vel)
 
 
 def spin_basis(
@@ -123,6 +128,7 @@ def plan_head_path(
     follow_end: int,
     chain_length: float,
     gravity: np.ndarray,
+    drag: float = 0.0,
 ) -> HeadPlan:
     """The head spun from ``hanging`` (3,), at rest at frame 0, to ``aim`` (3,) at frame ``impact``.
 
@@ -151,7 +157,11 @@ def plan_head_path(
     # each coordinate a C² quintic in time, at rest with no acceleration at the start (the hanging chain)
     phi = BPoly.from_derivatives([0.0, ti], [[-turn, 0.0, 0.0], [0.0, rate, 0.0]])
     lift = BPoly.from_derivatives([0.0, LIFT_SHARE * ti, ti], [[lift0, 0.0, 0.0], [0.0, 0.0, 0.0], [0.0, 0.0, 0.0]])
-    radius = BPoly.from_derivatives([0.0, ti], [[r0, 0.0, 0.0], [r_e, 0.0, 0.0]])
+    # the reach too is reached by then, while the head is slow: spun fast at a short radius the taut chain
+    # would pull the tip inside the arm's shortest reach (close targets), or whip past the body
+    radius = BPoly.from_derivatives(
+        [0.0, LIFT_SHARE * ti, ti], [[r0, 0.0, 0.0], [r_e, 0.0, 0.0], [r_e, 0.0, 0.0]]
+    )
     blow = t <= ti + 0.5 * dt
     # the spin is carried on at its impact rate for a few samples past the blow, so that the head's
     # acceleration (and so the tip) at the impact comes from central differences
@@ -160,7 +170,7 @@ def plan_head_path(
     up, r = lift(before), radius(before)
     angle = np.where(t[on] > ti, rate * (t[on] - ti), phi(before))
     head = centre[on] + r[:, None] * _spin_way(angle, up, basis)
-    spun_tip = rod_tip(head, dt, chain_length, gravity)
+    spun_tip = rod_tip(head, dt, chain_length, gravity, drag)
     n = int(blow.sum())
     tip = np.empty((len(t), 3))
     tip[blow] = spun_tip[:n]

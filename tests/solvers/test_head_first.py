@@ -74,6 +74,16 @@ def test_a_head_at_rest_hangs_under_the_tip_and_a_spinning_one_is_pulled_from_in
     assert np.allclose((tip[k] - head[k]) / 0.4, want, atol=1e-4)
 
 
+def test_against_drag_the_chain_pulls_the_head_along_its_travel() -> None:
+    """A head gliding at a steady speed with no gravity needs a pull only to beat the chain's damping:
+    the tip leads it along its travel by the chain's length (without the drag term it is undefined)."""
+    t = np.linspace(0.0, 1.0, 201)
+    velocity = np.array([3.0, -1.0, 2.0])
+    head = t[:, None] * velocity
+    tip = rod_tip(head, t[1] - t[0], 0.4, np.zeros(3), drag=0.5)
+    assert np.allclose(tip - head, 0.4 * velocity / np.linalg.norm(velocity), atol=1e-9)
+
+
 # --------------------------------------------------------------------------------------------------
 # the arm that holds the planned tip
 
@@ -135,8 +145,11 @@ def test_the_head_lands_on_the_target_point_at_speed(struck, name: str) -> None:
     assert s.head_speed >= 8.0
     assert s.aim_evaluations == HEAD_FIRST_CANDIDATES
     assert s.impact_frame == s.phases["impact"] == s.hand_impact_frame
-    hanging = s.chain.positions[0]  # the chain starts hanging under the tip (the thigh's capsule may nudge it)
-    assert np.abs(hanging[:, :2] - hanging[0, :2]).max() < 0.01 and np.all(np.diff(hanging[:, 2]) < 0)
+    # the chain starts hanging under the tip: the head straight under it, the links going down (the hand's
+    # and the thigh's capsules may nudge a joint)
+    hanging = s.chain.positions[0]
+    assert np.abs(hanging[-1, :2] - hanging[0, :2]).max() < 0.005 and np.all(np.diff(hanging[:, 2]) < 0)
+    assert np.abs(hanging[:, :2] - hanging[0, :2]).max() < 0.025
 
 
 def test_moving_the_target_a_millimetre_moves_the_blow_by_at_most_three(struck) -> None:
