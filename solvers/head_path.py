@@ -78,9 +78,7 @@ class HeadPlan:
     turn: float  # rad the head turns about the shoulder from the start to the impact
 
 
-def rod_tip(
-    head: np.ndarray, dt: float, chain_length: float, gravity: np.ndarray, drag: float = 0.0
-) -> np.ndarray:
+def rod_tip(head: np.ndarray, dt: float, chain_length: float, gravity: np.ndarray, drag: float = 0.0) -> np.ndarray:
     """The taut chain's inverse: ``head`` (N, 3) sampled every ``dt`` s → its pivot (N, 3),
     ``head + L·(a − g + c·v)/|a − g + c·v|`` with the head's velocity v and acceleration a by central
     differences; ``drag`` c (1/s) is the chain model's damping (dv/dt = −c·v), which the pull must beat."""
@@ -159,9 +157,7 @@ def plan_head_path(
     lift = BPoly.from_derivatives([0.0, LIFT_SHARE * ti, ti], [[lift0, 0.0, 0.0], [0.0, 0.0, 0.0], [0.0, 0.0, 0.0]])
     # the reach too is reached by then, while the head is slow: spun fast at a short radius the taut chain
     # would pull the tip inside the arm's shortest reach (close targets), or whip past the body
-    radius = BPoly.from_derivatives(
-        [0.0, LIFT_SHARE * ti, ti], [[r0, 0.0, 0.0], [r_e, 0.0, 0.0], [r_e, 0.0, 0.0]]
-    )
+    radius = BPoly.from_derivatives([0.0, LIFT_SHARE * ti, ti], [[r0, 0.0, 0.0], [r_e, 0.0, 0.0], [r_e, 0.0, 0.0]])
     blow = t <= ti + 0.5 * dt
     # the spin is carried on at its impact rate for a few samples past the blow, so that the head's
     # acceleration (and so the tip) at the impact comes from central differences
