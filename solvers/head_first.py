@@ -59,9 +59,9 @@ class _Spin:
     """The head plan for a seed strike: its shoulder, the head hanging under the stance's tip, the body's
     axis, and the tip path for an aim point."""
 
-    def __init__(self, seed: Strike, params: StrikeParams, spec: ChainSpec) -> None:
+    def __init__(self, seed: Strike, params: StrikeParams, spec: ChainSpec, target: Target) -> None:
         srig, side = seed.frame.rig, params.strike_side
-        self.seed, self.params, self.spec = seed, params, spec
+        self.seed, self.params, self.spec, self.target = seed, params, spec, target
         self.shoulder = seed.frame.to_world(seed.pose.heads[:, srig.index(f"upperarm_{side}")])
         self.hanging = seed.handle_tip[0] - np.array([0.0, 0.0, spec.chain_length])
         self.body_axis = seed.frame.to_world(np.array([*seed.plan.centre, 0.0]))
@@ -72,7 +72,14 @@ class _Spin:
         impact, follow_end = seed.phases["impact"], seed.phases["follow_end"]
         tilt = math.radians(SHAPES[params.strike_type].tilt)
         basis = spin_basis(
-            self.shoulder[impact], aim, params.strike_side, tilt, LOOP_TILT[params.strike_type], self.body_axis
+            self.shoulder[impact],
+            aim,
+            params.strike_side,
+            tilt,
+            LOOP_TILT[params.strike_type],
+            self.body_axis,
+            np.asarray(self.target.position, float),
+            self.target.radius + spec.head_radius,
         )
         plan = plan_head_path(
             self.shoulder,
@@ -124,7 +131,7 @@ def plan_head_first_strike(
     spec = chain_spec(weapon)
     impact = seed.phases["impact"]
     aim = head_centre_aim(seed.aim_point, target, spec.head_radius)
-    spin = _Spin(seed, params, spec)
+    spin = _Spin(seed, params, spec, target)
     done = 0
 
     def candidates(offsets: list[np.ndarray]) -> tuple[list[Strike], np.ndarray]:

@@ -42,10 +42,22 @@ from dataclasses import dataclass
 
 import numpy as np
 from scipy.interpolate import BPoly
+from scipy.optimize import brentq
 
 from .rig import normalized
 
-__all__ = ["SUBSAMPLES", "WRIST_BEND", "HeadPlan", "TipPath", "plan_head_path", "recover", "rod_tip", "spin_basis"]
+__all__ = [
+    "FIRST_TOUCH_DEPTH",
+    "SUBSAMPLES",
+    "WRIST_BEND",
+    "HeadPlan",
+    "TipPath",
+    "first_touch_tilt",
+    "plan_head_path",
+    "recover",
+    "rod_tip",
+    "spin_basis",
+]
 
 SUBSAMPLES = 8  # path samples per frame for its derivatives (the tip needs the head's acceleration)
 MIN_TURN = 3.5  # rad (200°): the least the head turns about the shoulder before the blow; a shorter way
@@ -54,6 +66,10 @@ END_RATE = 2.0  # the turn rate at the impact, as a multiple of the mean: s ∝ 
 LIFT_SHARE = 0.55  # share of the time to the impact by which the head has risen into the spin's plane and
 #   gone out to the blow's radius
 LOOP_TILT = {"side_swing": 0.0, "overhead": math.radians(35.0)}  # the loop's plane turned about shoulder→E
+FIRST_TOUCH_DEPTH = 0.005  # m: how far the planned head may dip into the target's cylinder before the aim
+#   (a head arriving on a circle from above a low target otherwise cuts through the target above E)
+TOUCH_SAMPLES = 90  # points on the quarter turn before the aim where that dip is measured (1° apart)
+TOUCH_SCAN_STEP = 5.0  # degrees: the steps that bracket the tilt where the dip falls to FIRST_TOUCH_DEPTH
 WRIST_BEND = math.radians(35.0)  # the wrist cocks the handle this far toward the forearm's line, and holds
 #   (the handle across the fist alone reaches 0.79 m from the shoulder; cocked, 0.9 m: a spin's reach)
 
@@ -88,32 +104,90 @@ def rod_tip(head: np.ndarray, dt: float, chain_length: float, gravity: np.ndarra
 
 
 def spin_basis(
-    shoulder: np.ndarray, aim: np.ndarray, side: str, tilt: float, loop_tilt: float, body_axis: np.ndarray
+    shoulder: np.ndarray,
+    aim: np.ndarray,
+    side: str,
+    tilt: float,
+    loop_tilt: float,
+    body_axis: np.ndarray,
+    target_axis: np.ndarray | None = None,
+    touch_radius: float = 0.0,
 ) -> np.ndarray:
-    """Columns (e1, e2, k): e1 the unit shoulder→aim, k the spin's axis (its positive turn is the blow's
-    sense), e2 = k × e1, the head's direction of travel at the aim.
+    """Columns (e1, e2, k): e1 the unit shoulder→aim, e2 the head's direction of travel at the aim, k = e1 × e2
+    the spin's axis (its positive turn is the blow's sense).
 
-    The blow's direction at the aim is level (across the body, right to left for a right hand), tilted
-    ``tilt`` toward straight down. A ``loop_tilt`` turns the plane about e1, the way that keeps the loop
-    farther from the vertical ``body_axis`` (a point on it)."""
+    The travel at the aim is level (across the body, right to left for a right hand), tilted ``tilt``
+    toward straight down. A ``loop_tilt`` turns the plane about e1, the way that keeps the loop farther
+    from the vertical ``body_axis`` (a point on it). With a ``target_axis`` (a point on the target's
+    vertical axis) and ``touch_radius`` (its radius plus the head's), the tilt is then held to what lets
+    the head touch the target first at the aim (:func:`first_touch_tilt`)."""
     e1 = normalized(np.asarray(aim, float) - shoulder)
     up = np.array([0.0, 0.0, 1.0])
     level = normalized(np.cross(up, e1)) * (1.0 if side == "r" else -1.0)
     down = normalized(-up - (-up @ e1) * e1)
-    travel = normalized(math.cos(tilt) * level + math.sin(tilt) * down)
-    k = normalized(np.cross(e1, travel))
+
+    def travel(angle: float) -> np.ndarray:
+        return math.cos(angle) * level + math.sin(angle) * down
+
+    angle = tilt
     if loop_tilt:
         reach = float(np.linalg.norm(np.asarray(aim, float) - shoulder))
-        angles = np.linspace(0.0, 2.0 * math.pi, 25)[:-1]
+        turns = np.linspace(0.0, 2.0 * math.pi, 25)[:-1]
 
-        def clearance(axis: np.ndarray) -> float:
-            e2 = np.cross(axis, e1)
-            loop = shoulder + reach * (np.cos(angles)[:, None] * e1 + np.sin(angles)[:, None] * e2)
+        def clearance(angle: float) -> float:
+            loop = shoulder + reach * (np.cos(turns)[:, None] * e1 + np.sin(turns)[:, None] * travel(angle))
             return float(np.min(np.linalg.norm((loop - body_axis)[:, :2], axis=1)))
 
-        turned = [k * math.cos(s * loop_tilt) + np.cross(e1, k) * math.sin(s * loop_tilt) for s in (1.0, -1.0)]
-        k = normalized(max(turned, key=clearance))
-    return np.stack([e1, np.cross(k, e1), k], axis=1)
+        angle = max((tilt + loop_tilt, tilt - loop_tilt), key=clearance)
+    if target_axis is not None:
+        angle = first_touch_tilt(angle, shoulder, aim, level, down, target_axis, touch_radius)
+    e2 = travel(angle)
+    return np.stack([e1, e2, np.cross(e1, e2)], axis=1)
+
+
+def first_touch_tilt(
+    angle: float,
+    shoulder: np.ndarray,
+    aim: np.ndarray,
+    level: np.ndarray,
+    down: np.ndarray,
+    target_axis: np.ndarray,
+    touch_radius: float,
+) -> float:
+    """The travel's tilt at the aim (rad from ``level`` toward ``down``) nearest ``angle`` at which the circle
+    about the shoulder that arrives at the aim dips at most ``FIRST_TOUCH_DEPTH`` into the target's vertical
+    cylinder (``touch_radius``: its radius plus the head's) over the quarter turn before it: so the head
+    first touches the target at the aim, not above or below it.
+
+    A circle about the shoulder reaches farthest from the body at the shoulder's height, so one that comes
+    down onto a target below the shoulder passes through the target above the aim (and one rising to a
+    high target, below it); a level travel at the aim only grazes. The tilt is found by ``brentq`` on the
+    dip, which moves continuously with the target."""
+    aim = np.asarray(aim, float)
+    rel = aim - shoulder
+    radius = float(np.linalg.norm(rel))
+    e1 = rel / radius
+    before = np.linspace(-0.5 * math.pi, 0.0, TOUCH_SAMPLES, endpoint=False)
+    axis_xy = np.asarray(target_axis, float)[:2]
+
+    def dip(a: float) -> float:
+        e2 = math.cos(a) * level + math.sin(a) * down
+        path = shoulder + radius * (np.cos(before)[:, None] * e1 + np.sin(before)[:, None] * e2)
+        return max(0.0, touch_radius - float(np.min(np.linalg.norm(path[:, :2] - axis_xy, axis=1))))
+
+    if dip(angle) <= FIRST_TOUCH_DEPTH:
+        return angle
+    # the allowed tilt nearest ``angle`` on the safe side: up for a target below the shoulder, down for one
+    # above (a tilt past vertical, toward the reverse level); stepped out to bracket it, then brentq
+    below = 1.0 if float(aim[2]) < float(shoulder[2]) else -1.0
+    step = -below * math.copysign(math.radians(TOUCH_SCAN_STEP), math.cos(angle))
+    inside = angle
+    for _ in range(int(90 / TOUCH_SCAN_STEP)):
+        outside = inside + step
+        if dip(outside) <= FIRST_TOUCH_DEPTH:
+            return float(brentq(lambda a: dip(a) - FIRST_TOUCH_DEPTH, outside, inside, xtol=1e-12))
+        inside = outside
+    return inside
 
 
 def plan_head_path(

@@ -21,10 +21,10 @@ from solvers.fighter_rig import fighter_rig
 from solvers.footwork import strike_footwork
 from solvers.frame import SolveFrame
 from solvers.head_first import HEAD_FIRST_CANDIDATES, head_centre_aim, plan_head_first_strike
-from solvers.head_path import TipPath, rod_tip
+from solvers.head_path import FIRST_TOUCH_DEPTH, TipPath, rod_tip, spin_basis
 from solvers.limbs import limb_from_rig, offset_limb, solve_limb
 from solvers.params import StrikeParams, Target, Weapon
-from solvers.rig import forward_kinematics, local_quats_from_world
+from solvers.rig import forward_kinematics, local_quats_from_world, normalized
 from solvers.strike import plan_strike
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -89,6 +89,43 @@ def test_against_drag_the_chain_pulls_the_head_along_its_travel() -> None:
     head = t[:, None] * velocity
     tip = rod_tip(head, t[1] - t[0], 0.4, np.zeros(3), drag=0.5)
     assert np.allclose(tip - head, 0.4 * velocity / np.linalg.norm(velocity), atol=1e-9)
+
+
+@settings(max_examples=60, deadline=None)
+@given(
+    distance=st.floats(0.5, 1.2),
+    height=st.floats(0.3, 1.9),
+    touch_radius=st.floats(0.2, 0.5),
+    sideways=st.floats(-0.1, 0.1),
+    tilt=st.floats(-30.0, 120.0),
+    loop_tilt=st.sampled_from([0.0, 35.0]),
+)
+def test_the_planned_head_first_touches_the_target_at_the_aim(
+    distance, height, touch_radius, sideways, tilt, loop_tilt
+) -> None:
+    """Over the quarter turn before the aim the spin's circle stays outside the target's cylinder (to twice
+    FIRST_TOUCH_DEPTH: the dip is measured at 1° steps), wherever the target stands against the shoulder."""
+    shoulder = np.array([0.0, 0.0, 1.45])
+    axis = np.array([sideways, -(distance + touch_radius), 0.0])
+    facing = normalized(np.array([0.0, -distance, 0.0]) - axis)
+    aim = axis + touch_radius * facing + np.array([0.0, 0.0, height])
+    body = np.array([0.3, 0.0, 0.0])
+    e1, e2, _ = spin_basis(shoulder, aim, "r", math.radians(tilt), math.radians(loop_tilt), body, axis, touch_radius).T
+    before = np.linspace(-0.5 * math.pi, 0.0, 2001)[:-1]
+    reach = float(np.linalg.norm(aim - shoulder))
+    path = shoulder + reach * (np.cos(before)[:, None] * e1 + np.sin(before)[:, None] * e2)
+    assert touch_radius - np.linalg.norm((path - axis)[:, :2], axis=1).min() <= 2.0 * FIRST_TOUCH_DEPTH
+
+
+@pytest.mark.parametrize("tilt", [10.0, 80.0, 115.0])
+def test_a_target_at_the_shoulders_height_keeps_the_blows_tilt_and_a_low_one_levels_it(tilt: float) -> None:
+    shoulder, axis, body = np.array([0.0, 0.0, 1.45]), np.array([0.0, -1.2, 0.0]), np.array([0.3, 0.0, 0.0])
+    level_aim = np.array([0.0, -0.9, 1.45])
+    free = spin_basis(shoulder, level_aim, "r", math.radians(tilt), 0.0, body)
+    held = spin_basis(shoulder, level_aim, "r", math.radians(tilt), 0.0, body, axis, 0.3)
+    assert np.allclose(free, held)
+    knee = spin_basis(shoulder, np.array([0.0, -0.9, 0.5]), "r", math.radians(tilt), 0.0, body, axis, 0.3)
+    assert abs(knee[2, 1]) < math.sin(math.radians(30.0))  # travel at the aim within 30° of level
 
 
 # --------------------------------------------------------------------------------------------------
