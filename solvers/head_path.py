@@ -68,8 +68,6 @@ LIFT_SHARE = 0.55  # share of the time to the impact by which the head has risen
 LOOP_TILT = {"side_swing": 0.0, "overhead": math.radians(35.0)}  # the loop's plane turned about shoulder→E
 FIRST_TOUCH_DEPTH = 0.005  # m: how far the planned head may dip into the target's cylinder before the aim
 #   (a head arriving on a circle from above a low target otherwise cuts through the target above E)
-TOUCH_SAMPLES = 90  # points on the quarter turn before the aim where that dip is measured (1° apart)
-TOUCH_SCAN_STEP = 5.0  # degrees: the steps that bracket the tilt where the dip falls to FIRST_TOUCH_DEPTH
 WRIST_BEND = math.radians(35.0)  # the wrist cocks the handle this far toward the forearm's line, and holds
 #   (the handle across the fist alone reaches 0.79 m from the shoulder; cocked, 0.9 m: a spin's reach)
 
@@ -156,38 +154,41 @@ def first_touch_tilt(
 ) -> float:
     """The travel's tilt at the aim (rad from ``level`` toward ``down``) nearest ``angle`` at which the circle
     about the shoulder that arrives at the aim dips at most ``FIRST_TOUCH_DEPTH`` into the target's vertical
-    cylinder (``touch_radius``: its radius plus the head's) over the quarter turn before it: so the head
-    first touches the target at the aim, not above or below it.
+    cylinder just before it (``touch_radius``: its radius plus the head's): so the head first touches the
+    target at the aim, not above or below it.
 
-    A circle about the shoulder reaches farthest from the body at the shoulder's height, so one that comes
-    down onto a target below the shoulder passes through the target above the aim (and one rising to a
-    high target, below it); a level travel at the aim only grazes. The tilt is found by ``brentq`` on the
-    dip, which moves continuously with the target."""
+    A circle about the shoulder reaches farthest from the body at the shoulder's height, so one coming down
+    onto a target below the shoulder passes through the target above the aim (and one rising to a high
+    target, below it); a level travel only grazes. Near the aim the circle's gap to the cylinder is
+    ``a·θ + b·θ²`` (θ < 0 before it): a = R·(n·e2), the travel's outward part (n the cylinder's outward
+    normal at the aim), and b from the circle bending away from the target and the cylinder's own curve.
+    Its deepest dip, a²/4b, is a smooth function of the tilt, so ``brentq`` finds a tilt that moves
+    continuously with the target."""
     aim = np.asarray(aim, float)
     rel = aim - shoulder
     radius = float(np.linalg.norm(rel))
-    e1 = rel / radius
-    before = np.linspace(-0.5 * math.pi, 0.0, TOUCH_SAMPLES, endpoint=False)
-    axis_xy = np.asarray(target_axis, float)[:2]
+    outward = aim - np.asarray(target_axis, float)
+    outward[2] = 0.0
+    n = normalized(outward)
+    tangent = np.cross(np.array([0.0, 0.0, 1.0]), n)  # the cylinder's horizontal tangent at the aim
+    bend = max(-float(n @ rel) / 2.0, 1e-6)  # the circle curving away from the cylinder (−R·n·e1/2)
 
     def dip(a: float) -> float:
-        e2 = math.cos(a) * level + math.sin(a) * down
-        path = shoulder + radius * (np.cos(before)[:, None] * e1 + np.sin(before)[:, None] * e2)
-        return max(0.0, touch_radius - float(np.min(np.linalg.norm(path[:, :2] - axis_xy, axis=1))))
+        travel = math.cos(a) * level + math.sin(a) * down
+        out = radius * float(n @ travel)
+        if out <= 0.0:
+            return 0.0
+        along = radius * float(tangent @ travel)
+        return out * out / (4.0 * (bend + along * along / (2.0 * touch_radius)))
 
     if dip(angle) <= FIRST_TOUCH_DEPTH:
         return angle
-    # the allowed tilt nearest ``angle`` on the safe side: up for a target below the shoulder, down for one
-    # above (a tilt past vertical, toward the reverse level); stepped out to bracket it, then brentq
-    below = 1.0 if float(aim[2]) < float(shoulder[2]) else -1.0
-    step = -below * math.copysign(math.radians(TOUCH_SCAN_STEP), math.cos(angle))
-    inside = angle
-    for _ in range(int(90 / TOUCH_SCAN_STEP)):
-        outside = inside + step
-        if dip(outside) <= FIRST_TOUCH_DEPTH:
-            return float(brentq(lambda a: dip(a) - FIRST_TOUCH_DEPTH, outside, inside, xtol=1e-12))
-        inside = outside
-    return inside
+    # the allowed tilt nearest ``angle``: toward level on the side it leans (a tilt past vertical turns
+    # toward the reverse level, the nearer one)
+    toward = 0.0 if math.cos(angle) >= 0.0 else math.copysign(math.pi, angle)
+    if dip(toward) >= FIRST_TOUCH_DEPTH:  # an aim off the side facing the shoulder: level is the best there is
+        return toward
+    return float(brentq(lambda a: dip(a) - FIRST_TOUCH_DEPTH, toward, angle, xtol=1e-12))
 
 
 def plan_head_path(
