@@ -14,6 +14,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .geometry import UP as _UP
+from .meshes import MeshData, capsule, sphere
 from .rig import Rig, rest_matrix_from_axes
 
 FIGHTER_HEIGHT = 1.8  # metres, top of the head
@@ -126,3 +127,21 @@ def fighter_rig(height: float = FIGHTER_HEIGHT) -> Rig:
         rest_rotations=rest_matrix_from_axes(heads, tails, hints),
         roles=FIGHTER_ROLES,
     )
+
+
+def fighter_body(height: float = FIGHTER_HEIGHT) -> tuple[MeshData, list[tuple[str, int, int]]]:
+    """The built-in fighter's body: one mesh of capsules (a ball for the head), and for each bone the
+    range of vertices that follow it (bone, first, stop). Crude, but it reads the pose in a render."""
+    body = MeshData(np.zeros((0, 3)), [])
+    owners: list[tuple[str, int, int]] = []
+    for spec in fighter_bones(height):
+        if spec.body_radius <= 0:
+            continue
+        part = capsule(np.array(spec.head), np.array(spec.tail), spec.body_radius)
+        if spec.name == "head":
+            centre = (np.array(spec.head) + np.array(spec.tail)) / 2 + [0, 0, 0.02]
+            part = sphere(centre, spec.body_radius * 1.05)
+        start = len(body.vertices)
+        body = body.merged(part)
+        owners.append((spec.name, start, len(body.vertices)))
+    return body, owners

@@ -183,3 +183,18 @@ def flail_rest_layout(
         x = horizontal if i % 2 == 0 else np.cross(down, horizontal)
         rotations.append(np.stack([x, down, np.cross(x, down)], axis=1))
     return FlailLayout(base, tip, centres, np.array(rotations), tip + down * chain_length)
+
+
+GRIP_RADIUS = 0.015  # m: the handle's
+GRIP_BEHIND = 0.03  # m: how far the handle's mesh reaches behind the grip (its origin)
+
+
+def flail_meshes(handle_length: float, chain_length: float, link_count: int, head_radius: float) -> dict[str, MeshData]:
+    """The flail's meshes by role, each in its own object's frame: the handle along +Y from behind the grip,
+    one link (a ring along Y, as long as its share of the chain, so neighbours interlock) and the head."""
+    segment = chain_length / link_count
+    return {
+        "handle": cylinder([0, -GRIP_BEHIND, 0], [0, handle_length, 0], GRIP_RADIUS),
+        "link": torus([0, 0, 0], [1, 0, 0], [0, 1, 0], segment * 1.45, segment * 0.9, segment * 0.22),
+        "head": spiked_ball([0, 0, 0], head_radius),
+    }

@@ -19,6 +19,16 @@ AXIS_WHEN_STILL = np.array([0.0, 1.0, 0.0])  # Blender's default axis-angle axis
 _CHANNELS = {"QUATERNION": 4, "AXIS_ANGLE": 4} | dict.fromkeys(EULER_ORDERS, 3)
 
 
+def quats_from_matrices(rotations: np.ndarray) -> np.ndarray:
+    """(..., 3, 3) rotation matrices as (..., 4) quaternions, w first (an object keyed in QUATERNION mode)."""
+    return Rotation.from_matrix(rotations).as_quat()[..., [3, 0, 1, 2]]
+
+
+def still_quats(frame_count: int) -> np.ndarray:
+    """(F, 4) identity quaternions, w first: an object that is keyed but never turns (the flail's head)."""
+    return np.tile([1.0, 0.0, 0.0, 0.0], (frame_count, 1))
+
+
 def channel_count(mode: str) -> int:
     """How many F-curve channels a rotation in ``mode`` has (4 for quaternion and axis-angle, 3 for Euler)."""
     return _CHANNELS[_checked(mode)]
