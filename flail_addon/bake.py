@@ -24,18 +24,25 @@ from ..solvers.footwork import strike_footwork
 from ..solvers.params import StrikeParams, Target, Weapon
 from ..solvers.plan_view import impact_index
 from ..solvers.rig import Rig, continuous_hemisphere
-from ..solvers.rotation_modes import identity_values
+from ..solvers.rotation_modes import identity_values, quats_from_matrices, still_quats
 from ..solvers.strike import Strike
 from . import keys, rigid_chain
 from .fighter import ensure_flail
-from .ownership import is_baked, mark_replaced, replaced_by_bake
+from .ownership import (
+    BONE_MAP,
+    fighter_and_flail,
+    is_baked,
+    mark_replaced,
+    push_to_nla,
+    replaced_by_bake,
+)
+from .ownership import write_record as _record
 from .properties import strike_params_from, weapon_from
 from .scene_io import (
     SceneError,
     bone_map,
     check_armature,
     check_hierarchy,
-    flail_parts,
     read_rig,
     read_target,
     world_matrix,
@@ -180,16 +187,14 @@ def _key_armature(armature, strike, frames: np.ndarray, name: str) -> bpy.types.
 
 def _key_chain(parts: dict, strike: Strike, frames: np.ndarray, name: str) -> list:
     """Key the link and head objects from the solver's chain (Solver mode)."""
-    from scipy.spatial.transform import Rotation
-
     links, (head,) = parts["link"], parts["head"]
     centres, rotations = link_frames(strike.chain)
 
     keyed = []
     for i, obj in enumerate(links):
-        quats = Rotation.from_matrix(rotations[:, i]).as_quat()[:, [3, 0, 1, 2]]
+        quats = quats_from_matrices(rotations[:, i])
         keyed.append((obj, _key_object(obj, frames, centres[:, i], quats, f"{name}_{obj.name}")))
-    head_quats = np.tile([1.0, 0.0, 0.0, 0.0], (len(frames), 1))
+    head_quats = still_quats(len(frames))
     keyed.append((head, _key_object(head, frames, strike.chain.positions[:, -1], head_quats, f"{name}_{head.name}")))
     return keyed
 
@@ -201,37 +206,6 @@ def _key_object(obj, frames, locations, quats, name) -> bpy.types.Action:
     action = keys.assign_new_action(obj, name)
     keys.write_channels(action, obj, keys.object_channels(frames, locations, continuous_hemisphere(quats)))
     return action
-
-
-def _record(action, strike, frame_start: int) -> None:
-    plan = strike.plan
-    action["flail_decision"] = plan.decision
-    action["flail_zone"] = plan.zone
-    action["flail_impact_frame"] = int(frame_start + impact_index(strike))
-    if getattr(strike, "miss_m", None) is not None:
-        action["flail_miss_m"] = float(strike.miss_m)
-    if getattr(strike, "head_speed", None) is not None:
-        action["flail_head_speed"] = float(strike.head_speed)
-    action["flail_frame_start"] = int(frame_start)
-    action["flail_frame_count"] = int(strike.frame_count)
-    action["flail_bones"] = list(strike.bone_names)
-    from ..solvers.quality.report import strike_report  # the motion-quality summary the panel shows
-
-    report = strike_report(strike)
-    action["flail_quality"] = report.quality
-    action["flail_worst_metric"] = report.worst.name if report.worst else ""
-    action["flail_quality_metrics"] = report.summary_json()
-    if getattr(strike, "aim_point", None) is not None:  # E, so a read-back report measures the same miss
-        action["flail_aim_point"] = [float(v) for v in strike.aim_point]
-
-
-def _push_to_nla(obj, action) -> None:
-    animation = obj.animation_data
-    track = animation.nla_tracks.new()
-    track.name = action.name
-    strip = track.strips.new(action.name, int(action.frame_range[0]), action)
-    strip.name = action.name
-    animation.action = None
 
 
 def solve_strike(context, armature, progress=None) -> tuple[Strike, Weapon, StrikeParams]:
@@ -314,14 +288,13 @@ def write_strike(context, armature, strike: Strike, weapon: Weapon, params: Stri
     frames = start + np.arange(strike.frame_count, dtype=float)
     name = f"Flail_{params.strike_type}_{settings.target.name}"
     keys_chain = settings.chain_mode == "SOLVER" and strike.chain is not None
-    owners = [armature, *(o for objs in flail_parts(armature).values() for o in objs)]
-    with all_or_nothing(context, owners):
+    with all_or_nothing(context, fighter_and_flail(armature)):
         parts = None
         if keys_chain or settings.chain_mode == "RIGID_BODY":
             parts = ensure_flail(armature, strike.strike_side, weapon)  # before any key: its rest is the rig's
         action = _key_armature(armature, strike, frames, name)
         _record(action, strike, start)
-        action["flail_bone_map"] = bone_map(settings, armature).summary()  # the panel's and the report's
+        action[BONE_MAP] = bone_map(settings, armature).summary()  # the panel's and the report's
         chain_actions = _key_chain(parts, strike, frames, name) if keys_chain else []
         if settings.chain_mode == "RIGID_BODY":
             end = int(start + strike.frame_count - 1)
@@ -332,9 +305,9 @@ def write_strike(context, armature, strike: Strike, weapon: Weapon, params: Stri
         marker = scene.timeline_markers.new(f"{action.name} impact", frame=int(start + impact_index(strike)))
         marker.select = False
         if settings.push_to_nla:
-            _push_to_nla(armature, action)
+            push_to_nla(armature, action)
             for obj, chain_action in chain_actions:
-                _push_to_nla(obj, chain_action)
+                push_to_nla(obj, chain_action)
     return BakeResult(action, strike, start, chain_actions)
 
 
@@ -351,8 +324,7 @@ def clear_strike(armature) -> int:
     """Take the baked strike off the fighter and its flail: only actions a bake made (by their mark), which
     stay with a fake user; the fighter gets back the action of the user's that the first bake replaced."""
     count = 0
-    owners = [armature] + [o for objs in flail_parts(armature).values() for o in objs]
-    for obj in owners:
+    for obj in fighter_and_flail(armature):
         animation = obj.animation_data
         action = animation.action if animation else None
         if not is_baked(action):

@@ -5,13 +5,13 @@ from __future__ import annotations
 import bpy
 from bpy.props import EnumProperty, IntProperty
 
+from .ownership import active_fighter
 from .rigid_chain import (
     QUALITY,
     bake_actions,
     bake_rigid_chain,
     build_rigid_chain,
-    find_armature,
-    flail_parts,
+    chain_bodies,
     free_rigid_chain_bake,
 )
 
@@ -24,12 +24,12 @@ NO_ARMATURE = "Select a fighter's armature, or a part of its flail"
 
 def _fighter(operator: bpy.types.Operator, context) -> bpy.types.Object | None:
     """The armature to work on, or None after reporting why there is none."""
-    armature = find_armature(context)
+    armature = active_fighter(context)
     if armature is None:
         operator.report({"ERROR"}, NO_ARMATURE)
         return None
     try:
-        flail_parts(armature)
+        chain_bodies(armature)
     except ValueError as error:
         operator.report({"ERROR"}, str(error))
         return None

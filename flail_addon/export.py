@@ -22,11 +22,15 @@ from mathutils import Matrix
 
 from ..solvers import meshes
 from . import keys
-from .ownership import flail_parts
+from .ownership import (
+    flail_parts,
+    is_strike,
+    strike_armatures,  # noqa: F401  (the export scripts find the fighters to export here)
+    strike_tracks,
+)
 from .properties import weapon_from
 
 FLAIL_BONE_PREFIX = "flail_"
-STRIKE_KEY = "flail_decision"  # every baked strike action has it
 
 # Godot, Unity and Unreal read glTF as it is: +Y up, metres. Each NLA track (= strike) becomes one glTF
 # animation named after the track, with the tracks of the same name on other objects merged into it.
@@ -97,23 +101,6 @@ def gltf_settings() -> dict:
 
 def fbx_settings() -> dict:
     return operator_settings(bpy.ops.export_scene.fbx, FBX_SETTINGS)
-
-
-def is_strike_action(action) -> bool:
-    return action is not None and STRIKE_KEY in action
-
-
-def strike_tracks(obj) -> list:
-    """The NLA tracks of ``obj`` whose strips hold baked strike actions, bottom to top."""
-    animation = obj.animation_data
-    if animation is None:
-        return []
-    return [t for t in animation.nla_tracks if any(is_strike_action(s.action) for s in t.strips)]
-
-
-def strike_armatures(scene) -> list:
-    """Armatures in ``scene`` with at least one baked strike on their NLA."""
-    return [o for o in scene.objects if o.type == "ARMATURE" and strike_tracks(o)]
 
 
 def _flail_owners(armature) -> list:
@@ -309,7 +296,7 @@ def bake_flail_to_bones(context, armature) -> list[str]:
     scene = context.scene
     frame_back = scene.frame_current
     for track in strike_tracks(armature):
-        strip = next(s for s in track.strips if is_strike_action(s.action))
+        strip = next(s for s in track.strips if is_strike(s.action))
         frames = range(int(round(strip.frame_start)), int(round(strip.frame_end)) + 1)
         saved = solo_track([armature, *owners], track.name)
         try:

@@ -11,16 +11,15 @@ import bpy
 import numpy as np
 from mathutils import Matrix, Vector
 
-from ..solvers import meshes
-from ..solvers.fighter_rig import fighter_bones
+from ..solvers import meshes, target_shape
+from ..solvers.fighter_rig import FIGHTER_HEIGHT, fighter_body, fighter_bones
 from ..solvers.params import Weapon
 from ..solvers.strike import rest_grip
 from . import ownership
+from .ownership import BUILT_SIZES, record_sizes
 from .scene_io import SceneError, read_rig, role_map, world_matrix
 
 TARGET_DISTANCE = 1.5  # metres in front of the fighter: inside striking distance of the default flail
-TARGET_HALF_HEIGHT = 0.9
-TARGET_RADIUS = 0.3
 
 
 def _mesh(name: str, data: meshes.MeshData) -> bpy.types.Mesh:
@@ -61,19 +60,8 @@ def _build_armature(context, collection, prefix: str, height: float) -> bpy.type
 
 
 def _build_body(collection, prefix: str, armature: bpy.types.Object, height: float) -> bpy.types.Object:
-    """One mesh of capsules, each weighted fully to its bone: crude, but it reads the pose in a render."""
-    body = meshes.MeshData(np.zeros((0, 3)), [])
-    owners: list[tuple[str, int, int]] = []
-    for spec in fighter_bones(height):
-        if spec.body_radius <= 0:
-            continue
-        part = meshes.capsule(np.array(spec.head), np.array(spec.tail), spec.body_radius)
-        if spec.name == "head":
-            centre = (np.array(spec.head) + np.array(spec.tail)) / 2 + [0, 0, 0.02]
-            part = meshes.sphere(centre, spec.body_radius * 1.05)
-        start = len(body.vertices)
-        body = body.merged(part)
-        owners.append((spec.name, start, len(body.vertices)))
+    """The fighter's body mesh (``solvers.fighter_rig.fighter_body``), each part weighted fully to its bone."""
+    body, owners = fighter_body(height)
     obj = _new_object(collection, f"{prefix}_Body", _mesh(f"{prefix}_Body", body), "body")
     for name, start, stop in owners:
         group = obj.vertex_groups.new(name=name)
@@ -87,46 +75,47 @@ def _build_body(collection, prefix: str, armature: bpy.types.Object, height: flo
 def _build_flail(collection, prefix: str, armature: bpy.types.Object, size: Weapon, seat: tuple[str, Matrix]) -> dict:
     """A new flail of ``size`` for ``armature``, marked as its own, held at ``seat`` (see ``_rest_seat``);
     returns its parts by role."""
-    grip = 0.015
-    handle_mesh = meshes.cylinder([0, -0.03, 0], [0, size.handle_length, 0], grip)
-    handle = _new_object(collection, f"{prefix}_Handle", _mesh(f"{prefix}_Handle", handle_mesh), "handle")
+    shapes = meshes.flail_meshes(size.handle_length, size.chain_length, size.link_count, size.head_radius)
+    handle = _new_object(collection, f"{prefix}_Handle", _mesh(f"{prefix}_Handle", shapes["handle"]), "handle")
     ownership.mark(handle, armature, "handle")
-    _record_sizes(handle, size)
-    seg = size.chain_length / size.link_count
-    link_mesh = _mesh(
-        f"{prefix}_Link", meshes.torus([0, 0, 0], [1, 0, 0], [0, 1, 0], seg * 1.45, seg * 0.9, seg * 0.22)
-    )
+    record_sizes(handle, size)
+    link_mesh = _mesh(f"{prefix}_Link", shapes["link"])
     links = []
     for i in range(size.link_count):
         link = _new_object(collection, f"{prefix}_Link_{i:02d}", link_mesh, "link")
         ownership.mark(link, armature, "link", i)
         links.append(link)
-    head_mesh = meshes.spiked_ball([0, 0, 0], size.head_radius)
-    head = _new_object(collection, f"{prefix}_Head", _mesh(f"{prefix}_Head", head_mesh), "head")
+    head = _new_object(collection, f"{prefix}_Head", _mesh(f"{prefix}_Head", shapes["head"]), "head")
     ownership.mark(head, armature, "head")
-    head["flail_mass"] = size.head_mass
+    head[ownership.HEAD_MASS] = size.head_mass
     parts = {"handle": [handle], "link": links, "head": [head]}
     _place(armature, parts, seat, size)
     return parts
 
 
-def _build_target(collection, prefix: str, location: Vector) -> bpy.types.Object:
+def build_target(
+    collection: bpy.types.Collection,
+    prefix: str,
+    location,
+    radius: float = target_shape.RADIUS,
+    half_height: float = target_shape.HALF_HEIGHT,
+) -> bpy.types.Object:
+    """A target to strike at: an empty on the ground at ``location`` carrying its capsule's size, and the
+    capsule drawn as a wire mesh that cannot be selected."""
     target = _new_object(collection, f"{prefix}_Target", None, "target")
     target.empty_display_type = "SINGLE_ARROW"
     target.empty_display_size = 0.3
     target.location = location
-    target["flail_half_height"] = TARGET_HALF_HEIGHT
-    target["flail_radius"] = TARGET_RADIUS
-    r = TARGET_RADIUS
-    capsule = meshes.capsule([0, 0, r], [0, 0, 2 * TARGET_HALF_HEIGHT - r], r, segments=16)
-    visual = _new_object(collection, f"{prefix}_TargetBody", _mesh(f"{prefix}_TargetBody", capsule), "target_body")
+    ownership.mark_target(target, radius, half_height)
+    shape = target_shape.target_mesh(radius, half_height)
+    visual = _new_object(collection, f"{prefix}_TargetBody", _mesh(f"{prefix}_TargetBody", shape), "target_body")
     visual.parent = target
     visual.display_type = "WIRE"
     visual.hide_select = True
     return target
 
 
-def build_fighter(context, height: float = 1.8, size: Weapon | None = None) -> dict[str, bpy.types.Object]:
+def build_fighter(context, height: float = FIGHTER_HEIGHT, size: Weapon | None = None) -> dict[str, bpy.types.Object]:
     """Create a new collection holding the fighter at the 3D cursor, its flail and a target in front."""
     size = size or Weapon()
     collection = bpy.data.collections.new("Fighter")
@@ -138,7 +127,7 @@ def build_fighter(context, height: float = 1.8, size: Weapon | None = None) -> d
     context.view_layer.update()
     body = _build_body(collection, prefix, armature, height)
     flail = _build_flail(collection, prefix, armature, size, _rest_seat(armature, "r"))
-    target = _build_target(collection, prefix, cursor + Vector((0.0, -TARGET_DISTANCE, 0.0)))
+    target = build_target(collection, prefix, cursor + Vector((0.0, -TARGET_DISTANCE, 0.0)))
     return {"collection": collection, "armature": armature, "body": body, "flail": flail, "target": target}
 
 
@@ -173,7 +162,7 @@ def ensure_flail(armature: bpy.types.Object, side: str, weapon: Weapon) -> dict:
             ownership.mark(obj, armature, obj[ownership.ROLE], obj.get(ownership.INDEX))
     handle = parts["handle"][0]
     if BUILT_SIZES["handle_length"] not in handle and handle.override_library is None:
-        _record_sizes(handle, weapon)  # an earlier version's flail, taken to be as the settings say
+        record_sizes(handle, weapon)  # an earlier version's flail, taken to be as the settings say
     _place(armature, parts, seat, weapon)  # the sizes it was built with: checked above
     return parts
 
@@ -227,17 +216,7 @@ def _place(armature: bpy.types.Object, parts: dict, seat: tuple[str, Matrix], si
 # What the flail was built as, and the checks before it is used
 
 
-BUILT_SIZES = {  # Weapon field → the mark on the handle recording what the flail was built with
-    "handle_length": "flail_built_handle_length",
-    "chain_length": "flail_built_chain_length",
-    "link_count": "flail_built_link_count",
-}
 SIZE_TOLERANCE = 1e-6  # m: the panel and the record hold the same float32 value; this only absorbs noise
-
-
-def _record_sizes(handle: bpy.types.Object, size: Weapon) -> None:
-    for field, key in BUILT_SIZES.items():
-        handle[key] = getattr(size, field)
 
 
 def _names(objects: list) -> str:

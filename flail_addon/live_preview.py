@@ -16,12 +16,16 @@ from __future__ import annotations
 import time
 from dataclasses import dataclass, field
 
+import blf
 import bpy
+import gpu
+from gpu_extras.batch import batch_for_shader
 
 from ..solvers.plan_view import PlanView, plan_view
 from ..solvers.strike import Strike
 from .bake import SolverInputs, fingerprint, prepare
 from .job import SolveJob
+from .ownership import active_armature
 from .scene_io import SceneError
 
 DEBOUNCE_S = 0.25  # s the inputs must rest before a re-plan: a drag of the target re-plans once, at its end
@@ -127,8 +131,8 @@ def is_running() -> bool:
 def start(context) -> None:
     """Preview the active armature's strike until :func:`stop`."""
     stop()
-    armature = context.view_layer.objects.active
-    if armature is None or armature.type != "ARMATURE":
+    armature = active_armature(context)
+    if armature is None:
         raise SceneError("Select an armature (the fighter) to preview its strike")
     _state.preview = Preview(armature.name, changed_at=time.monotonic() - DEBOUNCE_S)
     bpy.app.handlers.depsgraph_update_post.append(_on_depsgraph_update)
@@ -215,9 +219,6 @@ def path_colours() -> tuple[tuple[float, ...], tuple[float, ...], tuple[float, .
 
 
 def _draw_paths() -> None:
-    import gpu
-    from gpu_extras.batch import batch_for_shader
-
     view = current_view(bpy.context)
     if view is None:
         return
@@ -243,8 +244,6 @@ def _draw_paths() -> None:
 
 
 def _draw_label() -> None:
-    import blf
-
     preview = _state.preview
     if preview is None:
         return

@@ -14,6 +14,7 @@ from .bake import bake_strike, clear_strike, enter_object_mode, impact_index, pr
 from .fighter import build_fighter
 from .job import BakeJob, Outcome
 from .live_preview import planned_strike
+from .ownership import BONE_MAP, active_armature
 from .properties import WEAPON_FIELDS, properties_for, set_weapon, weapon_from
 from .scene_io import SceneError, bone_map, check_armature, check_hierarchy, guess_roles, read_rig
 from .transaction import all_or_nothing
@@ -64,17 +65,12 @@ for _spec in WEAPON_FIELDS:  # the weapon's fields, defaults and ranges, as the 
         FLAIL_OT_add_fighter.__annotations__[_name] = _prop
 
 
-def _active_armature(context):
-    obj = context.active_object
-    return obj if obj is not None and obj.type == "ARMATURE" else None
-
-
 def _report_baked(operator: bpy.types.Operator, result) -> None:
     strike = result.strike
     for warning in strike.warnings:
         operator.report({"WARNING"}, warning)
     impact = result.frame_start + impact_index(strike)
-    found = result.action.get("flail_bone_map", "")
+    found = result.action.get(BONE_MAP, "")
     operator.report(
         {"INFO"},
         f"Baked {result.action.name}: {strike.plan.decision}, impact at frame {impact}"
@@ -93,7 +89,7 @@ def _report_failure(operator: bpy.types.Operator, error: Exception) -> None:
 
 def bake_now(operator: bpy.types.Operator, context) -> set[str]:
     """Bake the active armature's strike in one go (scripts, background mode), with the progress bar."""
-    armature = _active_armature(context)
+    armature = active_armature(context)
     wm = context.window_manager
     wm.progress_begin(0, AIM_RETRY_EVALUATIONS + 1)  # the aim's candidate strikes, then the keys
     try:
@@ -111,7 +107,7 @@ def bake_now(operator: bpy.types.Operator, context) -> set[str]:
 
 def _previewed(context) -> bool:
     """Whether the live preview holds the active armature's strike for its current inputs."""
-    armature = _active_armature(context)
+    armature = active_armature(context)
     try:
         return armature is not None and planned_strike(prepare(context, armature)) is not None
     except SceneError:
@@ -134,7 +130,7 @@ class FLAIL_OT_bake_strike(bpy.types.Operator):
             return self.execute(context)
         self._mode = enter_object_mode(context)
         try:
-            self._job = BakeJob(context, _active_armature(context))  # reads and checks the scene
+            self._job = BakeJob(context, active_armature(context))  # reads and checks the scene
         except Exception as error:
             return self._finish(context, error=error)
         self._job.start()
@@ -192,7 +188,7 @@ class FLAIL_OT_bake_chain(bpy.types.Operator):
     bl_options = {"REGISTER", "UNDO"}
 
     def execute(self, context):
-        armature = _active_armature(context)
+        armature = active_armature(context)
         if armature is None:
             self.report({"ERROR"}, "Select the fighter's armature to bake its chain")
             return {"CANCELLED"}
@@ -216,7 +212,7 @@ class FLAIL_OT_clear_strike(bpy.types.Operator):
     bl_options = {"REGISTER", "UNDO"}
 
     def execute(self, context):
-        armature = _active_armature(context)
+        armature = active_armature(context)
         try:
             check_armature(armature)
         except SceneError as error:
@@ -251,7 +247,7 @@ class FLAIL_OT_check_rig(bpy.types.Operator):
     bl_label = "Check Rig"
 
     def execute(self, context):
-        armature = _active_armature(context)
+        armature = active_armature(context)
         if armature is None:
             self.report({"ERROR"}, "Select an armature to check")
             return {"CANCELLED"}
@@ -268,7 +264,7 @@ class FLAIL_OT_init_custom_map(bpy.types.Operator):
     bl_options = {"REGISTER", "UNDO"}
 
     def execute(self, context):
-        armature = _active_armature(context)
+        armature = active_armature(context)
         if armature is None:
             self.report({"ERROR"}, "Select an armature first")
             return {"CANCELLED"}

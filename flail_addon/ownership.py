@@ -20,11 +20,21 @@ so it stays the fighter's whatever happens to names. What Blender does with that
 
 Files from earlier versions name the fighter in a string (``OWNER_NAME``); it is read when the pointer
 is missing, and still written for readers that predate the pointer.
+
+It is also the one home of the other facts the add-on keeps on Blender data: which armature is the
+fighter, which actions are baked strikes and what a strike's record on its action holds, what a flail was
+built with and what a target's capsule is, and how a baked action goes onto the NLA.
 """
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import bpy
+
+from ..solvers.plan_view import impact_index
+from ..solvers.quality.report import strike_report
+from ..solvers.strike import Strike
 
 ROLE = "flail_role"  # on an object: handle, link, head, armature, body, target, ...
 INDEX = "flail_index"  # on a link: its place in the chain, from the handle
@@ -33,6 +43,57 @@ OWNER_NAME = "flail_owner"  # the same by name: what versions before OWNER wrote
 FLAIL_ROLES = ("handle", "link", "head")
 BAKED = "flail_baked"  # on an action: made by a bake of this add-on (any truthy value)
 REPLACED = "flail_previous_action"  # on a baked action: the user's action it replaced, for Clear
+STRIKE = "flail_decision"  # on a rig's baked action: the first field of its strike record (chain actions lack it)
+BONE_MAP = "flail_bone_map"  # on a rig's baked action: which bone map found the bones it keys
+STRIKE_NAME = "flail_strike"  # on a batch's baked action: the strike's name in the batch
+STRIKE_TARGET = "flail_target"  # on a batch's baked action: the target's name
+PHASE_FRAMES = "flail_phase_frames"  # on a batch's baked action: each phase's first frame on the timeline
+BUILT_SIZES = {  # Weapon field → the mark on the handle recording what the flail was built with
+    "handle_length": "flail_built_handle_length",
+    "chain_length": "flail_built_chain_length",
+    "link_count": "flail_built_link_count",
+}
+HEAD_MASS = "flail_mass"  # on the head: its mass (kg), for the rigid-body chain
+TARGET_HALF_HEIGHT = "flail_half_height"  # on a target: its capsule's half height (m)
+TARGET_RADIUS = "flail_radius"  # on a target: its capsule's radius (m)
+
+
+# --------------------------------------------------------------------------------------------------
+# The fighter
+
+
+def active_armature(context) -> bpy.types.Object | None:
+    """The active object when it is an armature (what the panel and the bake work on)."""
+    obj = context.active_object
+    return obj if obj is not None and obj.type == "ARMATURE" else None
+
+
+def active_fighter(context) -> bpy.types.Object | None:
+    """The active armature, or the armature the active flail part (or joint) was made for."""
+    return fighter_of(context.active_object)
+
+
+def scene_armature(scene, active: bpy.types.Object | None, name: str | None = None) -> bpy.types.Object | None:
+    """The fighter of a file: the armature named ``name``, else the scene's only armature, else ``active``
+    if it is one; None when the scene has none. LookupError saying why when there is no telling which."""
+    if name:
+        obj = bpy.data.objects.get(name)
+        if obj is None or obj.type != "ARMATURE":
+            raise LookupError(f"no armature named '{name}' in the file")
+        return obj
+    armatures = [o for o in scene.objects if o.type == "ARMATURE"]
+    if len(armatures) == 1:
+        return armatures[0]
+    if active is not None and active.type == "ARMATURE":
+        return active
+    if not armatures:
+        return None
+    names = ", ".join(sorted(a.name for a in armatures))
+    raise LookupError(f"the file has several armatures ({names}): choose one with --armature")
+
+
+# --------------------------------------------------------------------------------------------------
+# Baked strikes: the actions, their record, the NLA
 
 
 def mark_baked(action: bpy.types.Action) -> None:
@@ -59,7 +120,122 @@ def replaced_by_bake(action: bpy.types.Action) -> bpy.types.Action | None:
 def is_baked(action: bpy.types.Action | None) -> bool:
     """Whether ``action`` was made by a bake of this add-on: by its mark, never by its name (a strike
     baked by 0.x carries only its record, ``flail_decision``)."""
-    return action is not None and (bool(action.get(BAKED, False)) or "flail_decision" in action)
+    return action is not None and (bool(action.get(BAKED, False)) or STRIKE in action)
+
+
+def is_strike(action: bpy.types.Action | None) -> bool:
+    """Whether ``action`` is a rig's baked strike (it carries the strike's record), not a chain's."""
+    return action is not None and STRIKE in action
+
+
+def strike_tracks(obj: bpy.types.Object) -> list:
+    """The NLA tracks of ``obj`` whose strips hold baked strike actions, bottom to top."""
+    animation = obj.animation_data
+    if animation is None:
+        return []
+    return [t for t in animation.nla_tracks if any(is_strike(s.action) for s in t.strips)]
+
+
+def strike_armatures(scene) -> list[bpy.types.Object]:
+    """Armatures in ``scene`` with at least one baked strike on their NLA."""
+    return [o for o in scene.objects if o.type == "ARMATURE" and strike_tracks(o)]
+
+
+def last_strike(armature: bpy.types.Object) -> bpy.types.Action | None:
+    """The armature's baked strike: the active action, else the last one pushed to the NLA."""
+    animation = armature.animation_data
+    if animation is None:
+        return None
+    if is_strike(animation.action):
+        return animation.action
+    for track in reversed(animation.nla_tracks):
+        for strip in track.strips:
+            if is_strike(strip.action):
+                return strip.action
+    return None
+
+
+@dataclass(frozen=True)
+class BakedStrike:
+    """A baked strike as its record places it: where it is (an NLA track, or the armature's active action),
+    its frames on the timeline, and what it struck at."""
+
+    name: str
+    armature: bpy.types.Object
+    action: bpy.types.Action
+    track: str | None  # NLA track name, or None for the armature's active action
+    first: int
+    last: int
+    impact: int
+    follow_end: int
+    target: bpy.types.Object | None
+
+
+def scene_strikes(scene) -> list[BakedStrike]:
+    """Every baked strike in ``scene`` (NLA tracks first, active actions too), by start frame."""
+    found = []
+    for armature in (o for o in scene.objects if o.type == "ARMATURE"):
+        candidates = []
+        for track in strike_tracks(armature):
+            strip = next(s for s in track.strips if is_strike(s.action))
+            candidates.append((track.name, strip.action, track.name))
+        active = armature.animation_data.action if armature.animation_data else None
+        if is_strike(active) and all(active != c[1] for c in candidates):
+            candidates.append((active.name, active, None))
+        for name, action, track in candidates:
+            first = int(action.get("flail_frame_start", action.frame_range[0]))
+            count = int(action.get("flail_frame_count", action.frame_range[1] - action.frame_range[0] + 1))
+            last = first + count - 1
+            impact = int(action.get("flail_impact_frame", (first + last) // 2))
+            phases = action.get(PHASE_FRAMES)
+            follow_end = int(phases["follow_end"]) if phases and "follow_end" in phases else last
+            target = bpy.data.objects.get(action.get(STRIKE_TARGET, ""))
+            if target is None and hasattr(armature, "flail_strike"):
+                target = armature.flail_strike.target
+            found.append(BakedStrike(name, armature, action, track, first, last, impact, follow_end, target))
+    return sorted(found, key=lambda s: (s.first, s.name))
+
+
+def write_record(action: bpy.types.Action, strike: Strike, frame_start: int) -> None:
+    """Record on a rig's baked ``action`` what the strike was: the panel, Clear, the read-back report and
+    the batch report read it there."""
+    plan = strike.plan
+    action[STRIKE] = plan.decision
+    action["flail_zone"] = plan.zone
+    action["flail_impact_frame"] = int(frame_start + impact_index(strike))
+    if strike.miss_m is not None:
+        action["flail_miss_m"] = float(strike.miss_m)
+    if strike.head_speed is not None:
+        action["flail_head_speed"] = float(strike.head_speed)
+    action["flail_frame_start"] = int(frame_start)
+    action["flail_frame_count"] = int(strike.frame_count)
+    action["flail_bones"] = list(strike.bone_names)
+    report = strike_report(strike)  # the motion-quality summary the panel shows
+    action["flail_quality"] = report.quality
+    action["flail_worst_metric"] = report.worst.name if report.worst else ""
+    action["flail_quality_metrics"] = report.summary_json()
+    if strike.aim_point is not None:  # E, so a read-back report measures the same miss
+        action["flail_aim_point"] = [float(v) for v in strike.aim_point]
+
+
+def push_to_nla(
+    obj: bpy.types.Object, action: bpy.types.Action, name: str | None = None, start: int | None = None, hold=True
+) -> None:
+    """Put ``action`` on a new NLA track of ``obj`` (track and strip named ``name``, default the action's)
+    starting at ``start`` (default the action's first frame), and take it off as the active action.
+    ``hold=False``: nothing is held outside its frames, so stacked strikes never cover each other."""
+    name = action.name if name is None else name
+    start = int(action.frame_range[0]) if start is None else start
+    animation = obj.animation_data or obj.animation_data_create()
+    if animation.action == action:
+        animation.action = None
+    track = animation.nla_tracks.new()
+    track.name = name
+    strip = track.strips.new(name, start, action)
+    strip.name = name
+    if not hold:
+        strip.extrapolation = "NOTHING"
+        track.select = False
 
 
 # --------------------------------------------------------------------------------------------------
@@ -137,6 +313,29 @@ def flail_parts(armature: bpy.types.Object) -> dict[str, list[bpy.types.Object]]
     for obj in owned(armature, FLAIL_ROLES):
         parts[obj[ROLE]].append(obj)
     return parts
+
+
+def fighter_and_flail(armature: bpy.types.Object) -> list[bpy.types.Object]:
+    """The fighter and every part of its flail: what a bake keys, and Clear takes keys off."""
+    return [armature, *(o for objs in flail_parts(armature).values() for o in objs)]
+
+
+def record_sizes(handle: bpy.types.Object, size) -> None:
+    """Note on the handle what the flail is built with (a ``Weapon``'s handle, chain and link count)."""
+    for field, key in BUILT_SIZES.items():
+        handle[key] = getattr(size, field)
+
+
+def built_size(handle: bpy.types.Object, field: str) -> float | None:
+    """A size the flail was built with, as its handle records it (None where it records none)."""
+    key = BUILT_SIZES.get(field)
+    return float(handle[key]) if key is not None and key in handle else None
+
+
+def mark_target(target: bpy.types.Object, radius: float, half_height: float) -> None:
+    """Give a target its capsule, which ``scene_io.read_target`` reads back."""
+    target[TARGET_HALF_HEIGHT] = half_height
+    target[TARGET_RADIUS] = radius
 
 
 def fighter_of(obj: bpy.types.Object | None) -> bpy.types.Object | None:

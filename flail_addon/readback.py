@@ -13,23 +13,19 @@ import numpy as np
 
 from ..solvers.quality.report import MotionSample, chain_spec_for, sample_from_armature
 from .bake import scene_fps
-from .ownership import flail_parts
+from .ownership import flail_parts, last_strike
 from .properties import weapon_from
 from .scene_io import SceneError, read_rig, role_map, world_matrix
 
 
 def baked_action(armature):
-    """The armature's baked strike action: the active one, or the last pushed to the NLA."""
-    animation = armature.animation_data
-    if animation is None:
+    """The armature's baked strike action (``ownership.last_strike``), or a SceneError saying there is none."""
+    if armature.animation_data is None:
         raise SceneError(f"'{armature.name}' has no animation: bake a strike first")
-    if animation.action is not None and "flail_frame_start" in animation.action:
-        return animation.action
-    for track in reversed(animation.nla_tracks):
-        for strip in track.strips:
-            if strip.action is not None and "flail_frame_start" in strip.action:
-                return strip.action
-    raise SceneError(f"'{armature.name}' has no baked strike action (no flail_frame_start on its actions)")
+    action = last_strike(armature)
+    if action is None or "flail_frame_start" not in action:
+        raise SceneError(f"'{armature.name}' has no baked strike action (no flail_frame_start on its actions)")
+    return action
 
 
 def _moves(obj) -> bool:

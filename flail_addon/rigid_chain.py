@@ -29,8 +29,7 @@ import numpy as np
 from mathutils import Matrix, Quaternion, Vector
 
 from ..solvers import meshes
-from . import ownership
-from .fighter import BUILT_SIZES
+from . import keys, ownership
 from .ownership import INDEX
 
 CONSTRAINT_ROLE = "chain_constraint"
@@ -46,8 +45,9 @@ LINK_MASS = 0.03  # kg, where the fighter's settings give none; lighter links st
 MARGIN = 0.0005  # m
 
 
-def flail_parts(armature: bpy.types.Object) -> tuple[bpy.types.Object, list[bpy.types.Object], bpy.types.Object]:
-    """The handle, the links in chain order and the head of the fighter ``armature``."""
+def chain_bodies(armature: bpy.types.Object) -> tuple[bpy.types.Object, list[bpy.types.Object], bpy.types.Object]:
+    """The handle, the links in chain order and the head of the fighter ``armature``, or a ValueError
+    saying why they cannot be simulated."""
     parts = ownership.flail_parts(armature)
     handles, links, heads = parts["handle"], parts["link"], parts["head"]
     if len(handles) != 1 or len(heads) != 1 or not links:
@@ -62,8 +62,8 @@ def flail_parts(armature: bpy.types.Object) -> tuple[bpy.types.Object, list[bpy.
 
 def _built_size(armature: bpy.types.Object, handle: bpy.types.Object, name: str) -> float:
     """A flail dimension as the flail was built (recorded on its handle), else as the settings say."""
-    key = BUILT_SIZES.get(name)
-    return float(handle[key]) if key is not None and key in handle else _weapon_size(armature, name)
+    built = ownership.built_size(handle, name)
+    return built if built is not None else _weapon_size(armature, name)
 
 
 def _weapon_size(armature: bpy.types.Object, name: str) -> float:
@@ -72,14 +72,6 @@ def _weapon_size(armature: bpy.types.Object, name: str) -> float:
     value = getattr(settings, name, None) if settings is not None else None
     value = armature.get(f"flail_{name}", 0.0) if value is None else value
     return float(value)
-
-
-def find_armature(context) -> bpy.types.Object | None:
-    """The active armature, or the armature that owns the active flail part."""
-    obj = context.active_object
-    if obj is None:
-        return None
-    return ownership.fighter_of(obj)
 
 
 def _constraint_objects(armature: bpy.types.Object) -> list[bpy.types.Object]:
@@ -228,7 +220,7 @@ def build_rigid_chain(
     frame_end = scene.frame_end if frame_end is None else int(frame_end)
     if frame_end <= frame_start:
         raise ValueError(f"frame_end ({frame_end}) must come after frame_start ({frame_start})")
-    handle, links, head = flail_parts(armature)
+    handle, links, head = chain_bodies(armature)
     handle_length = _built_size(armature, handle, "handle_length")
     chain_length = _built_size(armature, handle, "chain_length")
     if handle_length <= 0 or chain_length <= 0:
@@ -263,7 +255,7 @@ def build_rigid_chain(
     _ensure_body(context, world, handle, "CONVEX_HULL", 1.0, kinematic=True)
     for link in links:
         _ensure_body(context, world, link, "BOX", link_mass, kinematic=False)
-    _ensure_body(context, world, head, "SPHERE", float(head.get("flail_mass", 1.0)), kinematic=False)
+    _ensure_body(context, world, head, "SPHERE", float(head.get(ownership.HEAD_MASS, 1.0)), kinematic=False)
 
     collection = _chain_collection(context, armature)
     bodies = [handle, *links, head]
@@ -316,32 +308,12 @@ def joint_gaps(armature: bpy.types.Object) -> list[float]:
     return gaps
 
 
-def _write_keys(
-    action: bpy.types.Action, id_owner: bpy.types.ID, frames: np.ndarray, channels: list[tuple[str, int, np.ndarray]]
-) -> None:
-    """Linear keys on every frame, written in bulk; to merge with ``keys.py``. Blender 4.4+ keeps F-curves
-    in layered actions' channelbags (and 5.0 dropped ``Action.fcurves``); 4.2 has only ``Action.fcurves``."""
-    layered = hasattr(action, "fcurve_ensure_for_datablock")
-    for data_path, index, values in channels:
-        if layered:
-            fcurve = action.fcurve_ensure_for_datablock(
-                id_owner, data_path, index=index, group_name="Object Transforms"
-            )
-        else:
-            fcurve = action.fcurves.new(data_path, index=index, action_group="Object Transforms")
-        points = fcurve.keyframe_points
-        points.add(len(frames))
-        points.foreach_set("co", np.column_stack([frames, values]).astype(np.float32).ravel())
-        points.foreach_set("interpolation", np.ones(len(frames), dtype=np.int32))  # LINEAR
-        fcurve.update()
-
-
 def bake_rigid_chain(context, armature: bpy.types.Object, progress: Callable[[int], None] | None = None) -> dict:
     """Simulate the chain frame by frame from the cache's start, key every link's and the head's world
     transform into a new action, then take them out of the simulation so that the keys drive them.
     Frames already in the cache (from a playback) are baked as they were shown, and cost almost nothing:
     ``ms_per_frame`` is what this bake took, not always what simulating costs."""
-    handle, links, head = flail_parts(armature)
+    handle, links, head = chain_bodies(armature)
     scene = context.scene
     world = scene.rigidbody_world
     moving = [*links, head]
@@ -385,9 +357,7 @@ def bake_rigid_chain(context, armature: bpy.types.Object, progress: Callable[[in
         ownership.mark(action, armature, BAKE_ROLE)
         animation.action = action
         obj.rotation_mode = "QUATERNION"
-        channels = [("location", i, locations[b, :, i]) for i in range(3)]
-        channels += [("rotation_quaternion", i, quats[b, :, i]) for i in range(4)]
-        _write_keys(action, obj, frames.astype(float), channels)
+        keys.write_channels(action, obj, keys.object_channels(frames.astype(float), locations[b], quats[b]))
         # Animated: the keys move it, and it still pushes the user's bodies. (A disabled body would not
         # do: Blender still copies the simulation's stale transform onto it after the cache's start.)
         obj.rigid_body.kinematic = True
@@ -406,7 +376,7 @@ def bake_rigid_chain(context, armature: bpy.types.Object, progress: Callable[[in
 def free_rigid_chain_bake(context, armature: bpy.types.Object) -> dict:
     """Back to the live simulation: unassign and delete our bake actions, put each part back where it
     hung when the bake began, and let the simulation move it again."""
-    _, links, head = flail_parts(armature)
+    _, links, head = chain_bodies(armature)
     baked = bake_actions(armature)
     for obj in [*links, head]:
         animation = obj.animation_data

@@ -1,4 +1,4 @@
-"""Reading the scene into solver inputs: the rig's rest pose, its bone map, the target, the flail parts."""
+"""Reading the scene into solver inputs: the rig's rest pose, its bone map, the target."""
 
 from __future__ import annotations
 
@@ -9,7 +9,9 @@ import numpy as np
 from ..solvers import bone_maps
 from ..solvers.params import Target
 from ..solvers.rig import Rig, rig_from_arrays
-from . import ownership
+from ..solvers.strike import check_rig
+from ..solvers.target_shape import target_size
+from .ownership import TARGET_HALF_HEIGHT, TARGET_RADIUS
 
 
 class SceneError(ValueError):
@@ -76,8 +78,6 @@ def guess_roles(armature) -> dict[str, str]:
 def check_hierarchy(rig: Rig, mapped: bone_maps.BoneMap) -> None:
     """SceneError when the solver cannot pose the mapped bones (their hierarchy is not the chain it needs),
     saying which map found them."""
-    from ..solvers.strike import check_rig
-
     try:
         check_rig(rig)
     except ValueError as error:
@@ -107,20 +107,7 @@ def read_target(obj) -> Target:
     """The target: its world position as the capsule's base; height and radius from its custom
     properties (the built-in target has them) or from its size."""
     position = tuple(obj.matrix_world.translation)
-    half_height = obj.get("flail_half_height")
-    radius = obj.get("flail_radius")
-    if half_height is None or radius is None:
-        if obj.type == "MESH" and max(obj.dimensions) > 0:
-            dims = obj.dimensions
-            half_height = half_height or dims.z / 2
-            radius = radius or max(dims.x, dims.y) / 2
-        else:
-            half_height = half_height or 0.9
-            radius = radius or 0.3
+    dimensions = tuple(obj.dimensions) if obj.type == "MESH" else None
+    half_height, radius = target_size(obj.get(TARGET_HALF_HEIGHT), obj.get(TARGET_RADIUS), dimensions)
     facing = tuple(-obj.matrix_world.to_3x3().col[1])  # an object's front is its −Y, as Blender's views
     return Target(position=position, half_height=float(half_height), radius=float(radius), facing=facing)
-
-
-def flail_parts(armature) -> dict[str, list]:
-    """The flail objects that belong to this armature, by role; links sorted by their index."""
-    return ownership.flail_parts(armature)

@@ -5,7 +5,7 @@ from __future__ import annotations
 import bpy
 
 from . import live_preview
-from .ownership import is_baked
+from .ownership import BONE_MAP, STRIKE, active_armature, is_strike
 from .properties import STRIKE_FIELDS, WEAPON_FIELDS
 from .scene_io import bone_map
 
@@ -36,11 +36,6 @@ PARAM_GROUPS = {
 PANEL_FIELDS = {"strike_type", "strike_side"}
 
 
-def _armature(context):
-    obj = context.active_object
-    return obj if obj is not None and obj.type == "ARMATURE" else None
-
-
 def _draw_field(layout, settings, spec) -> None:
     if spec.optional:
         row = layout.row(align=True)
@@ -62,7 +57,7 @@ class FLAIL_PT_main(bpy.types.Panel):
     def draw(self, context):
         layout = self.layout
         layout.operator("flail.add_fighter", icon="ARMATURE_DATA")
-        armature = _armature(context)
+        armature = active_armature(context)
         if armature is None:
             layout.label(text="Select an armature to set up a strike", icon="INFO")
             return
@@ -121,19 +116,19 @@ def _draw_preview(layout, context) -> None:
 
 def _draw_last_bake(layout, armature) -> None:
     action = armature.animation_data.action if armature.animation_data else None
-    if not is_baked(action) or "flail_decision" not in action:  # the rig's strike, not a chain's
+    if not is_strike(action):  # the rig's strike, not a chain's
         return
     box = layout.box()
     box.label(text=f"Last bake: {action.name}", icon="CHECKMARK")
-    box.label(text=f"{action['flail_decision']}, zone {action['flail_zone']}, impact at {action['flail_impact_frame']}")
+    box.label(text=f"{action[STRIKE]}, zone {action['flail_zone']}, impact at {action['flail_impact_frame']}")
     if "flail_miss_m" in action:
         box.label(text=f"Miss {action['flail_miss_m'] * 100:.1f} cm, head {action['flail_head_speed']:.1f} m/s")
     if "flail_quality" in action:
         icon = "CHECKMARK" if action["flail_quality"] == "pass" else "ERROR"
         worst = action.get("flail_worst_metric", "-")
         box.label(text=f"Quality: {action['flail_quality']} (worst: {worst})", icon=icon)
-    if "flail_bone_map" in action:
-        box.label(text=action["flail_bone_map"], icon="BONE_DATA")
+    if BONE_MAP in action:
+        box.label(text=action[BONE_MAP], icon="BONE_DATA")
 
 
 class _FighterSubPanel:
@@ -147,7 +142,7 @@ class _FighterSubPanel:
 
     @classmethod
     def poll(cls, context):
-        return _armature(context) is not None
+        return active_armature(context) is not None
 
 
 class FLAIL_PT_parameters(_FighterSubPanel, bpy.types.Panel):
@@ -155,7 +150,7 @@ class FLAIL_PT_parameters(_FighterSubPanel, bpy.types.Panel):
     bl_idname = "FLAIL_PT_parameters"
 
     def draw(self, context):
-        settings = _armature(context).flail_strike
+        settings = active_armature(context).flail_strike
         by_name = {spec.name: spec for spec in STRIKE_FIELDS}
         grouped = {name for names in PARAM_GROUPS.values() for name in names} | PANEL_FIELDS
         for title, names in PARAM_GROUPS.items():
@@ -177,7 +172,7 @@ class FLAIL_PT_weapon(_FighterSubPanel, bpy.types.Panel):
     bl_idname = "FLAIL_PT_weapon"
 
     def draw(self, context):
-        settings = _armature(context).flail_strike
+        settings = active_armature(context).flail_strike
         col = self.layout.column(align=True)
         for spec in WEAPON_FIELDS:
             _draw_field(col, settings, spec)
@@ -189,11 +184,11 @@ class FLAIL_PT_bone_map(_FighterSubPanel, bpy.types.Panel):
 
     @classmethod
     def poll(cls, context):
-        armature = _armature(context)
+        armature = active_armature(context)
         return armature is not None and armature.flail_strike.bone_map == "CUSTOM"
 
     def draw(self, context):
-        armature = _armature(context)
+        armature = active_armature(context)
         settings = armature.flail_strike
         layout = self.layout
         layout.operator("flail.init_custom_map", icon="PRESET")

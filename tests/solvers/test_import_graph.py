@@ -17,16 +17,7 @@ PACKAGES = ("solvers", "flail_addon")
 # None is needed: the add-on imports bpy at the top of its modules (Blender runs it, the tests install it
 # into Blender), and bpy's gpu, gpu_extras and blf import headless too (bpy 5.0.1 and 4.2 as a module,
 # `blender -b`). The solvers import only numpy/scipy and each other.
-ALLOWED_DEFERRED: dict[tuple[str, str], str] = {
-    # Not needed either, but in files outside the change that added this test (another change owns them):
-    # each is to move to the top of its module there, and then leave this list.
-    ("flail_addon.bake", "from scipy.spatial.transform import Rotation"): "pending: bake.py's owner",
-    ("flail_addon.bake", "from ..solvers.quality.report import strike_report"): "pending: bake.py's owner",
-    ("flail_addon.scene_io", "from ..solvers.strike import check_rig"): "pending: scene_io.py's owner",
-    ("flail_addon.live_preview", "import gpu"): "pending: imports headless (see above)",
-    ("flail_addon.live_preview", "from gpu_extras.batch import batch_for_shader"): "pending: as gpu",
-    ("flail_addon.live_preview", "import blf"): "pending: as gpu",
-}
+ALLOWED_DEFERRED: dict[tuple[str, str], str] = {}
 
 
 def _modules() -> dict[str, Path]:
