@@ -1,18 +1,30 @@
-"""Shared start-up for the command-line scripts.
+"""The one start-up the command-line scripts share.
 
 Each script runs both as ``blender -b -P scripts/X.py -- ARGS`` and as ``python scripts/X.py ARGS``
-with the ``bpy`` module. This loads the repository as the package ``flail_strike`` (the extension's
-id) so that scripts use the same code an installed copy runs, and returns the script's own arguments.
+with the ``bpy`` module, and starts with the same two lines::
+
+    sys.path.insert(0, str(Path(__file__).resolve().parent))  # Blender's -P does not put scripts/ there
+    import _bootstrap  # noqa: E402
+
+Importing this loads the repository as the package ``flail_strike`` (the extension's id), so that every
+script then imports the code an installed copy runs in one style, ``from flail_strike.solvers.x import
+y`` and ``from flail_strike.flail_addon.x import y``: one copy of each module, whether the script solves
+alone or drives the add-on. It also gives the script its own arguments and its exit.
 """
 
 from __future__ import annotations
 
 import importlib.util
+import os
 import sys
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
 PACKAGE = "flail_strike"
+
+
+class UsageError(Exception):
+    """Bad command line (or batch file, or an output that can never be written): nothing is done, exit 2."""
 
 
 def script_args() -> list[str]:
@@ -38,9 +50,25 @@ def load_package():
 
 def register_addon():
     """Register the add-on from this checkout unless an installed copy is already registered."""
-    import bpy
+    import bpy  # only the Blender-side scripts need it, and only once they run
 
     package = load_package()
     if not hasattr(bpy.types, "FLAIL_PT_main"):
         package.register()
     return package
+
+
+def exit_with(code: int) -> None:
+    """Exit with ``code``. Blender 4.2 as a Python module crashes after Python has shut down (a class
+    registered by Python freed in a static destructor) once the glTF exporter's modules were imported,
+    turning a finished run into a segfault; there the process ends at once, everything written and
+    flushed. Blender itself, and the 5.0 module, exit normally."""
+    bpy = sys.modules.get("bpy")
+    if bpy is not None and not bpy.app.binary_path and bpy.app.version < (5, 0, 0):
+        sys.stdout.flush()
+        sys.stderr.flush()
+        os._exit(code)
+    sys.exit(code)
+
+
+load_package()

@@ -20,20 +20,15 @@ import statistics
 import sys
 import time
 
-ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-if ROOT not in sys.path:  # the script lives outside the package
-    sys.path.insert(0, ROOT)
-
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))  # Blender's -P does not put scripts/ there
+import _bootstrap  # noqa: E402
 import numpy as np  # noqa: E402
 import scipy  # noqa: E402
-
-from solvers.chain import Capsules, ChainSpec, simulate_chain  # noqa: E402
-from solvers.quality.chain import chain_length_error  # noqa: E402
+from flail_strike.solvers.chain import Capsules, ChainSpec, simulate_chain  # noqa: E402
+from flail_strike.solvers.quality.chain import chain_length_error  # noqa: E402
 
 
 def parse_args(argv: list[str]) -> argparse.Namespace:
-    if "--" in argv:  # blender -b -P script.py -- ARGS
-        argv = argv[argv.index("--") + 1 :]
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("--characters", type=int, nargs="+", default=[1, 36, 1000])
     p.add_argument("--speeds", type=float, nargs="+", default=[2.0, 8.0], help="anchor speed, m/s")
@@ -143,4 +138,4 @@ def main(argv: list[str]) -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(main(sys.argv[1:]))
+    sys.exit(main(_bootstrap.script_args()))

@@ -30,12 +30,11 @@ import warnings
 from collections.abc import Callable
 from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).resolve().parent.parent))  # scripts/ is outside the package
-
+sys.path.insert(0, str(Path(__file__).resolve().parent))  # Blender's -P does not put scripts/ there
+import _bootstrap  # noqa: E402
 import numpy as np  # noqa: E402
 import scipy  # noqa: E402
-
-from solvers import ik  # noqa: E402
+from flail_strike.solvers import ik  # noqa: E402
 
 N_BONES = 10
 TOLERANCES = (1e-2, 1e-3)
@@ -324,7 +323,7 @@ def report(data: dict) -> str:
 
 
 def main(argv: list[str] | None = None) -> int:
-    args = parse_args(sys.argv[1:] if argv is None else argv)
+    args = parse_args(_bootstrap.script_args() if argv is None else argv)
     data = run(args)
     print(report(data))
     if data["ikpy"] is None:

@@ -19,24 +19,17 @@ import statistics
 import sys
 import time
 
-ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-if ROOT not in sys.path:  # the script lives outside the package
-    sys.path.insert(0, ROOT)
-
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))  # Blender's -P does not put scripts/ there
+import _bootstrap  # noqa: E402
 import numpy as np  # noqa: E402
 import scipy  # noqa: E402
-
-from solvers.fighter_rig import fighter_rig  # noqa: E402
-from solvers.frame import transform_rig  # noqa: E402
-from solvers.params import StrikeParams, Target, Weapon  # noqa: E402
-from solvers.strike import plan_strike  # noqa: E402
+from flail_strike.solvers.fighter_rig import fighter_rig  # noqa: E402
+from flail_strike.solvers.frame import transform_rig  # noqa: E402
+from flail_strike.solvers.params import StrikeParams, Target, Weapon  # noqa: E402
+from flail_strike.solvers.strike import plan_strike  # noqa: E402
 
 
 def parse_args(argv: list[str]) -> argparse.Namespace:
-    if "--" in argv:  # blender -b -P script.py -- ARGS
-        argv = argv[argv.index("--") + 1 :]
-    else:
-        argv = argv[1:]
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("--frames", type=int, default=120, help="frames per strike")
     p.add_argument("--fps", type=float, default=30.0)
@@ -123,4 +116,4 @@ def main(argv: list[str]) -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(main(sys.argv))
+    sys.exit(main(_bootstrap.script_args()))

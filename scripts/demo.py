@@ -16,10 +16,15 @@ import sys
 import time
 from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
+sys.path.insert(0, str(Path(__file__).resolve().parent))  # Blender's -P does not put scripts/ there
 import _bootstrap  # noqa: E402
-import bake as bake_cli  # noqa: E402
-import render_preview  # noqa: E402
+import bpy  # noqa: E402
+from _bootstrap import UsageError, exit_with  # noqa: E402
+from _files import atomic_path, write_json  # noqa: E402
+from _render import parse_resolution, render_strike  # noqa: E402
+from flail_strike.flail_addon.batch import add_fighter, bake_batch, save_blend_copy  # noqa: E402
+from flail_strike.flail_addon.ownership import scene_strikes  # noqa: E402
+from flail_strike.solvers.batch_file import Batch, StrikeSpec  # noqa: E402
 
 NAME = "flail_demo"
 
@@ -31,33 +36,30 @@ def main(argv: list[str]) -> int:
     parser.add_argument("--engine", choices=("WORKBENCH", "EEVEE"), default="WORKBENCH")
     args = parser.parse_args(argv)
     try:
-        resolution = render_preview.parse_resolution(args.resolution)
-    except bake_cli.UsageError as error:
+        resolution = parse_resolution(args.resolution)
+    except UsageError as error:
         parser.error(str(error))
-    import bpy
-
     began = time.perf_counter()
     bpy.ops.wm.read_factory_settings(use_empty=True)
     registered_here = not hasattr(bpy.types, "FLAIL_PT_main")
     package = _bootstrap.register_addon()
     try:
         context = bpy.context
-        fighter = bake_cli.add_fighter(context)
-        batch = bake_cli.Batch([bake_cli.StrikeSpec(name=NAME, given_name=NAME)])
-        entries = bake_cli.bake_batch(context, package, batch, fighter, log=lambda line: print(f"demo: {line}"))
+        fighter = add_fighter(context)
+        batch = Batch([StrikeSpec(name=NAME, given_name=NAME)])
+        entries = bake_batch(context, batch, fighter, log=lambda line: print(f"demo: {line}"))
         if "error" in entries[0]:
             print(f"demo: the default strike did not bake: {entries[0]['error']}", file=sys.stderr)
             return 1
         args.out.mkdir(parents=True, exist_ok=True)
-        strikes = render_preview.find_strikes(context.scene, bake_cli.addon(package, "export"))
-        files = render_preview.render_strike(
-            context, package, strikes[0], args.out, args.engine, resolution, log=lambda line: print(f"demo: {line}")
-        )
+        strikes = scene_strikes(context.scene)
+        log = lambda line: print(f"demo: {line}")  # noqa: E731
+        files = render_strike(context, strikes[0], args.out, args.engine, resolution, log=log)
         blend = args.out / f"{NAME}.blend"
-        with bake_cli.atomic_path(blend) as temp:  # written whole, or not at all
-            bake_cli.save_blend_copy(temp)
+        with atomic_path(blend) as temp:  # written whole, or not at all
+            save_blend_copy(temp)
         report = args.out / f"{NAME}_report.json"
-        bake_cli.write_json(report, entries)
+        write_json(report, entries)
     finally:
         if registered_here:
             package.unregister()  # Blender 4.2 crashes at exit with add-on classes registered
@@ -72,4 +74,4 @@ def main(argv: list[str]) -> int:
 
 
 if __name__ == "__main__":
-    bake_cli.exit_with(main(_bootstrap.script_args()))
+    exit_with(main(_bootstrap.script_args()))

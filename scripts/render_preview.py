@@ -21,67 +21,18 @@ Exit status: 0 done, 1 a render failed, 2 bad usage (one line on stderr).
 from __future__ import annotations
 
 import argparse
-import importlib
-import re
 import sys
-import tempfile
-import time
-from dataclasses import dataclass
 from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
+sys.path.insert(0, str(Path(__file__).resolve().parent))  # Blender's -P does not put scripts/ there
 import _bootstrap  # noqa: E402
-from bake import UsageError, addon, atomic_path, exit_with  # noqa: E402
-
-DEFAULT_RESOLUTION = (960, 540)
-DEFAULT_ONION = 7
-FIGHTER_ROLES = {"armature", "body", "handle", "link", "head"}
-TARGET_ROLES = {"target", "target_body"}
+import bpy  # noqa: E402
+from _bootstrap import UsageError, exit_with  # noqa: E402
+from _render import DEFAULT_ONION, DEFAULT_RESOLUTION, parse_resolution, render_strike  # noqa: E402
+from flail_strike.flail_addon.ownership import BakedStrike, scene_strikes  # noqa: E402
 
 
-@dataclass(frozen=True)
-class StrikeInfo:
-    """A baked strike as found in a scene."""
-
-    name: str
-    armature: object
-    action: object
-    track: str | None  # NLA track name, or None for the armature's active action
-    first: int
-    last: int
-    impact: int
-    follow_end: int
-    target: object | None
-
-
-def find_strikes(scene, export) -> list[StrikeInfo]:
-    """Every baked strike in ``scene`` (NLA tracks first, active actions too), by start frame."""
-    import bpy
-
-    found = []
-    for armature in (o for o in scene.objects if o.type == "ARMATURE"):
-        candidates = []
-        for track in export.strike_tracks(armature):
-            strip = next(s for s in track.strips if export.is_strike_action(s.action))
-            candidates.append((track.name, strip.action, track.name))
-        active = armature.animation_data.action if armature.animation_data else None
-        if export.is_strike_action(active) and all(active != c[1] for c in candidates):
-            candidates.append((active.name, active, None))
-        for name, action, track in candidates:
-            first = int(action.get("flail_frame_start", action.frame_range[0]))
-            count = int(action.get("flail_frame_count", action.frame_range[1] - action.frame_range[0] + 1))
-            last = first + count - 1
-            impact = int(action.get("flail_impact_frame", (first + last) // 2))
-            phases = action.get("flail_phase_frames")
-            follow_end = int(phases["follow_end"]) if phases and "follow_end" in phases else last
-            target = bpy.data.objects.get(action.get("flail_target", ""))
-            if target is None and hasattr(armature, "flail_strike"):
-                target = armature.flail_strike.target
-            found.append(StrikeInfo(name, armature, action, track, first, last, impact, follow_end, target))
-    return sorted(found, key=lambda s: (s.first, s.name))
-
-
-def pick_strike(strikes: list[StrikeInfo], name: str | None) -> StrikeInfo:
+def pick_strike(strikes: list[BakedStrike], name: str | None) -> BakedStrike:
     if not strikes:
         raise UsageError("the file holds no baked strike (bake one with scripts/bake.py or the Flail panel)")
     if name is None:
@@ -90,129 +41,6 @@ def pick_strike(strikes: list[StrikeInfo], name: str | None) -> StrikeInfo:
         if name in (strike.name, strike.action.name):
             return strike
     raise UsageError(f"no strike named '{name}' (there are: {', '.join(s.name for s in strikes)})")
-
-
-def fighter_objects(strike: StrikeInfo) -> list:
-    """The fighter's meshes: body and anything else on the armature, and its flail."""
-
-    armature = strike.armature
-    ours = {o for o in armature.children_recursive if o.type == "MESH"}
-    ours |= {o for o in addon(_bootstrap.load_package(), "ownership").owned_objects(armature) if o.type == "MESH"}
-    return sorted(ours, key=lambda o: o.name)
-
-
-def target_objects(strike: StrikeInfo) -> list:
-    if strike.target is None:
-        return []
-    return [strike.target, *strike.target.children_recursive]
-
-
-def others_to_hide(scene, strike: StrikeInfo, keep: list) -> list:
-    """Other fighters, their flails and other strikes' targets: not part of this strike's picture."""
-    kept = set(keep) | {strike.armature}
-    others = []
-    for obj in scene.objects:
-        role = obj.get("flail_role")
-        foreign_fighter = obj.type == "ARMATURE" or (role in FIGHTER_ROLES)
-        if obj not in kept and (foreign_fighter or role in TARGET_ROLES):
-            others.append(obj)
-            others.extend(c for c in obj.children_recursive if c not in kept)
-    return others
-
-
-def parse_resolution(text: str) -> tuple[int, int]:
-    match = re.fullmatch(r"(\d+)[xX](\d+)", text)
-    if not match:
-        raise UsageError(f"--resolution takes WIDTHxHEIGHT, e.g. 960x540; got {text!r}")
-    width, height = int(match[1]), int(match[2])
-    if not (16 <= width <= 7680 and 16 <= height <= 4320) or width % 2 or height % 2:
-        raise UsageError(f"--resolution must be even, 16x16 to 7680x4320 (H.264 needs even sizes); got {text}")
-    return width, height
-
-
-def render_strike(
-    context,
-    package,
-    strike: StrikeInfo,
-    out: Path,
-    engine: str = "WORKBENCH",
-    resolution: tuple[int, int] = DEFAULT_RESOLUTION,
-    onion: int = DEFAULT_ONION,
-    onion_frames: list[int] | None = None,
-    video: bool = True,
-    log=print,
-) -> dict[str, Path]:
-    """Render ``strike``'s MP4 and onion-skin still into ``out``; returns the files by kind. The scene
-    gets a preview camera, sun and ground; the strike's solo and hidden objects are undone after."""
-    import numpy as np
-
-    onion_mod = importlib.import_module(f"{package.__name__}.solvers.onion")
-    preview = addon(package, "preview")
-    export = addon(package, "export")
-    scene = context.scene
-    fighter = fighter_objects(strike)
-    targets = target_objects(strike)
-    owners = [strike.armature, *(o for o in fighter if o.get("flail_role") in ("link", "head"))]
-    saved = export.solo_track(owners, strike.track)
-    hidden = others_to_hide(scene, strike, fighter + targets)
-    written: dict[str, Path] = {}
-    try:
-        with preview.hidden_in_render(hidden):
-            preview.setup_render(scene, engine, resolution)
-            preview.colour_by_role(fighter + targets)
-            sweep = list(range(strike.first, strike.last + 1))
-            points = preview.world_points(fighter + targets, sweep)
-            centre, size = onion_mod.ground_square(points)
-            ground = preview.add_ground(scene, size, centre)
-            origin = np.array(strike.armature.matrix_world.translation)
-            aim = np.array(strike.target.matrix_world.translation) if strike.target is not None else origin
-            preview.setup_camera_and_light(scene, points, onion_mod.view_direction(origin, aim))
-            if video:
-                path = out / f"{strike.name}.mp4"
-                began = time.perf_counter()
-                with atomic_path(path) as temp:
-                    preview.render_movie(scene, str(temp), strike.first, strike.last)
-                written["mp4"] = path
-                log(
-                    f"render_preview: wrote {path} ({strike.last - strike.first + 1} frames, "
-                    f"{time.perf_counter() - began:.1f} s)"
-                )
-            frames = onion_frames or onion_mod.onion_frames(strike.first, strike.follow_end, strike.impact, onion)
-            path = out / f"{strike.name}_onion.png"
-            began = time.perf_counter()
-            still = onion_still(context, preview, onion_mod, fighter, [ground, *targets], frames, strike.impact)
-            with atomic_path(path) as temp:
-                preview.write_png(str(temp), still)
-            written["onion"] = path
-            log(
-                f"render_preview: wrote {path} (frames {', '.join(map(str, frames))}; "
-                f"{time.perf_counter() - began:.1f} s)"
-            )
-    finally:
-        export.unsolo(saved)
-        scene.render.film_transparent = False
-    return written
-
-
-def onion_still(context, preview, onion_mod, fighter: list, backdrop: list, frames: list[int], key: int):
-    """Ghosts of ``fighter`` at ``frames`` over one render of ``backdrop`` (ground, target) without it."""
-    scene = context.scene
-    with tempfile.TemporaryDirectory(prefix="flail-onion-") as folder:
-        scene.frame_set(key)
-        scene.render.film_transparent = False
-        with preview.hidden_in_render(fighter):
-            preview.render_still(scene, f"{folder}/background.png")
-        background = preview.read_image(f"{folder}/background.png")
-        layers = []
-        scene.render.film_transparent = True
-        with preview.hidden_in_render(backdrop):
-            for frame in frames:
-                scene.frame_set(frame)
-                preview.render_still(scene, f"{folder}/pose_{frame:05d}.png", rgba=True)
-                layers.append(preview.read_image(f"{folder}/pose_{frame:05d}.png"))
-        scene.render.film_transparent = False
-    alphas = onion_mod.ghost_alphas(frames, key)
-    return onion_mod.composite(background, layers, alphas)
 
 
 class _Parser(argparse.ArgumentParser):
@@ -255,8 +83,6 @@ def main(argv: list[str]) -> int:
     except UsageError as error:
         print(f"render_preview.py: error: {error}", file=sys.stderr)
         return 2
-    import bpy
-
     if args.blend is not None:
         bpy.ops.wm.open_mainfile(filepath=str(args.blend.resolve()))
     elif not bpy.data.filepath:
@@ -267,13 +93,13 @@ def main(argv: list[str]) -> int:
     registered_here = not hasattr(bpy.types, "FLAIL_PT_main")
     package = _bootstrap.register_addon()
     try:
-        strikes = find_strikes(bpy.context.scene, addon(package, "export"))
+        strikes = scene_strikes(bpy.context.scene)
         strike = pick_strike(strikes, args.action)
         if frames and not all(strike.first <= f <= strike.last for f in frames):
             raise UsageError(f"--onion-frames must lie within the strike's frames {strike.first}-{strike.last}")
         out = args.out or Path(bpy.data.filepath).parent
         out.mkdir(parents=True, exist_ok=True)
-        render_strike(bpy.context, package, strike, out, args.engine, resolution, args.onion, frames, not args.no_video)
+        render_strike(bpy.context, strike, out, args.engine, resolution, args.onion, frames, not args.no_video)
         return 0
     except UsageError as error:
         print(f"render_preview.py: error: {error}", file=sys.stderr)

@@ -17,7 +17,6 @@ Measured in one run on this machine (medians over repeats, with min and max):
 from __future__ import annotations
 
 import argparse
-import importlib
 import json
 import os
 import platform
@@ -26,9 +25,15 @@ import sys
 import time
 from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
+sys.path.insert(0, str(Path(__file__).resolve().parent))  # Blender's -P does not put scripts/ there
 import _bootstrap  # noqa: E402
 import numpy as np  # noqa: E402
+from flail_strike.solvers.chain import ChainSpec, simulate_chain  # noqa: E402
+from flail_strike.solvers.fighter_rig import fighter_rig  # noqa: E402
+from flail_strike.solvers.footwork import strike_footwork  # noqa: E402
+from flail_strike.solvers.params import StrikeParams, Target, Weapon  # noqa: E402
+from flail_strike.solvers.quality.chain import chain_length_error  # noqa: E402
+from flail_strike.solvers.strike import plan_strike  # noqa: E402
 
 
 def parse_args(argv: list[str]) -> argparse.Namespace:
@@ -75,13 +80,11 @@ def machine() -> dict:
 # ---------------------------------------------------------------------------------------------- solver
 
 
-def solver_cases(solvers, count: int):
+def solver_cases(count: int):
     """``count`` fighters, each its own placement and a target inside its striking distance."""
-    fighter_rig = solvers.fighter_rig.fighter_rig
-    params_mod = solvers.params
     rig = fighter_rig()
-    weapon = params_mod.Weapon()
-    params = params_mod.StrikeParams()
+    weapon = Weapon()
+    params = StrikeParams()
     cases = []
     for k in range(count):
         yaw = np.radians((k * 37) % 360)
@@ -91,26 +94,25 @@ def solver_cases(solvers, count: int):
         angle = np.radians(-15 + (k * 11) % 40)
         distance = 1.25 + 0.25 * ((k * 7) % 5) / 4
         ahead = world[:3, :3] @ np.array([np.sin(angle) * distance, -np.cos(angle) * distance, 0.0])
-        target = params_mod.Target(position=tuple(world[:3, 3] + ahead))
+        target = Target(position=tuple(world[:3, 3] + ahead))
         cases.append((rig, weapon, target, world, params))
     return cases
 
 
-def solver_figures(solvers, counts: list[int], repeats: int) -> dict:
-    strike_mod, chain_mod, footwork_mod = solvers.strike, solvers.chain, solvers.footwork
+def solver_figures(counts: list[int], repeats: int) -> dict:
     results = {}
     for count in counts:
-        cases = solver_cases(solvers, count)
+        cases = solver_cases(count)
         reps = max(1, repeats if count < 100 else repeats // 3)
 
         def solve_poses(cases=cases):
-            return [strike_mod.plan_strike(*c, footwork=footwork_mod.strike_footwork) for c in cases]
+            return [plan_strike(*c, footwork=strike_footwork) for c in cases]
 
         strikes = solve_poses()
         frames = strikes[0].frame_count
         anchors = np.stack([s.handle_tip for s in strikes])
         weapon = cases[0][1]
-        spec = chain_mod.ChainSpec(
+        spec = ChainSpec(
             link_count=weapon.link_count,
             chain_length=weapon.chain_length,
             link_mass=weapon.link_mass,
@@ -120,12 +122,12 @@ def solver_figures(solvers, counts: list[int], repeats: int) -> dict:
         fps = strikes[0].fps
 
         def simulate(anchors=anchors, spec=spec, fps=fps):
-            return chain_mod.simulate_chain(anchors, spec, fps)
+            return simulate_chain(anchors, spec, fps)
 
         pose_t = timed(solve_poses, reps)
         chain_t = timed(simulate, reps)
         motion = simulate()
-        stretch = solvers.quality.chain.chain_length_error(motion.positions, spec)["max_per_link"]
+        stretch = chain_length_error(motion.positions, spec)["max_per_link"]
         total = {k: pose_t[k] + chain_t[k] for k in ("median", "min", "max")} | {"repeats": reps}
         results[str(count)] = {
             "characters": count,
@@ -148,9 +150,10 @@ def fresh_fighter(bpy):
     return bpy.context.view_layer.objects.active
 
 
-def native_path(bpy, package, strike, repeats: int) -> dict:
+def native_path(bpy, strike, repeats: int) -> dict:
     """The user's way: IK with a pole on the arm, following the same hand path, then Bake Action."""
-    keys = importlib.import_module(f"{package}.flail_addon.keys")
+    from flail_strike.flail_addon import keys  # bpy: only for the Blender figures (see --no-blender)
+
     armature = fresh_fighter(bpy)
     scene = bpy.context.scene
     frames = strike.frame_count
@@ -194,9 +197,10 @@ def native_path(bpy, package, strike, repeats: int) -> dict:
     }
 
 
-def bare_key_write(bpy, package, bones: int, frames: int, repeats: int) -> dict:
+def bare_key_write(bpy, bones: int, frames: int, repeats: int) -> dict:
     """The floor for any bake: writing as many keys (quaternion + location per bone) with foreach_set."""
-    keys = importlib.import_module(f"{package}.flail_addon.keys")
+    from flail_strike.flail_addon import keys  # bpy: only for the Blender figures (see --no-blender)
+
     armature = fresh_fighter(bpy)
     names = [b.name for b in armature.pose.bones][:bones]
     frame_numbers = np.arange(1, frames + 1, dtype=float)
@@ -227,9 +231,10 @@ def our_bake(bpy, repeats: int) -> dict:
     }
 
 
-def rigid_chain(bpy, package, frames: int, quality: str) -> dict:
+def rigid_chain(bpy, frames: int, quality: str) -> dict:
     """Blender's rigid-body chain following a keyed arm swing, baked; its cost and its stretch."""
-    rigid = importlib.import_module(f"{package}.flail_addon.rigid_chain")
+    from flail_strike.flail_addon import rigid_chain as rigid  # bpy: only for the Blender figures
+
     armature = fresh_fighter(bpy)
     assert bpy.ops.flail.bake_strike() == {"FINISHED"}
     start = int(armature.animation_data.action["flail_frame_start"])
@@ -249,13 +254,13 @@ def rigid_chain(bpy, package, frames: int, quality: str) -> dict:
 def blender_figures(repeats: int, strike) -> dict:
     import bpy
 
-    package = _bootstrap.register_addon().__name__
+    _bootstrap.register_addon()
     out = {"blender": bpy.app.version_string}
-    out["native_ik_bake"] = native_path(bpy, package, strike, repeats)
-    out["bare_key_write"] = bare_key_write(bpy, package, out["native_ik_bake"]["bones"], strike.frame_count, repeats)
+    out["native_ik_bake"] = native_path(bpy, strike, repeats)
+    out["bare_key_write"] = bare_key_write(bpy, out["native_ik_bake"]["bones"], strike.frame_count, repeats)
     out["our_bake"] = our_bake(bpy, repeats)
     print("timing: Blender bakes done", file=sys.stderr)
-    out["rigid_chain"] = [rigid_chain(bpy, package, strike.frame_count, q) for q in ("LOW", "HIGH")]
+    out["rigid_chain"] = [rigid_chain(bpy, strike.frame_count, q) for q in ("LOW", "HIGH")]
     return out
 
 
@@ -311,14 +316,10 @@ def ratios(figures: dict) -> dict:
 
 def main(argv: list[str]) -> int:
     args = parse_args(argv)
-    package = _bootstrap.load_package()
-    solvers = importlib.import_module(f"{package.__name__}.solvers")
-    for name in ("strike", "chain", "footwork", "fighter_rig", "params", "quality.chain"):
-        importlib.import_module(f"{package.__name__}.solvers.{name}")
     figures = {"machine": machine(), "date": time.strftime("%Y-%m-%d")}
-    figures["solver"] = solver_figures(solvers, args.characters, args.repeats)
+    figures["solver"] = solver_figures(args.characters, args.repeats)
     if not args.no_blender:
-        reference = solvers.strike.plan_strike(*solver_cases(solvers, 1)[0], footwork=solvers.footwork.strike_footwork)
+        reference = plan_strike(*solver_cases(1)[0], footwork=strike_footwork)
         figures["blender"] = blender_figures(args.repeats, reference)
     figures["ratios"] = ratios(figures)
     print(table(figures))

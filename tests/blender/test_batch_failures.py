@@ -250,9 +250,9 @@ elif fault == "undo-fails":  # a bug in taking a failed strike back
     def remove_target(target):
         raise AttributeError("'NoneType' object has no attribute 'children'")
 
-    bake.remove_target = remove_target
+    bake.batch_bake.remove_target = remove_target  # the add-on's batch bake, as the script runs it
 elif fault == "record-fails":  # naming and stacking the first strike fails, after it was keyed
-    real_record = bake.Baker._record
+    real_record = bake.batch_bake.Baker._record
     calls = []
 
     def _record(self, *args):
@@ -261,7 +261,7 @@ elif fault == "record-fails":  # naming and stacking the first strike fails, aft
             raise RuntimeError("the NLA is on fire")
         return real_record(self, *args)
 
-    bake.Baker._record = _record
+    bake.batch_bake.Baker._record = _record
 bake.exit_with(bake.main(sys.argv[3:]))
 """
 
