@@ -34,6 +34,7 @@ from .ownership import (
     is_baked,
     mark_replaced,
     push_to_nla,
+    read_record,
     replaced_by_bake,
 )
 from .ownership import write_record as _record
@@ -330,7 +331,8 @@ def clear_strike(armature) -> int:
         if not is_baked(action):
             continue
         if obj.type == "ARMATURE":
-            _reset_pose(obj, action.get("flail_bones", []))
+            record = read_record(action)
+            _reset_pose(obj, record.bones if record is not None else [])
         action.use_fake_user = True
         animation.action = replaced_by_bake(action)
         count += 1

@@ -91,8 +91,9 @@ def stderr_into_stdout() -> Iterator[None]:
         os.close(saved)
 
 
-
-def add_fighter(context, origin=(0.0, 0.0, 0.0), height: float = FIGHTER_HEIGHT, sizes: dict | None = None):
+def add_fighter(
+    context, origin=(0.0, 0.0, 0.0), height: float = FIGHTER_HEIGHT, sizes: dict | None = None
+) -> bpy.types.Object:
     """A new built-in fighter (with its flail and a target in front) standing at ``origin``."""
     cursor = context.scene.cursor
     previous = cursor.location.copy()
@@ -212,6 +213,7 @@ def chain_stretch(strike) -> float | None:
 
 
 def progress(line: str) -> None:
+    """The run's log line, on stdout at once (a batch in a pipe or a test reads it as it goes)."""
     print(line, flush=True)
 
 
@@ -357,10 +359,9 @@ class Baker:
         action, strike, start = result.action, result.strike, result.frame_start
         old_name = action.name
         action.name = spec.name
-        count = int(action["flail_frame_count"])
-        action[ownership.STRIKE_NAME] = spec.name
-        action[ownership.STRIKE_TARGET] = target.name
-        action[ownership.PHASE_FRAMES] = {k: int(start + v) for k, v in strike.phases.items()}
+        ownership.record_batch_strike(action, spec.name, target, {k: int(start + v) for k, v in strike.phases.items()})
+        record = ownership.read_record(action)
+        count = int(record.frame_count)
         for marker in self.context.scene.timeline_markers:
             if marker.name == f"{old_name} impact":
                 marker.name = f"{spec.name} impact"
@@ -371,9 +372,9 @@ class Baker:
         last = start + count - 1
         entry = {
             "name": spec.name,
-            "decision": action[ownership.STRIKE],
-            "zone": action["flail_zone"],
-            "impact_frame": int(action["flail_impact_frame"]),
+            "decision": record.decision,
+            "zone": record.zone,
+            "impact_frame": int(record.impact_frame),
             "miss_m": _optional(strike.miss_m),
             "head_speed_mps": _optional(strike.head_speed),
             "chain_stretch_max": chain_stretch(strike),
@@ -386,7 +387,7 @@ class Baker:
             "strike_type": spec.strike_type,
             "flail_keyed": bool(result.chain_actions),
             "warnings": list(strike.warnings),
-            "bone_map": action.get(ownership.BONE_MAP),
+            "bone_map": record.bone_map,
         }
         if spec.given_name != spec.name:
             entry["given_name"] = spec.given_name

@@ -5,7 +5,7 @@ from __future__ import annotations
 import bpy
 from bpy.props import EnumProperty, IntProperty
 
-from .ownership import active_fighter
+from .ownership import RIGID_FRAMES, RIGID_SEGMENT, active_fighter
 from .rigid_chain import (
     QUALITY,
     bake_actions,
@@ -83,7 +83,7 @@ class FLAIL_OT_bake_rigid_chain(bpy.types.Operator):
         armature = _fighter(self, context)
         if armature is None:
             return {"CANCELLED"}
-        frame_start, frame_end = armature.get("flail_rigid_frames", (0, 0))
+        frame_start, frame_end = armature.get(RIGID_FRAMES, (0, 0))
         wm = context.window_manager
         wm.progress_begin(0, max(frame_end - frame_start + 1, 1))
         try:
@@ -99,7 +99,7 @@ class FLAIL_OT_bake_rigid_chain(bpy.types.Operator):
             f"Baked {len(baked['frames'])} frames of {len(baked['actions'])} parts; joints opened up to "
             f"{gap_mm:.1f} mm; {baked['ms_per_frame']:.1f} ms per frame",
         )
-        seg = armature.get("flail_rigid_segment", 0.0)
+        seg = armature.get(RIGID_SEGMENT, 0.0)
         if seg and baked["max_gap"] > 0.25 * seg:
             self.report({"WARNING"}, f"The chain stretched by {gap_mm:.0f} mm at a joint: build it at a higher quality")
         return {"FINISHED"}

@@ -14,7 +14,7 @@ from .bake import bake_strike, clear_strike, enter_object_mode, impact_index, pr
 from .fighter import build_fighter
 from .job import BakeJob, Outcome
 from .live_preview import planned_strike
-from .ownership import BONE_MAP, active_armature
+from .ownership import RIGID_FRAMES, active_armature, read_record
 from .properties import WEAPON_FIELDS, properties_for, set_weapon, weapon_from
 from .scene_io import SceneError, bone_map, check_armature, check_hierarchy, guess_roles, read_rig
 from .transaction import all_or_nothing
@@ -70,7 +70,7 @@ def _report_baked(operator: bpy.types.Operator, result) -> None:
     for warning in strike.warnings:
         operator.report({"WARNING"}, warning)
     impact = result.frame_start + impact_index(strike)
-    found = result.action.get(BONE_MAP, "")
+    found = read_record(result.action).bone_map or ""
     operator.report(
         {"INFO"},
         f"Baked {result.action.name}: {strike.plan.decision}, impact at frame {impact}"
@@ -192,7 +192,7 @@ class FLAIL_OT_bake_chain(bpy.types.Operator):
         if armature is None:
             self.report({"ERROR"}, "Select the fighter's armature to bake its chain")
             return {"CANCELLED"}
-        needs_strike = armature.flail_strike.chain_mode == "SOLVER" or armature.get("flail_rigid_frames") is None
+        needs_strike = armature.flail_strike.chain_mode == "SOLVER" or armature.get(RIGID_FRAMES) is None
         if needs_strike and bake_now(self, context) != {"FINISHED"}:
             return {"CANCELLED"}
         if armature.flail_strike.chain_mode == "SOLVER":

@@ -45,9 +45,8 @@ BAKED = "flail_baked"  # on an action: made by a bake of this add-on (any truthy
 REPLACED = "flail_previous_action"  # on a baked action: the user's action it replaced, for Clear
 STRIKE = "flail_decision"  # on a rig's baked action: the first field of its strike record (chain actions lack it)
 BONE_MAP = "flail_bone_map"  # on a rig's baked action: which bone map found the bones it keys
-STRIKE_NAME = "flail_strike"  # on a batch's baked action: the strike's name in the batch
-STRIKE_TARGET = "flail_target"  # on a batch's baked action: the target's name
-PHASE_FRAMES = "flail_phase_frames"  # on a batch's baked action: each phase's first frame on the timeline
+RIGID_FRAMES = "flail_rigid_frames"  # on an armature: the frames its rigid-body chain was built for
+RIGID_SEGMENT = "flail_rigid_segment"  # on an armature: its rigid-body chain's link length (m)
 BUILT_SIZES = {  # Weapon field → the mark on the handle recording what the flail was built with
     "handle_length": "flail_built_handle_length",
     "chain_length": "flail_built_chain_length",
@@ -183,13 +182,15 @@ def scene_strikes(scene) -> list[BakedStrike]:
         if is_strike(active) and all(active != c[1] for c in candidates):
             candidates.append((active.name, active, None))
         for name, action, track in candidates:
-            first = int(action.get("flail_frame_start", action.frame_range[0]))
-            count = int(action.get("flail_frame_count", action.frame_range[1] - action.frame_range[0] + 1))
+            record = read_record(action)
+            first = int(action.frame_range[0] if record.frame_start is None else record.frame_start)
+            frames = action.frame_range[1] - action.frame_range[0] + 1
+            count = int(frames if record.frame_count is None else record.frame_count)
             last = first + count - 1
-            impact = int(action.get("flail_impact_frame", (first + last) // 2))
-            phases = action.get(PHASE_FRAMES)
+            impact = int((first + last) // 2 if record.impact_frame is None else record.impact_frame)
+            phases = record.phase_frames
             follow_end = int(phases["follow_end"]) if phases and "follow_end" in phases else last
-            target = bpy.data.objects.get(action.get(STRIKE_TARGET, ""))
+            target = bpy.data.objects.get(record.target or "")
             if target is None and hasattr(armature, "flail_strike"):
                 target = armature.flail_strike.target
             found.append(BakedStrike(name, armature, action, track, first, last, impact, follow_end, target))
@@ -216,6 +217,65 @@ def write_record(action: bpy.types.Action, strike: Strike, frame_start: int) -> 
     action["flail_quality_metrics"] = report.summary_json()
     if strike.aim_point is not None:  # E, so a read-back report measures the same miss
         action["flail_aim_point"] = [float(v) for v in strike.aim_point]
+
+
+@dataclass(frozen=True)
+class StrikeRecord:
+    """What a rig's baked action records of its strike (``write_record``; the batch adds its name, target
+    and phases). A field an earlier version did not write is None."""
+
+    decision: str
+    zone: str | None
+    impact_frame: int | None
+    frame_start: int | None
+    frame_count: int | None
+    bones: list[str]
+    miss_m: float | None
+    head_speed: float | None
+    quality: str | None
+    worst_metric: str | None
+    bone_map: str | None
+    aim_point: tuple[float, ...] | None
+    name: str | None  # the batch's
+    target: str | None  # the target's name, the batch's
+    phase_frames: dict[str, int] | None  # each phase's first frame on the timeline, the batch's
+
+
+def plain_value(value):
+    """A custom property's value detached from the ID (arrays and groups become lists and dicts)."""
+    return value.to_dict() if hasattr(value, "to_dict") else value.to_list() if hasattr(value, "to_list") else value
+
+
+def read_record(action: bpy.types.Action | None) -> StrikeRecord | None:
+    """The strike record on ``action``, or None when it is no rig's baked strike."""
+    if not is_strike(action):
+        return None
+    get = action.get
+    aim = get("flail_aim_point")
+    return StrikeRecord(
+        decision=action[STRIKE],
+        zone=get("flail_zone"),
+        impact_frame=get("flail_impact_frame"),
+        frame_start=get("flail_frame_start"),
+        frame_count=get("flail_frame_count"),
+        bones=list(get("flail_bones", [])),
+        miss_m=get("flail_miss_m"),
+        head_speed=get("flail_head_speed"),
+        quality=get("flail_quality"),
+        worst_metric=get("flail_worst_metric"),
+        bone_map=get(BONE_MAP),
+        aim_point=None if aim is None else tuple(aim[:]),
+        name=get("flail_strike"),
+        target=get("flail_target"),
+        phase_frames=plain_value(get("flail_phase_frames")),
+    )
+
+
+def record_batch_strike(action: bpy.types.Action, name: str, target: bpy.types.Object, phase_frames: dict) -> None:
+    """Add to a rig's strike record what a batch knows of it: its name, its target, its phases' frames."""
+    action["flail_strike"] = name
+    action["flail_target"] = target.name
+    action["flail_phase_frames"] = phase_frames
 
 
 def push_to_nla(

@@ -11,7 +11,9 @@ import numpy as np
 from mathutils import Matrix, Vector
 
 from ..solvers.camera import frame_points
+from ..solvers.meshes import ground_square
 from ..solvers.onion import image_from_pixels, pixels_from_image
+from .ownership import ROLE
 
 ROLE_COLOURS = {
     "body": (0.75, 0.72, 0.68, 1.0),
@@ -32,11 +34,11 @@ def colour_by_role(objects) -> None:
     """Workbench's Object colour: body, handle, chain, head and target each in its own. EEVEE reads
     materials instead: objects without one get a plain material of their role's colour."""
     for obj in objects:
-        colour = ROLE_COLOURS.get(obj.get("flail_role", ""))
+        colour = ROLE_COLOURS.get(obj.get(ROLE, ""))
         if colour:
             obj.color = colour
             if obj.type == "MESH" and not obj.data.materials:
-                obj.data.materials.append(_role_material(obj["flail_role"], colour))
+                obj.data.materials.append(_role_material(obj[ROLE], colour))
 
 
 def _role_material(role: str, colour) -> bpy.types.Material:
@@ -123,8 +125,8 @@ def add_ground(scene, size: float = 8.0, centre=(0.0, 0.0)) -> bpy.types.Object:
         scene.collection.objects.link(obj)
     mesh = obj.data
     mesh.clear_geometry()
-    h = size / 2
-    mesh.from_pydata([(-h, -h, 0), (h, -h, 0), (h, h, 0), (-h, h, 0)], [], [(0, 1, 2, 3)])
+    square = ground_square(size)
+    mesh.from_pydata(square.vertices.tolist(), [], square.faces)
     mesh.update()
     obj.location = (centre[0], centre[1], 0.0)
     return obj

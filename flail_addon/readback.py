@@ -13,7 +13,7 @@ import numpy as np
 
 from ..solvers.quality.report import MotionSample, chain_spec_for, sample_from_armature
 from .bake import scene_fps
-from .ownership import flail_parts, last_strike
+from .ownership import flail_parts, last_strike, read_record
 from .properties import weapon_from
 from .scene_io import SceneError, read_rig, role_map, world_matrix
 
@@ -23,7 +23,7 @@ def baked_action(armature):
     if armature.animation_data is None:
         raise SceneError(f"'{armature.name}' has no animation: bake a strike first")
     action = last_strike(armature)
-    if action is None or "flail_frame_start" not in action:
+    if action is None or read_record(action).frame_start is None:
         raise SceneError(f"'{armature.name}' has no baked strike action (no flail_frame_start on its actions)")
     return action
 
@@ -51,9 +51,9 @@ def read_motion(context, armature, action=None) -> MotionSample:
     The frames are the action's ``flail_frame_start`` … + ``flail_frame_count`` − 1; the impact is its
     ``flail_impact_frame``, the aimed point its ``flail_aim_point``. The scene's current frame is restored.
     """
-    action = baked_action(armature) if action is None else action
-    start, count = int(action["flail_frame_start"]), int(action["flail_frame_count"])
-    impact = int(action["flail_impact_frame"]) - start
+    record = read_record(baked_action(armature) if action is None else action)
+    start, count = int(record.frame_start), int(record.frame_count)
+    impact = int(record.impact_frame) - start
     settings = armature.flail_strike
     rig = read_rig(armature, role_map(settings, armature))
     pose_names = [b.name for b in armature.pose.bones]
@@ -82,7 +82,7 @@ def read_motion(context, armature, action=None) -> MotionSample:
                 head[f] = heads[0].evaluated_get(depsgraph).matrix_world.translation[:]
     finally:
         scene.frame_set(current)
-    aim_point = action.get("flail_aim_point")
+    aim_point = record.aim_point
     return sample_from_armature(
         rig,
         world_matrix(armature),
@@ -94,5 +94,5 @@ def read_motion(context, armature, action=None) -> MotionSample:
         link_centres=centres if has_chain else None,
         head_positions=head if has_chain else None,
         chain_spec=chain_spec_for(weapon, len(links)) if has_chain else None,
-        aim_point=None if aim_point is None else np.array(aim_point[:], dtype=float),
+        aim_point=None if aim_point is None else np.array(aim_point, dtype=float),
     )

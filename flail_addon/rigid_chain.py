@@ -275,8 +275,8 @@ def build_rigid_chain(
             constraints.append(_add_constraint(context, collection, armature, index, "GENERIC", link, head, centre))
 
     armature["flail_rigid_quality"] = quality
-    armature["flail_rigid_frames"] = (frame_start, frame_end)
-    armature["flail_rigid_segment"] = segment
+    armature[ownership.RIGID_FRAMES] = (frame_start, frame_end)
+    armature[ownership.RIGID_SEGMENT] = segment
     for obj in view_layer.objects:
         obj.select_set(obj.name in selected)
     view_layer.objects.active = bpy.data.objects.get(active)
@@ -322,7 +322,7 @@ def bake_rigid_chain(context, armature: bpy.types.Object, progress: Callable[[in
     if bake_actions(armature):
         free_rigid_chain_bake(context, armature)
     world.enabled = True
-    frame_start, frame_end = armature.get("flail_rigid_frames", (0, 0))
+    frame_start, frame_end = armature.get(ownership.RIGID_FRAMES, (0, 0))
     cache = world.point_cache
     if cache.frame_start != frame_start - 1 or cache.frame_end < frame_end:
         raise ValueError(f"the rigid-body cache no longer spans frames {frame_start}-{frame_end}: build again")

@@ -14,6 +14,8 @@ from dataclasses import dataclass, field
 
 import bpy
 
+from .ownership import plain_value
+
 # Data-block kinds a bake creates, in the order they are removed (users before what they use).
 CREATED_KINDS = ("objects", "meshes", "armatures", "materials", "actions", "collections")
 MARK_PREFIX = "flail_"  # the add-on's custom properties on an object all start so (see ownership.py)
@@ -103,7 +105,7 @@ def _object_state(obj) -> _ObjectState:
         rotation_mode=obj.rotation_mode,
         scale=tuple(obj.scale),
         bone_rotation_modes={b.name: b.rotation_mode for b in pose.bones} if pose else {},
-        marks={key: _plain(obj[key]) for key in _marks(obj)},
+        marks={key: plain_value(obj[key]) for key in _marks(obj)},
         system_override=obj.override_library.is_system_override if obj.override_library else None,
     )
 
@@ -112,11 +114,6 @@ def _marks(obj) -> list[str]:
     """The add-on's custom properties on ``obj``; not its registered settings (``flail_strike``)."""
     registered = type(obj).bl_rna.properties.keys()
     return [key for key in obj.keys() if key.startswith(MARK_PREFIX) and key not in registered]
-
-
-def _plain(value):
-    """A custom property's value detached from the ID (arrays and groups become lists and dicts)."""
-    return value.to_dict() if hasattr(value, "to_dict") else value.to_list() if hasattr(value, "to_list") else value
 
 
 def _restore_object(obj, state: _ObjectState) -> None:

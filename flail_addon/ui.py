@@ -5,7 +5,7 @@ from __future__ import annotations
 import bpy
 
 from . import live_preview
-from .ownership import BONE_MAP, STRIKE, active_armature, is_strike
+from .ownership import active_armature, read_record
 from .properties import STRIKE_FIELDS, WEAPON_FIELDS
 from .scene_io import bone_map
 
@@ -116,19 +116,19 @@ def _draw_preview(layout, context) -> None:
 
 def _draw_last_bake(layout, armature) -> None:
     action = armature.animation_data.action if armature.animation_data else None
-    if not is_strike(action):  # the rig's strike, not a chain's
+    record = read_record(action)  # the rig's strike, not a chain's
+    if record is None:
         return
     box = layout.box()
     box.label(text=f"Last bake: {action.name}", icon="CHECKMARK")
-    box.label(text=f"{action[STRIKE]}, zone {action['flail_zone']}, impact at {action['flail_impact_frame']}")
-    if "flail_miss_m" in action:
-        box.label(text=f"Miss {action['flail_miss_m'] * 100:.1f} cm, head {action['flail_head_speed']:.1f} m/s")
-    if "flail_quality" in action:
-        icon = "CHECKMARK" if action["flail_quality"] == "pass" else "ERROR"
-        worst = action.get("flail_worst_metric", "-")
-        box.label(text=f"Quality: {action['flail_quality']} (worst: {worst})", icon=icon)
-    if BONE_MAP in action:
-        box.label(text=action[BONE_MAP], icon="BONE_DATA")
+    box.label(text=f"{record.decision}, zone {record.zone}, impact at {record.impact_frame}")
+    if record.miss_m is not None and record.head_speed is not None:
+        box.label(text=f"Miss {record.miss_m * 100:.1f} cm, head {record.head_speed:.1f} m/s")
+    if record.quality is not None:
+        icon = "CHECKMARK" if record.quality == "pass" else "ERROR"
+        box.label(text=f"Quality: {record.quality} (worst: {record.worst_metric or '-'})", icon=icon)
+    if record.bone_map is not None:
+        box.label(text=record.bone_map, icon="BONE_DATA")
 
 
 class _FighterSubPanel:

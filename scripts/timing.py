@@ -216,14 +216,15 @@ def bare_key_write(bpy, bones: int, frames: int, repeats: int) -> dict:
 
 
 def our_bake(bpy, repeats: int) -> dict:
+    from flail_strike.flail_addon.ownership import read_record  # bpy: only for the Blender figures
+
     armature = fresh_fighter(bpy)
 
     def bake():
         assert bpy.ops.flail.bake_strike() == {"FINISHED"}
 
     t = timed(bake, repeats)
-    action = armature.animation_data.action
-    frames = int(action["flail_frame_count"])
+    frames = int(read_record(armature.animation_data.action).frame_count)
     return {
         "frames": frames,
         "ms": {k: v * 1000 for k, v in t.items() if k != "repeats"},
@@ -234,10 +235,11 @@ def our_bake(bpy, repeats: int) -> dict:
 def rigid_chain(bpy, frames: int, quality: str) -> dict:
     """Blender's rigid-body chain following a keyed arm swing, baked; its cost and its stretch."""
     from flail_strike.flail_addon import rigid_chain as rigid  # bpy: only for the Blender figures
+    from flail_strike.flail_addon.ownership import read_record
 
     armature = fresh_fighter(bpy)
     assert bpy.ops.flail.bake_strike() == {"FINISHED"}
-    start = int(armature.animation_data.action["flail_frame_start"])
+    start = int(read_record(armature.animation_data.action).frame_start)
     end = start + frames - 1
     rigid.build_rigid_chain(bpy.context, armature, quality=quality, frame_start=start, frame_end=end)
     result = rigid.bake_rigid_chain(bpy.context, armature)
