@@ -185,6 +185,12 @@ def flail_rest_layout(
     return FlailLayout(base, tip, centres, np.array(rotations), tip + down * chain_length)
 
 
+def ground_square(size: float) -> MeshData:
+    """A ``size`` m wide square of ground at z = 0, centred on the origin, facing up."""
+    h = size / 2
+    return MeshData(np.array([(-h, -h, 0.0), (h, -h, 0.0), (h, h, 0.0), (-h, h, 0.0)]), [(0, 1, 2, 3)])
+
+
 GRIP_RADIUS = 0.015  # m: the handle's
 GRIP_BEHIND = 0.03  # m: how far the handle's mesh reaches behind the grip (its origin)
 
