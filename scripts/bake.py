@@ -367,17 +367,10 @@ def write_outputs(outputs: Outputs, args, formats: list[str], entries: list[dict
 
 def main(argv: list[str]) -> int:
     INTERRUPTS.install()
-    try:
-        args, batch, formats = parse_arguments(argv)
-        check_outputs(args, batch, formats)
-    except UsageError as error:
-        print(f"bake.py: error: {error}", file=sys.stderr)
-        return 2
-    except KeyboardInterrupt:
-        print("bake.py: interrupted (Ctrl-C): nothing written", file=sys.stderr)
-        return 130
     registered_here = False
     try:
+        args, batch, formats = parse_arguments(argv)
+        check_outputs(args, batch, formats)  # before Blender opens anything
         package, registered_here = open_scene(args.blend)
         return run(args, batch, formats)
     except UsageError as error:

@@ -28,7 +28,10 @@ from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
-ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(Path(__file__).resolve().parent))  # Blender's -P does not put scripts/ there
+import _bootstrap  # noqa: E402
+
+ROOT = _bootstrap.ROOT
 MANIFEST = "blender_manifest.toml"
 
 SCIPY_VERSION = "1.14.1"
@@ -447,4 +450,4 @@ def main(argv: Sequence[str] | None = None) -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    sys.exit(main(_bootstrap.script_args()))

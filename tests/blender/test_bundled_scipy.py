@@ -33,16 +33,8 @@ NUMPY_VERSION = importlib.metadata.version("numpy")
 NOSCIPY_VENV = ROOT / f".venv-noscipy-bpy{BPY_VERSION}"
 
 
-def _build_packages():
-    """The build script as a module, for its constants (it lives outside any package)."""
-    spec = importlib.util.spec_from_file_location("flail_build_packages", SCRIPT)
-    module = importlib.util.module_from_spec(spec)
-    sys.modules[spec.name] = module
-    spec.loader.exec_module(module)
-    return module
-
-
-build_packages = _build_packages()
+sys.path.insert(0, str(SCRIPT.parent))  # the build script, for its constants: imported, never loaded by path
+import build_packages  # noqa: E402
 
 
 def _run(command: list, timeout: float, **kwargs) -> subprocess.CompletedProcess:
