@@ -71,6 +71,7 @@ def bake_and_check(armature, hand_bone="hand_r", check_head=True):
     return strike, action
 
 
+@pytest.mark.slow
 def test_bake_on_the_built_in_fighter(fighter):
     strike, action = bake_and_check(fighter)
     assert action.name.startswith("Flail_side_swing_")
@@ -100,6 +101,7 @@ def to_centimetre_units(armature) -> None:
     ],
     ids=["moved", "moved-rotated", "rotated-fbx-0.01"],
 )
+@pytest.mark.slow
 def test_bake_with_the_armature_placed_anywhere(fighter, placement, centimetres):
     target = fighter.flail_strike.target
     offset = fighter.matrix_world.inverted() @ target.matrix_world.translation
@@ -112,6 +114,7 @@ def test_bake_with_the_armature_placed_anywhere(fighter, placement, centimetres)
     assert tuple(strike.bone_names) and strike.plan.decision == "in_place"
 
 
+@pytest.mark.slow
 def test_rebake_is_identical_and_ten_bakes_leave_ten_actions(fighter):
     before_objects = len(bpy.data.objects)
     actions = []
@@ -130,6 +133,7 @@ def test_rebake_is_identical_and_ten_bakes_leave_ten_actions(fighter):
     assert all(a.use_fake_user for a in actions[:-1])
 
 
+@pytest.mark.slow
 def test_a_rebake_of_the_same_inputs_reuses_the_solve_and_any_change_solves_again(fighter, monkeypatch):
     bake = addon_module("flail_addon.bake")
     bake.SOLVED.clear()
@@ -303,6 +307,7 @@ def _framerate_presets() -> dict[str, str]:
     return presets
 
 
+@pytest.mark.slow
 def test_blender_frame_rate_presets_are_accepted_and_a_23_98_bake_works(fighter):
     bake = addon_module("flail_addon.bake")
     props = addon_module("flail_addon.properties")

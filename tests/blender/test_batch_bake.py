@@ -18,6 +18,8 @@ import pytest
 
 pytest.importorskip("bpy")
 
+pytestmark = pytest.mark.slow  # every test here runs scripts/bake.py or a probe in a new Blender
+
 ROOT = Path(__file__).resolve().parents[2]
 SCRIPTS = ROOT / "scripts"
 MARK = "RESULT:"

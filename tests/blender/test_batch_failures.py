@@ -19,6 +19,8 @@ import pytest
 
 pytest.importorskip("bpy")
 
+pytestmark = pytest.mark.slow  # every test here runs scripts/bake.py or a probe in a new Blender
+
 from tests.blender.test_batch_bake import (  # noqa: E402
     MANIFEST,
     MAXFRAME,

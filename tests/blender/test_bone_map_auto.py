@@ -96,6 +96,7 @@ def test_the_setting_defaults_to_auto_and_keeps_the_numbers_files_stored(empty_s
     }
 
 
+@pytest.mark.slow
 def test_a_mixamo_rig_bakes_with_the_default_map_and_says_so(empty_scene):
     armature = mixamo_rig()
     aim(armature)
@@ -137,6 +138,7 @@ def test_a_missing_role_is_named_with_the_closest_bones(empty_scene):
     assert level == "WARNING" and f"hand_r (closest: '{PREFIX}RightHand_old'" in message
 
 
+@pytest.mark.slow
 def test_a_rigify_generated_rig_is_recognised_and_refused_saying_why(rigify_metarig):
     bpy.ops.pose.rigify_generate()
     rig = bpy.context.view_layer.objects.active
@@ -167,6 +169,7 @@ bone_map = "RIGIFY"
 """
 
 
+@pytest.mark.slow
 def test_bake_py_takes_bone_map_and_reports_what_it_found(empty_scene, tmp_path):
     """scripts/bake.py on a saved Mixamo rig: its default AUTO names what it found in the report;
     --bone-map sets the map, a batch entry's own bone_map wins over it."""

@@ -36,6 +36,8 @@ NOSCIPY_VENV = ROOT / f".venv-noscipy-bpy{BPY_VERSION}"
 sys.path.insert(0, str(SCRIPT.parent))  # the build script, for its constants: imported, never loaded by path
 import build_packages  # noqa: E402
 
+pytestmark = pytest.mark.slow  # every test here waits on a bake in a new Blender or a module-wide one
+
 
 def _run(command: list, timeout: float, **kwargs) -> subprocess.CompletedProcess:
     try:

@@ -13,6 +13,8 @@ import pytest
 
 pytest.importorskip("bpy")
 
+pytestmark = pytest.mark.slow  # every test here waits on a bake in a new Blender or a module-wide one
+
 ROOT = Path(__file__).resolve().parents[2]
 
 

@@ -13,6 +13,8 @@ import pytest
 
 pytest.importorskip("bpy")
 
+pytestmark = pytest.mark.slow  # every test here reads one batch baked in a new Blender
+
 from tests.blender.test_batch_bake import ROOT, SCRIPTS, read_glb, run_probe, run_script  # noqa: E402
 
 BATCH = """

@@ -110,6 +110,7 @@ def test_a_flail_marked_by_an_earlier_version_is_found_and_marked_anew(fighter):
     assert handle["flail_built_chain_length"] == pytest.approx(0.4)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize(
     "setting, value, label",
     [("handle_length", 0.6, "Handle Length"), ("chain_length", 0.8, "Chain Length"), ("link_count", 3, "Link Count")],
@@ -184,6 +185,7 @@ def pose_away_from_rest(armature, bone: str) -> None:
     bpy.context.view_layer.update()
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("sides", ["R", "L", "LR"], ids=["right", "left", "left-then-right"])
 def test_the_flail_is_in_the_fist_of_the_built_in_fighter(fighter, sides):
     for side in sides:
@@ -207,6 +209,7 @@ def aim_target(armature, distance: float = 1.5) -> bpy.types.Object:
     return target
 
 
+@pytest.mark.slow
 def test_the_flail_is_in_the_fist_of_a_rigify_metarig(rigify_metarig):
     metarig = rigify_metarig
     metarig.flail_strike.bone_map = "RIGIFY"
@@ -243,6 +246,7 @@ def mixamo_rig(scale: float, turn_deg: float) -> bpy.types.Object:
     return armature
 
 
+@pytest.mark.slow
 def test_the_flail_is_in_the_fist_of_a_turned_mixamo_rig_in_centimetres(empty_scene):
     armature = mixamo_rig(scale=0.01, turn_deg=40.0)
     aim_target(armature)

@@ -61,6 +61,7 @@ def test_loading_a_file_stops_the_preview(fighter, preview_module):
     assert not bpy.context.window_manager.flail_live_preview  # the toggle shows it: it stores nothing
 
 
+@pytest.mark.slow
 def test_it_re_plans_once_the_inputs_settle_and_only_when_they_changed(fighter, preview_module):
     bpy.context.window_manager.flail_live_preview = True
     preview = preview_module.active_preview()

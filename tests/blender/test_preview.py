@@ -15,6 +15,8 @@ bpy = pytest.importorskip("bpy")
 from solvers import onion  # noqa: E402
 from tests.blender.test_batch_bake import run_probe, run_script  # noqa: E402
 
+pytestmark = pytest.mark.slow  # every test here waits on a bake in a new Blender or a module-wide one
+
 WIDTH, HEIGHT = 320, 180
 
 

@@ -71,6 +71,7 @@ def test_a_bake_carries_its_quality_and_the_played_back_report_agrees(fighter):
     assert "flail_quality" in action and callable(ui._draw_last_bake)
 
 
+@pytest.mark.slow
 def test_a_lunge_on_a_turned_centimetre_armature_reads_back_the_same(fighter):
     """A placed, rotated FBX-like armature (0.01 scale) lunging: the solve frame is rebuilt from Blender."""
     target = fighter.flail_strike.target

@@ -19,6 +19,8 @@ pytest.importorskip("bpy")
 
 from tests.blender.ext_tools import MODULE  # noqa: E402
 
+pytestmark = pytest.mark.slow  # every test here waits on a bake in a new Blender or a module-wide one
+
 PRELUDE = textwrap.dedent(
     """
     import importlib, json, math, sys, time

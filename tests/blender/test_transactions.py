@@ -165,6 +165,7 @@ def test_bake_from_pose_mode_in_rigid_body_mode_works_and_returns_to_pose_mode(f
     assert bpy.context.scene.rigidbody_world is not None
 
 
+@pytest.mark.slow
 def test_bake_from_edit_mode_reads_the_edited_bones_and_returns_to_edit_mode(fighter):
     """Edit Mode keeps bone edits out of the armature until it is left: the bake must see them."""
     bpy.ops.object.mode_set(mode="EDIT")
@@ -220,6 +221,7 @@ def test_a_cancelled_bake_stops_early_and_changes_nothing(fighter):
     assert scene_state(fighter) == before
 
 
+@pytest.mark.slow
 def test_the_background_job_bakes_exactly_what_the_operator_bakes(fighter):
     job_module = addon_module("flail_addon.job")
     job = job_module.BakeJob(bpy.context, fighter)
@@ -255,6 +257,7 @@ def _bounded_fields():
     ]
 
 
+@pytest.mark.slow
 @settings(max_examples=5, deadline=None, suppress_health_check=list(HealthCheck), derandomize=True)
 @given(data=st.data())
 def test_any_panel_bound_at_any_frame_rate_preset_bakes_reports_or_cancels_cleanly(empty_scene, data):

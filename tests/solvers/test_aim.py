@@ -112,11 +112,21 @@ def aimed(name: str) -> tuple[Strike, Target]:
     return best_aimed_strike(rig, WEAPON, target, m, params, footwork, TOLERANCE), target
 
 
+def on_case(name: str) -> pytest.MarkDecorator:
+    """The xdist group of the grid case ``name``: each searched blow is a unit of work of its own, so both
+    workers share the grid; a test reading ``aimed(name)`` joins its group and reuses the search."""
+    return pytest.mark.xdist_group(f"aim-{name}")
+
+
+def grid_case(name: str):
+    return pytest.param(name, id=name, marks=[on_case(name), pytest.mark.slow])
+
+
 # --------------------------------------------------------------------------------------------------
 # the aim
 
 
-@pytest.mark.parametrize("name", list(GRID))
+@pytest.mark.parametrize("name", [grid_case(name) for name in GRID])
 def test_the_head_lands_on_the_target_point(name: str) -> None:
     strike, target = aimed(name)
     assert strike.miss_m < TOLERANCE, (name, strike.miss_m, strike.warnings)
@@ -132,6 +142,8 @@ def test_the_head_lands_on_the_target_point(name: str) -> None:
         assert strike.plan.decision in ("lunge", "step_back")
 
 
+@pytest.mark.slow
+@on_case("side-head-right")
 def test_the_aim_point_is_formula_3_2_on_the_targets_near_side() -> None:
     strike, target = aimed("side-head-right")
     base = np.asarray(target.position)
@@ -139,6 +151,8 @@ def test_the_aim_point_is_formula_3_2_on_the_targets_near_side() -> None:
     assert np.linalg.norm((strike.aim_point - base)[:2]) == pytest.approx(target.radius)
 
 
+@pytest.mark.slow
+@on_case("side-middle-front")
 def test_the_thesis_hand_path_alone_misses_and_the_aim_leads() -> None:
     """The unaimed strike (B on the line to E) lands the head far off; the aimed hand aims past E."""
     rig, target, m, params, footwork = case_inputs("side-middle-front")
@@ -159,6 +173,8 @@ def test_a_target_out_of_the_heads_reach_gives_the_closest_strike_and_a_warning(
     assert f"{strike.miss_m * 100:.1f} cm" in warning
 
 
+@pytest.mark.slow
+@on_case("over-close-front")
 def test_same_inputs_give_identical_chains() -> None:
     strike, target = aimed("over-close-front")
     rig, target, m, params, footwork = case_inputs("over-close-front")
@@ -176,6 +192,8 @@ def test_same_inputs_give_identical_chains() -> None:
     np.testing.assert_array_equal(redo.chain.positions, strike.chain.positions)
 
 
+@pytest.mark.slow
+@on_case("over-middle-front")
 def test_the_longer_search_only_goes_on_where_the_first_misses() -> None:
     """best_aimed_strike is plan_aimed_strike's search continued: identical where 40 candidates suffice."""
     strike, _ = aimed("over-middle-front")
@@ -213,7 +231,7 @@ def test_hand_aim_at_e_is_the_thesis_strike() -> None:
 # the chain's physics on aimed strikes
 
 
-@pytest.mark.parametrize("name", ["side-middle-left", "over-far-left", "side-step-back"])
+@pytest.mark.parametrize("name", [grid_case(name) for name in ("side-middle-left", "over-far-left", "side-step-back")])
 def test_chain_keeps_its_length_stays_above_ground_and_out_of_the_wielder(name: str) -> None:
     strike, target = aimed(name)
     motion = strike.chain
@@ -233,6 +251,8 @@ def test_chain_keeps_its_length_stays_above_ground_and_out_of_the_wielder(name: 
     assert np.all(np.isfinite(motion.positions))
 
 
+@pytest.mark.slow
+@on_case("side-head-right")
 def test_contact_with_the_target_is_reported_in_world() -> None:
     strike, target = aimed("side-head-right")
     if strike.contact_frame is None:  # a blow that lands on E without touching the capsule first
@@ -360,6 +380,7 @@ def test_invalid_attach_arguments_name_the_parameter_and_range() -> None:
         plan_strike(FIGHTER, WEAPON, target, np.eye(4), hand_aim=(0.0, 500.0, 1.0))
 
 
+@pytest.mark.slow
 def test_progress_hears_every_batch_and_ends_at_the_evaluations_used() -> None:
     """The Bake operator's progress bar follows the search: counts rise and end where the search stopped."""
     heard: list[tuple[int, int]] = []

@@ -403,6 +403,7 @@ def test_same_inputs_give_bit_identical_outputs() -> None:
     side=st.sampled_from(["r", "l"]),
     back=st.booleans(),
 )
+@pytest.mark.slow
 def test_generated_strikes_stay_finite_and_sane(
     distance: float, angle: float, height: float, speed: float, crouch: float, side: str, back: bool
 ) -> None:
@@ -438,6 +439,7 @@ def test_generated_strikes_stay_finite_and_sane(
     speed=st.floats(1.0, 40.0),
     crouch=st.floats(0.0, 0.3),
 )
+@pytest.mark.slow
 def test_any_move_and_turn_gives_finite_footwork(
     dx: float, dy: float, yaw: float, kind: str, fps: float, height: float, speed: float, crouch: float
 ) -> None:

@@ -18,6 +18,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+pytestmark = pytest.mark.slow  # each kernel solves three searched blows in a new process
+
 ROOT = Path(__file__).resolve().parents[2]
 CASES = ("in_place/front+0/chest/side_swing", "in_place/right-50/head/side_swing", "step_back/front+0/hip/side_swing")
 KERNELS = {

@@ -387,6 +387,7 @@ def _marks(name: str) -> list:
     return [pytest.mark.xfail(reason=reason, strict=False)] if reason else []
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", [pytest.param(c.name, marks=_marks(c.name), id=c.name) for c in REDUCED])
 def test_the_reduced_grid_passes_every_threshold(reduced_results, name: str) -> None:
     r = reduced_results[name]
@@ -405,6 +406,7 @@ def test_the_reduced_grid_covers_every_band_zone_height_and_type() -> None:
     assert {c.strike_type for c in REDUCED} == set(SCRIPT.STRIKE_TYPES)
 
 
+@pytest.mark.slow
 def test_outputs_are_written_and_the_contact_sheet_is_not_blank(reduced_results, tmp_path) -> None:
     import matplotlib.image
 
