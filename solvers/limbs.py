@@ -235,13 +235,19 @@ def solve_limb_path(
     pole: np.ndarray,
     min_flexion: float = 0.0,
     max_flexion: float = MAX_FLEXION,
+    *,
+    max_turn: float = math.inf,
+    parent_rotation: np.ndarray | None = None,
 ) -> LimbPose:
     """:func:`solve_limb` for a limb moving along a path: axis 0 of ``target`` and ``pole`` (F, 3) is time.
 
     Two things a single frame cannot define are carried from the frame before instead of guessed
-    (:func:`reach_directions`, :func:`elbow_sides`): where the end goes when the target is nearer the
+    (:func:`reach_directions`, :func:`elbow_poles`): where the end goes when the target is nearer the
     root than the fully folded limb reaches, and which side of the root→end line the elbow is on when the
-    pole lies (almost) on that line. Frames where both are well defined get exactly ``solve_limb``'s answer.
+    pole lies (almost) on that line. And where the pole's side would turn the upper bone by more than
+    ``max_turn`` radians in a frame (e.g. ARM_TURN_RATE / fps; against ``parent_rotation`` (F, 3, 3) where
+    given), the elbow's side lags the pole instead of flipping with it (:func:`limit_side_turn`). Frames
+    where all of it is well defined and slow enough get exactly ``solve_limb``'s answer.
     """
     target = np.asarray(target, float)
     root = np.broadcast_to(np.asarray(root, float), target.shape)
@@ -250,7 +256,8 @@ def solve_limb_path(
     fallback = normalized(limb.rest_mid_offset + limb.rest_end_offset)
     direction = reach_directions(target - root, lo, fallback)
     side_pole = elbow_poles(root, direction, pole, limb.max_reach)
-    return _solve_along(limb, root, target, direction, side_pole, lo, hi)
+    pose = _solve_along(limb, root, target, direction, side_pole, lo, hi)
+    return limit_side_turn(pose, root, max_turn, parent_rotation)
 
 
 def _solve_along(
@@ -274,6 +281,24 @@ def _solve_along(
 POLE_FADE = math.sin(math.radians(10.0))  # a pole closer than 10° to the root→end line loses its pull on the
 #   elbow's side in proportion (1 at 10°, 0 on the line), and the side the elbow was on is carried instead;
 #   the continuity comes from the carrying, this only sets how wide the hand-over is
+ARM_TURN_RATE = math.radians(2250.0)  # rad/s the upper arm may turn against its parent where the IK has a
+#   choice (the elbow's side about the shoulder→hand line). The pole asks for more only where it swings round
+#   that line within a frame: a hand path sweeping the line past the pole, or a pole point hung near the
+#   shoulder, up to 175° a frame (a flip). The bound is the quality report's bone_turn_rate limit (2,300°/s:
+#   the peak elbow extension of pitchers, Fleisig et al. 1995, solvers.quality.report) less 50°/s for
+#   Blender's float32 keys, so the IK holds back only what the report would fail, and what it held back passes
+HAND_TURN_RATE = ARM_TURN_RATE  # rad/s the hand may turn against the forearm where its roll (pronation,
+#   supination) is free, by the same bound: the roll that brings the handle round is undefined where the
+#   handle's wanted direction lies along the forearm, and there it jumped by up to 170° a frame
+ARM_TURN_STEP = math.radians(88.0)  # rad a frame, at any fps: the report's bone_turn_step limit (90°, where
+#   Blender's shorter-arc interpolation between keys stops showing the motion asked for) less 2°; below 25.6 fps
+#   it binds before ARM_TURN_RATE does
+
+
+def arm_turn_bound(fps: float, rate: float = ARM_TURN_RATE) -> float:
+    """Radians an arm bone may turn in one frame at ``fps`` where the IK has a choice: ``rate`` / fps, and never
+    more than ARM_TURN_STEP."""
+    return min(rate / fps, ARM_TURN_STEP)
 
 
 def turn_toward(a: np.ndarray, b: np.ndarray, share: float) -> np.ndarray:
@@ -349,6 +374,62 @@ def elbow_poles(root: np.ndarray, direction: np.ndarray, pole: np.ndarray, lengt
     return out
 
 
+def turn_about_line(before: np.ndarray, after: np.ndarray, axis: np.ndarray) -> tuple[float, float, float]:
+    """How the turn from rotation ``before`` to ``after`` (3, 3) changes when ``after`` is turned by ψ about
+    unit ``axis`` (world, on the left): (a, r, ψ*) with 1 + 2·cos(turn) = a + r·cos(ψ − ψ*).
+
+    With M = after·beforeᵀ, tr(Rot(axis, ψ)·M) = axisᵀM·axis + b·cos ψ + c·sin ψ (Rodrigues), where
+    b = tr M − axisᵀM·axis and c = tr([axis]× M); so ψ* = atan2(c, b) turns ``after`` least from ``before``.
+    """
+    m = after @ before.T
+    along = float(axis @ m @ axis)
+    b = float(np.trace(m)) - along
+    # tr([k]× M) = −k · (M₃₂ − M₂₃, M₁₃ − M₃₁, M₂₁ − M₁₂)
+    c = -float(axis @ np.array([m[2, 1] - m[1, 2], m[0, 2] - m[2, 0], m[1, 0] - m[0, 1]]))
+    return along, math.hypot(b, c), math.atan2(c, b)
+
+
+def limit_side_turn(
+    pose: LimbPose, root: np.ndarray, max_turn: float, parent_rotation: np.ndarray | None = None
+) -> LimbPose:
+    """``pose`` (a path, axis 0 time) turned about its root→end line wherever the pole's side would turn
+    the upper bone more than ``max_turn`` radians from the frame before (a copy); measured against
+    ``parent_rotation`` (F, 3, 3, world: the upper bone's parent) where given, as the quality report does.
+
+    The elbow may lie anywhere on a circle about the root→end line; the pole picks the point, and the pose
+    turned about that line by ψ is the pose for a pole turned by ψ (the IK is symmetric about the line). So
+    at each frame the upper bone's turn from the frame before is a function of ψ alone
+    (:func:`turn_about_line`). Where ψ = 0 (the pole's own side) turns it by more than ``max_turn``, the
+    limb takes the ψ nearest 0 that does not; where no ψ keeps within it (the end's path alone turns the
+    limb faster), the ψ of least turn. Frames within the bound are untouched; after a held-back frame the
+    elbow catches up with its pole at that pace.
+    """
+    upper = np.array(pose.upper_rotation)
+    if upper.ndim != 3 or not math.isfinite(max_turn):
+        return pose
+    lower, mid = np.array(pose.lower_rotation), np.array(pose.mid)
+    root = np.broadcast_to(np.asarray(root, float), mid.shape)
+    axis = normalized(pose.end - root, fallback=normalized(mid - root))
+    parent = np.broadcast_to(np.eye(3) if parent_rotation is None else parent_rotation, upper.shape)
+    least = 1.0 + 2.0 * math.cos(max_turn)  # 1 + 2·cos(turn) must reach this
+    for f in range(1, len(upper)):
+        # in the parent's frame: Pᵀ·Rot(axis, ψ)·U = Rot(Pᵀ·axis, ψ)·Pᵀ·U
+        before, after = parent[f - 1].T @ upper[f - 1], parent[f].T @ upper[f]
+        along, reach, best = turn_about_line(before, after, parent[f].T @ axis[f])
+        if along + reach * math.cos(best) >= least:
+            continue  # the pole's own side is slow enough
+        spare = (least - along) / reach if reach > 1e-12 else 2.0
+        if spare >= 1.0:
+            psi = best  # no side keeps within max_turn: the least turn
+        else:  # the end of the allowed arc best ± acos(spare) nearer the pole's side (ψ = 0)
+            width = math.acos(max(spare, -1.0))
+            psi = min((best - width, best + width), key=lambda a: abs(math.remainder(a, 2.0 * math.pi)))
+        turn = Rotation.from_rotvec(math.remainder(psi, 2.0 * math.pi) * axis[f]).as_matrix()
+        upper[f], lower[f] = turn @ upper[f], turn @ lower[f]
+        mid[f] = root[f] + turn @ (mid[f] - root[f])
+    return replace(pose, mid=mid, upper_rotation=upper, lower_rotation=lower)
+
+
 def swing_twist_clamp(local: np.ndarray, cone: float, twist_limit: float) -> np.ndarray:
     """Clamp rotations (…, 3, 3) to a cone about local +Y (swing ≤ ``cone``) and a twist about +Y.
 
@@ -387,18 +468,23 @@ def aim_end(
     wanted: np.ndarray,
     cone: float,
     twist_limit: float,
+    max_turn: float = math.inf,
 ) -> np.ndarray:
     """The end bone's (hand's) world rotation (F, 3, 3) pointing its ``axis_local`` (the handle) at ``wanted``.
 
     From the hand following the forearm: first a roll about the hand's own axis (the forearm's
     pronation, up to ``twist_limit``) that brings the handle round toward ``wanted``, then a bend of the
     wrist toward it of at most ``cone`` (the hand's axis moves no more than that off the forearm). The
-    roll is unwrapped over the frames (axis 0) so it never flips between ±limit.
+    roll is unwrapped over the frames (axis 0) so it never flips between ±limit. Where ``wanted`` passes
+    close to the forearm's axis that roll swings by up to 180° in a frame; wherever the hand would so turn
+    against the forearm by more than ``max_turn`` radians in a frame (e.g. HAND_TURN_RATE / fps), its roll
+    goes only as far toward the wanted one as keeps within it (:func:`_hold_roll`).
     """
     follow = lower_rotation @ limb.end_relative
     y = follow[..., :, 1]
     d = normalized(np.asarray(wanted, float))
-    h0 = np.einsum("...ij,j->...i", follow, np.asarray(axis_local, float))
+    axis_local = np.asarray(axis_local, float)
+    h0 = np.einsum("...ij,j->...i", follow, axis_local)
     h_perp = h0 - np.sum(h0 * y, axis=-1, keepdims=True) * y
     d_perp = d - np.sum(d * y, axis=-1, keepdims=True) * y
     roll = np.arctan2(np.sum(y * np.cross(h_perp, d_perp), axis=-1), np.sum(h_perp * d_perp, axis=-1))
@@ -406,13 +492,76 @@ def aim_end(
     if roll.ndim:
         roll = np.unwrap(roll, axis=0)
     roll = np.clip(roll, -twist_limit, twist_limit)
-    rolled = axis_angle_matrix(y, roll) @ follow
-    h1 = np.einsum("...ij,j->...i", rolled, np.asarray(axis_local, float))
+    hand = _rolled_and_bent(follow, axis_local, d, roll, cone)
+    if roll.ndim == 1 and math.isfinite(max_turn):
+        hand = _hold_roll(hand, follow, axis_local, d, roll, cone, max_turn)
+    return hand
+
+
+def _rolled_and_bent(follow: np.ndarray, axis_local: np.ndarray, d: np.ndarray, roll: np.ndarray, cone: float):
+    """The hand (…, 3, 3): ``follow`` rolled by ``roll`` about its own Y, then bent toward unit ``d`` by at
+    most ``cone``."""
+    rolled = axis_angle_matrix(follow[..., :, 1], roll) @ follow
+    h1 = np.einsum("...ij,j->...i", rolled, axis_local)
     raw = np.cross(h1, d)
     sin = np.linalg.norm(raw, axis=-1)
     angle = np.arctan2(sin, np.sum(h1 * d, axis=-1))
     bend_axis = np.where(sin[..., None] > 1e-12, raw / np.maximum(sin, 1e-12)[..., None], any_perpendicular(h1))
     return axis_angle_matrix(bend_axis, np.minimum(angle, cone)) @ rolled
+
+
+HOLD_BISECTIONS = 30  # halvings of the roll's step where the hand is held back: 1e-9 of a step, below float32
+
+
+def _hold_roll(
+    hand: np.ndarray,
+    follow: np.ndarray,
+    axis_local: np.ndarray,
+    d: np.ndarray,
+    roll: np.ndarray,
+    cone: float,
+    max_turn: float,
+) -> np.ndarray:
+    """``hand`` (F, 3, 3) where, frame by frame, a hand turning against the forearm (``follow``) by more than
+    ``max_turn`` from the frame before gets the roll the largest share of the way from the frame before's
+    roll toward its own that keeps within it (bisection; the turn grows with the share); none, where even
+    the frame before's roll turns it faster. Frames within the bound are untouched (a copy)."""
+    relative = np.swapaxes(follow, -1, -2) @ hand
+    if rotation_angle(np.swapaxes(relative[:-1], -1, -2) @ relative[1:]).max(initial=0.0) <= max_turn:
+        return hand  # slow enough throughout
+    out, relative, roll = np.array(hand), np.array(relative), np.array(roll)
+
+    def turn(f: int, share: float) -> tuple[float, np.ndarray, float]:
+        r = roll[f - 1] + share * (roll[f] - roll[f - 1])
+        h = _rolled_and_bent(follow[f], axis_local, d[f], np.asarray(r), cone)
+        return float(rotation_angle(relative[f - 1].T @ follow[f].T @ h)), h, r
+
+    for f in range(1, len(out)):
+        if float(rotation_angle(relative[f - 1].T @ relative[f])) <= max_turn:
+            continue
+        low, high = 0.0, 1.0
+        angle, held, r = turn(f, 0.0)
+        if angle <= max_turn:
+            for _ in range(HOLD_BISECTIONS):
+                mid = 0.5 * (low + high)
+                if turn(f, mid)[0] <= max_turn:
+                    low = mid
+                else:
+                    high = mid
+            angle, held, r = turn(f, low)
+        out[f], roll[f] = held, r
+        relative[f] = follow[f].T @ held
+    return out
+
+
+def rotation_angle(m: np.ndarray) -> np.ndarray:
+    """Angle (…,) in radians of rotation matrices (…, 3, 3), accurate near 0 and near 180°.
+
+    atan2 of the axis part |vee(M − Mᵀ)|/2 = sin θ against (tr M − 1)/2 = cos θ, so neither end loses
+    digits the way arccos of the trace alone does near 0."""
+    vee = np.stack([m[..., 2, 1] - m[..., 1, 2], m[..., 0, 2] - m[..., 2, 0], m[..., 1, 0] - m[..., 0, 1]], axis=-1)
+    trace = m[..., 0, 0] + m[..., 1, 1] + m[..., 2, 2]
+    return np.arctan2(0.5 * np.linalg.norm(vee, axis=-1), 0.5 * (trace - 1.0))
 
 
 def rotate_toward(

@@ -13,7 +13,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..geometry import SIDES
-from ..limbs import Limb, limb_from_rig
+from ..limbs import Limb, limb_from_rig, rotation_angle
 from ..rig import Pose, Rig, normalized
 
 # Thresholds, each with why.
@@ -141,16 +141,6 @@ def pose_violations(
     if twist.max() > twist_limit + SPINE_TWIST_MARGIN:
         out.append(f"spine twists {twist.max():.1f} deg > the limit {twist_limit:g}")
     return out
-
-
-def rotation_angle(m: np.ndarray) -> np.ndarray:
-    """Angle (…,) in radians of rotation matrices (…, 3, 3), accurate near 0 and near 180°.
-
-    atan2 of the axis part |vee(M − Mᵀ)|/2 = sin θ against (tr M − 1)/2 = cos θ, so neither end loses
-    digits the way arccos of the trace alone does near 0."""
-    vee = np.stack([m[..., 2, 1] - m[..., 1, 2], m[..., 0, 2] - m[..., 2, 0], m[..., 1, 0] - m[..., 0, 1]], axis=-1)
-    trace = m[..., 0, 0] + m[..., 1, 1] + m[..., 2, 2]
-    return np.arctan2(0.5 * np.linalg.norm(vee, axis=-1), 0.5 * (trace - 1.0))
 
 
 def bone_turns(rig: Rig, pose: Pose) -> np.ndarray:

@@ -13,19 +13,22 @@ from scipy.spatial.transform import Rotation
 from solvers.fighter_rig import fighter_rig
 from solvers.limbs import (
     MAX_FLEXION,
+    LimbPose,
     aim_end,
     axis_angle_matrix,
     end_rotation,
     limb_from_rig,
     limb_rotations,
     limit_rotation_rate,
+    limit_side_turn,
     rotate_toward,
     solve_limb,
     solve_limb_path,
     swing_twist_clamp,
+    turn_about_line,
 )
 from solvers.quality.pose import rotation_angle
-from solvers.rig import Rig, forward_kinematics, local_quats_from_world, rest_matrix_from_axes
+from solvers.rig import Rig, forward_kinematics, local_quats_from_world, normalized, rest_matrix_from_axes
 
 RIG = fighter_rig()
 FORWARD = np.array([0.0, -1.0, 0.0])
@@ -292,3 +295,154 @@ def test_solve_limb_path_is_solve_limb_where_every_frame_is_well_defined() -> No
     a, b = solve_limb_path(ARM, root, target, pole), solve_limb(ARM, root, target, pole)
     np.testing.assert_array_equal(a.upper_rotation, b.upper_rotation)
     np.testing.assert_array_equal(a.lower_rotation, b.lower_rotation)
+
+
+# -- the elbow's side and the hand's roll never flip (issue 15) ------------------------------------------
+
+
+def _turns(rotations: np.ndarray) -> np.ndarray:
+    """Radians (F − 1,) each rotation (F, 3, 3) turns from the one before."""
+    return rotation_angle(np.swapaxes(rotations[:-1], -1, -2) @ rotations[1:])
+
+
+@settings(max_examples=30, deadline=None)
+@given(
+    rotations=st.integers(0, 2**31 - 1),
+    angle=st.floats(-3.1, 3.1),
+    tilt=st.floats(0.0, 0.5),
+)
+def test_turn_about_line_finds_the_turn_of_least_angle(rotations: int, angle: float, tilt: float) -> None:
+    """ψ* is where the turn from ``before`` is least over a fine sweep of ψ, and the turn at any ψ is
+    acos((a + r·cos(ψ − ψ*) − 1) / 2)."""
+    after, wobble = Rotation.random(2, random_state=rotations)
+    axis = normalized(np.array([0.3, -0.8, 0.5]))
+    before = (Rotation.from_rotvec(tilt * wobble.as_rotvec()) * Rotation.from_rotvec(angle * axis) * after).as_matrix()
+    along, reach, best = turn_about_line(before, after.as_matrix(), axis)
+    sweep = np.linspace(-math.pi, math.pi, 2001)
+    turned = Rotation.from_rotvec(sweep[:, None] * axis).as_matrix() @ after.as_matrix()
+    turn = rotation_angle(turned @ before.T)
+    np.testing.assert_allclose(np.cos(turn), 0.5 * (along + reach * np.cos(sweep - best) - 1.0), atol=1e-12)
+    assert abs(math.remainder(sweep[np.argmin(turn)] - best, 2 * math.pi)) <= 2 * math.pi / 2000 + 1e-12
+    if tilt == 0.0:  # ``before`` is ``after`` turned about the line: ψ* undoes it exactly
+        assert math.remainder(best - angle, 2 * math.pi) == pytest.approx(0.0, abs=1e-9)
+
+
+def _pole_past_the_shoulder(miss: float, step: float, phase: float = 0.5, frames: int | None = None):
+    """A hand held still 0.4 m from the shoulder; its pole moves ``step`` m a frame along a line across the arm
+    that passes ``miss`` m from the shoulder (as the thesis's per-phase poles, hung off the shoulder→hand
+    midpoint, can pass it): the pole stays square to the arm's line, so nothing fades it, yet its side of
+    the line turns half round within a few frames when ``miss`` is small against ``step`` (within one when
+    ``phase`` 0.5 puts the crossing between two frames)."""
+    frames = 2 * int(0.3 / step) + 1 if frames is None else frames
+    root = RIG.heads[ARM.upper]
+    line = normalized(np.array([0.2, -0.9, -0.3]))
+    across = normalized(np.cross(line, [0.0, 0.0, 1.0]))
+    aside = np.cross(across, line)
+    offsets = step * (np.arange(frames) - frames // 2 + phase)
+    pole = root + offsets[:, None] * across + miss * aside
+    target = np.broadcast_to(root + 0.4 * line, pole.shape)
+    return root, target, pole
+
+
+@settings(max_examples=40, deadline=None)
+@given(miss=st.floats(0.001, 0.1), step=st.floats(0.005, 0.06), phase=st.floats(0.0, 1.0), limit=st.floats(10.0, 60.0))
+def test_an_elbow_whose_pole_crosses_the_arm_turns_no_faster_than_the_limit(
+    miss: float, step: float, phase: float, limit: float
+) -> None:
+    """Without a limit the upper arm turns by the pole's side's turn, up to ~180° a frame. With one, it
+    turns at most ``limit`` a frame wherever some side allows that, else by the least any side allows;
+    the joints stay exactly where the IK puts them, and every frame before the first held-back one is
+    the unlimited answer bit for bit."""
+    root, target, pole = _pole_past_the_shoulder(miss, step, phase)
+    free = solve_limb_path(ARM, root, target, pole)
+    held = solve_limb_path(ARM, root, target, pole, max_turn=math.radians(limit))
+    free_turns, held_turns = np.degrees(_turns(free.upper_rotation)), np.degrees(_turns(held.upper_rotation))
+    axis = normalized(held.end - root)
+    for f in range(1, len(target)):
+        along, reach, _ = turn_about_line(held.upper_rotation[f - 1], held.upper_rotation[f], axis[f])
+        least = math.degrees(math.acos(np.clip(0.5 * (along + reach - 1.0), -1.0, 1.0)))
+        assert held_turns[f - 1] <= max(limit, least) + 1e-6, (f, held_turns[f - 1], least)
+    np.testing.assert_array_equal(held.end, free.end)
+    np.testing.assert_allclose(np.linalg.norm(held.mid - root, axis=-1), ARM.length_upper, atol=1e-12)
+    hinge = np.swapaxes(free.upper_rotation, -1, -2) @ free.lower_rotation
+    np.testing.assert_allclose(np.swapaxes(held.upper_rotation, -1, -2) @ held.lower_rotation, hinge, atol=1e-12)
+    first = int(np.argmax(free_turns > limit)) if np.any(free_turns > limit) else len(free_turns)
+    np.testing.assert_array_equal(held.upper_rotation[: first + 1], free.upper_rotation[: first + 1])
+
+
+def test_without_a_limit_the_crossing_pole_flips_the_arm_and_with_one_it_does_not() -> None:
+    """The case the property above draws from, fixed: the unlimited IK flips (like the issue's 141° twist),
+    the limited one turns at most 40° a frame and meets the same end exactly."""
+    root, target, pole = _pole_past_the_shoulder(0.002, 0.03)
+    free = solve_limb_path(ARM, root, target, pole)
+    held = solve_limb_path(ARM, root, target, pole, max_turn=math.radians(40.0))
+    assert np.degrees(_turns(free.upper_rotation)).max() > 120.0
+    assert np.degrees(_turns(held.upper_rotation)).max() <= 40.0 + 1e-9
+    np.testing.assert_array_equal(held.end, free.end)
+
+
+def test_limit_side_turn_measures_against_the_parent() -> None:
+    """An upper bone carried by a parent that turns 30° a frame: measured against the parent, a still arm
+    does not turn, so a 10° limit leaves it alone (against the world it would be held back)."""
+    root, target, pole = _pole_past_the_shoulder(0.2, 0.0, frames=8)  # a still pole well off the arm
+    spin = Rotation.from_rotvec(np.outer(np.arange(8), [0.0, 0.0, math.radians(30.0)])).as_matrix()
+    free = solve_limb_path(ARM, root, target, pole)
+    carried = LimbPose(
+        free.mid, free.end, spin @ free.upper_rotation, spin @ free.lower_rotation, free.flexion, free.target_error
+    )
+    kept = limit_side_turn(carried, root, math.radians(10.0), parent_rotation=spin)
+    np.testing.assert_array_equal(kept.upper_rotation, carried.upper_rotation)
+    moved = limit_side_turn(carried, root, math.radians(10.0))
+    assert not np.array_equal(moved.upper_rotation, carried.upper_rotation)
+
+
+def _handle_past_the_forearm(
+    step_deg: float, miss_deg: float, phase: float = 0.5, frames: int = 31
+) -> tuple[np.ndarray, np.ndarray]:
+    """The forearm still; the handle's wanted direction sweeps across the forearm's axis, passing
+    ``miss_deg`` from it: the roll that brings the handle round turns through ~180° in a few frames (in
+    one, when ``phase`` 0.5 puts the crossing between two)."""
+    lower = np.broadcast_to(np.eye(3), (frames, 3, 3))
+    follow = (lower @ ARM.end_relative)[0]
+    y, x, z = follow[:, 1], follow[:, 0], follow[:, 2]
+    sweep = np.radians(step_deg * (np.arange(frames) - frames // 2 + phase))
+    miss = math.radians(miss_deg)
+    wanted = np.cos(miss) * (np.cos(sweep)[:, None] * y + np.sin(sweep)[:, None] * x) + np.sin(miss) * z
+    return lower, wanted
+
+
+@settings(max_examples=30, deadline=None)
+@given(
+    step=st.floats(2.0, 10.0),
+    miss=st.floats(0.5, 8.0),
+    phase=st.floats(0.0, 1.0),
+    cone=st.floats(0.0, 1.5),
+    limit=st.floats(15.0, 60.0),
+)
+def test_a_hand_whose_handle_is_wanted_across_the_forearm_turns_no_faster_than_the_limit(
+    step: float, miss: float, phase: float, cone: float, limit: float
+) -> None:
+    lower, wanted = _handle_past_the_forearm(step, miss, phase)
+    axis_local = np.array([0.0, 0.0, 1.0])  # the fighter's handle: across the fist
+    free = aim_end(ARM, lower, axis_local, wanted, cone, math.pi)
+    held = aim_end(ARM, lower, axis_local, wanted, cone, math.pi, math.radians(limit))
+    follow = lower @ ARM.end_relative
+    held_turns = np.degrees(_turns(np.swapaxes(follow, -1, -2) @ held))
+    free_turns = np.degrees(_turns(np.swapaxes(follow, -1, -2) @ free))
+    # the forearm is still and the wanted direction moves at most ``step``: holding the roll keeps the hand
+    # within the limit whenever the wrist's bend alone does
+    assert np.all(held_turns <= np.maximum(limit, step + 1e-6) + 1e-6)
+    dev = np.degrees(np.arccos(np.clip(np.sum(held[:, :, 1] * follow[:, :, 1], axis=-1), -1.0, 1.0)))
+    assert np.all(dev <= math.degrees(cone) + 1e-6)  # still within the wrist's cone
+    first = int(np.argmax(free_turns > limit)) if np.any(free_turns > limit) else len(free_turns)
+    np.testing.assert_array_equal(held[: first + 1], free[: first + 1])
+
+
+def test_without_a_limit_the_hand_flips_where_its_handle_is_wanted_along_the_forearm() -> None:
+    lower, wanted = _handle_past_the_forearm(10.0, 1.0)
+    axis_local = np.array([0.0, 0.0, 1.0])
+    follow = lower @ ARM.end_relative
+    free = aim_end(ARM, lower, axis_local, wanted, 0.5, math.pi)
+    held = aim_end(ARM, lower, axis_local, wanted, 0.5, math.pi, math.radians(30.0))
+    assert np.degrees(_turns(np.swapaxes(follow, -1, -2) @ free)).max() > 120.0
+    assert np.degrees(_turns(np.swapaxes(follow, -1, -2) @ held)).max() <= 30.0 + 1e-6
