@@ -25,11 +25,13 @@ from .frame import SolveFrame
 from .geometry import FORWARD, SIDES, UP, rot_z, signed_angle
 from .head_path import TipPath
 from .limbs import (
+    HAND_TURN_RATE,
     IMPACT_MAX_FLEXION,
     MAX_FLEXION,
     MIN_ARM_FLEXION,
     Limb,
     aim_end,
+    arm_turn_bound,
     axis_angle_matrix,
     hip_positions,
     limb_from_rig,
@@ -542,7 +544,9 @@ def plan_strike(
         explicit[c] = rotate_toward(world[:, c], heads[:, u] - heads[:, c], goal - heads[:, c], share, CLAVICLE_MAX)
     world, heads = _world_pass(srig, frames, explicit, located)
 
-    # the arms: two-bone IK, hinge elbows, wrists within their cone
+    # the arms: two-bone IK, hinge elbows, wrists within their cone; where the elbow's side and the hand's
+    # roll are free, they turn no faster than an arm can (limbs.arm_turn_bound): no flips
+    arm_turn = arm_turn_bound(params.fps)
     if tip_path is not None:
         # the head-first planner's handle tip, reached exactly by an arm whose wrist holds still
         bend = _wrist_bend(srig, side, tip_path.wrist_bend)
@@ -561,12 +565,22 @@ def plan_strike(
             poles,
             min_flexion=max(MIN_ARM_FLEXION + shift, 0.0),
             max_flexion=min(MAX_FLEXION + shift, math.pi - TIP_FLEXION_MARGIN),
+            max_turn=arm_turn,
+            parent_rotation=world[:, srig.parents[arm.upper]],
         )
         explicit[arm.upper] = strike_arm.upper_rotation
         explicit[arm.lower] = strike_arm.lower_rotation
         explicit[arm.end] = strike_arm.lower_rotation @ arm.end_relative @ bend
     else:
-        strike_arm = solve_limb_path(arm, heads[:, upper], traj.positions, traj.poles, min_flexion=MIN_ARM_FLEXION)
+        strike_arm = solve_limb_path(
+            arm,
+            heads[:, upper],
+            traj.positions,
+            traj.poles,
+            min_flexion=MIN_ARM_FLEXION,
+            max_turn=arm_turn,
+            parent_rotation=world[:, srig.parents[arm.upper]],
+        )
         explicit[arm.upper] = strike_arm.upper_rotation
         explicit[arm.lower] = strike_arm.lower_rotation
         # the hand: the forearm rolls and the wrist bends the handle toward its planned direction
@@ -577,13 +591,17 @@ def plan_strike(
             traj.handle_directions,
             math.radians(params.wrist_cone),
             HAND_TWIST_LIMIT,
+            arm_turn_bound(params.fps, HAND_TURN_RATE),
         )
         explicit[arm.end] = limit_rotation_rate(
             explicit[arm.end], traj.phases.follow_end, RECOVERY_TURN_RATE / params.fps
         )
     off_pole_dir = yaw_vectors(normalized(body_vector((0.5, 0.4, -0.8), off)), twist)
     off_pole = 0.5 * (heads[:, off_upper] + guard) + 0.5 * off_arm.max_reach * off_pole_dir
-    guard_arm = solve_limb_path(off_arm, heads[:, off_upper], guard, off_pole)
+    off_parent = world[:, srig.parents[off_upper]]
+    guard_arm = solve_limb_path(
+        off_arm, heads[:, off_upper], guard, off_pole, max_turn=arm_turn, parent_rotation=off_parent
+    )
     explicit[off_arm.upper] = guard_arm.upper_rotation
     explicit[off_arm.lower] = guard_arm.lower_rotation
     explicit[off_arm.end] = guard_arm.lower_rotation @ off_arm.end_relative
