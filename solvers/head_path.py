@@ -59,6 +59,8 @@ __all__ = [
     "spin_basis",
 ]
 
+START_ORDER = 4  # the head's path starts with its derivatives up to this order at zero (to snap: the tip,
+#   which leans with the head's acceleration, then starts at rest with no acceleration)
 SUBSAMPLES = 8  # path samples per frame for its derivatives (the tip needs the head's acceleration)
 MIN_TURN = 3.5  # rad (200°): the least the head turns about the shoulder before the blow; a shorter way
 #   round spins once more (a head swung through less gathers too little speed)
@@ -216,8 +218,11 @@ def plan_head_path(
     t = np.arange((frames - 1) * SUBSAMPLES + 1) * dt
     ti, tf = impact / fps, follow_end / fps
     e1, e2, k = basis.T
-    ease = np.clip(t / ti, 0.0, 1.0)[:, None]
-    centre = shoulder[0] + (shoulder[impact] - shoulder[0]) * (ease**3 * (10.0 - 15.0 * ease + 6.0 * ease**2))
+    # the tip leans with the head's acceleration, so the tip's speed follows the head's jerk: every curve
+    # of the head starts with no jerk or snap either (degree 9 there), or the hand would set off at 6 m/s
+    rest = [0.0] * (START_ORDER + 1)
+    ease = BPoly.from_derivatives([0.0, ti], [[0.0, *rest[1:]], [1.0, *rest[1:]]])(np.minimum(t, ti))[:, None]
+    centre = shoulder[0] + (shoulder[impact] - shoulder[0]) * ease
 
     start = np.asarray(hanging, float) - shoulder[0]
     r0, r_e = float(np.linalg.norm(start)), float(np.linalg.norm(np.asarray(aim, float) - shoulder[impact]))
@@ -228,11 +233,11 @@ def plan_head_path(
         turn += 2.0 * math.pi
     rate = END_RATE * turn / ti
     # each coordinate a C² quintic in time, at rest with no acceleration at the start (the hanging chain)
-    phi = BPoly.from_derivatives([0.0, ti], [[-turn, 0.0, 0.0], [0.0, rate, 0.0]])
-    lift = BPoly.from_derivatives([0.0, LIFT_SHARE * ti, ti], [[lift0, 0.0, 0.0], [0.0, 0.0, 0.0], [0.0, 0.0, 0.0]])
+    phi = BPoly.from_derivatives([0.0, ti], [[-turn, *rest[1:]], [0.0, rate, 0.0]])
+    lift = BPoly.from_derivatives([0.0, LIFT_SHARE * ti, ti], [[lift0, *rest[1:]], [0.0, 0.0, 0.0], [0.0, 0.0, 0.0]])
     # the reach too is reached by then, while the head is slow: spun fast at a short radius the taut chain
     # would pull the tip inside the arm's shortest reach (close targets), or whip past the body
-    radius = BPoly.from_derivatives([0.0, LIFT_SHARE * ti, ti], [[r0, 0.0, 0.0], [r_e, 0.0, 0.0], [r_e, 0.0, 0.0]])
+    radius = BPoly.from_derivatives([0.0, LIFT_SHARE * ti, ti], [[r0, *rest[1:]], [r_e, 0.0, 0.0], [r_e, 0.0, 0.0]])
     blow = t <= ti + 0.5 * dt
     # the spin is carried on at its impact rate for a few samples past the blow, so that the head's
     # acceleration (and so the tip) at the impact comes from central differences
