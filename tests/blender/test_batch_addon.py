@@ -23,6 +23,7 @@ def addon_module(name: str):
     return importlib.import_module(f"{MODULE}.{name}")
 
 
+@pytest.mark.slow
 def test_a_batch_stacks_its_strikes_on_the_nla_and_skips_a_bad_one(fighter):
     batch_file, batch = addon_module("solvers.batch_file"), addon_module("flail_addon.batch")
     strikes = batch_file.parse_batch(
@@ -58,6 +59,7 @@ def test_a_batch_stacks_its_strikes_on_the_nla_and_skips_a_bad_one(fighter):
     assert (scene.frame_start, scene.frame_end) == (1, third["frames"][1])
 
 
+@pytest.mark.slow
 def test_the_strikes_in_a_file_are_found_by_their_record(fighter):
     batch_file, batch = addon_module("solvers.batch_file"), addon_module("flail_addon.batch")
     ownership = addon_module("flail_addon.ownership")
