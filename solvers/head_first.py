@@ -92,7 +92,6 @@ class _Spin:
             spec.chain_length,
             np.asarray(spec.gravity, float),
             spec.damping,
-            math.radians(SHAPES[params.strike_type].follow_turn),
         )
         tip = recover(plan.tip, seed.handle_tip[-1], self.shoulder, basis, follow_end)
         # the elbow points against the spin's axis (down, for a level swing): the thesis's per-blow poles
