@@ -3,13 +3,7 @@ planned tip, and the planner's hit, smoothness and placement invariance. No Blen
 
 from __future__ import annotations
 
-import functools
-import json
 import math
-import os
-import subprocess
-import sys
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -27,7 +21,6 @@ from solvers.params import StrikeParams, Target, Weapon
 from solvers.rig import forward_kinematics, local_quats_from_world, normalized
 from solvers.strike import plan_strike
 
-ROOT = Path(__file__).resolve().parents[2]
 FIGHTER = fighter_rig()
 WEAPON = Weapon()
 G = np.array([0.0, 0.0, -9.81])
@@ -243,75 +236,3 @@ def test_out_of_reach_and_bad_arguments() -> None:
         plan_head_first_strike(FIGHTER, WEAPON, Target(), np.eye(4), tolerance=0)
     with pytest.raises(ValueError, match=r"ground_z must be a number"):
         plan_head_first_strike(FIGHTER, WEAPON, Target(), np.eye(4), ground_z="0")
-
-
-# --------------------------------------------------------------------------------------------------
-# the same strike on any CPU (issue 14): each run is a subprocess, since the kernels are chosen when numpy
-# and OpenBLAS load: OpenBLAS forced to its Prescott kernels, numpy with its SIMD loops from AVX up off
-
-KERNELS = {
-    "openblas-prescott": {"OPENBLAS_CORETYPE": "Prescott"},
-    "numpy-no-simd": {"NPY_DISABLE_CPU_FEATURES": "AVX512F AVX512CD AVX512_SKX AVX2 FMA3 F16C AVX"},
-}
-KERNEL_CASES = {  # a side swing in place, an overhead to the left, a lunge, a step back (a target too close)
-    "front": ((0.0, -1.5, 0.0), {}),
-    "overhead_left": ((1.0, -1.0, 0.0), {"strike_type": "overhead"}),
-    "lunge": ((0.0, -2.2, 0.0), {}),
-    "step_back": ((0.0, -0.75, 0.0), {}),
-}
-SOLVE_HEAD_FIRST = """
-import json, sys
-import numpy as np
-from solvers.fighter_rig import fighter_rig
-from solvers.footwork import strike_footwork
-from solvers.head_first import plan_head_first_strike
-from solvers.params import StrikeParams, Target, Weapon
-cases = json.loads(sys.argv[1])
-out = {"avx2": bool(np.core._multiarray_umath.__cpu_features__.get("AVX2")), "cases": {}}
-for name, (position, params) in cases.items():
-    s = plan_head_first_strike(fighter_rig(), Weapon(), Target(position=tuple(position)), np.eye(4),
-                               StrikeParams(**params), strike_footwork)
-    out["cases"][name] = {
-        "decision": s.plan.decision,
-        "impact": s.impact_frame,
-        "follow_end": s.phases["follow_end"],
-        "head": s.chain.positions[s.impact_frame, -1].tolist(),
-        "quats": s.local_quats.tolist(),
-        "locations": s.local_locations.tolist(),
-        "chain": s.chain.positions.tolist(),
-    }
-print(json.dumps(out))
-"""
-
-
-@functools.cache
-def _solved_under(kernel: str) -> dict:
-    env = {k: v for k, v in os.environ.items() if k not in ("OPENBLAS_CORETYPE", "NPY_DISABLE_CPU_FEATURES")}
-    env.update(KERNELS.get(kernel, {}))
-    env["PYTHONPATH"] = str(ROOT)
-    run = subprocess.run(
-        [sys.executable, "-c", SOLVE_HEAD_FIRST, json.dumps(KERNEL_CASES)],
-        cwd=ROOT, env=env, capture_output=True, text=True, timeout=600,
-    )  # fmt: skip
-    assert run.returncode == 0, run.stderr[-2000:]
-    return json.loads(run.stdout.splitlines()[-1])
-
-
-@pytest.mark.parametrize("kernel", sorted(KERNELS))
-def test_other_kernels_plan_the_same_head_first_blow(kernel: str) -> None:
-    base, other = _solved_under("default"), _solved_under(kernel)
-    assert sorted(base["cases"]) == sorted(other["cases"]) == sorted(KERNEL_CASES)
-    if kernel == "numpy-no-simd":
-        assert not other["avx2"]  # the switch took: numpy runs without its AVX2 loops
-    decisions = {a["decision"] for a in base["cases"].values()}
-    assert {"in_place", "lunge", "step_back"} <= decisions  # the cases cover the three decisions
-    for name, a in base["cases"].items():
-        b = other["cases"][name]
-        assert (a["decision"], a["impact"]) == (b["decision"], b["impact"]), name
-        assert np.linalg.norm(np.subtract(a["head"], b["head"])) <= 1e-3, name  # m
-        for key in ("quats", "locations"):  # every body key: unit quaternions and metres
-            np.testing.assert_allclose(a[key], b[key], rtol=0, atol=1e-4, err_msg=f"{name}: {key}")
-        # the chain to 2 mm: where a link grazes the target or the body, which way it slides is decided by
-        # rounding (measured: 0.4 mm before a step back's impact, 1.1 mm in an overhead's recovery), though
-        # the head at the impact agrees to 0.1 mm
-        np.testing.assert_allclose(a["chain"], b["chain"], rtol=0, atol=2e-3, err_msg=f"{name}: chain")

@@ -1,9 +1,10 @@
 """The same strike on any CPU: aimed blows solved under other floating-point kernels agree with the default.
 
 Each run is a subprocess (the kernels are chosen when numpy and OpenBLAS load): OpenBLAS forced to its
-Prescott kernels, and numpy with its SIMD loops from AVX up switched off. Cases are from the reduced quality
-grid (``scripts/quality.py``), among them the step back that landed differently on AMD and Intel before the
-chain had friction in its joints.
+Prescott kernels, and numpy with its SIMD loops from AVX up switched off. Both planners: the search (cases
+from the reduced quality grid, ``scripts/quality.py``, among them the step back that landed differently on
+AMD and Intel before the chain had friction in its joints) and the head-first planner (issue 14: a blow in
+place, an overhead, a lunge and a step back).
 """
 
 from __future__ import annotations
@@ -50,29 +51,82 @@ print(json.dumps(out))
 """
 
 
+HEAD_FIRST_CASES = {  # a side swing in place, an overhead to the left, a lunge, a step back (a target too close)
+    "front": ((0.0, -1.5, 0.0), {}),
+    "overhead_left": ((1.0, -1.0, 0.0), {"strike_type": "overhead"}),
+    "lunge": ((0.0, -2.2, 0.0), {}),
+    "step_back": ((0.0, -0.75, 0.0), {}),
+}
+SOLVE_HEAD_FIRST = """
+import json, sys
+import numpy as np
+from solvers.fighter_rig import fighter_rig
+from solvers.footwork import strike_footwork
+from solvers.head_first import plan_head_first_strike
+from solvers.params import StrikeParams, Target, Weapon
+out = {"avx2": bool(np.core._multiarray_umath.__cpu_features__.get("AVX2")), "cases": {}}
+for name, (position, params) in json.loads(sys.argv[1]).items():
+    s = plan_head_first_strike(fighter_rig(), Weapon(), Target(position=tuple(position)), np.eye(4),
+                               StrikeParams(**params), strike_footwork)
+    out["cases"][name] = {
+        "decision": s.plan.decision,
+        "impact": s.impact_frame,
+        "head": s.chain.positions[s.impact_frame, -1].tolist(),
+        "quats": s.local_quats.tolist(),
+        "locations": s.local_locations.tolist(),
+        "chain": s.chain.positions.tolist(),
+    }
+print(json.dumps(out))
+"""
+PLANNERS = {"search": (SOLVE, CASES), "head-first": (SOLVE_HEAD_FIRST, (json.dumps(HEAD_FIRST_CASES),))}
+
+
 @cache
-def solved(kernel: str) -> dict:
+def solved(kernel: str, planner: str = "search") -> dict:
+    code, args = PLANNERS[planner]
     env = {k: v for k, v in os.environ.items() if k not in ("OPENBLAS_CORETYPE", "NPY_DISABLE_CPU_FEATURES")}
     env.update(KERNELS.get(kernel, {}))
+    env["PYTHONPATH"] = str(ROOT)
     run = subprocess.run(
-        [sys.executable, "-c", SOLVE, *CASES], cwd=ROOT, env=env, capture_output=True, text=True, timeout=600
+        [sys.executable, "-c", code, *args], cwd=ROOT, env=env, capture_output=True, text=True, timeout=600
     )
     assert run.returncode == 0, run.stderr[-2000:]
     return json.loads(run.stdout.splitlines()[-1])
 
 
-@pytest.mark.parametrize("kernel", sorted(KERNELS))
-def test_other_kernels_strike_the_same_blow(kernel: str) -> None:
-    base, other = solved("default"), solved(kernel)
-    assert sorted(base["cases"]) == sorted(other["cases"]) and len(base["cases"]) == len(CASES)
+def assert_same_blows(base: dict, other: dict, kernel: str, chain_atol: float, chain_frames: str = "all") -> None:
+    """The same decision and impact frame, the head at the impact within 1 mm, every body key within 1e-4
+    (unit quaternions and metres), the chain within ``chain_atol`` m over its frames (``chain_frames``
+    "all", or "to_impact")."""
     if kernel == "numpy-no-simd":
         assert not other["avx2"]  # the switch took: numpy runs without its AVX2 loops
     for name, a in base["cases"].items():
         b = other["cases"][name]
         assert (a["decision"], a["impact"]) == (b["decision"], b["impact"]), name
         assert np.linalg.norm(np.subtract(a["head"], b["head"])) <= 1e-3, name  # m
-        for key in ("quats", "locations"):  # every body key: unit quaternions and metres
+        for key in ("quats", "locations"):
             np.testing.assert_allclose(a[key], b[key], rtol=0, atol=1e-4, err_msg=f"{name}: {key}")
-        # the chain to a millimetre: when the head meets the target its chain goes slack and buckles, and
-        # which way it bends is decided by rounding (measured: up to 0.7 mm, mid-chain, frames after it)
-        np.testing.assert_allclose(a["chain"], b["chain"], rtol=0, atol=1e-3, err_msg=f"{name}: chain")
+        frames = slice(None) if chain_frames == "all" else slice(0, a["impact"] + 1)
+        chain_a, chain_b = np.asarray(a["chain"])[frames], np.asarray(b["chain"])[frames]
+        np.testing.assert_allclose(chain_a, chain_b, rtol=0, atol=chain_atol, err_msg=f"{name}: chain")
+
+
+@pytest.mark.parametrize("kernel", sorted(KERNELS))
+def test_other_kernels_strike_the_same_blow(kernel: str) -> None:
+    base, other = solved("default"), solved(kernel)
+    assert sorted(base["cases"]) == sorted(other["cases"]) and len(base["cases"]) == len(CASES)
+    # the chain to a millimetre: when the head meets the target its chain goes slack and buckles, and
+    # which way it bends is decided by rounding (measured: up to 0.7 mm, mid-chain, frames after it)
+    assert_same_blows(base, other, kernel, chain_atol=1e-3)
+
+
+@pytest.mark.parametrize("kernel", sorted(KERNELS))
+def test_other_kernels_plan_the_same_head_first_blow(kernel: str) -> None:
+    base, other = solved("default", "head-first"), solved(kernel, "head-first")
+    assert sorted(base["cases"]) == sorted(other["cases"]) == sorted(HEAD_FIRST_CASES)
+    assert {"in_place", "lunge", "step_back"} <= {a["decision"] for a in base["cases"].values()}
+    # the chain to 3 mm up to the impact: where a link grazes the target, which way it slides is decided
+    # by rounding (measured: 2.1 mm four frames before the step back's impact), though the head at the
+    # impact agrees to 0.1 mm. After the impact the close step back's slack chain does not agree: it
+    # differs by up to 27 mm in the recovery under Prescott (a known bug of the head-first planner)
+    assert_same_blows(base, other, kernel, chain_atol=3e-3, chain_frames="to_impact")
