@@ -61,7 +61,9 @@ class _Spin:
 
     def __init__(self, seed: Strike, params: StrikeParams, spec: ChainSpec, target: Target) -> None:
         srig, side = seed.frame.rig, params.strike_side
-        self.seed, self.params, self.spec, self.target = seed, params, spec, target
+        self.seed, self.params, self.spec = seed, params, spec
+        self.target_axis = np.asarray(target.position, float)  # the target capsule's axis (vertical)
+        self.touch_radius = target.radius + spec.head_radius  # the head's centre touches it this far out
         self.shoulder = seed.frame.to_world(seed.pose.heads[:, srig.index(f"upperarm_{side}")])
         self.hanging = seed.handle_tip[0] - np.array([0.0, 0.0, spec.chain_length])
         self.body_axis = seed.frame.to_world(np.array([*seed.plan.centre, 0.0]))
@@ -78,8 +80,8 @@ class _Spin:
             tilt,
             LOOP_TILT[params.strike_type],
             self.body_axis,
-            np.asarray(self.target.position, float),
-            self.target.radius + spec.head_radius,
+            self.target_axis,
+            self.touch_radius,
         )
         plan = plan_head_path(
             self.shoulder,

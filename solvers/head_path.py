@@ -232,7 +232,8 @@ def plan_head_path(
     if turn < MIN_TURN:
         turn += 2.0 * math.pi
     rate = END_RATE * turn / ti
-    # each coordinate a C² quintic in time, at rest with no acceleration at the start (the hanging chain)
+    # each coordinate C² in time, at rest at the start to START_ORDER (the hanging chain), the turn at its
+    # impact rate with no acceleration at the blow
     phi = BPoly.from_derivatives([0.0, ti], [[-turn, *rest[1:]], [0.0, rate, 0.0]])
     lift = BPoly.from_derivatives([0.0, LIFT_SHARE * ti, ti], [[lift0, *rest[1:]], [0.0, 0.0, 0.0], [0.0, 0.0, 0.0]])
     # the reach too is reached by then, while the head is slow: spun fast at a short radius the taut chain

@@ -28,18 +28,12 @@ KERNELS = {
     "numpy-no-simd": {"NPY_DISABLE_CPU_FEATURES": "AVX512F AVX512CD AVX512_SKX AVX2 FMA3 F16C AVX"},
 }
 
-SOLVE = """
+RECORD = """
 import json, sys
-sys.path.insert(0, "scripts")
 import numpy as np
-import quality as q
-features = np.core._multiarray_umath.__cpu_features__
-out = {"avx2": bool(features.get("AVX2")), "cases": {}}
-for case in q.grid(reduced=True):
-    if not case.name.startswith(tuple(sys.argv[1:])):
-        continue
-    strike = q.solve(q.fighter_mod.fighter_rig(), q.params_mod.Weapon(), case.target, case.params)
-    out["cases"][case.name] = {
+out = {"avx2": bool(np.core._multiarray_umath.__cpu_features__.get("AVX2")), "cases": {}}
+def record(name, strike):
+    out["cases"][name] = {
         "decision": strike.plan.decision,
         "impact": strike.impact_frame,
         "head": strike.chain.positions[strike.impact_frame, -1].tolist(),
@@ -47,8 +41,18 @@ for case in q.grid(reduced=True):
         "locations": strike.local_locations.tolist(),
         "chain": strike.chain.positions.tolist(),
     }
+"""  # what each subprocess prints: its blows' decisions, impacts, heads and keys, as JSON
+SOLVE = (
+    RECORD
+    + """
+sys.path.insert(0, "scripts")
+import quality as q
+for case in q.grid(reduced=True):
+    if case.name.startswith(tuple(sys.argv[1:])):
+        record(case.name, q.solve(q.fighter_mod.fighter_rig(), q.params_mod.Weapon(), case.target, case.params))
 print(json.dumps(out))
 """
+)
 
 
 HEAD_FIRST_CASES = {  # a side swing in place, an overhead to the left, a lunge, a step back (a target too close)
@@ -57,27 +61,19 @@ HEAD_FIRST_CASES = {  # a side swing in place, an overhead to the left, a lunge,
     "lunge": ((0.0, -2.2, 0.0), {}),
     "step_back": ((0.0, -0.75, 0.0), {}),
 }
-SOLVE_HEAD_FIRST = """
-import json, sys
-import numpy as np
+SOLVE_HEAD_FIRST = (
+    RECORD
+    + """
 from solvers.fighter_rig import fighter_rig
 from solvers.footwork import strike_footwork
 from solvers.head_first import plan_head_first_strike
 from solvers.params import StrikeParams, Target, Weapon
-out = {"avx2": bool(np.core._multiarray_umath.__cpu_features__.get("AVX2")), "cases": {}}
 for name, (position, params) in json.loads(sys.argv[1]).items():
-    s = plan_head_first_strike(fighter_rig(), Weapon(), Target(position=tuple(position)), np.eye(4),
-                               StrikeParams(**params), strike_footwork)
-    out["cases"][name] = {
-        "decision": s.plan.decision,
-        "impact": s.impact_frame,
-        "head": s.chain.positions[s.impact_frame, -1].tolist(),
-        "quats": s.local_quats.tolist(),
-        "locations": s.local_locations.tolist(),
-        "chain": s.chain.positions.tolist(),
-    }
+    target, strike_params = Target(position=tuple(position)), StrikeParams(**params)
+    record(name, plan_head_first_strike(fighter_rig(), Weapon(), target, np.eye(4), strike_params, strike_footwork))
 print(json.dumps(out))
 """
+)
 PLANNERS = {"search": (SOLVE, CASES), "head-first": (SOLVE_HEAD_FIRST, (json.dumps(HEAD_FIRST_CASES),))}
 
 
@@ -127,6 +123,6 @@ def test_other_kernels_plan_the_same_head_first_blow(kernel: str) -> None:
     assert {"in_place", "lunge", "step_back"} <= {a["decision"] for a in base["cases"].values()}
     # the chain to 3 mm up to the impact: where a link grazes the target, which way it slides is decided
     # by rounding (measured: 2.1 mm four frames before the step back's impact), though the head at the
-    # impact agrees to 0.1 mm. After the impact the close step back's slack chain does not agree: it
+    # impact agrees to 0.3 mm. After the impact the close step back's slack chain does not agree: it
     # differs by up to 27 mm in the recovery under Prescott (a known bug of the head-first planner)
     assert_same_blows(base, other, kernel, chain_atol=3e-3, chain_frames="to_impact")
