@@ -19,7 +19,7 @@ import bpy
 import numpy as np
 
 from ..solvers.aim import best_aimed_strike
-from ..solvers.chain import link_frames
+from ..solvers.chain.links import link_frames
 from ..solvers.footwork import strike_footwork
 from ..solvers.params import StrikeParams, Target, Weapon
 from ..solvers.plan_view import impact_index

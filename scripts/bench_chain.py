@@ -24,7 +24,8 @@ sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))  # Blender's -P d
 import _bootstrap  # noqa: E402
 import numpy as np  # noqa: E402
 import scipy  # noqa: E402
-from flail_strike.solvers.chain import Capsules, ChainSpec, simulate_chain  # noqa: E402
+from flail_strike.solvers.chain.simulate import simulate_chain  # noqa: E402
+from flail_strike.solvers.chain.spec import Capsules, ChainSpec  # noqa: E402
 from flail_strike.solvers.quality.chain import chain_length_error  # noqa: E402
 
 

@@ -28,7 +28,8 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parent))  # Blender's -P does not put scripts/ there
 import _bootstrap  # noqa: E402
 import numpy as np  # noqa: E402
-from flail_strike.solvers.chain import ChainSpec, simulate_chain  # noqa: E402
+from flail_strike.solvers.chain.simulate import simulate_chain  # noqa: E402
+from flail_strike.solvers.chain.spec import ChainSpec  # noqa: E402
 from flail_strike.solvers.fighter_rig import fighter_rig  # noqa: E402
 from flail_strike.solvers.footwork import strike_footwork  # noqa: E402
 from flail_strike.solvers.params import StrikeParams, Target, Weapon  # noqa: E402

@@ -77,7 +77,8 @@ import numpy as np
 from scipy.optimize import least_squares
 
 from .body import body_capsules, join_capsules, target_capsule
-from .chain import Capsules, ChainMotion, ChainSpec, simulate_chain
+from .chain.simulate import simulate_chain
+from .chain.spec import Capsules, ChainMotion, ChainSpec
 from .decision import ARM_USE, arm_reach, grip_offset
 from .flail import SETTLE_FRAMES, chain_spec, chain_substeps, head_miss, impact_window_frames
 from .footwork_plan import Footwork, FootworkOnce

@@ -23,7 +23,7 @@ from typing import Protocol
 
 import numpy as np
 
-from .chain import Capsules
+from .chain.spec import Capsules
 from .geometry import SIDES, UP
 from .params import Target
 from .rig import Pose, Rig

@@ -20,7 +20,7 @@ import math
 
 import numpy as np
 
-from .chain import ChainSpec
+from .chain.spec import ChainSpec
 from .params import Weapon
 
 __all__ = [

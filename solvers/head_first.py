@@ -27,7 +27,7 @@ from dataclasses import replace
 import numpy as np
 
 from .aim import attach_chain, check_number, simulate_strikes
-from .chain import ChainSpec
+from .chain.spec import ChainSpec
 from .flail import chain_spec
 from .footwork_plan import Footwork, FootworkOnce
 from .head_path import LOOP_TILT, TipPath, plan_head_path, recover, spin_basis

@@ -16,7 +16,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..chain import Capsules, ChainMotion, ChainSpec
+from ..chain.spec import Capsules, ChainMotion, ChainSpec
 
 __all__ = [
     "LENGTH_ERROR_MAX",

@@ -23,7 +23,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..body import body_capsules
-from ..chain import Capsules, ChainSpec
+from ..chain.spec import Capsules, ChainSpec
 from ..flail import chain_spec, head_miss
 from ..frame import SolveFrame, decompose_world_matrix
 from ..geometry import SIDES, segment_distance

@@ -17,7 +17,7 @@ from solvers.body import (
     target_capsule,
     target_segment,
 )
-from solvers.chain import Capsules
+from solvers.chain.spec import Capsules
 from solvers.fighter_rig import FIGHTER_HEIGHT, fighter_bones, fighter_rig
 from solvers.frame import SolveFrame, transform_rig
 from solvers.params import StrikeParams, Target, Weapon

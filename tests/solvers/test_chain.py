@@ -9,8 +9,10 @@ import pytest
 from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
-from solvers import chain as chain_mod
-from solvers.chain import Capsules, ChainMotion, ChainSpec, link_frames, simulate_chain
+from solvers.chain import simulate as simulate_mod
+from solvers.chain.links import link_frames
+from solvers.chain.simulate import simulate_chain
+from solvers.chain.spec import Capsules, ChainMotion, ChainSpec
 from solvers.quality.chain import (
     LENGTH_ERROR_MAX,
     chain_length_error,
@@ -631,7 +633,7 @@ def test_capsules_out_of_the_chains_reach_are_skipped_without_changing_a_bit(mon
         is_target=np.array([True, False, False]),
     )
     skipping = simulate_chain(anchor, SPEC, FPS, capsules=caps)
-    monkeypatch.setattr(chain_mod, "CAPSULE_REACH_SLACK", 1e9)
+    monkeypatch.setattr(simulate_mod, "CAPSULE_REACH_SLACK", 1e9)
     testing_all = simulate_chain(anchor, SPEC, FPS, capsules=caps)
     assert testing_all.contact.any()  # the post is hit
     for field in ("positions", "velocities", "contact", "contact_point", "contact_speed", "contact_capsule"):

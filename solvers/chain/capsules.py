@@ -1,0 +1,126 @@
+"""The capsules over the substeps of a frame, which particle-capsule contacts act, and the head's touches
+of a target."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .kernels import TINY, dot, segment_closest
+from .spec import Capsules
+
+
+class CapsuleTrack:
+    """Capsules as (F, C, K, 3), interpolated linearly inside each frame."""
+
+    def __init__(self, caps: Capsules, c: int, f_out: int, settle: int) -> None:
+        a, b = caps.a, caps.b
+        if a.ndim == 3:
+            a, b = a[None], b[None]
+        if a.shape[0] not in (1, c):
+            raise ValueError(f"capsules must be (F, K, 3) or per character ({c}, F, K, 3), got {caps.a.shape}")
+        if a.shape[1] != f_out:
+            raise ValueError(f"capsules must have as many frames as the anchor ({f_out}), got {a.shape[1]}")
+        if settle:
+            a = np.concatenate([np.repeat(a[:, :1], settle, axis=1), a], axis=1)
+            b = np.concatenate([np.repeat(b[:, :1], settle, axis=1), b], axis=1)
+        shape = (c,) + a.shape[1:]
+        self.a = np.ascontiguousarray(np.broadcast_to(a, shape).transpose(1, 0, 2, 3))
+        self.b = np.ascontiguousarray(np.broadcast_to(b, shape).transpose(1, 0, 2, 3))
+        self.da = np.diff(self.a, axis=0)
+        self.db = np.diff(self.b, axis=0)
+        self.radius = caps.radius
+        self.target_idx = np.nonzero(caps.is_target)[0]
+        self.k = caps.count
+
+    def at(self, frame: int, u: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(a, ab, 1/|ab|^2), each (C, K, ...), at fraction u of the interval frame -> frame + 1."""
+        if frame >= self.a.shape[0] - 1:
+            a, b = self.a[-1], self.b[-1]
+        else:
+            a = self.a[frame] + u * self.da[frame]
+            b = self.b[frame] + u * self.db[frame]
+        ab = b - a
+        return a, ab, 1.0 / np.maximum(dot(ab, ab), TINY)
+
+    def within(self, frame: int, anchors: np.ndarray, reach: np.ndarray) -> np.ndarray:
+        """Indices of the capsules that some character's chain could touch in the interval ``frame``:
+        ``anchors`` (S, C, 3) are the anchor at the interval's substeps, ``reach`` (K,) how far from the
+        anchor a particle's surface can get, capsule radius included. The others are skipped that frame,
+        which changes nothing: they would push no particle (their overlaps are all negative)."""
+        s = anchors.shape[0]
+        u = (np.arange(1, s + 1) / s)[:, None, None, None]
+        last = frame >= self.a.shape[0] - 1
+        a = self.a[-1][None] if last else self.a[frame][None] + u * self.da[frame][None]
+        b = self.b[-1][None] if last else self.b[frame][None] + u * self.db[frame][None]
+        ab = b - a
+        _, _, dist = segment_closest(anchors[:, :, None, :], a, ab, 1.0 / np.maximum(dot(ab, ab), TINY))
+        return np.nonzero((dist <= reach).any(axis=(0, 1)))[0]
+
+    def some(self, frame: int, ks: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """The capsules ``ks`` over the interval ``frame``: (a, Δa, b, Δb), each (C, len(ks), 3), so that a
+        substep interpolates them as :meth:`at` does (the same arithmetic, on fewer capsules; past the last
+        frame Δ is 0, which holds them still there as :meth:`at` does)."""
+        if frame >= self.a.shape[0] - 1:
+            a, b = self.a[-1][:, ks], self.b[-1][:, ks]
+            return a, np.zeros_like(a), b, np.zeros_like(b)
+        return self.a[frame][:, ks], self.da[frame][:, ks], self.b[frame][:, ks], self.db[frame][:, ks]
+
+    def point_velocity(self, frame: int, t: np.ndarray, fps: float) -> np.ndarray:
+        """Velocity (C, K, 3) of the axis points at parameter t (C, K) during the interval ``frame``."""
+        if frame >= self.a.shape[0] - 1:
+            return np.zeros(t.shape + (3,))
+        va, vb = self.da[frame] * fps, self.db[frame] * fps
+        return va + t[..., None] * (vb - va)
+
+
+def armed_contacts(
+    x: np.ndarray, track: CapsuleTrack, cap_now: tuple[np.ndarray, np.ndarray, np.ndarray], radii: np.ndarray
+) -> np.ndarray:
+    """(P, C, K) booleans for the particles ``x`` (anchor first): which particle-capsule contacts act.
+    Every body capsule acts; so does a target, except on the particles inside it when the anchor starts
+    inside it too (those join once they leave it).
+
+    Why: a target standing closer than the weapon's rest pose (a step back's reason) holds the handle's
+    tip inside it; pushing a chain anchored inside a capsule out of it cannot succeed, and trying flung
+    the head at 30-160 m/s. The opponent's capsule is a stand-in: the chain passes through it until free.
+    """
+    a, ab, inv = cap_now
+    _, _, dist = segment_closest(x[:, :, None, :], a, ab, inv)
+    inside = dist < track.radius[None, None, :] + radii[:, None, None]
+    is_target = np.zeros(track.k, dtype=bool)
+    is_target[track.target_idx] = True
+    stuck = inside[0] & is_target[None, :]  # (C, K): the anchor starts inside this target
+    return ~(inside[1:] & stuck[None])
+
+
+def head_radii(track: CapsuleTrack | None, armed: np.ndarray | None) -> np.ndarray | None:
+    """(C, K) capsule radii for the head's fix: −inf where the head's contact is not armed."""
+    if track is None or armed is None:
+        return None
+    return np.where(armed[-1], track.radius[None, :], -np.inf)
+
+
+def record_contact(cpen, nrm, dd, tt, x, xp, inv_h, track, f, fps, out_f, out, ks) -> None:
+    """Record the head's first touch of a target capsule in the substeps leading to frame ``out_f``; the
+    overlaps ``cpen`` and the rest have a column per capsule of ``ks`` (indices into the track)."""
+    contact, c_point, c_normal, c_speed, c_index = out
+    cols = np.nonzero(np.isin(ks, track.target_idx))[0]  # the target capsules among the columns
+    if not cols.size:
+        return
+    hp = cpen[-1][:, cols]  # (C, targets): the head's row
+    new = (hp.max(axis=1) > 0.0) & ~contact[:, out_f]
+    if not new.any():
+        return
+    ci = np.nonzero(new)[0]
+    col = cols[np.argmax(hp[ci], axis=1)]
+    kk = ks[col]
+    nh = nrm[-1, ci, col]
+    head = x[-1, ci]
+    t_all = np.zeros((x.shape[1], track.k))
+    t_all[:, ks] = tt[-1]
+    vrel = (head - xp[-1, ci]) * inv_h - track.point_velocity(f, t_all, fps)[ci, kk]
+    contact[ci, out_f] = True
+    c_point[ci, out_f] = head - dd[-1, ci, col] + track.radius[kk][:, None] * nh
+    c_normal[ci, out_f] = nh
+    c_speed[ci, out_f] = np.maximum(0.0, -dot(vrel, nh))
+    c_index[ci, out_f] = kk

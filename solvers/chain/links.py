@@ -1,0 +1,61 @@
+"""Each link of a simulated chain as an object: its midpoint and rotation per frame, for the Blender side."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .kernels import TINY, dot
+from .spec import ChainMotion
+
+__all__ = ["link_frames"]
+
+
+def link_frames(motion: ChainMotion | np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Each link's midpoint (..., F, N, 3) and rotation (..., F, N, 3, 3) per frame, for keying links
+    as objects. The rotation's columns are the link's local X, Y, Z in the solve frame; local +Y points
+    from particle i to i+1.
+
+    Roll: at frame 0 local X is world X made perpendicular to the link (world Y if too close); after
+    that it is parallel-transported over time (each frame the minimal rotation taking the link's old
+    direction to its new one; Bishop, "There is more than one way to frame a curve", 1975, applied
+    along time), so it is deterministic and smooth, with no flips when a link passes through vertical.
+    """
+    pos = motion.positions if isinstance(motion, ChainMotion) else np.asarray(motion, dtype=np.float64)
+    if pos.ndim < 3 or pos.shape[-1] != 3 or pos.shape[-2] < 2 or pos.shape[-3] < 1:
+        raise ValueError(f"positions must have shape (..., F, N+1, 3) with F >= 1, N >= 1, got {pos.shape}")
+    if not np.isfinite(pos).all():
+        raise ValueError("positions must be finite (no NaN/inf)")
+    lead, (f, p) = pos.shape[:-3], pos.shape[-3:-1]
+    pp = pos.reshape((-1, f, p, 3))
+    mid = 0.5 * (pp[:, :, :-1] + pp[:, :, 1:])
+    y = pp[:, :, 1:] - pp[:, :, :-1]
+    ln = np.sqrt(dot(y, y))
+    y = y / np.maximum(ln, TINY)[..., None]
+    bad = ln <= TINY
+    if bad.any():  # a zero-length link keeps the previous frame's direction (-Z at frame 0)
+        for i in range(f):
+            prev = y[:, i - 1] if i else np.array([0.0, 0.0, -1.0])
+            y[:, i] = np.where(bad[:, i, :, None], prev, y[:, i])
+    ex, ey = np.array([1.0, 0.0, 0.0]), np.array([0.0, 1.0, 0.0])
+
+    def perpendicular(ref: np.ndarray, yy: np.ndarray) -> np.ndarray:
+        return ref - dot(ref, yy)[..., None] * yy
+
+    def unit(v: np.ndarray) -> np.ndarray:
+        return v / np.sqrt(dot(v, v))[..., None]
+
+    rot = np.empty(y.shape + (3,))
+    xa, xb = perpendicular(np.broadcast_to(ex, y[:, 0].shape), y[:, 0]), perpendicular(ey, y[:, 0])
+    xr = unit(np.where((dot(xa, xa) > 1e-6)[..., None], xa, xb))
+    rot[:, 0, ..., 0], rot[:, 0, ..., 1], rot[:, 0, ..., 2] = xr, y[:, 0], np.cross(xr, y[:, 0])
+    for i in range(1, f):  # transport over time, vectorised over characters and links
+        yp, yn = y[:, i - 1], y[:, i]
+        ax = np.cross(yp, yn)
+        cth = dot(yp, yn)
+        scale = dot(ax, xr) / np.maximum(1.0 + cth, 1e-9)
+        xt = xr * cth[..., None] + np.cross(ax, xr) + ax * scale[..., None]
+        xt = perpendicular(np.where((1.0 + cth <= 1e-9)[..., None], xr, xt), yn)  # 180 deg: keep the axis
+        fallback = np.where((np.abs(yn[..., :1]) < 0.9), perpendicular(ex, yn), perpendicular(ey, yn))
+        xr = unit(np.where((dot(xt, xt) > 1e-18)[..., None], xt, fallback))
+        rot[:, i, ..., 0], rot[:, i, ..., 1], rot[:, i, ..., 2] = xr, yn, np.cross(xr, yn)
+    return mid.reshape(lead + (f, p - 1, 3)), rot.reshape(lead + (f, p - 1, 3, 3))

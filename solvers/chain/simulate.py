@@ -1,0 +1,308 @@
+"""simulate_chain: the substep loop of the chain model (the method is in the package's docstring)."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from scipy.linalg.lapack import dptsv as _dptsv
+
+from .capsules import CapsuleTrack, armed_contacts, head_radii, record_contact
+from .head import fix_head
+from .kernels import (
+    LOOP_CUMSUM_MIN_BATCH,
+    TINY,
+    dot,
+    ground_project,
+    hermite_substeps,
+    initial_state,
+    project_lengths,
+    reachable_floors,
+    safe_normals,
+    segment_closest,
+    seq_sum,
+    solve_blocks,
+)
+from .spec import Capsules, ChainMotion, ChainSpec, check_int, check_range
+
+__all__ = ["CAPSULE_REACH_SLACK", "simulate_chain"]
+
+CAPSULE_REACH_SLACK = 0.25  # m past the chain's length a particle may be, mid-substep, when capsules are tested
+
+
+def _as_anchor(anchor: np.ndarray) -> tuple[np.ndarray, bool]:
+    """(C, F, 3) float64 and whether the input was batched."""
+    a = np.asarray(anchor, dtype=np.float64)
+    if a.ndim not in (2, 3) or a.shape[-1] != 3:
+        raise ValueError(f"anchor must have shape (F, 3) or (C, F, 3), got {a.shape}")
+    batched = a.ndim == 3
+    if not batched:
+        a = a[None]
+    if a.shape[0] < 1 or a.shape[1] < 1:
+        raise ValueError(f"anchor must have at least 1 character and 1 frame, got shape {a.shape}")
+    if not np.isfinite(a).all() or np.abs(a).max() > 1e5:
+        raise ValueError("anchor must be finite with coordinates in [-1e5, 1e5] m")
+    return np.ascontiguousarray(a), batched
+
+
+def simulate_chain(
+    anchor: np.ndarray,
+    spec: ChainSpec,
+    fps: float,
+    substeps: int = 8,
+    capsules: Capsules | None = None,
+    ground_z: float = 0.0,
+    initial: np.ndarray | None = None,
+    *,
+    settle_frames: int = 0,
+) -> ChainMotion:
+    """Simulate the chain hanging from a kinematic handle tip ``anchor``, (F, 3) or batched (C, F, 3).
+
+    fps in (0, 1000]; ``substeps`` per frame in [1, 1000] (8 at 30 fps is a 240 Hz step); ground_z the
+    ground height. ``initial`` ((N+1, 3) or (C, N+1, 3)) gives the starting positions; its anchor entry
+    is replaced by the anchor's first position and its link lengths are made exact. Without it the chain
+    hangs straight down (lying along +X where it reaches the ground). The chain starts at rest;
+    ``settle_frames`` (>= 0) frames with the anchor held at its first position run first, not output;
+    with two or more the first keeps no velocity at all, so a chain that starts inside a capsule is
+    moved out rather than thrown. A target capsule the anchor starts inside does not act on the links
+    inside it until they leave it (:func:`armed_contacts`).
+    """
+    if not isinstance(spec, ChainSpec):
+        raise ValueError(f"spec must be a ChainSpec, got {type(spec).__name__}")
+    fps = check_range("fps", fps, 0.0, 1000.0, lo_open=True)
+    substeps = check_int("substeps", substeps, 1, 1000)
+    settle = check_int("settle_frames", settle_frames, 0, 100_000)
+    ground_z = check_range("ground_z", ground_z, -1e5, 1e5)
+    if capsules is not None and not isinstance(capsules, Capsules):
+        raise ValueError(f"capsules must be a Capsules or None, got {type(capsules).__name__}")
+    anc, batched = _as_anchor(anchor)
+    c, f_out = anc.shape[:2]
+    n, seg = spec.link_count, spec.segment_length
+    pcount = n + 1
+    track = None
+    if capsules is not None and capsules.count:
+        track = CapsuleTrack(capsules, c, f_out, settle)
+    if initial is not None:
+        init = np.asarray(initial, dtype=np.float64)
+        if init.shape == (pcount, 3):
+            init = np.broadcast_to(init, (c, pcount, 3))
+        if init.shape != (c, pcount, 3):
+            raise ValueError(f"initial must have shape ({pcount}, 3) or ({c}, {pcount}, 3), got {init.shape}")
+        if not np.isfinite(init).all():
+            raise ValueError("initial must be finite (no NaN/inf)")
+    if settle:
+        anc = np.concatenate([np.repeat(anc[:, :1], settle, axis=1), anc], axis=1)
+    f_total = anc.shape[1]
+
+    h = 1.0 / (fps * substeps)
+    inv_h = 1.0 / h
+    w = 1.0 / spec.particle_masses()  # anchor: 0
+    radii = spec.particle_radii()
+    floor = reachable_floors(ground_z + radii, seg)
+    floor1 = floor[1:]
+    floor_max = float(floor1.max())
+    floor_head = float(floor[-1])
+    mu = spec.friction
+    damp = math.exp(-spec.damping * h)
+    sub = hermite_substeps(anc, substeps)
+    # friction in the links' joints damps bending (a straight chain turning as one is not slowed); the
+    # explicit Laplacian is stable up to a gain of 1/4 (at the aim's ~1 ms step, 200/s gives 0.21)
+    joint_k = min(spec.joint_damping * h, 0.25)
+
+    # initial state, made exact
+    if initial is None:
+        x = initial_state(anc[:, 0], spec, floor)
+    else:
+        x = np.array(init.transpose(1, 0, 2), order="C")  # a copy: init may be a broadcast view
+    x[0] = anc[:, 0]
+    hang = x[:1] - (np.arange(pcount) * seg)[:, None, None] * np.array([0.0, 0.0, 1.0])
+    project_lengths(x, seg, hang)
+    cap_now = track.at(0, 0.0) if track is not None else None
+    ground_project(x, seg, floor1[:, None])
+    armed = None  # (N, C, K) while some particle-capsule contact does not act yet (see armed_contacts)
+    if track is not None:
+        armed = armed_contacts(x, track, cap_now, radii)
+        armed = None if armed.all() else armed
+    fix_head(x, seg, spec.head_radius, floor, track, cap_now, head_radii(track, armed))
+
+    pos_out = np.empty((c, f_out, pcount, 3))
+    vel_out = np.zeros((c, f_out, pcount, 3))
+    contact = np.zeros((c, f_out), dtype=bool)
+    contact_out = (contact, np.zeros((c, f_out, 3)), np.zeros((c, f_out, 3)), np.zeros((c, f_out)))
+    contact_out += (np.full((c, f_out), -1, dtype=np.int64),)
+    if settle == 0:
+        pos_out[:, 0] = x.transpose(1, 0, 2)
+
+    # buffers and views, made once: x is only ever updated in place
+    dx = np.zeros_like(x)  # displacement over the last substep = h * velocity
+    bend = np.empty((n - 1, c, 3))
+    xp = np.empty_like(x)
+    gh2 = np.zeros_like(x)
+    gh2[1:] = np.asarray(spec.gravity) * (h * h)
+    x_anchor, x_anchor_row, x_dyn, x_tail, x_z = x[0], x[:1], x[1:], x[:-1], x[1:, :, 2]
+    loop_sum = c >= LOOP_CUMSUM_MIN_BATCH
+    floor_col = floor1[:, None]
+    d = np.empty((n, c, 3))
+    d_a, d_b = d[:-1], d[1:]
+    sq = np.empty((n, c, 3))
+    sq_a = sq[:-1]
+    ln = np.empty((n, c))
+    ln3 = ln[..., None]
+    g = np.zeros((n + 1, c, 3))  # lambda_j n_j, with a zero row past the head
+    g_j, g_next = g[:n], g[1:]
+    corr = np.empty((n, c, 3))
+    pen = np.empty((n, c))
+    # J W J^T of every character, one block-diagonal tridiagonal system (zero coupling between blocks)
+    diag = np.tile(w[:-1] + w[1:], c)
+    off = np.zeros((c, n))
+    off_t = off.T[:-1]
+    off_flat = off.reshape(-1)[:-1]
+    rhs = np.empty((c, n))
+    rhs_t = rhs.T
+    rhs_flat = rhs.reshape(-1)
+    lam3 = rhs_t[..., None]
+    neg_wmid = -w[1:-1, None]
+    w_col = w[1:, None, None]
+    if track is not None:
+        rr = track.radius[None, None, :] + radii[1:, None, None]  # (N, 1, K)
+        # how far a particle's surface can be from the anchor when the capsules are tested: the chain's
+        # length, plus a substep's motion before its lengths are made exact again (CAPSULE_REACH_SLACK)
+        reach = spec.chain_length + float(radii.max()) + track.radius + CAPSULE_REACH_SLACK
+
+    # local names for the hot loop (saves the attribute look-ups on every call)
+    copyto, multiply, add, subtract, sqrt, maximum, cumsum = (
+        np.copyto,
+        np.multiply,
+        np.add,
+        np.subtract,
+        np.sqrt,
+        np.maximum,
+        np.cumsum,
+    )
+    sq0, sq1, sq2 = sq[..., 0], sq[..., 1], sq[..., 2]
+    sqa0, sqa1, sqa2 = sq_a[..., 0], sq_a[..., 1], sq_a[..., 2]
+    for f in range(f_total - 1):
+        out_f = f + 1 - settle
+        armed_k = None
+        if track is not None:  # the capsules the chain can reach this frame (the others push nothing)
+            ks = track.within(f, sub[f * substeps : (f + 1) * substeps], reach)
+            rr_k = rr[..., ks]
+            ka, kda, kb, kdb = track.some(f, ks)
+            if armed is not None:  # far from a capsule a particle is free of it, as it would be tested
+                armed[:, :, np.setdiff1d(np.arange(track.k), ks)] = True
+                if armed.all():
+                    armed = None
+                else:
+                    armed_k = armed[:, :, ks]
+        for s in range(substeps):
+            copyto(xp, x)
+            if damp != 1.0:
+                dx *= damp  # exact exponential damping of h v
+            if joint_k:  # bending damper: each joint's velocity pulled toward its neighbours' mean
+                subtract(dx[:-2], dx[1:-1], out=bend)
+                bend += dx[2:]
+                bend -= dx[1:-1]
+                bend *= joint_k
+                dx[1:-1] += bend
+            dx += gh2
+            x += dx  # predict
+            x_anchor[...] = sub[f * substeps + s]
+            # one zero-compliance XPBD iteration, solved directly: (J W J^T) lambda = -C
+            subtract(x_dyn, x_tail, out=d)
+            multiply(d, d, out=sq)  # |d|^2 as (p0 + p1) + p2, like dot
+            add(sq0, sq1, out=ln)
+            ln += sq2
+            sqrt(ln, out=ln)
+            subtract(seg, ln, out=rhs_t)
+            maximum(ln, TINY, out=ln)
+            d /= ln3
+            multiply(d_a, d_b, out=sq_a)
+            add(sqa0, sqa1, out=off_t)
+            off_t += sqa2
+            off_t *= neg_wmid
+            if _dptsv(diag, off_flat, rhs_flat, overwrite_b=1)[3] != 0:
+                solve_blocks(diag, off, rhs, n)  # a degenerate block: solve them one by one
+            multiply(d, lam3, out=g_j)
+            subtract(g_j, g_next, out=corr)  # x_i += w_i (lambda_{i-1} n_{i-1} - lambda_i n_i)
+            corr *= w_col
+            x_dyn += corr
+            # ground: push-out with Coulomb friction
+            if x_z.min() < floor_max:
+                np.subtract(floor_col, x_z, out=pen)
+                np.maximum(pen, 0.0, out=pen)
+                if mu > 0.0:
+                    dxy = x[1:, :, :2] - xp[1:, :, :2]
+                    dl = np.sqrt(dot(dxy, dxy))
+                    frac = np.minimum(1.0, mu * pen / np.maximum(dl, TINY))
+                    x[1:, :, :2] -= dxy * frac[..., None]
+                x_z += pen
+            # capsules: push-out, and the head's contacts with targets
+            if track is not None and ks.size:
+                u = (s + 1) / substeps
+                a = ka + u * kda
+                ab = kb + u * kdb - a
+                inv = 1.0 / np.maximum(dot(ab, ab), TINY)
+                tt, dd, dist = segment_closest(x_dyn[:, :, None, :], a, ab, inv)
+                cpen = rr_k - dist
+                if armed_k is not None:  # a particle that started inside a target is free of it till it leaves
+                    armed_k |= cpen <= 0.0
+                    cpen = np.where(armed_k, cpen, -1.0)
+                if cpen.max() > 0.0:
+                    nrm = safe_normals(dd, dist, lambda dd=dd, x=x: (xp - x)[1:, :, None, :] + dd, ab)
+                    if track.target_idx.size and out_f >= 1:
+                        record_contact(cpen, nrm, dd, tt, x, xp, inv_h, track, f, fps, out_f, contact_out, ks)
+                    x_dyn += seq_sum(np.where(cpen > 0.0, cpen, 0.0)[..., None] * nrm, axis=2)
+            # exact inextensibility (inlined project_lengths: this loop is the hot path)
+            subtract(x_dyn, x_tail, out=d)
+            multiply(d, d, out=sq)
+            add(sq0, sq1, out=ln)
+            ln += sq2
+            sqrt(ln, out=ln)
+            if ln.min() > TINY:
+                d /= ln3
+                if loop_sum:
+                    for j in range(1, n):
+                        d[j] += d[j - 1]
+                else:
+                    cumsum(d, axis=0, out=d)
+                d *= seg
+                add(d, x_anchor_row, out=x_dyn)
+            else:
+                project_lengths(x, seg, xp, d, ln)
+            if x_z.min() < floor_max:
+                ground_project(x, seg, floor_col)
+            if f == 0 and settle > 1:
+                dx.fill(0.0)  # the first settle frame is quasi-static: it resolves the start's overlaps
+            else:
+                subtract(x, xp, out=dx)
+        if armed_k is not None:
+            armed[:, :, ks] = armed_k
+            armed = None if armed.all() else armed
+        if out_f >= 0:
+            if track is not None or x[-1, :, 2].min() < floor_head:
+                cap_now = track.at(f, 1.0) if track is not None else None
+                fix_head(x, seg, spec.head_radius, floor, track, cap_now, head_radii(track, armed))
+            pos_out[:, out_f] = x.transpose(1, 0, 2)
+            np.multiply(dx.transpose(1, 0, 2), inv_h, out=vel_out[:, out_f])
+
+    head_v = vel_out[:, :, n]
+    head_speed = np.sqrt(dot(head_v, head_v))
+
+    def unbatch(arr: np.ndarray) -> np.ndarray:
+        return arr if batched else arr[0]
+
+    return ChainMotion(
+        positions=unbatch(pos_out),
+        velocities=unbatch(vel_out),
+        head_index=n,
+        fps=fps,
+        spec=spec,
+        head_speed=unbatch(head_speed),
+        contact=unbatch(contact_out[0]),
+        contact_point=unbatch(contact_out[1]),
+        contact_normal=unbatch(contact_out[2]),
+        contact_speed=unbatch(contact_out[3]),
+        contact_capsule=unbatch(contact_out[4]),
+        substeps=substeps,
+        batched=batched,
+    )
