@@ -34,7 +34,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))  # Blender's -P does no
 import _bootstrap  # noqa: E402
 import numpy as np  # noqa: E402
 import scipy  # noqa: E402
-from flail_strike.solvers import ik  # noqa: E402
+from flail_strike.solvers.bench import ik_reference as ik  # noqa: E402
 
 N_BONES = 10
 TOLERANCES = (1e-2, 1e-3)

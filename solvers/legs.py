@@ -229,10 +229,11 @@ def solve_legs(
     footwork planned them. Both legs use TwoBoneIK with the pole ahead of the knee (thesis: FootIK for
     the lunging leg). The pushing (grounded) leg gets what the thesis wanted CCD for — an ankle that
     bends against the knee within a limit — from :func:`heel_lift`: the heel rises about the fixed
-    ball just enough. ik.ccd on hip–knee–ankle–ball (hinge axes, knee 0–150°, ankle −45–50°, tol 0.1 mm,
-    100 iterations, from the rest leg) was measured against it on the built-in fighter's lunge, step
-    back and turn: it left the ball up to 31 mm off target (54 of 198 planted frames unconverged) and
-    the heel up to 77 mm below the ground, in the same time; this leaves both at 0.
+    ball just enough. The benchmark's CCD (``bench.ik_reference.ccd``) on hip–knee–ankle–ball (hinge
+    axes, knee 0–150°, ankle −45–50°, tol 0.1 mm, 100 iterations, from the rest leg) was measured against
+    it on the built-in fighter's lunge, step back and turn: it left the ball up to 31 mm off target (54 of
+    198 planted frames unconverged) and the heel up to 77 mm below the ground, in the same time; this
+    leaves both at 0.
     """
     pelvis_rotation = np.asarray(pelvis_rotation, dtype=float)
     pelvis_position = np.asarray(pelvis_position, dtype=float)

@@ -46,7 +46,9 @@ def test_zip_holds_the_extension_and_nothing_else(extension_zip):
     names = zipfile.ZipFile(extension_zip).namelist()
     assert "blender_manifest.toml" in names and "__init__.py" in names
     assert "flail_addon/__init__.py" in names and "solvers/rig.py" in names
-    leaked = [n for n in names if n.startswith(("tests/", "scripts/", "docs/", ".")) or "__pycache__" in n]
+    leaked = [
+        n for n in names if n.startswith(("tests/", "scripts/", "docs/", "solvers/bench/", ".")) or "__pycache__" in n
+    ]
     assert leaked == []
 
 

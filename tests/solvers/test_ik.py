@@ -1,4 +1,5 @@
-"""Tests for solvers.ik: bone lengths, reaching, straight limbs, degenerate poses, limits, validation."""
+"""Tests for solvers.ik (TwoBoneIK) and the benchmark's solvers.bench.ik_reference: bone lengths, reaching,
+straight limbs, degenerate poses, limits, validation."""
 
 from __future__ import annotations
 
@@ -9,13 +10,14 @@ from hypothesis import strategies as st
 from hypothesis.extra import numpy as hnp
 
 from solvers import ik
+from solvers.bench import ik_reference
 
 ITERATIVE = {
-    "fabrik": ik.fabrik,
-    "ccd": ik.ccd,
-    "jacobian_transpose": ik.jacobian_transpose,
-    "dls": ik.dls,
-    "svd_dls": ik.svd_dls,
+    "fabrik": ik_reference.fabrik,
+    "ccd": ik_reference.ccd,
+    "jacobian_transpose": ik_reference.jacobian_transpose,
+    "dls": ik_reference.dls,
+    "svd_dls": ik_reference.svd_dls,
 }
 
 
@@ -305,9 +307,9 @@ def test_fabrik_scalar_and_batched_paths_agree_bitwise() -> None:
     rng = np.random.default_rng(7)
     chain = arc_chain(10)
     targets = targets_in_ball(rng, 300, 10.0, chain[0])
-    batched = ik.fabrik(chain, targets, tol=1e-3)
+    batched = ik_reference.fabrik(chain, targets, tol=1e-3)
     for k in range(0, 300, 23):
-        alone = ik.fabrik(chain, targets[k], tol=1e-3)
+        alone = ik_reference.fabrik(chain, targets[k], tol=1e-3)
         np.testing.assert_array_equal(alone.joints, batched.joints[k])
         assert alone.iterations == batched.iterations[k]
         assert alone.error == batched.error[k]
@@ -317,8 +319,8 @@ def test_fabrik_coincident_joint_fallback_matches_in_both_paths() -> None:
     """Target exactly on the last-but-one joint makes a zero-length line in the first pass."""
     chain = arc_chain(4)
     target = chain[-2].copy()
-    alone = ik.fabrik(chain, target, max_iter=5)
-    pair = ik.fabrik(np.stack([chain, chain]), np.stack([target, target + 10.0]), max_iter=5)
+    alone = ik_reference.fabrik(chain, target, max_iter=5)
+    pair = ik_reference.fabrik(np.stack([chain, chain]), np.stack([target, target + 10.0]), max_iter=5)
     assert np.all(np.isfinite(alone.joints))
     np.testing.assert_array_equal(alone.joints, pair.joints[0])
     np.testing.assert_allclose(bone_lengths(alone.joints), bone_lengths(chain), rtol=1e-9)
@@ -327,7 +329,7 @@ def test_fabrik_coincident_joint_fallback_matches_in_both_paths() -> None:
 def test_fabrik_lengths_override() -> None:
     chain = arc_chain(4)
     lengths = np.array([0.5, 1.0, 1.5, 2.0])
-    res = ik.fabrik(chain, np.array([2.0, 2.0, 1.0]), lengths=lengths, tol=1e-6, max_iter=500)
+    res = ik_reference.fabrik(chain, np.array([2.0, 2.0, 1.0]), lengths=lengths, tol=1e-6, max_iter=500)
     np.testing.assert_allclose(bone_lengths(res.joints), lengths, rtol=1e-9)
     assert res.converged
 
@@ -336,8 +338,8 @@ def test_fabrik_iterations_grow_as_tolerance_shrinks() -> None:
     rng = np.random.default_rng(8)
     chain = arc_chain(10)
     targets = targets_in_ball(rng, 100, 9.0, chain[0])
-    coarse = ik.fabrik(chain, targets, tol=1e-2)
-    fine = ik.fabrik(chain, targets, tol=1e-4, max_iter=1000)
+    coarse = ik_reference.fabrik(chain, targets, tol=1e-2)
+    fine = ik_reference.fabrik(chain, targets, tol=1e-4, max_iter=1000)
     assert np.all(fine.iterations >= coarse.iterations)
     assert fine.converged.all() and np.all(fine.error <= 1e-4)
 
@@ -358,12 +360,12 @@ def test_ccd_respects_ball_limits_at_every_joint() -> None:
     chain = arc_chain(6)  # starts within the limits below (0.1 rad bends)
     limits = np.array([np.pi, 0.5, 0.4, 0.3, 0.6, 0.2])
     targets = targets_in_ball(rng, 60, 6.0, chain[0])
-    res = ik.ccd(chain, targets, angle_limits=limits, max_iter=80)
+    res = ik_reference.ccd(chain, targets, angle_limits=limits, max_iter=80)
     ref = chain[1] - chain[0]
     angles = bend_angles(res.joints, np.broadcast_to(ref, (60, 3)))
     assert np.all(angles <= limits + 1e-9)
     np.testing.assert_allclose(bone_lengths(res.joints), 1.0, rtol=1e-9)
-    free = ik.ccd(chain, targets, max_iter=80)
+    free = ik_reference.ccd(chain, targets, max_iter=80)
     assert np.any(bend_angles(free.joints, np.broadcast_to(ref, (60, 3))) > limits + 0.05)
 
 
@@ -373,7 +375,7 @@ def test_ccd_min_angles_and_projection_of_the_input_pose() -> None:
     straight = np.array([[0.0, 0, 0], [1, 0, 0], [2, 0, 0], [3, 0, 0], [4, 0, 0]])
     lo, hi = np.array([0.0, 0.2, 0.2, 0.2]), np.array([np.pi, 0.8, 0.8, 0.8])
     targets = targets_in_ball(rng, 30, 3.5, straight[0])
-    res = ik.ccd(straight, targets, angle_limits=hi, min_angles=lo, max_iter=60)
+    res = ik_reference.ccd(straight, targets, angle_limits=hi, min_angles=lo, max_iter=60)
     angles = bend_angles(res.joints, np.broadcast_to([1.0, 0.0, 0.0], (30, 3)))
     assert np.all(angles >= lo - 1e-9) and np.all(angles <= hi + 1e-9)
 
@@ -387,7 +389,7 @@ def test_ccd_hinge_keeps_plane_and_signed_limits() -> None:
     targets[:, 2] = 0.0
     lo = np.array([-np.pi, 0.0, 0.0, 0.0])
     hi = np.array([np.pi, 2.4, 2.4, 2.4])
-    res = ik.ccd(chain, targets, hinge_axes=axes, angle_limits=hi, min_angles=lo, max_iter=200)
+    res = ik_reference.ccd(chain, targets, hinge_axes=axes, angle_limits=hi, min_angles=lo, max_iter=200)
     assert np.max(np.abs(res.joints[..., 2])) < 1e-12
     bones = np.diff(res.joints, axis=-2)
     parents = np.concatenate([np.broadcast_to(chain[1] - chain[0], (40, 1, 3)), bones[:, :-1]], axis=1)
@@ -401,7 +403,7 @@ def test_ccd_hinge_axes_turn_with_the_bones_above() -> None:
     the second axis is Rz(α)·x, so bone 1 keeps its angle to that turned axis."""
     chain = np.array([[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [1.0, 1.0, 0.0]])
     axes = np.array([[0.0, 0.0, 1.0], [1.0, 0.0, 0.0]])
-    res = ik.ccd(chain, np.array([0.3, 1.2, 0.6]), hinge_axes=axes, max_iter=50)
+    res = ik_reference.ccd(chain, np.array([0.3, 1.2, 0.6]), hinge_axes=axes, max_iter=50)
     b0, b1 = np.diff(res.joints, axis=0)
     assert abs(b0[2]) < 1e-12  # bone 0 only turned about z
     alpha = np.arctan2(b0[1], b0[0])
@@ -412,7 +414,7 @@ def test_ccd_hinge_axes_turn_with_the_bones_above() -> None:
 
 def test_ccd_hinge_out_of_plane_target_stays_planar() -> None:
     chain = arc_chain(3)
-    res = ik.ccd(chain, np.array([1.0, 1.0, 2.0]), hinge_axes=np.array([0.0, 0.0, 1.0]), max_iter=50)
+    res = ik_reference.ccd(chain, np.array([1.0, 1.0, 2.0]), hinge_axes=np.array([0.0, 0.0, 1.0]), max_iter=50)
     assert np.max(np.abs(res.joints[:, 2])) < 1e-12
     assert not res.converged
 
@@ -439,7 +441,7 @@ def test_ccd_property_limits_hold_for_any_chain(seed: int, n: int, hinge: bool, 
         chain = chain[0] + (flat - chain[0]) / bone_lengths(flat).max()  # keep bones away from 0
         assume(np.all(bone_lengths(chain) > 1e-3))
         lo = -hi + low * hi  # a range not symmetric about 0
-        res = ik.ccd(chain, target, angle_limits=hi, min_angles=lo, hinge_axes=axis, max_iter=20)
+        res = ik_reference.ccd(chain, target, angle_limits=hi, min_angles=lo, hinge_axes=axis, max_iter=20)
         bones = np.diff(res.joints, axis=0)
         parents = np.vstack([chain[1] - chain[0], bones[:-1]])
         signed = np.arctan2(np.cross(parents, bones) @ axis, np.sum(parents * bones, axis=-1))
@@ -447,7 +449,7 @@ def test_ccd_property_limits_hold_for_any_chain(seed: int, n: int, hinge: bool, 
         assert np.max(np.abs((res.joints - chain[0]) @ axis)) < 1e-9
     else:
         lo = np.full(n, low * limit)
-        res = ik.ccd(chain, target, angle_limits=hi, min_angles=lo, max_iter=20)
+        res = ik_reference.ccd(chain, target, angle_limits=hi, min_angles=lo, max_iter=20)
         angles = bend_angles(res.joints, chain[1] - chain[0])
         assert np.all(angles >= lo - 1e-9) and np.all(angles <= hi + 1e-9)
     assert np.all(np.isfinite(res.joints))
@@ -487,16 +489,16 @@ def test_invalid_input_names_parameter(name: str, kwargs: dict, word: str) -> No
 @pytest.mark.parametrize(
     ("call", "word"),
     [
-        (lambda: ik.fabrik(GOOD, [1.0, 1, 0], lengths=[1.0, 0.0, 1.0]), "lengths"),
-        (lambda: ik.fabrik(GOOD, [1.0, 1, 0], lengths=[1.0, 1.0]), "lengths"),
-        (lambda: ik.ccd(GOOD, [1.0, 1, 0], angle_limits=-0.1), "angle_limits"),
-        (lambda: ik.ccd(GOOD, [1.0, 1, 0], angle_limits=[0.1, 4.0, 0.1]), "angle_limits"),
-        (lambda: ik.ccd(GOOD, [1.0, 1, 0], angle_limits=[0.1, 0.1]), "angle_limits"),
-        (lambda: ik.ccd(GOOD, [1.0, 1, 0], angle_limits=0.5, min_angles=0.6), "min_angles"),
-        (lambda: ik.ccd(GOOD, [1.0, 1, 0], hinge_axes=np.zeros(3)), "hinge_axes"),
-        (lambda: ik.ccd(GOOD, [1.0, 1, 0], hinge_axes=np.ones((2, 3))), "hinge_axes"),
-        (lambda: ik.dls(GOOD, [1.0, 1, 0], damping=0.0), "damping"),
-        (lambda: ik.svd_dls(GOOD, [1.0, 1, 0], max_angle=-1.0), "max_angle"),
+        (lambda: ik_reference.fabrik(GOOD, [1.0, 1, 0], lengths=[1.0, 0.0, 1.0]), "lengths"),
+        (lambda: ik_reference.fabrik(GOOD, [1.0, 1, 0], lengths=[1.0, 1.0]), "lengths"),
+        (lambda: ik_reference.ccd(GOOD, [1.0, 1, 0], angle_limits=-0.1), "angle_limits"),
+        (lambda: ik_reference.ccd(GOOD, [1.0, 1, 0], angle_limits=[0.1, 4.0, 0.1]), "angle_limits"),
+        (lambda: ik_reference.ccd(GOOD, [1.0, 1, 0], angle_limits=[0.1, 0.1]), "angle_limits"),
+        (lambda: ik_reference.ccd(GOOD, [1.0, 1, 0], angle_limits=0.5, min_angles=0.6), "min_angles"),
+        (lambda: ik_reference.ccd(GOOD, [1.0, 1, 0], hinge_axes=np.zeros(3)), "hinge_axes"),
+        (lambda: ik_reference.ccd(GOOD, [1.0, 1, 0], hinge_axes=np.ones((2, 3))), "hinge_axes"),
+        (lambda: ik_reference.dls(GOOD, [1.0, 1, 0], damping=0.0), "damping"),
+        (lambda: ik_reference.svd_dls(GOOD, [1.0, 1, 0], max_angle=-1.0), "max_angle"),
         (lambda: ik.two_bone_ik([0.0, 0, 0], [0.0, 0, 0], [1.0, 0, 0], [1.0, 1, 0], [0.0, 1, 0]), "mid"),
         (lambda: ik.two_bone_ik([0.0, 0, 0], [1.0, 0, 0], [1.0, 0, 0], [1.0, 1, 0], [0.0, 1, 0]), "end"),
         (lambda: ik.two_bone_ik([0.0, 0, 0], [1.0, 0, 0], [2.0, 0, 0], [np.nan, 1, 0], [0.0, 1, 0]), "target"),

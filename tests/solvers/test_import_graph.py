@@ -8,6 +8,7 @@ import in A of module B of the two packages, or of a name from it; importing ``p
 from __future__ import annotations
 
 import ast
+import tomllib
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -125,3 +126,31 @@ def test_no_import_cycle() -> None:
         if module not in state:
             walk(module)
     assert not cycles, "import cycles:\n" + "\n".join(cycles)
+
+
+def _unshipped() -> list[str]:
+    """The packages of solvers/ and flail_addon/ that blender_manifest.toml leaves out of the zip."""
+    manifest = tomllib.loads((ROOT / "blender_manifest.toml").read_text(encoding="utf-8"))
+    out = []
+    for pattern in manifest["build"]["paths_exclude_pattern"]:
+        name = pattern.strip("/").replace("/", ".")
+        if pattern.startswith("/") and pattern.endswith("/") and name in MODULES:
+            out.append(name)
+    return out
+
+
+def test_no_shipped_module_imports_one_the_zip_leaves_out() -> None:
+    unshipped = _unshipped()
+    assert "solvers.bench" in unshipped  # the benchmarks' reference solvers and grids
+
+    def left_out(module: str) -> bool:
+        return any(module == u or module.startswith(u + ".") for u in unshipped)
+
+    found = [
+        f"{module} imports {target}"
+        for module, targets in _graph().items()
+        if not left_out(module)
+        for target in sorted(targets)
+        if left_out(target)
+    ]
+    assert not found, "a shipped module imports one the extension zip leaves out:\n" + "\n".join(found)
