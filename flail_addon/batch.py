@@ -21,10 +21,11 @@ from pathlib import Path
 
 import bpy
 
-from ..solvers.batch_file import EXTRA_PARAMETERS, NEW_FIGHTER_OPERATOR, Batch, StrikeSpec, same_float32
+from ..solvers.batch_file import EXTRA_PARAMETERS, NEW_FIGHTER_OPERATOR, Batch, StrikeSpec
 from ..solvers.fighter_rig import FIGHTER_HEIGHT
 from ..solvers.quality.chain import chain_length_error
 from ..solvers.trajectory import phase_frames
+from ..solvers.validation import same_float32
 from . import bake, ownership
 from .fighter import build_target
 from .properties import STRIKE_FIELDS, WEAPON_FIELDS, strike_params_from
@@ -141,8 +142,6 @@ def remove_fighter(armature) -> None:
         bpy.data.objects.remove(obj)
     for collection in collections:
         bpy.data.collections.remove(collection)
-
-
 
 
 def make_target(context, name: str, position, radius: float | None, half_height: float | None) -> bpy.types.Object:
@@ -434,13 +433,10 @@ def bake_batch(
     return entries
 
 
-
-
 def save_blend_copy(temp: Path) -> None:
     """Save a copy of the session as ``temp`` (the session keeps its own file name)."""
     with INTERRUPTS.held():
         bpy.ops.wm.save_as_mainfile(filepath=str(temp), copy=True, check_existing=False)
-
 
 
 def existing_strikes(scene) -> tuple[set[str], int | None]:

@@ -123,7 +123,6 @@ from flail_strike.flail_addon.batch import (  # noqa: E402
 from flail_strike.flail_addon.ownership import scene_armature  # noqa: E402
 from flail_strike.solvers.batch_file import (  # noqa: E402
     DEFAULT_GAP,
-    STRIKE_TYPES,
     Batch,
     BatchFileError,
     batch_from_targets,
@@ -133,6 +132,7 @@ from flail_strike.solvers.batch_file import (  # noqa: E402
     world_position,
 )
 from flail_strike.solvers.bone_maps import CHOICES as BONE_MAPS  # noqa: E402
+from flail_strike.solvers.params import STRIKE_TYPES  # noqa: E402
 
 EXPORT_FORMATS = ("glb", "fbx")
 

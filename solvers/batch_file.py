@@ -9,19 +9,19 @@ A mistake in the file as a whole raises ``BatchFileError``; a bad strike becomes
 
 from __future__ import annotations
 
-import contextlib
 import math
 import re
-import struct
 import tomllib
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 from .fighter_rig import FIGHTER_HEIGHT, HEIGHT_RANGE
-from .params import FieldSpec, StrikeParams, Target, Weapon, describe_fields
+from .params import STRIKE_TYPES, FieldSpec, StrikeParams, Target, Weapon, describe_fields
+from .validation import Range, check_count, check_number
 
-STRIKE_TYPES = ("side_swing", "overhead")
 DEFAULT_GAP = 10
+GAP_FRAMES = Range(0, 1000, integer=True)  # frames between one strike and the next
+FIGHTER_HEIGHTS = Range(*HEIGHT_RANGE, "m")  # a new fighter's
 STRIKE_KEYS = {
     "name",
     "target",
@@ -44,7 +44,6 @@ POSITION_LIMIT = 10000.0  # m: farther out Blender's single-precision locations 
 
 class BatchFileError(ValueError):
     """The batch file as a whole is unusable (nothing is baked); the message says where and why."""
-
 
 
 @dataclass(frozen=True)
@@ -91,17 +90,9 @@ def world_position(value, what: str) -> tuple[float, float, float]:
     return (float(value[0]), float(value[1]), float(value[2]))
 
 
-def _number(value, what: str, lo: float, hi: float) -> float:
-    if isinstance(value, bool) or not isinstance(value, int | float) or not lo <= value <= hi:
-        raise ValueError(f"{what} must be a number from {lo} to {hi}, got {value!r}")
-    return float(value)
-
-
-
-def _target_range(name: str) -> tuple[float, float]:
+def _target_range(name: str) -> Range:
     """The allowed range of a target capsule's field (``radius``, ``half_height``), as the solver has it."""
-    spec = next(f for f in describe_fields(Target) if f.name == name)
-    return spec.min, spec.max
+    return next(f for f in describe_fields(Target) if f.name == name).allowed
 
 
 def parameter_fields() -> dict[str, FieldSpec]:
@@ -110,38 +101,6 @@ def parameter_fields() -> dict[str, FieldSpec]:
     specs = [f for f in describe_fields(StrikeParams) if f.name != "fps"]
     specs += describe_fields(Weapon)
     return {f.name: f for f in specs}
-
-
-def same_float32(a: float, b: float) -> bool:
-    """True when ``a`` and ``b`` round to the same float32, which is all a Blender float property keeps."""
-    with contextlib.suppress(OverflowError):
-        return struct.pack("<f", a) == struct.pack("<f", b)
-    return False
-
-
-def _range_text(spec) -> str:
-    unit = f" {spec.unit}" if spec.unit and spec.unit != "-" else ""
-    if spec.min is not None and spec.max is not None:
-        return f"{spec.min} to {spec.max}{unit}"
-    if spec.min is not None:
-        return f">= {spec.min}{unit}"
-    return f"<= {spec.max}{unit}" if spec.max is not None else "any finite value"
-
-
-def _check_number(label: str, value, spec) -> None:
-    """ValueError naming ``label`` and the field's range unless ``value`` is a number in it. A value
-    beyond a bound by float32 rounding only is the bound (what Blender stores for it), as the solver has it."""
-    allowed = _range_text(spec)
-    if isinstance(value, bool) or not isinstance(value, int | float):
-        raise ValueError(f"{label} must be a number; allowed range: {allowed}; got {value!r}")
-    if not math.isfinite(value):
-        raise ValueError(f"{label} must be finite; allowed range: {allowed}; got {value!r}")
-    if isinstance(spec.default, int) and value != int(value):
-        raise ValueError(f"{label} must be a whole number; allowed range: {allowed}; got {value!r}")
-    below = spec.min is not None and value < spec.min and not same_float32(value, spec.min)
-    above = spec.max is not None and value > spec.max and not same_float32(value, spec.max)
-    if below or above:
-        raise ValueError(f"{label} = {value!r} is out of range; allowed range: {allowed}")
 
 
 def check_parameter(name: str, value, spec) -> None:
@@ -158,9 +117,9 @@ def check_parameter(name: str, value, spec) -> None:
         if not isinstance(value, list) or len(value) != len(spec.default):
             raise ValueError(f"{name} must be a list of {len(spec.default)} numbers, got {value!r}")
         for i, item in enumerate(value):
-            _check_number(f"{name}[{i}]", item, spec)
+            check_number(f"{name}[{i}]", item, spec.allowed)
     else:
-        _check_number(name, value, spec)
+        check_number(name, value, spec.allowed)
 
 
 def _strike_spec(entry: dict, index: int, defaults: dict, fields: dict) -> StrikeSpec:
@@ -198,14 +157,14 @@ def _strike_spec(entry: dict, index: int, defaults: dict, fields: dict) -> Strik
         return replace(
             spec,
             target=target,
-            target_radius=None if radius is None else _number(radius, "target_radius", *_target_range("radius")),
+            target_radius=None if radius is None else check_number("target_radius", radius, _target_range("radius")),
             target_half_height=None
             if half is None
-            else _number(half, "target_half_height", *_target_range("half_height")),
+            else check_number("target_half_height", half, _target_range("half_height")),
             strike_type=strike_type,
             fighter=fighter,
             origin=world_position(merged.get("origin", [0.0, 0.0, 0.0]), "origin"),
-            height=_number(merged.get("height", FIGHTER_HEIGHT), "height", *HEIGHT_RANGE),
+            height=check_number("height", merged.get("height", FIGHTER_HEIGHT), FIGHTER_HEIGHTS),
             parameters=parameters,
         )
     except ValueError as error:
@@ -228,9 +187,10 @@ def parse_batch(data: dict, source: str = "batch") -> Batch:
         raise BatchFileError(f"{source}: [defaults] takes only {', '.join(sorted(DEFAULT_KEYS))}")
     if not isinstance(defaults.get("parameters", {}), dict):
         raise BatchFileError(f"{source}: [defaults.parameters] must be a table")
-    gap = data.get("gap_frames", DEFAULT_GAP)
-    if isinstance(gap, bool) or not isinstance(gap, int) or not 0 <= gap <= 1000:
-        raise BatchFileError(f"{source}: gap_frames must be a whole number from 0 to 1000, got {gap!r}")
+    try:
+        gap = check_count("gap_frames", data.get("gap_frames", DEFAULT_GAP), GAP_FRAMES)
+    except ValueError as error:
+        raise BatchFileError(f"{source}: {error}") from None
     fields = parameter_fields()
     strikes = [_strike_spec(entry, i + 1, defaults, fields) for i, entry in enumerate(entries)]
     seen: dict[str, str] = {}

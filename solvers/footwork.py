@@ -56,7 +56,6 @@ Readings of the thesis:
 from __future__ import annotations
 
 import math
-import operator
 from collections.abc import Mapping
 from dataclasses import dataclass
 
@@ -69,6 +68,7 @@ from .legs import foot_pose, heel_lift, leg_geometry, solve_legs, toe_rotation
 from .limbs import hip_positions
 from .params import StrikeParams
 from .rig import Rig
+from .validation import FPS, Range, check_count, check_number
 
 __all__ = [
     "PHASE_KEYS",
@@ -97,6 +97,7 @@ SUPPORT_POINT_SHARE = 0.25  # the weight goes over the supporting foot's ball, t
 SWING_KNEE_LIMIT = math.radians(120.0)  # a lift needing more knee bend than this is capped (limit 150°)
 ROLL_EPS = 1e-6  # rad: a heel roll above this lifts the heel off the ground (ball contact only)
 _EPS = 1e-9
+FRAME_COUNT = Range(1, 10**7, integer=True)  # a strike's frames
 
 
 def step_lift(progress: np.ndarray, height: float) -> np.ndarray:
@@ -115,18 +116,6 @@ def _smoothstep(x: np.ndarray) -> np.ndarray:
 def _rot2(angle: float) -> np.ndarray:
     c, s = math.cos(angle), math.sin(angle)
     return np.array([[c, -s], [s, c]])
-
-
-def _check_int(name: str, value: object, lo: int, hi: int) -> int:
-    if isinstance(value, (bool, np.bool_)):
-        raise ValueError(f"{name} must be an integer in {lo} to {hi}; got {value!r}")
-    try:
-        v = operator.index(value)
-    except TypeError:
-        raise ValueError(f"{name} must be an integer in {lo} to {hi}; got {value!r}") from None
-    if not lo <= v <= hi:
-        raise ValueError(f"{name} = {v} is out of range; allowed range: {lo} to {hi}")
-    return v
 
 
 def _validate(
@@ -157,12 +146,8 @@ def _validate(
         raise ValueError(f"displacement must be (0, 0) for kind {kind!r}; allowed: a move only for lunge/step_back")
     if kind == "out_of_reach" and abs(yaw) > _EPS:
         raise ValueError("turn_yaw must be 0 for kind 'out_of_reach' (the fighter does nothing); allowed range: 0")
-    count = _check_int("frame_count", frame_count, 1, 10**7)
-    if isinstance(fps, (bool, np.bool_)) or not isinstance(fps, (int, float, np.integer, np.floating)):
-        raise ValueError(f"fps must be a number in 1 to 1000 frames per second; got {fps!r}")
-    rate = float(fps)
-    if not (math.isfinite(rate) and 1.0 <= rate <= 1000.0):
-        raise ValueError(f"fps = {fps!r} is out of range; allowed range: 1 to 1000 frames per second")
+    count = check_count("frame_count", frame_count, FRAME_COUNT)
+    rate = check_number("fps", fps, FPS)
     if not isinstance(phases, Mapping):
         raise ValueError(f"phases must map {', '.join(PHASE_KEYS)} to frames")
     missing = [k for k in PHASE_KEYS if k not in phases]
@@ -171,7 +156,7 @@ def _validate(
     frames: dict[str, int] = {}
     lo = 0
     for key in PHASE_KEYS:
-        frames[key] = _check_int(f"phases['{key}']", phases[key], lo, count - 1)
+        frames[key] = check_count(f"phases['{key}']", phases[key], Range(lo, count - 1, integer=True))
         lo = frames[key]  # each phase boundary at or after the previous one
     return d, yaw, frames, count, rate
 

@@ -7,11 +7,21 @@ Angles are in degrees (what an animator types); the solvers convert to radians.
 
 from __future__ import annotations
 
-import math
 from dataclasses import MISSING, dataclass, field, fields
 from typing import Any
 
 import numpy as np
+
+from .validation import (
+    CHAIN_LENGTH,
+    FPS,
+    HEAD_MASS,
+    HEAD_RADIUS,
+    LINK_COUNT,
+    LINK_MASS,
+    Range,
+    check_number,
+)
 
 STRIKE_TYPES: tuple[str, ...] = ("side_swing", "overhead")
 # Per blow type: alpha (formula 3.3, degrees) and k (formula 3.2) when the params leave them None.
@@ -35,14 +45,22 @@ def _spec(
     integer: bool = False,
 ) -> Any:
     """A dataclass field whose metadata holds what a UI and the validator need."""
+    return _ranged(default, Range(lo, hi, unit, integer), description, choices=choices, optional=optional)
+
+
+def _ranged(
+    default: Any, allowed: Range, description: str, *, choices: tuple[str, ...] | None = None, optional: bool = False
+) -> Any:
+    """A field of a quantity whose range is shared with other modules (``solvers.validation``)."""
     meta = {
-        "unit": unit,
-        "min": lo,
-        "max": hi,
+        "unit": allowed.unit,
+        "min": allowed.lo,
+        "max": allowed.hi,
+        "range": allowed,
         "description": description,
         "choices": choices,
         "optional": optional,
-        "integer": integer,
+        "integer": allowed.integer,
     }
     if isinstance(default, (tuple, list)):
         value = tuple(default)
@@ -62,6 +80,7 @@ class FieldSpec:
     description: str
     choices: tuple[str, ...] | None
     optional: bool
+    allowed: Range  # min, max and unit as validation checks them (solvers.validation.check_number)
 
 
 def describe_fields(cls: type) -> list[FieldSpec]:
@@ -85,55 +104,15 @@ def describe_fields(cls: type) -> list[FieldSpec]:
                 description=m.get("description", ""),
                 choices=m.get("choices"),
                 optional=bool(m.get("optional", False)),
+                allowed=m.get("range", Range(None, None)),
             )
         )
     return out
 
 
-def _range_text(m: dict, unit: str) -> str:
-    lo, hi = m.get("min"), m.get("max")
-    u = f" {unit}" if unit and unit != "-" else ""
-    if lo is not None and hi is not None:
-        return f"{lo} to {hi}{u}"
-    if lo is not None:
-        return f">= {lo}{u}"
-    if hi is not None:
-        return f"<= {hi}{u}"
-    return "any finite value"
-
-
-def _same_float32(a: float, b: float) -> bool:
-    """True when ``a`` and ``b`` round to the same float32: what a Blender property (float32) stores for a
-    bound is the bound to within that rounding, so it counts as the bound."""
-    with np.errstate(over="ignore"):
-        return bool(np.float32(a) == np.float32(b))
-
-
-def _check_number(owner: str, name: str, value: Any, m: dict) -> float:
-    """``value`` as a float, or ValueError naming the field and its range. A value beyond a bound by no
-    more than float32 rounding (a bound typed into, or dragged to in, the Blender panel) is the bound."""
-    label = f"{owner}.{name}"
-    allowed = _range_text(m, m.get("unit", ""))
-    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
-        raise ValueError(f"{label} must be a number; allowed range: {allowed}; got {value!r}")
-    v = float(value)
-    if not math.isfinite(v):
-        raise ValueError(f"{label} must be finite; allowed range: {allowed}; got {value!r}")
-    if m.get("integer") and v != round(v):
-        raise ValueError(f"{label} must be a whole number; allowed range: {allowed}; got {value!r}")
-    lo, hi = m.get("min"), m.get("max")
-    if lo is not None and v < lo and _same_float32(v, lo):
-        v = float(lo)
-    if hi is not None and v > hi and _same_float32(v, hi):
-        v = float(hi)
-    if (lo is not None and v < lo) or (hi is not None and v > hi):
-        raise ValueError(f"{label} = {value!r} is out of range; allowed range: {allowed}")
-    return v
-
-
 def _validate_fields(obj: Any) -> None:
     """Check every field against its metadata: type, finiteness, range, choices. A number within float32
-    rounding beyond a bound is set to the bound (see :func:`_check_number`)."""
+    rounding beyond a bound is set to the bound (``validation.check_number``)."""
     owner = type(obj).__name__
     for f in fields(obj):
         m = f.metadata
@@ -143,7 +122,7 @@ def _validate_fields(obj: Any) -> None:
         if value is None:
             if m.get("optional"):
                 continue
-            raise ValueError(f"{owner}.{f.name} must be set; allowed range: {_range_text(m, m['unit'])}")
+            raise ValueError(f"{owner}.{f.name} must be set; allowed range: {m['range'].text()}")
         if m.get("choices") is not None:
             if value not in m["choices"]:
                 raise ValueError(f"{owner}.{f.name} = {value!r}; allowed: {', '.join(m['choices'])}")
@@ -153,11 +132,11 @@ def _validate_fields(obj: Any) -> None:
                 raise ValueError(f"{owner}.{f.name} must be True or False; got {value!r}")
             continue
         if isinstance(value, tuple):
-            checked = tuple(_check_number(owner, f"{f.name}[{i}]", item, m) for i, item in enumerate(value))
+            checked = tuple(check_number(f"{owner}.{f.name}[{i}]", item, m["range"]) for i, item in enumerate(value))
             if checked != value:
                 object.__setattr__(obj, f.name, checked)
             continue
-        checked = _check_number(owner, f.name, value, m)
+        checked = check_number(f"{owner}.{f.name}", value, m["range"])
         if checked != value:
             object.__setattr__(obj, f.name, checked)
 
@@ -167,11 +146,11 @@ class Weapon:
     """A flail: a rigid handle, a chain of links, one heavy head."""
 
     handle_length: float = _spec(0.5, "m", 0.1, 2.0, "length of the handle from the grip to the chain")
-    chain_length: float = _spec(0.4, "m", 0.05, 3.0, "length of the chain from the handle's tip to the head")
-    link_count: int = _spec(10, "-", 2, 64, "number of chain links", integer=True)
-    head_radius: float = _spec(0.04, "m", 0.01, 0.3, "radius of the (spherical) head")
-    head_mass: float = _spec(1.5, "kg", 0.1, 10.0, "mass of the head")
-    link_mass: float = _spec(0.03, "kg", 0.001, 1.0, "mass of one chain link")
+    chain_length: float = _ranged(0.4, CHAIN_LENGTH, "length of the chain from the handle's tip to the head")
+    link_count: int = _ranged(10, LINK_COUNT, "number of chain links")
+    head_radius: float = _ranged(0.04, HEAD_RADIUS, "radius of the (spherical) head")
+    head_mass: float = _ranged(1.5, HEAD_MASS, "mass of the head")
+    link_mass: float = _ranged(0.03, LINK_MASS, "mass of one chain link")
 
     def __post_init__(self) -> None:
         _validate_fields(self)
@@ -231,8 +210,7 @@ class StrikeParams:
         choices=STRIKE_TYPES,
     )
     strike_side: str = _spec("r", "choice", None, None, "hand that holds the flail (r or l)", choices=SIDES)
-    # From 23.976, just under 24000/1001 (Blender's 23.98 preset: 24 / 1.001), so that the NTSC film rate is accepted.
-    fps: float = _spec(30.0, "1/s", 23.976, 240.0, "frames per second of the baked keys")
+    fps: float = _ranged(30.0, FPS, "frames per second of the baked keys")
     windup_time: float = _spec(0.45, "s", 0.1, 3.0, "wind-up: the hand goes from the stance to A1")
     strike_time: float = _spec(0.3, "s", 0.08, 2.0, "strike: A1 through C to the impact at B")
     follow_time: float = _spec(0.25, "s", 0.05, 2.0, "follow-through: the arm keeps going past B")

@@ -7,6 +7,7 @@ import math
 import numpy as np
 from scipy.linalg.lapack import dptsv as _dptsv
 
+from ..validation import FPS, GROUND_Z, Range, check_count, check_number
 from .capsules import CapsuleTrack, armed_contacts, head_radii, record_contact
 from .head import fix_head
 from .kernels import (
@@ -23,10 +24,12 @@ from .kernels import (
     seq_sum,
     solve_blocks,
 )
-from .spec import Capsules, ChainMotion, ChainSpec, check_int, check_range
+from .spec import Capsules, ChainMotion, ChainSpec
 
 __all__ = ["CAPSULE_REACH_SLACK", "simulate_chain"]
 
+SUBSTEPS = Range(1, 1000, integer=True)  # per frame
+SETTLE_FRAMES = Range(0, 100_000, integer=True)
 CAPSULE_REACH_SLACK = 0.25  # m past the chain's length a particle may be, mid-substep, when capsules are tested
 
 
@@ -58,8 +61,8 @@ def simulate_chain(
 ) -> ChainMotion:
     """Simulate the chain hanging from a kinematic handle tip ``anchor``, (F, 3) or batched (C, F, 3).
 
-    fps in (0, 1000]; ``substeps`` per frame in [1, 1000] (8 at 30 fps is a 240 Hz step); ground_z the
-    ground height. ``initial`` ((N+1, 3) or (C, N+1, 3)) gives the starting positions; its anchor entry
+    fps as a strike's (``validation.FPS``); ``substeps`` per frame 1-1000 (8 at 30 fps is a 240 Hz step);
+    ground_z the ground height. ``initial`` ((N+1, 3) or (C, N+1, 3)) gives the starting positions; its anchor entry
     is replaced by the anchor's first position and its link lengths are made exact. Without it the chain
     hangs straight down (lying along +X where it reaches the ground). The chain starts at rest;
     ``settle_frames`` (>= 0) frames with the anchor held at its first position run first, not output;
@@ -69,10 +72,10 @@ def simulate_chain(
     """
     if not isinstance(spec, ChainSpec):
         raise ValueError(f"spec must be a ChainSpec, got {type(spec).__name__}")
-    fps = check_range("fps", fps, 0.0, 1000.0, lo_open=True)
-    substeps = check_int("substeps", substeps, 1, 1000)
-    settle = check_int("settle_frames", settle_frames, 0, 100_000)
-    ground_z = check_range("ground_z", ground_z, -1e5, 1e5)
+    fps = check_number("fps", fps, FPS)
+    substeps = check_count("substeps", substeps, SUBSTEPS)
+    settle = check_count("settle_frames", settle_frames, SETTLE_FRAMES)
+    ground_z = check_number("ground_z", ground_z, GROUND_Z)
     if capsules is not None and not isinstance(capsules, Capsules):
         raise ValueError(f"capsules must be a Capsules or None, got {type(capsules).__name__}")
     anc, batched = _as_anchor(anchor)

@@ -2,44 +2,43 @@
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["Capsules", "ChainMotion", "ChainSpec", "check_int", "check_range"]
+from ..validation import CHAIN_LENGTH, HEAD_MASS, HEAD_RADIUS, LINK_COUNT, LINK_MASS, Range, check_count, check_number
+
+__all__ = ["DAMPING", "FRICTION", "GRAVITY", "JOINT_DAMPING", "LINK_RADIUS", "Capsules", "ChainMotion", "ChainSpec"]
 
 
-def check_range(name: str, value: object, lo: float, hi: float, *, lo_open: bool = False) -> float:
-    """Return ``value`` as a float or raise ValueError naming the parameter and its allowed range."""
-    msg = f"{name} must be a finite number in {'(' if lo_open else '['}{lo}, {hi}], got {value!r}"
-    if isinstance(value, str | bytes | bool | np.bool_):
-        raise ValueError(msg)
-    try:
-        v = float(value)  # type: ignore[arg-type]
-    except (TypeError, ValueError):
-        raise ValueError(msg) from None
-    if not (math.isfinite(v) and (v > lo if lo_open else v >= lo) and v <= hi):
-        raise ValueError(msg)
-    return v
-
-
-def check_int(name: str, value: object, lo: int, hi: int) -> int:
-    if isinstance(value, bool) or not isinstance(value, int | np.integer) or not lo <= int(value) <= hi:
-        raise ValueError(f"{name} must be an integer in [{lo}, {hi}], got {value!r}")
-    return int(value)
+# the chain's own quantities (its sizes and masses are the weapon's: solvers.validation)
+DAMPING = Range(0.0, 50.0, "1/s")
+LINK_RADIUS = Range(0.0, 0.05, "m")
+FRICTION = Range(0.0, 2.0)
+JOINT_DAMPING = Range(0.0, 400.0, "1/s")
+GRAVITY = Range(-100.0, 100.0, "m/s^2")  # each component
+_FIELDS = {
+    "chain_length": CHAIN_LENGTH,
+    "link_mass": LINK_MASS,
+    "head_mass": HEAD_MASS,
+    "head_radius": HEAD_RADIUS,
+    "damping": DAMPING,
+    "link_radius": LINK_RADIUS,
+    "friction": FRICTION,
+    "joint_damping": JOINT_DAMPING,
+}
 
 
 @dataclass(frozen=True)
 class ChainSpec:
     """The flail's chain and head, SI units, in the solve frame (+Z up).
 
-    Ranges (ValueError outside): link_count 2-64, chain_length 0.05-3 m (handle tip to head centre),
-    link_mass 1e-4-1 kg (per link), head_mass 0.1-10 kg, head_radius 0.01-0.3 m, damping 0-50 1/s
-    (dv/dt = -damping v, a stand-in for air drag and joint friction), gravity 3 components within
-    +-100 m/s^2, link_radius 0-0.05 m (collision radius of the link joints), friction 0-2 (Coulomb
-    coefficient against the ground), joint_damping 0-400 1/s (friction in the links' joints: the rate at
-    which relative motion of neighbouring links dies out; the flail's chain uses 200, ``solvers.flail``).
+    Ranges (ValueError outside): link_count, chain_length (handle tip to head centre), link_mass (per
+    link), head_mass and head_radius as the weapon's (``solvers.validation``); damping 0-50 1/s (dv/dt =
+    -damping v, a stand-in for air drag and joint friction), gravity 3 components within +-100 m/s^2,
+    link_radius 0-0.05 m (collision radius of the link joints), friction 0-2 (Coulomb coefficient against
+    the ground), joint_damping 0-400 1/s (friction in the links' joints: the rate at which relative motion
+    of neighbouring links dies out; the flail's chain uses 200, ``solvers.flail``).
     """
 
     link_count: int = 10
@@ -54,27 +53,13 @@ class ChainSpec:
     joint_damping: float = 0.0
 
     def __post_init__(self) -> None:
-        check_int("link_count", self.link_count, 2, 64)
-        for name, lo, hi in (
-            ("chain_length", 0.05, 3.0),
-            ("link_mass", 1e-4, 1.0),
-            ("head_mass", 0.1, 10.0),
-            ("head_radius", 0.01, 0.3),
-            ("damping", 0.0, 50.0),
-            ("link_radius", 0.0, 0.05),
-            ("friction", 0.0, 2.0),
-            ("joint_damping", 0.0, 400.0),
-        ):
-            object.__setattr__(self, name, check_range(name, getattr(self, name), lo, hi))
-        msg = f"gravity must be 3 finite numbers each in [-100, 100] m/s^2, got {self.gravity!r}"
-        try:
-            g = tuple(float(c) for c in self.gravity)
-        except (TypeError, ValueError):
-            raise ValueError(msg) from None
-        if len(g) != 3 or not all(math.isfinite(c) and abs(c) <= 100.0 for c in g):
-            raise ValueError(msg)
-        object.__setattr__(self, "link_count", int(self.link_count))
-        object.__setattr__(self, "gravity", g)
+        object.__setattr__(self, "link_count", check_count("link_count", self.link_count, LINK_COUNT))
+        for name, allowed in _FIELDS.items():
+            object.__setattr__(self, name, check_number(name, getattr(self, name), allowed))
+        g = self.gravity
+        if not isinstance(g, tuple | list | np.ndarray) or len(g) != 3:
+            raise ValueError(f"gravity must be 3 numbers; allowed range: each {GRAVITY.text()}; got {g!r}")
+        object.__setattr__(self, "gravity", tuple(check_number(f"gravity[{i}]", c, GRAVITY) for i, c in enumerate(g)))
 
     @property
     def segment_length(self) -> float:

@@ -17,6 +17,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..chain.spec import Capsules, ChainMotion, ChainSpec
+from ..validation import FPS, check_number
 
 __all__ = [
     "LENGTH_ERROR_MAX",
@@ -107,9 +108,7 @@ def head_speed_profile(motion: ChainMotion | np.ndarray, fps: float | None = Non
         if not isinstance(motion, ChainMotion):
             raise ValueError("fps is required when motion is a positions array")
         fps = motion.fps
-    fps_f = float(fps)
-    if not (np.isfinite(fps_f) and 0.0 < fps_f <= 1000.0):
-        raise ValueError(f"fps must be a finite number in (0, 1000], got {fps!r}")
+    fps_f = check_number("fps", fps, FPS)
     head = _positions(motion, None)[..., -1, :]
     if head.shape[-2] < 2:
         speed = np.zeros(head.shape[:-1])

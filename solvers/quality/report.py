@@ -29,6 +29,7 @@ from ..frame import SolveFrame, decompose_world_matrix
 from ..geometry import SIDES, segment_distance
 from ..params import Weapon
 from ..rig import Pose, Rig
+from ..validation import FPS, check_number
 from .chain import LENGTH_ERROR_MAX, SUSPICIOUS_HEAD_SPEED, chain_length_error, head_body_penetration
 from .feet import (
     ANKLE_FLEX_RANGE,
@@ -315,8 +316,7 @@ class MotionSample:
             if chain.ndim != 3 or chain.shape[0] != f or chain.shape[-1] != 3 or chain.shape[1] < 2:
                 raise ValueError(f"chain must have shape ({f}, N+1, 3); got {chain.shape}")
             object.__setattr__(self, "chain", chain)
-        if not (math.isfinite(self.fps) and self.fps > 0.0):
-            raise ValueError(f"fps must be a positive number; got {self.fps!r}")
+        object.__setattr__(self, "fps", check_number("fps", self.fps, FPS))
         object.__setattr__(self, "heads", heads)
         object.__setattr__(self, "tails", tails)
         object.__setattr__(self, "rotations", rots)

@@ -55,8 +55,8 @@ def test_defaults_are_what_an_entry_leaves_out():
         ({"target": [0, 1]}, "target must be three numbers"),
         ({"target": [0, 1e6, 0]}, "target must be three numbers"),
         ({"strike_type": "uppercut"}, "strike_type must be one of side_swing, overhead"),
-        ({"height": 9.0}, "height must be a number from"),
-        ({"target_radius": -1.0}, "target_radius must be a number from"),
+        ({"height": 9.0}, "height = 9.0 is out of range; allowed range: 1.0 to 2.5 m"),
+        ({"target_radius": -1.0}, "target_radius = -1.0 is out of range; allowed range: 0.05 to 2.0 m"),
     ],
 )
 def test_a_bad_entry_is_a_strike_with_a_problem_not_an_error(entry, problem):
@@ -69,7 +69,7 @@ def test_a_bad_entry_is_a_strike_with_a_problem_not_an_error(entry, problem):
     [
         ({"strike": []}, "needs at least one [[strike]] table"),
         ({"strike": [{}], "colour": 1}, "unknown top-level key(s) colour"),
-        ({"strike": [{}], "gap_frames": -1}, "gap_frames must be a whole number from 0 to 1000"),
+        ({"strike": [{}], "gap_frames": -1}, "gap_frames = -1 is out of range; allowed range: 0 to 1000"),
         ({"strike": [{}], "defaults": {"name": "a"}}, "[defaults] takes only"),
         ({"strike": [{"name": "A b"}, {"name": "a_B"}]}, "two strikes are named 'a_B' ('A b' and 'a_B')"),
     ],

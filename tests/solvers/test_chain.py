@@ -485,7 +485,7 @@ def test_speed_profile_of_a_head_moving_at_constant_speed():
 def test_invalid_spec_fields_raise_naming_the_field_and_range(field, value):
     with pytest.raises(ValueError, match=field) as info:
         ChainSpec(**{field: value})
-    assert "[" in str(info.value)  # the allowed range is in the message
+    assert "allowed range" in str(info.value)
 
 
 @pytest.mark.parametrize(

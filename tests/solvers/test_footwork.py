@@ -488,7 +488,7 @@ def _call(**changes: object) -> FootworkPlan:
         ({"turn_yaw": float("nan")}, "allowed range: -pi to pi radians"),
         ({"turn_yaw": "left"}, "turn_yaw must be a number"),
         ({"frame_count": 0}, "frame_count = 0 is out of range; allowed range: 1 to"),
-        ({"fps": 0.0}, "fps = 0.0 is out of range; allowed range: 1 to 1000"),
+        ({"fps": 0.0}, "fps = 0.0 is out of range; allowed range: 23.976 to 240.0"),
         ({"fps": True}, "fps must be a number"),
         ({"params": object()}, "params must be a StrikeParams"),
         ({"phases": {"windup_start": 0}}, "phases is missing strike_start"),
