@@ -20,6 +20,7 @@ import numpy as np
 
 from ..solvers.aim import best_aimed_strike
 from ..solvers.chain.links import link_frames
+from ..solvers.connected_bones import keys_for_connected
 from ..solvers.footwork import strike_footwork
 from ..solvers.params import StrikeParams, Target, Weapon
 from ..solvers.plan_view import impact_index
@@ -171,19 +172,20 @@ def _aimed_strike(inputs: SolverInputs, progress: Callable[[int, int], None] | N
         raise SceneError(str(error)) from error
 
 
-def _key_armature(armature, strike, frames: np.ndarray, name: str) -> bpy.types.Action:
-    """A new action keying each bone in the rotation mode it already has (a user's Euler bones stay Euler)."""
+def _key_armature(armature, strike, frames: np.ndarray, name: str) -> tuple[bpy.types.Action, tuple[str, ...]]:
+    """A new action keying each bone in the rotation mode it already has (a user's Euler bones stay Euler),
+    and the bones it keys."""
     animation = armature.animation_data
     replaced = animation.action if animation else None
     users_action = replaced_by_bake(replaced) if is_baked(replaced) else replaced
-    modes = [armature.pose.bones[bone_name].rotation_mode for bone_name in strike.bone_names]
+    connected = {bone.name for bone in armature.data.bones if bone.use_connect}
+    bone_names, quats, locations = keys_for_connected(strike, connected)  # Blender ignores their locations
+    modes = [armature.pose.bones[bone_name].rotation_mode for bone_name in bone_names]
     action = keys.assign_new_action(armature, name)
     mark_replaced(action, users_action)
-    channels = keys.pose_bone_channels(
-        strike.bone_names, frames, strike.local_quats, strike.local_locations, modes=modes
-    )
+    channels = keys.pose_bone_channels(bone_names, frames, quats, locations, modes=modes)
     keys.write_channels(action, armature, channels)
-    return action
+    return action, bone_names
 
 
 def _key_chain(parts: dict, strike: Strike, frames: np.ndarray, name: str) -> list:
@@ -293,8 +295,8 @@ def write_strike(context, armature, strike: Strike, weapon: Weapon, params: Stri
         parts = None
         if keys_chain or settings.chain_mode == "RIGID_BODY":
             parts = ensure_flail(armature, strike.strike_side, weapon)  # before any key: its rest is the rig's
-        action = _key_armature(armature, strike, frames, name)
-        _record(action, strike, start)
+        action, keyed = _key_armature(armature, strike, frames, name)
+        _record(action, strike, start, keyed)
         action[BONE_MAP] = bone_map(settings, armature).summary()  # the panel's and the report's
         chain_actions = _key_chain(parts, strike, frames, name) if keys_chain else []
         if settings.chain_mode == "RIGID_BODY":

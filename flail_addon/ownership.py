@@ -28,6 +28,7 @@ built with and what a target's capsule is, and how a baked action goes onto the 
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import bpy
@@ -197,9 +198,12 @@ def scene_strikes(scene) -> list[BakedStrike]:
     return sorted(found, key=lambda s: (s.first, s.name))
 
 
-def write_record(action: bpy.types.Action, strike: Strike, frame_start: int) -> None:
+def write_record(
+    action: bpy.types.Action, strike: Strike, frame_start: int, bones: Sequence[str] | None = None
+) -> None:
     """Record on a rig's baked ``action`` what the strike was: the panel, Clear, the read-back report and
-    the batch report read it there."""
+    the batch report read it there. ``bones`` are the keyed bones where they are not the strike's own
+    (a connected pelvis's parent carries its location: ``solvers.connected_bones``)."""
     plan = strike.plan
     action[STRIKE] = plan.decision
     action["flail_zone"] = plan.zone
@@ -210,7 +214,7 @@ def write_record(action: bpy.types.Action, strike: Strike, frame_start: int) -> 
         action["flail_head_speed"] = float(strike.head_speed)
     action["flail_frame_start"] = int(frame_start)
     action["flail_frame_count"] = int(strike.frame_count)
-    action["flail_bones"] = list(strike.bone_names)
+    action["flail_bones"] = list(strike.bone_names if bones is None else bones)
     report = strike_report(strike)  # the motion-quality summary the panel shows
     action["flail_quality"] = report.quality
     action["flail_worst_metric"] = report.worst.name if report.worst else ""
