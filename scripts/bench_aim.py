@@ -16,34 +16,24 @@ from __future__ import annotations
 
 import argparse
 import json
-import math
-import os
 import platform
 import statistics
 import sys
 import time
+from pathlib import Path
 
-ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-if ROOT not in sys.path:  # the script lives outside the package
-    sys.path.insert(0, ROOT)
-
+sys.path.insert(0, str(Path(__file__).resolve().parent))  # Blender's -P does not put scripts/ there
+import _bootstrap  # noqa: E402
 import numpy as np  # noqa: E402
 import scipy  # noqa: E402
-
-from solvers.aim import AIM_EVALUATIONS, AIM_RETRY_EVALUATIONS, plan_aimed_strike  # noqa: E402
-from solvers.decision import plan  # noqa: E402
-from solvers.fighter_rig import fighter_rig  # noqa: E402
-from solvers.head_first import plan_head_first_strike  # noqa: E402
-from solvers.params import StrikeParams, Target, Weapon  # noqa: E402
-
-TARGET_RADIUS = 0.3
+from flail_strike.solvers.aim import AIM_EVALUATIONS, AIM_RETRY_EVALUATIONS, plan_aimed_strike  # noqa: E402
+from flail_strike.solvers.bench.aim_targets import zone_target  # noqa: E402
+from flail_strike.solvers.fighter_rig import fighter_rig  # noqa: E402
+from flail_strike.solvers.head_first import plan_head_first_strike  # noqa: E402
+from flail_strike.solvers.params import StrikeParams, Target, Weapon  # noqa: E402
 
 
 def parse_args(argv: list[str]) -> argparse.Namespace:
-    if "--" in argv:  # blender -b -P script.py -- ARGS
-        argv = argv[argv.index("--") + 1 :]
-    else:
-        argv = argv[1:]
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("--kinds", nargs="+", default=["side_swing", "overhead"], choices=["side_swing", "overhead"])
     p.add_argument("--shares", type=float, nargs="+", default=[0.1, 0.5, 0.9], help="of the striking zone")
@@ -67,14 +57,6 @@ def parse_args(argv: list[str]) -> argparse.Namespace:
     p.add_argument("--fps", type=float, default=30.0)
     p.add_argument("--json", metavar="FILE", help="write the results as JSON")
     return p.parse_args(argv)
-
-
-def zone_target(rig, weapon: Weapon, params: StrikeParams, share: float, angle: float, half: float) -> Target:
-    """The target whose surface lies ``share`` of the way across the decision's striking zone."""
-    r = plan(rig, weapon, np.array([0.0, -1.5, 0.0]), half, TARGET_RADIUS, params).radii
-    d = r.too_close + share * (r.strike - r.too_close) + TARGET_RADIUS
-    a = math.radians(angle)
-    return Target(position=(d * math.sin(a), -d * math.cos(a), 0.0), half_height=half, radius=TARGET_RADIUS)
 
 
 def main(argv: list[str]) -> dict:
@@ -185,4 +167,4 @@ def main(argv: list[str]) -> dict:
 
 
 if __name__ == "__main__":
-    main(sys.argv)
+    main(_bootstrap.script_args())

@@ -23,8 +23,8 @@ from solvers.aim import (
     simulate_strikes,
     strike_capsules,
 )
+from solvers.bench.aim_targets import zone_target as bench_zone_target
 from solvers.body import target_segment
-from solvers.decision import plan
 from solvers.fighter_rig import fighter_rig
 from solvers.flail import chain_spec, chain_substeps, head_miss, impact_window_frames
 from solvers.frame import transform_rig
@@ -46,15 +46,8 @@ def world(yaw: float = 0.0, scale: float = 1.0, offset=(0.0, 0.0, 0.0)) -> np.nd
 
 
 def zone_target(params: StrikeParams, share: float, angle: float, half: float, m: np.ndarray) -> Target:
-    """A target whose surface lies ``share`` of the way from the too-close radius to the striking distance
-    (negative: inside the too-close radius; above 1: past the striking distance), ``angle`` degrees off
-    the fighter's front (left positive), placed in world by ``m`` (whose scale is the armature's unit)."""
-    radius = 0.3
-    r = plan(FIGHTER, WEAPON, np.array([0.0, -1.5, 0.0]), half, radius, params).radii
-    d = r.too_close + share * (r.strike - r.too_close) + radius
-    a = math.radians(angle)
-    rot = m[:3, :3] / np.cbrt(np.linalg.det(m[:3, :3]))
-    return Target(position=tuple(rot @ np.array([d * math.sin(a), -d * math.cos(a), 0.0]) + m[:3, 3]), half_height=half)
+    """The benchmark's target (``solvers.bench.aim_targets``) for the built-in fighter and weapon."""
+    return bench_zone_target(FIGHTER, WEAPON, params, share, angle, half, m)
 
 
 # the grid: (blow, hand, share of the striking zone, angle off the front, target half height, k, placement, footwork)

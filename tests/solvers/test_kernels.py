@@ -1,10 +1,10 @@
 """The same strike on any CPU: aimed blows solved under other floating-point kernels agree with the default.
 
 Each run is a subprocess (the kernels are chosen when numpy and OpenBLAS load): OpenBLAS forced to its
-Prescott kernels, and numpy with its SIMD loops from AVX up switched off. Both planners: the search (cases
-from the reduced quality grid, ``scripts/quality.py``, among them the step back that landed differently on
-AMD and Intel before the chain had friction in its joints) and the head-first planner (issue 14: a blow in
-place, an overhead, a lunge and a step back).
+Prescott kernels, and numpy with its SIMD loops from AVX up switched off. Both planners: the search
+(cases from the reduced quality grid, ``solvers.bench.quality_grid``, among them the step back that landed
+differently on AMD and Intel before the chain had friction in its joints) and the head-first planner
+(issue 14: a blow in place, an overhead, a lunge and a step back).
 """
 
 from __future__ import annotations
@@ -45,11 +45,12 @@ def record(name, strike):
 SOLVE = (
     RECORD
     + """
-sys.path.insert(0, "scripts")
-import quality as q
-for case in q.grid(reduced=True):
+from solvers.bench.quality_grid import grid, solve
+from solvers.fighter_rig import fighter_rig
+from solvers.params import Weapon
+for case in grid(reduced=True):
     if case.name.startswith(tuple(sys.argv[1:])):
-        record(case.name, q.solve(q.fighter_mod.fighter_rig(), q.params_mod.Weapon(), case.target, case.params))
+        record(case.name, solve(fighter_rig(), Weapon(), case.target, case.params))
 print(json.dumps(out))
 """
 )

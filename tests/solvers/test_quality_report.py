@@ -3,17 +3,16 @@ against the thresholds, and the contact sheet."""
 
 from __future__ import annotations
 
-import importlib.util
 import json
 import math
-import sys
-from pathlib import Path
 
 import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 from scipy.special import erf
 
+from solvers.bench import quality_grid
+from solvers.bench.quality_sheets import write_outputs
 from solvers.body import body_parts
 from solvers.fighter_rig import fighter_rig
 from solvers.footwork import strike_footwork
@@ -24,7 +23,6 @@ from solvers.quality.kinematics import path_speed
 from solvers.rig import forward_kinematics, identity_quats
 from solvers.strike import plan_strike
 
-ROOT = Path(__file__).resolve().parents[2]
 RIG = fighter_rig()
 B = RIG.bone_count
 FPS = 30.0
@@ -357,19 +355,10 @@ def test_strike_report_is_the_report_of_the_strikes_sample() -> None:
 
 
 # --------------------------------------------------------------------------------------------------
-# the reduced grid of scripts/quality.py
+# the reduced grid (solvers.bench.quality_grid, which scripts/quality.py runs)
 
 
-def _load_script():
-    spec = importlib.util.spec_from_file_location("quality_script", ROOT / "scripts" / "quality.py")
-    module = importlib.util.module_from_spec(spec)
-    sys.modules.setdefault("quality_script", module)
-    spec.loader.exec_module(module)
-    return module
-
-
-SCRIPT = _load_script()
-REDUCED = SCRIPT.grid(reduced=True)
+REDUCED = quality_grid.grid(reduced=True)
 # Cases that fail a threshold because of the solver, not the metric: reported with their numbers, not hidden
 # by a looser threshold. Keyed by band/zone/height/type; not strict, so a solver fix shows as XPASS rather than
 # breaking the suite. None now: the last (the knee-height side swing after a lunge, whose head peaked four
@@ -379,7 +368,7 @@ KNOWN_FAILURES: dict[str, str] = {}
 
 @pytest.fixture(scope="module")
 def reduced_results():
-    return {r.case.name: r for r in SCRIPT.run_grid(REDUCED)}
+    return {r.case.name: r for r in quality_grid.run_grid(REDUCED)}
 
 
 def _marks(name: str) -> list:
@@ -400,10 +389,10 @@ def test_the_reduced_grid_passes_every_threshold(reduced_results, name: str) -> 
 
 
 def test_the_reduced_grid_covers_every_band_zone_height_and_type() -> None:
-    assert {c.band for c in REDUCED} == set(SCRIPT.BANDS)
-    assert {c.zone for c in REDUCED} == set(SCRIPT.ZONES)
-    assert {c.height for c in REDUCED} == set(SCRIPT.HEIGHTS)
-    assert {c.strike_type for c in REDUCED} == set(SCRIPT.STRIKE_TYPES)
+    assert {c.band for c in REDUCED} == set(quality_grid.BANDS)
+    assert {c.zone for c in REDUCED} == set(quality_grid.ZONES)
+    assert {c.height for c in REDUCED} == set(quality_grid.HEIGHTS)
+    assert {c.strike_type for c in REDUCED} == set(quality_grid.STRIKE_TYPES)
 
 
 @pytest.mark.slow
@@ -411,7 +400,7 @@ def test_outputs_are_written_and_the_contact_sheet_is_not_blank(reduced_results,
     import matplotlib.image
 
     results = list(reduced_results.values())
-    paths = SCRIPT.write_outputs(results, tmp_path)
+    paths = write_outputs(results, tmp_path)
     data = json.loads(paths["json"].read_text())
     assert len(data["cases"]) == len(REDUCED) and data["summary"]["cases"] == len(REDUCED)
     assert set(data["thresholds"]) == {m.name for m in qr.METRICS}
