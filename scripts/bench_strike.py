@@ -25,6 +25,7 @@ import numpy as np  # noqa: E402
 import scipy  # noqa: E402
 from flail_strike.solvers.fighter_rig import fighter_rig  # noqa: E402
 from flail_strike.solvers.frame import transform_rig  # noqa: E402
+from flail_strike.solvers.geometry import rot_z  # noqa: E402
 from flail_strike.solvers.params import StrikeParams, Target, Weapon  # noqa: E402
 from flail_strike.solvers.strike import plan_strike  # noqa: E402
 
@@ -39,11 +40,6 @@ def parse_args(argv: list[str]) -> argparse.Namespace:
     return p.parse_args(argv)
 
 
-def rot_z(deg: float) -> np.ndarray:
-    a = math.radians(deg)
-    return np.array([[math.cos(a), -math.sin(a), 0.0], [math.sin(a), math.cos(a), 0.0], [0.0, 0.0, 1.0]])
-
-
 def case(k: int, frames: int, fps: float, kind: str = "side_swing") -> tuple:
     """Character k: its own height, world placement (yaw, centimetre scale for odd k) and target."""
     height = 1.6 + 0.4 * ((k * 7) % 10) / 10.0
@@ -51,7 +47,7 @@ def case(k: int, frames: int, fps: float, kind: str = "side_swing") -> tuple:
     yaw = (k * 37.0) % 360.0 - 180.0
     scale = 0.01 if k % 2 else 1.0
     m = np.eye(4)
-    m[:3, :3] = scale * rot_z(yaw)
+    m[:3, :3] = scale * rot_z(math.radians(yaw))
     m[:3, 3] = [2.0 * (k % 6), 2.0 * (k // 6), 0.0]
     armature = transform_rig(rig, np.eye(3), 1.0 / scale, np.zeros(3))  # armature units: cm when scale is 0.01
     angle = math.radians((k * 23.0) % 100.0 - 40.0 + yaw)

@@ -32,6 +32,7 @@ from flail_strike.solvers.chain.simulate import simulate_chain  # noqa: E402
 from flail_strike.solvers.chain.spec import ChainSpec  # noqa: E402
 from flail_strike.solvers.fighter_rig import fighter_rig  # noqa: E402
 from flail_strike.solvers.footwork import strike_footwork  # noqa: E402
+from flail_strike.solvers.geometry import rot_z  # noqa: E402
 from flail_strike.solvers.params import StrikeParams, Target, Weapon  # noqa: E402
 from flail_strike.solvers.quality.chain import chain_length_error  # noqa: E402
 from flail_strike.solvers.strike import plan_strike  # noqa: E402
@@ -90,7 +91,7 @@ def solver_cases(count: int):
     for k in range(count):
         yaw = np.radians((k * 37) % 360)
         world = np.eye(4)
-        world[:3, :3] = [[np.cos(yaw), -np.sin(yaw), 0], [np.sin(yaw), np.cos(yaw), 0], [0, 0, 1]]
+        world[:3, :3] = rot_z(yaw)
         world[:3, 3] = [3.0 * (k % 10), 3.0 * (k // 10), 0.0]
         angle = np.radians(-15 + (k * 11) % 40)
         distance = 1.25 + 0.25 * ((k * 7) % 5) / 4

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from .geometry import UP
 from .rig import normalized
 
 
@@ -23,8 +24,7 @@ def frame_points(
     if not (0.05 < fov_x < np.pi - 0.05):
         raise ValueError(f"fov_x must be within 0.05 to {np.pi - 0.05:.2f} radians; got {fov_x}")
     forward = normalized(np.asarray(view_direction, float))
-    world_up = np.array([0.0, 0.0, 1.0])
-    right = normalized(np.cross(forward, world_up), fallback=np.array([1.0, 0.0, 0.0]))
+    right = normalized(np.cross(forward, UP), fallback=np.array([1.0, 0.0, 0.0]))
     up = np.cross(right, forward)
     centre = (pts.min(axis=0) + pts.max(axis=0)) / 2
     rel = pts - centre

@@ -17,6 +17,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 from scipy.spatial.transform import Rotation
 
+from .geometry import angle_about
 from .ik import two_bone_ik
 from .rig import Rig, normalized
 
@@ -485,10 +486,8 @@ def aim_end(
     d = normalized(np.asarray(wanted, float))
     axis_local = np.asarray(axis_local, float)
     h0 = np.einsum("...ij,j->...i", follow, axis_local)
-    h_perp = h0 - np.sum(h0 * y, axis=-1, keepdims=True) * y
     d_perp = d - np.sum(d * y, axis=-1, keepdims=True) * y
-    roll = np.arctan2(np.sum(y * np.cross(h_perp, d_perp), axis=-1), np.sum(h_perp * d_perp, axis=-1))
-    roll = np.where(np.linalg.norm(d_perp, axis=-1) > 1e-6, roll, 0.0)
+    roll = np.where(np.linalg.norm(d_perp, axis=-1) > 1e-6, angle_about(h0, d, y), 0.0)  # along the forearm: none
     if roll.ndim:
         roll = np.unwrap(roll, axis=0)
     roll = np.clip(roll, -twist_limit, twist_limit)

@@ -30,7 +30,8 @@ TYPE_DEFAULTS: dict[str, dict[str, float]] = {
     "side_swing": {"swing_angle": 35.0, "height_coef": 0.9},
     "overhead": {"swing_angle": 30.0, "height_coef": 1.5},
 }
-SIDES: tuple[str, ...] = ("r", "l")
+# the striking hand's choices, right first as the panel lists them (per-side arrays: geometry.SIDES, l first)
+STRIKE_SIDES: tuple[str, ...] = ("r", "l")
 
 
 def _spec(
@@ -209,7 +210,7 @@ class StrikeParams:
         "side_swing: horizontal arc; overhead: over the shoulder",
         choices=STRIKE_TYPES,
     )
-    strike_side: str = _spec("r", "choice", None, None, "hand that holds the flail (r or l)", choices=SIDES)
+    strike_side: str = _spec("r", "choice", None, None, "hand that holds the flail (r or l)", choices=STRIKE_SIDES)
     fps: float = _ranged(30.0, FPS, "frames per second of the baked keys")
     windup_time: float = _spec(0.45, "s", 0.1, 3.0, "wind-up: the hand goes from the stance to A1")
     strike_time: float = _spec(0.3, "s", 0.08, 2.0, "strike: A1 through C to the impact at B")

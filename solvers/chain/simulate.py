@@ -7,6 +7,7 @@ import math
 import numpy as np
 from scipy.linalg.lapack import dptsv as _dptsv
 
+from ..geometry import UP
 from ..validation import FPS, GROUND_Z, Range, check_count, check_number
 from .capsules import CapsuleTrack, armed_contacts, head_radii, record_contact
 from .head import fix_head
@@ -118,7 +119,7 @@ def simulate_chain(
     else:
         x = np.array(init.transpose(1, 0, 2), order="C")  # a copy: init may be a broadcast view
     x[0] = anc[:, 0]
-    hang = x[:1] - (np.arange(pcount) * seg)[:, None, None] * np.array([0.0, 0.0, 1.0])
+    hang = x[:1] - (np.arange(pcount) * seg)[:, None, None] * UP
     project_lengths(x, seg, hang)
     cap_now = track.at(0, 0.0) if track is not None else None
     ground_project(x, seg, floor1[:, None])
