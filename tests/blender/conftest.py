@@ -9,6 +9,7 @@ import pytest
 bpy = pytest.importorskip("bpy")
 
 from tests.blender.ext_tools import MODULE, build_extension_zip  # noqa: E402
+from tests.blender.rigs import add_rigify_metarig, rigify_enabled  # noqa: E402
 
 
 @pytest.fixture(scope="session")
@@ -41,12 +42,5 @@ def empty_scene(installed_addon):
 def rigify_metarig(empty_scene):
     """Blender's Rigify human metarig (a rig this project did not design), in Object Mode; the rigify
     add-on is enabled for the test only."""
-    import addon_utils
-
-    addon_utils.enable("rigify", default_set=True)
-    try:
-        bpy.ops.object.armature_human_metarig_add()
-        bpy.ops.object.mode_set(mode="OBJECT")
-        yield bpy.context.view_layer.objects.active
-    finally:
-        addon_utils.disable("rigify", default_set=True)
+    with rigify_enabled():
+        yield add_rigify_metarig()

@@ -17,55 +17,14 @@ bpy = pytest.importorskip("bpy")
 from mathutils import Vector  # noqa: E402
 
 from solvers import bone_maps  # noqa: E402
-from solvers.fighter_rig import FIGHTER_ROLES, fighter_bones  # noqa: E402
 from tests.blender.ext_tools import MODULE  # noqa: E402
+from tests.blender.rigs import PREFIX, mixamo_rig, select_only  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[2]
-PREFIX = "mixamorig1:"
 
 
 def addon_module(name: str):
     return importlib.import_module(f"{MODULE}.flail_addon.{name}")
-
-
-def select_only(obj) -> None:
-    for other in bpy.context.view_layer.objects:
-        other.select_set(False)
-    obj.select_set(True)
-    bpy.context.view_layer.objects.active = obj
-
-
-def mixamo_rig(prefix: str = PREFIX, renamed: dict[str, str] | None = None) -> bpy.types.Object:
-    """The fighter's skeleton with Mixamo's names (``prefix``), no weapon sockets, and Mixamo's extra bones
-    (fingers, HeadTop_End, toe ends); ``renamed`` changes some names after that."""
-    name_of = {FIGHTER_ROLES[r]: prefix + n.removeprefix("mixamorig:") for r, n in bone_maps.MIXAMO.items()}
-    name_of.update(renamed or {})
-    armature = bpy.data.objects.new("Character", bpy.data.armatures.new("Character"))
-    bpy.context.scene.collection.objects.link(armature)
-    select_only(armature)
-    bpy.ops.object.mode_set(mode="EDIT")
-    bones = armature.data.edit_bones
-    for spec in fighter_bones():
-        if spec.name.startswith("weapon_"):
-            continue
-        bone = bones.new(name_of.get(spec.name, spec.name))
-        bone.head, bone.tail = Vector(spec.head), Vector(spec.tail)
-        bone.align_roll(Vector(spec.z_hint))
-        if spec.parent:
-            bone.parent = bones[name_of.get(spec.parent, spec.parent)]
-    for side, hand in (("Left", "hand_l"), ("Right", "hand_r")):
-        parent = bones[name_of[hand]]
-        for finger in ("Thumb", "Index", "Middle"):
-            for k in (1, 2, 3):
-                extra = bones.new(f"{prefix}{side}Hand{finger}{k}")
-                extra.head = parent.tail + Vector((0.0, 0.0, -0.01 * k))
-                extra.tail = extra.head + Vector((0.0, 0.0, -0.01))
-                extra.parent = parent
-    top = bones.new(f"{prefix}HeadTop_End")
-    top.head, top.tail = bones[name_of["head"]].tail, bones[name_of["head"]].tail + Vector((0.0, 0.0, 0.05))
-    top.parent = bones[name_of["head"]]
-    bpy.ops.object.mode_set(mode="OBJECT")
-    return armature
 
 
 def aim(armature, distance: float = 1.6) -> None:

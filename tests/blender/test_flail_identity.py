@@ -15,8 +15,7 @@ import pytest
 bpy = pytest.importorskip("bpy")
 from mathutils import Matrix, Vector  # noqa: E402
 
-from solvers import bone_maps  # noqa: E402
-from solvers.fighter_rig import FIGHTER_ROLES, fighter_bones  # noqa: E402
+from tests.blender import rigs  # noqa: E402
 from tests.blender.ext_tools import MODULE  # noqa: E402
 
 GRIP_TOLERANCE = 0.01  # m: the handle's grip from the solver's, at every frame
@@ -221,23 +220,10 @@ def test_the_flail_is_in_the_fist_of_a_rigify_metarig(rigify_metarig):
 
 
 def mixamo_rig(scale: float, turn_deg: float) -> bpy.types.Object:
-    """The fighter's skeleton with Mixamo's names and no weapon sockets, modelled in 1/``scale`` units
-    (an FBX from a centimetre scene: bones in cm, object scale 0.01), turned about Z."""
-    mixamo_name = {FIGHTER_ROLES[role]: name for role, name in bone_maps.MIXAMO.items() if role in FIGHTER_ROLES}
-    armature = bpy.data.objects.new("Mixamo", bpy.data.armatures.new("Mixamo"))
-    bpy.context.scene.collection.objects.link(armature)
-    select_only([armature], armature)
-    bpy.ops.object.mode_set(mode="EDIT")
-    for spec in fighter_bones():
-        if spec.name.startswith("weapon_"):
-            continue
-        bone = armature.data.edit_bones.new(mixamo_name.get(spec.name, spec.name))
-        bone.head = Vector(spec.head) / scale
-        bone.tail = Vector(spec.tail) / scale
-        bone.align_roll(Vector(spec.z_hint))
-        if spec.parent:
-            bone.parent = armature.data.edit_bones[mixamo_name.get(spec.parent, spec.parent)]
-    bpy.ops.object.mode_set(mode="OBJECT")
+    """The Mixamo skeleton (``rigs.mixamo_rig``) modelled in 1/``scale`` units (an FBX from a centimetre
+    scene: bones in cm, object scale 0.01), turned about Z."""
+    armature = rigs.mixamo_rig(prefix="mixamorig:")
+    rigs.transform_bones(armature, Matrix.Scale(1.0 / scale, 4))
     armature.matrix_world = (
         Matrix.Translation((0.7, -0.4, 0.0)) @ Matrix.Rotation(math.radians(turn_deg), 4, "Z") @ Matrix.Scale(scale, 4)
     )

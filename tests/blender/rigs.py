@@ -1,0 +1,119 @@
+"""Rigs this project did not make, built from code for the Blender tests: a Mixamo-convention skeleton, the
+same skeleton through Blender's own glTF and FBX exporters and importers (FBX also in centimetres, Y-up),
+and Blender's Rigify human metarig."""
+
+from __future__ import annotations
+
+import contextlib
+import math
+from collections.abc import Iterator
+from pathlib import Path
+
+import addon_utils
+import bpy
+from mathutils import Matrix, Vector
+
+from solvers import bone_maps
+from solvers.fighter_rig import FIGHTER_ROLES, fighter_bones
+
+PREFIX = "mixamorig1:"
+
+
+def select_only(obj) -> None:
+    """``obj`` alone selected and active, as a user clicking it leaves it."""
+    for other in bpy.context.view_layer.objects:
+        other.select_set(False)
+    obj.select_set(True)
+    bpy.context.view_layer.objects.active = obj
+
+
+def mixamo_rig(prefix: str = PREFIX, renamed: dict[str, str] | None = None) -> bpy.types.Object:
+    """The fighter's skeleton with Mixamo's names (``prefix``), no weapon sockets, and Mixamo's extra bones
+    (fingers, HeadTop_End); ``renamed`` changes some names after that."""
+    name_of = {FIGHTER_ROLES[r]: prefix + n.removeprefix("mixamorig:") for r, n in bone_maps.MIXAMO.items()}
+    name_of.update(renamed or {})
+    armature = bpy.data.objects.new("Character", bpy.data.armatures.new("Character"))
+    bpy.context.scene.collection.objects.link(armature)
+    select_only(armature)
+    bpy.ops.object.mode_set(mode="EDIT")
+    bones = armature.data.edit_bones
+    for spec in fighter_bones():
+        if spec.name.startswith("weapon_"):
+            continue
+        bone = bones.new(name_of.get(spec.name, spec.name))
+        bone.head, bone.tail = Vector(spec.head), Vector(spec.tail)
+        bone.align_roll(Vector(spec.z_hint))
+        if spec.parent:
+            bone.parent = bones[name_of.get(spec.parent, spec.parent)]
+    for side, hand in (("Left", "hand_l"), ("Right", "hand_r")):
+        parent = bones[name_of[hand]]
+        for finger in ("Thumb", "Index", "Middle"):
+            for k in (1, 2, 3):
+                extra = bones.new(f"{prefix}{side}Hand{finger}{k}")
+                extra.head = parent.tail + Vector((0.0, 0.0, -0.01 * k))
+                extra.tail = extra.head + Vector((0.0, 0.0, -0.01))
+                extra.parent = parent
+    top = bones.new(f"{prefix}HeadTop_End")
+    top.head, top.tail = bones[name_of["head"]].tail, bones[name_of["head"]].tail + Vector((0.0, 0.0, 0.05))
+    top.parent = bones[name_of["head"]]
+    bpy.ops.object.mode_set(mode="OBJECT")
+    return armature
+
+
+Y_UP_CENTIMETRES = Matrix.Rotation(math.radians(90.0), 4, "X") @ Matrix.Scale(0.01, 4)
+
+
+def transform_bones(armature, matrix: Matrix) -> None:
+    """Move the rest pose by ``matrix`` (armature space), in Edit Mode: in Object Mode the pose would keep
+    the old rest, and the FBX exporter writes that one."""
+    select_only(armature)
+    bpy.ops.object.mode_set(mode="EDIT")
+    armature.data.transform(matrix)
+    bpy.ops.object.mode_set(mode="OBJECT")
+
+
+def store_y_up_in_centimetres(armature) -> None:
+    """The same skeleton in the same place, stored as an FBX from a centimetre, Y-up scene imports: the bones
+    in centimetres with +Y up, the object turned 90° about X at scale 0.01."""
+    transform_bones(armature, Y_UP_CENTIMETRES.inverted())
+    armature.matrix_world = Y_UP_CENTIMETRES @ armature.matrix_world
+    bpy.context.view_layer.update()
+
+
+def export_selected(armature, path: Path) -> None:
+    """``armature`` alone, through Blender's own exporter for ``path``'s suffix (.glb or .fbx)."""
+    select_only(armature)
+    if path.suffix == ".glb":
+        result = bpy.ops.export_scene.gltf(filepath=str(path), use_selection=True)
+    else:
+        result = bpy.ops.export_scene.fbx(filepath=str(path), use_selection=True)
+    assert result == {"FINISHED"} and path.exists(), path
+
+
+def import_armature(path: Path) -> bpy.types.Object:
+    """The armature Blender's own importer makes of ``path`` (.glb or .fbx), with its default settings."""
+    before = set(bpy.data.objects)
+    if path.suffix == ".glb":
+        result = bpy.ops.import_scene.gltf(filepath=str(path))
+    else:
+        result = bpy.ops.import_scene.fbx(filepath=str(path))
+    assert result == {"FINISHED"}, path
+    (armature,) = [o for o in set(bpy.data.objects) - before if o.type == "ARMATURE"]
+    return armature
+
+
+@contextlib.contextmanager
+def rigify_enabled() -> Iterator[None]:
+    """The rigify add-on enabled for the block only."""
+    addon_utils.enable("rigify", default_set=True)
+    try:
+        yield
+    finally:
+        addon_utils.disable("rigify", default_set=True)
+
+
+def add_rigify_metarig() -> bpy.types.Object:
+    """Blender's Rigify human metarig (rigify enabled), in Object Mode."""
+    bpy.ops.object.armature_human_metarig_add()
+    bpy.ops.object.mode_set(mode="OBJECT")
+    return bpy.context.view_layer.objects.active
