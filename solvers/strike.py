@@ -14,7 +14,7 @@ armature-unit locations) and world-space paths for the chain solver.
 from __future__ import annotations
 
 import math
-from collections.abc import Iterator, Mapping
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -135,15 +135,6 @@ def planted_feet(request: FootworkRequest) -> FootworkResult:
 
 
 @dataclass(frozen=True)
-class KeyChannel:
-    """One keyed property for the Blender side: bone, data path, values per frame."""
-
-    bone: str
-    data_path: str  # "rotation_quaternion" (w, x, y, z) or "location"
-    values: np.ndarray  # (F, 4) or (F, 3)
-
-
-@dataclass(frozen=True)
 class Strike:
     """A solved strike: keys for the animated bones plus world paths of the hand and the weapon socket.
 
@@ -188,14 +179,6 @@ class Strike:
     @property
     def decision(self) -> str:
         return self.plan.decision
-
-
-def strike_keys(strike: Strike) -> Iterator[KeyChannel]:
-    """The keyed channels: a rotation per animated bone, a location where a bone moves (root, pelvis)."""
-    for b, name in enumerate(strike.bone_names):
-        yield KeyChannel(name, "rotation_quaternion", strike.local_quats[:, b])
-        if strike.frame_count and np.any(strike.local_locations[:, b] != 0.0):
-            yield KeyChannel(name, "location", strike.local_locations[:, b])
 
 
 # --------------------------------------------------------------------------------------------------

@@ -21,7 +21,7 @@ from solvers.frame import SolveFrame, decompose_world_matrix, transform_rig
 from solvers.params import StrikeParams, Target, Weapon
 from solvers.quality import pose_violations
 from solvers.rig import Rig, forward_kinematics, identity_quats, rest_matrix_from_axes, rig_from_arrays
-from solvers.strike import plan_strike, planted_legs, strike_keys
+from solvers.strike import plan_strike, planted_legs
 
 FIGHTER = fighter_rig()
 Y_UP = Rotation.from_euler("x", 90, degrees=True).as_matrix()
@@ -240,7 +240,6 @@ def test_out_of_reach_gives_no_frames_and_the_reason() -> None:
     assert s.decision == "out_of_reach" and s.frame_count == 0
     assert s.local_quats.shape[0] == 0 and s.hand_path.shape == (0, 3)
     assert "lunge reaches" in s.plan.reason and s.warnings == [s.plan.reason]
-    assert list(strike_keys(s)) == []
 
 
 def test_without_footwork_a_lunge_is_reported_not_animated() -> None:
@@ -358,14 +357,11 @@ def test_a_rig_without_socket_or_root_still_strikes() -> None:
     assert s.frame.directions_to_solve(s.socket_rotation[0, :, 1]) @ [0.0, -1.0, 0.0] > 0.0
 
 
-def test_strike_keys_list_rotations_and_the_moving_locations() -> None:
+def test_only_the_bones_that_move_have_locations() -> None:
     s = plan_strike(FIGHTER, WEAPON, Target(position=(0.0, -1.6, 0.0)), np.eye(4))
-    keys = list(strike_keys(s))
-    rotations = [k for k in keys if k.data_path == "rotation_quaternion"]
-    locations = [k for k in keys if k.data_path == "location"]
-    assert [k.bone for k in rotations] == list(s.bone_names)
-    assert {k.bone for k in locations} == {"pelvis"}  # crouch; the root stays without footwork
-    assert all(k.values.shape == (s.frame_count, 4) for k in rotations)
+    moving = {name for b, name in enumerate(s.bone_names) if np.any(s.local_locations[:, b] != 0.0)}
+    assert moving == {"pelvis"}  # crouch; the root stays without footwork
+    assert s.local_quats.shape == (s.frame_count, len(s.bone_names), 4)
 
 
 # -- other rigs -------------------------------------------------------------------------------------
