@@ -271,7 +271,9 @@ def test_the_hand_and_the_head_play_as_the_solver_put_them(rig, where):
 )
 def test_what_blender_plays_passes_the_quality_threshold(rig, where, metric, request):
     if (rig.name, where, metric) in KNOWN_FAILURES:
-        request.applymarker(pytest.mark.xfail(strict=True, reason=KNOWN_FAILURES[rig.name, where, metric]))
+        request.applymarker(
+            pytest.mark.xfail(strict=True, raises=AssertionError, reason=KNOWN_FAILURES[rig.name, where, metric])
+        )
     seen = rig.seen(where)
     m = seen.metric(metric)
     case = f"{rig.name}/{where} ({seen.decision})"
