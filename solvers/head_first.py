@@ -30,7 +30,7 @@ from .aim import attach_chain, check_number, simulate_strikes
 from .chain import ChainSpec
 from .flail import chain_spec
 from .footwork_plan import Footwork, FootworkOnce
-from .head_path import LOOP_TILT, TipPath, plan_head_path, recover, spin_basis
+from .head_path import LOOP_TILT, OVER_CLEARANCE, Obstacle, TipPath, plan_head_path, recover, spin_basis
 from .params import StrikeParams, Target, Weapon
 from .rig import Rig
 from .strike import Strike, plan_strike
@@ -64,6 +64,8 @@ class _Spin:
         self.seed, self.params, self.spec = seed, params, spec
         self.target_axis = np.asarray(target.position, float)  # the target capsule's axis (vertical)
         self.touch_radius = target.radius + spec.head_radius  # the head's centre touches it this far out
+        top = self.target_axis[2] + 2.0 * target.half_height + spec.head_radius + OVER_CLEARANCE
+        self.obstacle = Obstacle(self.target_axis, self.touch_radius, top)
         self.shoulder = seed.frame.to_world(seed.pose.heads[:, srig.index(f"upperarm_{side}")])
         self.hanging = seed.handle_tip[0] - np.array([0.0, 0.0, spec.chain_length])
         self.body_axis = seed.frame.to_world(np.array([*seed.plan.centre, 0.0]))
@@ -94,6 +96,7 @@ class _Spin:
             spec.chain_length,
             np.asarray(spec.gravity, float),
             spec.damping,
+            self.obstacle,
         )
         tip = recover(plan.tip, seed.handle_tip[-1], self.shoulder, basis, follow_end)
         # the elbow points against the spin's axis (down, for a level swing): the thesis's per-blow poles

@@ -51,6 +51,7 @@ __all__ = [
     "SUBSAMPLES",
     "WRIST_BEND",
     "HeadPlan",
+    "Obstacle",
     "TipPath",
     "first_touch_tilt",
     "plan_head_path",
@@ -70,6 +71,11 @@ LIFT_SHARE = 0.55  # share of the time to the impact by which the head has risen
 LOOP_TILT = {"side_swing": 0.0, "overhead": math.radians(35.0)}  # the loop's plane turned about shoulder→E
 FIRST_TOUCH_DEPTH = 0.005  # m: how far the planned head may dip into the target's cylinder before the aim
 #   (a head arriving on a circle from above a low target otherwise cuts through the target above E)
+OVER_CLEARANCE = 0.05  # m: how far above the target's top the head passes on an earlier round of the spin
+OVER_START = LIFT_SHARE  # share of the time to the impact over which the tilt sets in (the start hangs at rest)
+OVER_DEEP = 0.3  # m: the lift is sized by how deep the unlifted head would pass into the target, in full
+#   from this deep (a graze gets almost none: sizing it in full from a touch made the lift jump with the aim)
+MAX_OVER_LIFT = math.radians(60.0)  # the most the spin's lift is raised to carry the head over the target
 WRIST_BEND = math.radians(35.0)  # the wrist cocks the handle this far toward the forearm's line, and holds
 #   (the handle across the fist alone reaches 0.79 m from the shoulder; cocked, 0.9 m: a spin's reach)
 
@@ -82,6 +88,16 @@ class TipPath:
     tip: np.ndarray  # (F, 3)
     wrist_bend: float = WRIST_BEND
     elbow_side: np.ndarray | None = None  # (3,) world: the elbow points this way (None: the blow type's poles)
+
+
+@dataclass(frozen=True)
+class Obstacle:
+    """The target as the head's path must see it before the blow: a vertical cylinder about ``axis`` (3,)
+    of ``touch_radius`` (its radius plus the head's) whose top the head's centre clears at ``top`` (m)."""
+
+    axis: np.ndarray
+    touch_radius: float
+    top: float
 
 
 @dataclass(frozen=True)
@@ -204,13 +220,15 @@ def plan_head_path(
     chain_length: float,
     gravity: np.ndarray,
     drag: float = 0.0,
+    obstacle: Obstacle | None = None,
 ) -> HeadPlan:
     """The head spun from ``hanging`` (3,), at rest at frame 0, to ``aim`` (3,) at frame ``impact``.
 
     ``shoulder`` (F, 3) is the striking shoulder per frame; the spin's centre moves from its frame-0 to its
     impact position on a quintic ease (a lunge's steps would otherwise shake the head's acceleration, and
     so the tip, at every footfall). ``basis`` is :func:`spin_basis`'s. After the impact the spin slows to
-    rest at ``follow_end`` and holds.
+    rest at ``follow_end`` and holds. With an ``obstacle`` (the target), an earlier round of the spin that
+    would pass through it is lifted over it (:func:`_over_obstacle`).
     """
     shoulder = np.asarray(shoulder, float)
     frames = len(shoulder)
@@ -246,6 +264,8 @@ def plan_head_path(
     before = np.minimum(t[on], ti)
     up, r = lift(before), radius(before)
     angle = np.where(t[on] > ti, rate * (t[on] - ti), phi(before))
+    if obstacle is not None:
+        up = up + _over_obstacle(before / ti, centre[on], r, angle, up, basis, obstacle)
     head = centre[on] + r[:, None] * _spin_way(angle, up, basis)
     spun_tip = rod_tip(head, dt, chain_length, gravity, drag)
     n = int(blow.sum())
@@ -273,11 +293,73 @@ def recover(
         return tip
     start, end = _spin_coords(tip[follow_end] - shoulder[follow_end], basis), _spin_coords(stance - shoulder[-1], basis)
     end[0] = start[0] - (start[0] - end[0]) % (2.0 * math.pi)  # back against the blow's sense
-    x = (np.arange(follow_end + 1, frames) - follow_end) / (frames - 1 - follow_end)
-    ease = x**3 * (10.0 - 15.0 * x + 6.0 * x * x)
+    ease = _ease((np.arange(follow_end + 1, frames) - follow_end) / (frames - 1 - follow_end))
     angle, up, reach = (a + (b - a) * ease for a, b in zip(start, end, strict=True))
     tip[follow_end + 1 :] = shoulder[follow_end + 1 :] + reach[:, None] * _spin_way(angle, up, basis)
     return tip
+
+
+def _over_obstacle(
+    elapsed: np.ndarray,
+    centre: np.ndarray,
+    radius: np.ndarray,
+    angle: np.ndarray,
+    lift: np.ndarray,
+    basis: np.ndarray,
+    obstacle: Obstacle,
+) -> np.ndarray:
+    """The extra lift (N,) that carries the head over the target on an earlier round of the spin.
+
+    A spin of more than a turn passes the target once before the blow. A close target (a step back, a front
+    target at knee height) then stands in the head's way, and the chain lands on it early. Flail fighters
+    spin the head over it: the spin's plane is tilted up toward the target's bearing, by the lift
+    ``A·(1 + cos(φ − bearing))/2``, spread over the whole round so the chain follows (a bump only where the
+    head crosses the target needs 40 g, and the chain flew off). The tilt sets in while the head rises
+    into the plane and is gone by the last quarter turn before the blow (quintic eases, so the path stays
+    C²). A is the largest lift any sample needs to put the head's centre over the target's ``top``,
+    weighted by the tilt's share there: continuous in the target's place. ``elapsed`` is the time as a
+    share of the time to the impact."""
+    e1, e2, k = basis.T
+    rise = float(k[2])
+    if abs(rise) < 1e-6:  # a level spin axis (an upright plane): a lift moves the head sideways
+        return np.zeros_like(lift)
+    # the target's bearing about the moving centre, in the spin's turn: the spin's plane is tilted up toward
+    # it over the earlier rounds (a plane tilt, spread over the whole round, which the slow chain follows)
+    rel = np.asarray(obstacle.axis, float) - centre
+    bearing = np.arctan2(rel @ e2, rel @ e1)
+    weight = (
+        0.5
+        * (1.0 + np.cos(angle - bearing))
+        * _ease((-0.5 * math.pi - angle) / (0.5 * math.pi))
+        * _ease(elapsed / OVER_START)
+    )
+    if not np.any(weight > 0.0):
+        return np.zeros_like(lift)
+    # the lift each sample needs to put the head's centre over the top, on a grid of lifts (toward up)
+    sign = math.copysign(1.0, rise)
+    extra = np.linspace(0.0, MAX_OVER_LIFT, 121)
+    lifted = lift[:, None] + sign * extra[None, :]
+    flat = np.cos(angle)[:, None] * e1 + np.sin(angle)[:, None] * e2  # (N, 3)
+    height = centre[:, 2:3] + radius[:, None] * (np.cos(lifted) * flat[:, None, 2] + np.sin(lifted) * k[2])
+    above = height - obstacle.top  # (N, lifts)
+    # ...as far as the unlifted head would pass into the target's footprint (elsewhere it passes short of it)
+    head = centre + radius[:, None] * _spin_way(angle, lift, basis)
+    off = np.linalg.norm((head - np.asarray(obstacle.axis, float))[:, :2], axis=1) - obstacle.touch_radius
+    needed = np.full(len(lift), MAX_OVER_LIFT)
+    first = np.argmax(above >= 0.0, axis=1)
+    reached = above[np.arange(len(lift)), first] >= 0.0
+    prev = np.maximum(first - 1, 0)
+    a0, a1 = above[np.arange(len(lift)), prev], above[np.arange(len(lift)), first]
+    frac = np.where(first > 0, -a0 / np.where(a1 > a0, a1 - a0, 1.0), 0.0)
+    needed[reached] = (extra[prev] + frac * (extra[1] - extra[0]))[reached]
+    amount = float(np.max(needed * weight * _ease(-off / OVER_DEEP)))
+    return sign * amount * weight
+
+
+def _ease(x: np.ndarray) -> np.ndarray:
+    """The quintic smoothstep of ``x`` clipped to [0, 1]: 0 to 1 with no slope or curvature at either end."""
+    x = np.clip(x, 0.0, 1.0)
+    return x**3 * (10.0 - 15.0 * x + 6.0 * x * x)
 
 
 def _spin_coords(rel: np.ndarray, basis: np.ndarray) -> np.ndarray:
