@@ -18,10 +18,10 @@ from dataclasses import dataclass
 import bpy
 import numpy as np
 
-from ..solvers.aim import best_aimed_strike
 from ..solvers.chain.links import link_frames
 from ..solvers.connected_bones import keys_for_connected
 from ..solvers.footwork import strike_footwork
+from ..solvers.head_first import plan_head_first_strike
 from ..solvers.params import StrikeParams, Target, Weapon
 from ..solvers.plan_view import impact_index
 from ..solvers.rig import Rig, continuous_hemisphere
@@ -157,7 +157,7 @@ def solve(inputs: SolverInputs, progress: Callable[[int, int], None] | None = No
 
 def _aimed_strike(inputs: SolverInputs, progress: Callable[[int, int], None] | None) -> Strike:
     try:
-        return best_aimed_strike(
+        return plan_head_first_strike(
             inputs.rig,
             inputs.weapon,
             inputs.target,
@@ -213,7 +213,7 @@ def _key_object(obj, frames, locations, quats, name) -> bpy.types.Action:
 
 def solve_strike(context, armature, progress=None) -> tuple[Strike, Weapon, StrikeParams]:
     """The Strike for the armature's settings (creates nothing); SceneError when the inputs are wrong.
-    ``progress(done, most)`` hears how far the aim's search is (candidate strikes simulated)."""
+    ``progress(done, most)`` hears how far the aim is (candidate strikes simulated)."""
     inputs = prepare(context, armature)
     return solve(inputs, progress), inputs.weapon, inputs.params
 

@@ -7,8 +7,8 @@ import traceback
 import bpy
 from bpy.props import FloatProperty
 
-from ..solvers.aim import AIM_RETRY_EVALUATIONS
 from ..solvers.fighter_rig import FIGHTER_HEIGHT, HEIGHT_RANGE
+from ..solvers.head_first import HEAD_FIRST_CANDIDATES
 from ..solvers.rig import ALL_ROLES
 from .bake import bake_strike, clear_strike, enter_object_mode, impact_index, prepare, return_to_mode
 from .fighter import build_fighter
@@ -91,7 +91,7 @@ def bake_now(operator: bpy.types.Operator, context) -> set[str]:
     """Bake the active armature's strike in one go (scripts, background mode), with the progress bar."""
     armature = active_armature(context)
     wm = context.window_manager
-    wm.progress_begin(0, AIM_RETRY_EVALUATIONS + 1)  # the aim's candidate strikes, then the keys
+    wm.progress_begin(0, HEAD_FIRST_CANDIDATES + 1)  # the aim's candidate strikes, then the keys
     try:
         result = bake_strike(
             context, armature, progress=lambda done, most: wm.progress_update(done), planned=planned_strike
@@ -135,7 +135,7 @@ class FLAIL_OT_bake_strike(bpy.types.Operator):
             return self._finish(context, error=error)
         self._job.start()
         wm = context.window_manager
-        wm.progress_begin(0, AIM_RETRY_EVALUATIONS + 1)
+        wm.progress_begin(0, HEAD_FIRST_CANDIDATES + 1)
         self._timer = wm.event_timer_add(0.1, window=context.window)
         wm.modal_handler_add(self)
         context.workspace.status_text_set("Baking the strike… Esc to cancel")

@@ -1,4 +1,4 @@
-"""Benchmark head-aimed blows: ``solvers.aim.plan_aimed_strike`` on the built-in fighter.
+"""Benchmark head-aimed blows: ``solvers.head_first.plan_head_first_strike`` on the built-in fighter.
 
 Times one aimed strike (median, min, max over repeats after a warm-up), then aims at a grid of targets —
 shares of the striking zone (0 at the too-close radius, 1 at the striking distance), angles off the
@@ -8,7 +8,7 @@ impact frame against the hand's, the head's speed there and the time; then the m
 
     python scripts/bench_aim.py [--kinds side_swing overhead] [--shares 0.1 0.5 0.9] [--angles 0 55 -50]
                                 [--heights 0.9:-0.889 0.9:0.111 0.9: 0.9:1.667] [--repeats 5]
-                                [--max-evaluations 40] [--extra-evaluations 200] [--fps 30] [--json out.json]
+                                [--fps 30] [--json out.json]
     blender -b -P scripts/bench_aim.py -- [same arguments]
 """
 
@@ -26,7 +26,6 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))  # Blender's -P does no
 import _bootstrap  # noqa: E402
 import numpy as np  # noqa: E402
 import scipy  # noqa: E402
-from flail_strike.solvers.aim import AIM_EVALUATIONS, AIM_RETRY_EVALUATIONS, plan_aimed_strike  # noqa: E402
 from flail_strike.solvers.bench.aim_targets import zone_target  # noqa: E402
 from flail_strike.solvers.fighter_rig import fighter_rig  # noqa: E402
 from flail_strike.solvers.head_first import plan_head_first_strike  # noqa: E402
@@ -45,15 +44,7 @@ def parse_args(argv: list[str]) -> argparse.Namespace:
         help="HALF_HEIGHT:K (K empty: the blow's own)",
     )
     p.add_argument("--repeats", type=int, default=5, help="repeats of the timed strike")
-    p.add_argument("--max-evaluations", type=int, default=AIM_EVALUATIONS)
-    p.add_argument(
-        "--extra-evaluations",
-        type=int,
-        default=AIM_RETRY_EVALUATIONS - AIM_EVALUATIONS,
-        help="more candidates while the head still misses (the bake's best_aimed_strike); 0 for plan_aimed_strike's",
-    )
     p.add_argument("--tolerance", type=float, default=0.05, help="m")
-    p.add_argument("--planner", choices=("search", "head-first"), default="search", help="how the head is aimed")
     p.add_argument("--fps", type=float, default=30.0)
     p.add_argument("--json", metavar="FILE", help="write the results as JSON")
     return p.parse_args(argv)
@@ -66,19 +57,7 @@ def main(argv: list[str]) -> dict:
 
     def aim(params: StrikeParams, target: Target):
         t0 = time.perf_counter()
-        if args.planner == "head-first":
-            strike = plan_head_first_strike(rig, weapon, target, world, params, tolerance=args.tolerance)
-            return strike, time.perf_counter() - t0
-        strike = plan_aimed_strike(
-            rig,
-            weapon,
-            target,
-            world,
-            params,
-            tolerance=args.tolerance,
-            max_evaluations=args.max_evaluations,
-            extra_evaluations=args.extra_evaluations,
-        )
+        strike = plan_head_first_strike(rig, weapon, target, world, params, tolerance=args.tolerance)
         return strike, time.perf_counter() - t0
 
     # one aimed strike, timed
@@ -87,14 +66,7 @@ def main(argv: list[str]) -> dict:
     aim(params, target)  # warm-up
     times = [aim(params, target)[1] for _ in range(max(1, args.repeats))]
     single = {"median_s": statistics.median(times), "min_s": min(times), "max_s": max(times), "repeats": len(times)}
-    print(
-        f"numpy {np.__version__}, scipy {scipy.__version__}, Python {platform.python_version()}; {args.fps:g} fps, "
-        + (
-            "the head-first planner"
-            if args.planner == "head-first"
-            else f"at most {args.max_evaluations} (+{args.extra_evaluations} while missing) candidates"
-        )
-    )
+    print(f"numpy {np.__version__}, scipy {scipy.__version__}, Python {platform.python_version()}; {args.fps:g} fps")
     print(
         f"one aimed strike (side swing, middle of the zone, front): median {single['median_s']:.2f} s, "
         f"min {single['min_s']:.2f} s, max {single['max_s']:.2f} s over {single['repeats']}"

@@ -2,9 +2,9 @@
 
 The grid (``solvers.bench.quality_grid``) spans the decision's distance bands (out of reach, lunge, in
 place, step back), the four zones (front, left, right, behind), target heights from knee to head, and both
-strike types. Each case is solved as the Bake operator solves it (the head-aimed search with footwork, or
-``--planner head-first``) and judged by ``solvers.quality.report``; ``solvers.bench.quality_sheets`` draws
-it. Outputs, each written atomically into ``--out``:
+strike types. Each case is solved as the Bake operator solves it (the head-first aimed strike with
+footwork) and judged by ``solvers.quality.report``; ``solvers.bench.quality_sheets`` draws it.
+Outputs, each written atomically into ``--out``:
 
 - ``quality.md`` and ``quality.json``: every metric per case with pass/fail against its threshold;
 - ``contact_sheet.png``: per case a top and a side view of the hand and head paths, the stick figure
@@ -23,7 +23,7 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))  # Blender's -P does not put scripts/ there
 import _bootstrap  # noqa: E402
-from flail_strike.solvers.bench.quality_grid import PLANNERS, grid, run_grid, summary  # noqa: E402
+from flail_strike.solvers.bench.quality_grid import grid, run_grid, summary  # noqa: E402
 from flail_strike.solvers.bench.quality_sheets import write_outputs  # noqa: E402
 
 
@@ -31,13 +31,12 @@ def main(argv: list[str]) -> int:
     parser = argparse.ArgumentParser(prog="quality.py", description=__doc__.splitlines()[0])
     parser.add_argument("--out", type=Path, default=_bootstrap.ROOT / "out" / "quality", help="output folder")
     parser.add_argument("--reduced", action="store_true", help="the small grid the tests run")
-    parser.add_argument("--planner", choices=PLANNERS, default="search", help="how the head is aimed")
     args = parser.parse_args(argv)
     cases = grid(reduced=args.reduced)
-    results = run_grid(cases, log=sys.stdout, planner=args.planner)
+    results = run_grid(cases, log=sys.stdout)
     paths = write_outputs(results, args.out)
     s = summary(results)
-    print(f"quality: {s['passed']}/{s['cases']} cases pass ({args.planner} planner)")
+    print(f"quality: {s['passed']}/{s['cases']} cases pass")
     for name in s["failed"]:
         print(f"  FAIL {name}")
     for p in paths.values():

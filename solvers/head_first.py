@@ -13,9 +13,9 @@
    no valley to choose, nothing a rounding bit can tip.
 
 The keyed chain is the forward-simulated one; the planned head is the aim, never keys pasted onto it.
-This planner is an alternative to ``solvers.aim.plan_aimed_strike`` (the default, a search over the
-thesis's hand path): it is about 5× faster and smooth by construction, but on the full quality grid it
-fails more thresholds than the search does (docs/design.md has the numbers), so it is not the default.
+This is the Bake operator's planner. It replaced a search over the thesis's hand path (up to 320
+candidate strikes through a chain whose head is chaotic in the hand's plan, so a rounding bit could pick
+another blow on another CPU, and about 30 tuned constants); docs/design.md has the numbers.
 """
 
 from __future__ import annotations
@@ -26,7 +26,6 @@ from dataclasses import replace
 
 import numpy as np
 
-from .aim import attach_chain, check_number, simulate_strikes
 from .chain.spec import ChainSpec
 from .flail import chain_spec
 from .footwork_plan import Footwork, FootworkOnce
@@ -34,7 +33,9 @@ from .head_path import LOOP_TILT, OVER_CLEARANCE, Obstacle, TipPath, plan_head_p
 from .params import StrikeParams, Target, Weapon
 from .rig import Rig
 from .strike import Strike, plan_strike
+from .strike_chain import attach_chain, simulate_strikes
 from .trajectory import SHAPES
+from .validation import GROUND_Z, Range, check_number
 
 __all__ = ["HEAD_FIRST_CANDIDATES", "NEWTON_STEPS", "plan_head_first_strike"]
 
@@ -44,6 +45,9 @@ NEWTON_STEPS = 5  # Newton steps on the aim point after the Jacobian, each one c
 MAX_STEP = 0.1  # m: the most one Newton step moves the aim point (a trust region for a poor Jacobian)
 JACOBIAN_RCOND = 1e-3  # singular values below this share of the largest are ignored: a direction the head
 #   cannot be moved in (pressed on the ground, say) is left alone rather than pushed without end
+SECANT_MIN_STEP = 0.002  # m: Broyden's update is skipped after a shorter step (a secant that short measures
+#   the chain's rounding, not its slope: from 0.1 mm off, such updates threw the aim 5 mm away)
+TOLERANCE = Range(0.001, 1.0, "m")  # the miss beyond which the strike warns
 HEAD_FIRST_CANDIDATES = 4 + NEWTON_STEPS  # candidate strikes one aimed strike simulates
 
 
@@ -119,13 +123,15 @@ def plan_head_first_strike(
 ) -> Strike:
     """A strike planned head first whose simulated head lands on the target point (module docstring).
 
-    Arguments as for ``solvers.aim.plan_aimed_strike``: ``tolerance`` (0.001 to 1 m) only decides whether a
+    ``footwork`` solves the steps of a lunge or step back (``solvers.footwork.strike_footwork``; None: the
+    feet stay put); ``radii`` overrides body capsule radii (``solvers.body.body_parts``); ``ground_z``
+    (−1e5 to 1e5 m) is the world ground's height. ``tolerance`` (0.001 to 1 m) only decides whether a
     miss is reported in ``warnings``; ``progress`` hears (candidates simulated, HEAD_FIRST_CANDIDATES)
     after each batch. The impact frame is the thesis's (``phases['impact']``). An out-of-reach target gives
     ``plan_strike``'s empty Strike.
     """
-    tolerance = check_number("tolerance", tolerance, 0.001, 1.0)
-    ground_z = check_number("ground_z", ground_z, -1e5, 1e5)
+    tolerance = check_number("tolerance", tolerance, TOLERANCE)
+    ground_z = check_number("ground_z", ground_z, GROUND_Z)
     params = StrikeParams() if params is None else params
     if not isinstance(params, StrikeParams):
         raise ValueError(f"params must be a solvers.params.StrikeParams; got {type(params).__name__}")
@@ -166,7 +172,8 @@ def plan_head_first_strike(
         (best,), (error,) = candidates([offset])
         # Broyden's update: the Jacobian corrected along the step just taken (a secant), the rest kept, so
         # a map that bends away from the first differences is followed without another batch of probes
-        jacobian = jacobian + np.outer(error - previous - jacobian @ step, step) / float(step @ step)
+        if float(np.linalg.norm(step)) >= SECANT_MIN_STEP:
+            jacobian = jacobian + np.outer(error - previous - jacobian @ step, step) / float(step @ step)
     aimed = attach_chain(best, weapon, target, impact_frame=impact, radii=radii, ground_z=ground_z)
     warnings = list(aimed.warnings)
     if aimed.miss_m > tolerance:

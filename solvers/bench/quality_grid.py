@@ -14,7 +14,6 @@ from typing import Any, TextIO
 
 import numpy as np
 
-from ..aim import best_aimed_strike
 from ..decision import body_radius, centre_of, derive_radii
 from ..fighter_rig import fighter_rig
 from ..footwork import strike_footwork
@@ -159,22 +158,16 @@ def grid(reduced: bool = False) -> list[Case]:
     return cases
 
 
-PLANNERS = ("search", "head-first")  # solvers.aim's search (the Bake operator's) and solvers.head_first
+def solve(rig: Rig, weapon: Weapon, target: Target, params: StrikeParams) -> Strike:
+    """The Strike the Bake operator would make."""
+    return plan_head_first_strike(rig, weapon, target, np.eye(4), params, footwork=strike_footwork)
 
 
-def solve(rig: Rig, weapon: Weapon, target: Target, params: StrikeParams, planner: str = "search") -> Strike:
-    """The Strike the Bake operator would make (``planner`` "search"), or the head-first planner's."""
-    world = np.eye(4)
-    if planner == "head-first":
-        return plan_head_first_strike(rig, weapon, target, world, params, footwork=strike_footwork)
-    return best_aimed_strike(rig, weapon, target, world, params, footwork=strike_footwork)
-
-
-def run_case(case: Case, planner: str = "search") -> CaseResult:
+def run_case(case: Case) -> CaseResult:
     rig = fighter_rig()
     weapon = Weapon()
     t0 = time.perf_counter()
-    strike = solve(rig, weapon, case.target, case.params, planner)
+    strike = solve(rig, weapon, case.target, case.params)
     result = CaseResult(case, strike.plan.decision, strike.plan.zone, strike=strike, warnings=list(strike.warnings))
     if strike.frame_count:
         result.sample = sample_from_strike(strike, rig, weapon)
@@ -184,10 +177,10 @@ def run_case(case: Case, planner: str = "search") -> CaseResult:
     return result
 
 
-def run_grid(cases: list[Case], log: TextIO | None = None, planner: str = "search") -> list[CaseResult]:
+def run_grid(cases: list[Case], log: TextIO | None = None) -> list[CaseResult]:
     results = []
     for i, case in enumerate(cases):
-        r = run_case(case, planner)
+        r = run_case(case)
         results.append(r)
         if log is not None:
             verdict = "pass" if r.passed else "FAIL"

@@ -232,7 +232,7 @@ def test_the_head_is_aimed_a_head_radius_out_of_the_target() -> None:
 def test_out_of_reach_and_bad_arguments() -> None:
     far = plan_head_first_strike(FIGHTER, WEAPON, Target(position=(0.0, -9.0, 0.0)), np.eye(4))
     assert far.frame_count == 0 and far.chain is None
-    with pytest.raises(ValueError, match=r"tolerance = 0 is out of range; allowed range: 0.001 to 1 m"):
+    with pytest.raises(ValueError, match=r"tolerance = 0 is out of range; allowed range: 0.001 to 1.0 m"):
         plan_head_first_strike(FIGHTER, WEAPON, Target(), np.eye(4), tolerance=0)
     with pytest.raises(ValueError, match=r"ground_z must be a number"):
         plan_head_first_strike(FIGHTER, WEAPON, Target(), np.eye(4), ground_z="0")

@@ -88,9 +88,9 @@ def _graph() -> dict[str, set[str]]:
 
 
 def test_the_modules_are_found() -> None:
-    assert {"solvers.aim", "solvers.strike", "solvers.quality.report", "flail_addon.bake"} <= set(MODULES)
-    assert "solvers.flail" in _graph()["solvers.aim"]
-    assert "solvers.quality" in _graph()["solvers.aim"]  # importing solvers.quality.x runs its __init__
+    assert {"solvers.strike_chain", "solvers.strike", "solvers.quality.report", "flail_addon.bake"} <= set(MODULES)
+    assert "solvers.flail" in _graph()["solvers.strike_chain"]
+    assert "solvers.quality" in _graph()["solvers.strike_chain"]  # importing solvers.quality.x runs its __init__
 
 
 def test_no_import_inside_a_function() -> None:

@@ -1,10 +1,10 @@
 """The same strike on any CPU: aimed blows solved under other floating-point kernels agree with the default.
 
 Each run is a subprocess (the kernels are chosen when numpy and OpenBLAS load): OpenBLAS forced to its
-Prescott kernels, and numpy with its SIMD loops from AVX up switched off. Both planners: the search
-(cases from the reduced quality grid, ``solvers.bench.quality_grid``, among them the step back that landed
-differently on AMD and Intel before the chain had friction in its joints) and the head-first planner
-(issue 14: a blow in place, an overhead, a lunge and a step back).
+Prescott kernels, and numpy with its SIMD loops from AVX up switched off. The blows: cases from the
+reduced quality grid (``solvers.bench.quality_grid``, among them the step back that landed differently on
+AMD and Intel under the search planner before issue 14), and a blow in place, an overhead, a lunge and a
+close step back.
 """
 
 from __future__ import annotations
@@ -19,7 +19,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-pytestmark = pytest.mark.slow  # each kernel solves three searched blows in a new process
+pytestmark = pytest.mark.slow  # each kernel solves seven aimed blows in a new process
 
 ROOT = Path(__file__).resolve().parents[2]
 CASES = ("in_place/front+0/chest/side_swing", "in_place/right-50/head/side_swing", "step_back/front+0/hip/side_swing")
@@ -42,50 +42,43 @@ def record(name, strike):
         "chain": strike.chain.positions.tolist(),
     }
 """  # what each subprocess prints: its blows' decisions, impacts, heads and keys, as JSON
-SOLVE = (
-    RECORD
-    + """
-from solvers.bench.quality_grid import grid, solve
-from solvers.fighter_rig import fighter_rig
-from solvers.params import Weapon
-for case in grid(reduced=True):
-    if case.name.startswith(tuple(sys.argv[1:])):
-        record(case.name, solve(fighter_rig(), Weapon(), case.target, case.params))
-print(json.dumps(out))
-"""
-)
-
-
 HEAD_FIRST_CASES = {  # a side swing in place, an overhead to the left, a lunge, a step back (a target too close)
     "front": ((0.0, -1.5, 0.0), {}),
     "overhead_left": ((1.0, -1.0, 0.0), {"strike_type": "overhead"}),
     "lunge": ((0.0, -2.2, 0.0), {}),
     "step_back": ((0.0, -0.75, 0.0), {}),
 }
-SOLVE_HEAD_FIRST = (
+SOLVE = (
     RECORD
     + """
+from solvers.bench.quality_grid import grid, solve
 from solvers.fighter_rig import fighter_rig
 from solvers.footwork import strike_footwork
 from solvers.head_first import plan_head_first_strike
 from solvers.params import StrikeParams, Target, Weapon
+for case in grid(reduced=True):
+    if case.name.startswith(tuple(sys.argv[2:])):
+        record(case.name, solve(fighter_rig(), Weapon(), case.target, case.params))
 for name, (position, params) in json.loads(sys.argv[1]).items():
     target, strike_params = Target(position=tuple(position)), StrikeParams(**params)
     record(name, plan_head_first_strike(fighter_rig(), Weapon(), target, np.eye(4), strike_params, strike_footwork))
 print(json.dumps(out))
 """
 )
-PLANNERS = {"search": (SOLVE, CASES), "head-first": (SOLVE_HEAD_FIRST, (json.dumps(HEAD_FIRST_CASES),))}
 
 
 @cache
-def solved(kernel: str, planner: str = "search") -> dict:
-    code, args = PLANNERS[planner]
+def solved(kernel: str) -> dict:
     env = {k: v for k, v in os.environ.items() if k not in ("OPENBLAS_CORETYPE", "NPY_DISABLE_CPU_FEATURES")}
     env.update(KERNELS.get(kernel, {}))
     env["PYTHONPATH"] = str(ROOT)
     run = subprocess.run(
-        [sys.executable, "-c", code, *args], cwd=ROOT, env=env, capture_output=True, text=True, timeout=600
+        [sys.executable, "-c", SOLVE, json.dumps(HEAD_FIRST_CASES), *CASES],
+        cwd=ROOT,
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=600,
     )
     assert run.returncode == 0, run.stderr[-2000:]
     return json.loads(run.stdout.splitlines()[-1])
@@ -111,19 +104,10 @@ def assert_same_blows(base: dict, other: dict, kernel: str, chain_atol: float, c
 @pytest.mark.parametrize("kernel", sorted(KERNELS))
 def test_other_kernels_strike_the_same_blow(kernel: str) -> None:
     base, other = solved("default"), solved(kernel)
-    assert sorted(base["cases"]) == sorted(other["cases"]) and len(base["cases"]) == len(CASES)
-    # the chain to a millimetre: when the head meets the target its chain goes slack and buckles, and
-    # which way it bends is decided by rounding (measured: up to 0.7 mm, mid-chain, frames after it)
-    assert_same_blows(base, other, kernel, chain_atol=1e-3)
-
-
-@pytest.mark.parametrize("kernel", sorted(KERNELS))
-def test_other_kernels_plan_the_same_head_first_blow(kernel: str) -> None:
-    base, other = solved("default", "head-first"), solved(kernel, "head-first")
-    assert sorted(base["cases"]) == sorted(other["cases"]) == sorted(HEAD_FIRST_CASES)
+    assert sorted(base["cases"]) == sorted(other["cases"]) and len(base["cases"]) == len(CASES) + len(HEAD_FIRST_CASES)
     assert {"in_place", "lunge", "step_back"} <= {a["decision"] for a in base["cases"].values()}
     # the chain to 3 mm up to the impact: where a link grazes the target, which way it slides is decided
     # by rounding (measured: 2.1 mm four frames before the step back's impact), though the head at the
     # impact agrees to 0.3 mm. After the impact the close step back's slack chain does not agree: it
-    # differs by up to 27 mm in the recovery under Prescott (a known bug of the head-first planner)
+    # differs by up to 27 mm in the recovery under Prescott (a known bug)
     assert_same_blows(base, other, kernel, chain_atol=3e-3, chain_frames="to_impact")

@@ -13,10 +13,10 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from scipy.spatial.transform import Rotation
 
-from solvers.aim import best_aimed_strike
 from solvers.fighter_rig import fighter_rig
 from solvers.footwork import strike_footwork
 from solvers.frame import transform_rig
+from solvers.head_first import plan_head_first_strike
 from solvers.params import StrikeParams, Target, Weapon
 from solvers.rig import Rig
 from solvers.strike import plan_strike
@@ -114,15 +114,15 @@ def test_any_arm_rest_and_bone_roll_stored_y_up_in_centimetres_strikes_like_the_
 
 @pytest.mark.slow
 def test_the_aimed_bake_on_a_t_pose_fbx_rig_without_sockets_hits_as_on_the_fighter() -> None:
-    """What Bake runs (the aimed search, the chain simulated), on a Mixamo-like rig: a T-pose, rolled arm
+    """What Bake runs (the head-first aim, the chain simulated), on a Mixamo-like rig: a T-pose, rolled arm
     bones, no sockets, Y-up in centimetres. The hand stays within 1 mm at every frame and the head up to the
     impact; after it the chain buckles and settles, and rounding decides how (0.85 mm here; the same spread
     as across CPU kernels, test_kernels.py)."""
     plain = without_sockets(FIGHTER)
     target = Target(position=(0.3, -1.5, 0.0))
-    ref = best_aimed_strike(plain, Weapon(), target, np.eye(4), StrikeParams(), strike_footwork)
+    ref = plan_head_first_strike(plain, Weapon(), target, np.eye(4), StrikeParams(), strike_footwork)
     rig = transform_rig(rested(plain, 0.0, np.array([0.3, -1.0, 2.0, 0.5])), Y_UP.T, 100.0, np.zeros(3))
-    other = best_aimed_strike(rig, Weapon(), target, FBX, StrikeParams(), strike_footwork)
+    other = plan_head_first_strike(rig, Weapon(), target, FBX, StrikeParams(), strike_footwork)
     assert other.impact_frame == ref.impact_frame and other.aim_evaluations == ref.aim_evaluations
     assert float(np.linalg.norm(other.hand_path - ref.hand_path, axis=-1).max()) < TOLERANCE
     head_gap = np.linalg.norm(other.chain.positions[:, -1] - ref.chain.positions[:, -1], axis=-1)

@@ -1,0 +1,152 @@
+"""The flail's chain on a strike: simulate it from the handle's tip and measure the blow.
+
+The handle is rigid in the fist, so it follows the weapon socket kinematically and the chain's anchor
+is ``strike.handle_tip`` (world). The chain is simulated in world space: gravity along −Z, the ground
+plane ``z = ground_z`` (0: Blender's world ground), the wielder's own capsules from its animated pose
+(``solvers.body``) and the target's capsule, flagged so the head's touching it is reported. It starts
+hanging at rest from the stance's handle tip and settles ``SETTLE_FRAMES`` frames before the clip.
+Time step, joint friction and the miss: :mod:`solvers.flail`.
+
+Definitions
+-----------
+- **Target point** E (``Strike.aim_point``): formula 3.2's height (``h·k/2`` above the capsule's centre)
+  on the target capsule's side facing the striking shoulder at the impact.
+- **Miss** (``Strike.miss_m``): the distance from the head's *surface* to E at the impact frame,
+  ``max(0, |head centre − E| − head_radius)``; 0 when the head touches E.
+- **Impact frame** (``Strike.impact_frame``): the frame :func:`attach_chain` is given, by default the
+  thesis's ``phases['impact']``. ``head_speed`` is the head's speed there; ``contact_point`` and
+  ``contact_frame`` the head's first touch of the target capsule in the strike and follow-through.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import replace
+
+import numpy as np
+
+from .body import body_capsules, join_capsules, target_capsule
+from .chain.simulate import simulate_chain
+from .chain.spec import Capsules, ChainMotion, ChainSpec
+from .flail import SETTLE_FRAMES, chain_spec, chain_substeps, head_miss
+from .params import Target, Weapon
+from .quality.chain import chain_length_error
+from .strike import Strike
+from .validation import GROUND_Z, check_number
+
+__all__ = ["attach_chain", "simulate_strikes", "strike_capsules"]
+
+
+def strike_capsules(
+    strike: Strike, target: Target | None, frames: int | None = None, radii: Mapping[str, float] | None = None
+) -> Capsules:
+    """World capsules of ``strike``'s wielder (from its pose) over its first ``frames`` frames, then the
+    target's (the last, flagged) unless ``target`` is None."""
+    strike = _check_strike(strike)
+    frames = strike.frame_count if frames is None else int(frames)
+    pose = strike.pose
+    part = type(pose)(rotations=pose.rotations[:frames], heads=pose.heads[:frames], tails=pose.tails[:frames])
+    body = body_capsules(strike.frame.rig, part, radii, to_world=strike.frame)
+    return body if target is None else join_capsules(body, target_capsule(target, frames))
+
+
+def simulate_strikes(
+    strikes: list[Strike],
+    target: Target | None,
+    spec: ChainSpec,
+    frames: int,
+    ground_z: float,
+    radii: Mapping[str, float] | None,
+) -> ChainMotion:
+    """One batched chain run over the first ``frames`` frames of ``strikes`` (all with the same timing);
+    ``target`` None leaves the target's capsule out."""
+    anchor = np.stack([s.handle_tip[:frames] for s in strikes])
+    caps = [strike_capsules(s, target, frames, radii) for s in strikes]
+    capsules = Capsules(
+        a=np.stack([c.a for c in caps]),
+        b=np.stack([c.b for c in caps]),
+        radius=caps[0].radius,
+        is_target=caps[0].is_target,
+    )
+    return simulate_chain(
+        anchor,
+        spec,
+        strikes[0].fps,
+        substeps=chain_substeps(strikes[0].fps),
+        capsules=capsules,
+        ground_z=ground_z,
+        settle_frames=SETTLE_FRAMES,
+    )
+
+
+def _check_strike(strike: object) -> Strike:
+    if not isinstance(strike, Strike):
+        raise ValueError(f"strike must be a solvers.strike.Strike; got {type(strike).__name__}")
+    if strike.frame_count and (strike.pose is None or strike.frame is None or strike.aim_point is None):
+        raise ValueError("strike must come from plan_strike (it needs its pose, solve frame and aim point)")
+    return strike
+
+
+def attach_chain(
+    strike: Strike,
+    weapon: Weapon,
+    target: Target,
+    *,
+    impact_frame: int | None = None,
+    radii: Mapping[str, float] | None = None,
+    ground_z: float = 0.0,
+) -> Strike:
+    """``strike`` with its chain simulated (world) and the blow measured at ``impact_frame``.
+
+    ``impact_frame`` (0 to frame_count − 1) defaults to ``phases['impact']``; ``radii`` overrides body
+    capsule radii (``solvers.body.body_parts``); ``ground_z`` (−1e5 to 1e5 m) is the world ground's
+    height. A strike with no frames (out of reach) comes back unchanged.
+    """
+    strike = _check_strike(strike)
+    spec = chain_spec(weapon)
+    if not isinstance(target, Target):
+        raise ValueError(f"target must be a solvers.params.Target; got {type(target).__name__}")
+    ground_z = check_number("ground_z", ground_z, GROUND_Z)
+    if strike.frame_count == 0:
+        return strike
+    frames = strike.frame_count
+    impact = strike.phases["impact"] if impact_frame is None else impact_frame
+    if isinstance(impact, bool) or not isinstance(impact, int | np.integer) or not 0 <= impact < frames:
+        raise ValueError(f"impact_frame must be a whole number in 0 to {frames - 1}; got {impact_frame!r}")
+    motion = simulate_strikes([strike], target, spec, frames, ground_z, radii)
+    return _measured(strike, _unbatch(motion), spec, int(impact))
+
+
+def _unbatch(motion: ChainMotion, c: int = 0) -> ChainMotion:
+    """Character ``c`` of a batched run as an unbatched ChainMotion."""
+    return replace(
+        motion,
+        positions=motion.positions[c],
+        velocities=motion.velocities[c],
+        head_speed=motion.head_speed[c],
+        contact=motion.contact[c],
+        contact_point=motion.contact_point[c],
+        contact_normal=motion.contact_normal[c],
+        contact_speed=motion.contact_speed[c],
+        contact_capsule=motion.contact_capsule[c],
+        batched=False,
+    )
+
+
+def _measured(strike: Strike, motion: ChainMotion, spec: ChainSpec, impact: int) -> Strike:
+    """``strike`` with the chain fields filled from ``motion`` (unbatched, all frames)."""
+    head = motion.positions[:, motion.head_index]
+    window = slice(strike.phases["strike_start"], strike.phases["follow_end"] + 1)
+    touched = np.nonzero(motion.contact[window])[0]
+    contact_frame = int(touched[0] + window.start) if touched.size else None
+    err = chain_length_error(motion.positions, spec)
+    return replace(
+        strike,
+        chain=motion,
+        impact_frame=impact,
+        head_speed=float(motion.head_speed[impact]),
+        miss_m=float(head_miss(head[impact], strike.aim_point, spec.head_radius)),
+        contact_point=None if contact_frame is None else motion.contact_point[contact_frame].copy(),
+        contact_frame=contact_frame,
+        chain_stretch_max=float(max(err["max_per_link"], err["max_total"])),
+    )
