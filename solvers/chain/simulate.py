@@ -109,7 +109,7 @@ def simulate_chain(
     damp = math.exp(-spec.damping * h)
     sub = hermite_substeps(anc, substeps)
     # friction in the links' joints damps bending (a straight chain turning as one is not slowed); the
-    # explicit Laplacian is stable up to a gain of 1/4 (at the aim's ~1 ms step, 200/s gives 0.21)
+    # explicit Laplacian is stable up to a gain of 1/4 (at the aim's 0.5 ms step, 200/s gives 0.10)
     joint_k = min(spec.joint_damping * h, 0.25)
 
     # initial state, made exact

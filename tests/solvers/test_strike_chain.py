@@ -158,8 +158,8 @@ def test_the_chain_starts_hanging_at_rest() -> None:
     assert np.linalg.norm(strike.chain.velocities[0], axis=-1).max() < anchor_speed + 0.05
 
 
-def test_substeps_keep_a_one_millisecond_step_and_the_window_its_seconds() -> None:
-    assert [chain_substeps(f) for f in (24, 30, 60, 120, 240)] == [40, 32, 16, 8, 4]
+def test_substeps_keep_a_half_millisecond_step_and_the_window_its_seconds() -> None:
+    assert [chain_substeps(f) for f in (24, 30, 60, 120, 240)] == [80, 64, 32, 16, 8]
     assert [impact_window_frames(f) for f in (24, 30, 60, 120)] == [2, 2, 4, 8]
 
 
