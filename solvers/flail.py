@@ -10,11 +10,11 @@ aim by 1 mm moved the head by up to 34 cm at the impact (the built-in fighter's 
 same change moves it by at most 5 mm. Even 1 ms was not enough under the head-first planner's faster
 spin: on a lunge's side swing at knee height, moving the target by 10⁻¹² m moved the chain by 1 mm
 within one frame of the blow and the keys by 7·10⁻⁴ (the taut whipping chain's integration went
-unstable); at 0.5 ms every reduced-grid blow moves by under 10⁻⁶ m, after the impact too. The weapon's chain also has friction in its joints
-(``JOINT_DAMPING``, ``solvers.chain``): without it the light links whip and 1 cm of the hand's aim moved
-the head by up to 4.8 cm on some blows; with it by at most 1.3 cm, so where the head lands is a smooth
-function of the hand's plan (and the same on every CPU: the rounding of other floating-point kernels no
-longer tips the search into another valley).
+unstable); at 0.5 ms every reduced-grid blow moves by under 10⁻⁶ m, after the impact too.
+
+The weapon's chain also has friction in its joints (``JOINT_DAMPING``, ``solvers.chain``): without it the
+light links whip and 1 cm of the hand's aim moved the head by up to 4.8 cm on some blows; with it by at
+most 1.3 cm, so where the head lands is a smooth function of the hand's plan.
 """
 
 from __future__ import annotations
