@@ -65,9 +65,8 @@ START_ORDER = 4  # the head's path starts with its derivatives up to this order 
 SUBSAMPLES = 8  # path samples per frame for its derivatives (the tip needs the head's acceleration)
 MIN_TURN = 3.5  # rad (200°): the least the head turns about the shoulder before the blow; a shorter way
 #   round spins once more (a head swung through less gathers too little speed)
-END_RATE = 2.25  # the turn rate at the impact, as a multiple of the mean, so the speed peaks at the blow: at 2
-#   the start's held derivatives make the rate overshoot and peak at 85% of the way (3 frames early); at
-#   2.5 the faster whip made the head's landing chaotic in the aim (a rounding bit moved the keys 6e-4)
+END_RATE = 2.5  # the turn rate at the impact, as a multiple of the mean, so the speed peaks at the blow: at 2
+#   the start's held derivatives make the rate overshoot and peak at 85% of the way (3 frames early)
 LIFT_SHARE = 0.55  # share of the time to the impact by which the head has risen into the spin's plane and
 #   gone out to the blow's radius
 LOOP_TILT = {"side_swing": 0.0, "overhead": math.radians(35.0)}  # the loop's plane turned about shoulder→E
