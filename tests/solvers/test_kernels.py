@@ -84,21 +84,17 @@ def solved(kernel: str) -> dict:
     return json.loads(run.stdout.splitlines()[-1])
 
 
-def assert_same_blows(base: dict, other: dict, kernel: str, chain_atol: float, chain_frames: str = "all") -> None:
-    """The same decision and impact frame, the head at the impact within 1 mm, every body key within 1e-4
-    (unit quaternions and metres), the chain within ``chain_atol`` m over its frames (``chain_frames``
-    "all", or "to_impact")."""
+def assert_same_blows(base: dict, other: dict, kernel: str) -> None:
+    """The same decision and impact frame, the head at the impact within 1 mm, and every key within 1e-4
+    (unit quaternions and metres): the body's and the chain's, over every frame."""
     if kernel == "numpy-no-simd":
         assert not other["avx2"]  # the switch took: numpy runs without its AVX2 loops
     for name, a in base["cases"].items():
         b = other["cases"][name]
         assert (a["decision"], a["impact"]) == (b["decision"], b["impact"]), name
         assert np.linalg.norm(np.subtract(a["head"], b["head"])) <= 1e-3, name  # m
-        for key in ("quats", "locations"):
+        for key in ("quats", "locations", "chain"):
             np.testing.assert_allclose(a[key], b[key], rtol=0, atol=1e-4, err_msg=f"{name}: {key}")
-        frames = slice(None) if chain_frames == "all" else slice(0, a["impact"] + 1)
-        chain_a, chain_b = np.asarray(a["chain"])[frames], np.asarray(b["chain"])[frames]
-        np.testing.assert_allclose(chain_a, chain_b, rtol=0, atol=chain_atol, err_msg=f"{name}: chain")
 
 
 @pytest.mark.parametrize("kernel", sorted(KERNELS))
@@ -106,8 +102,7 @@ def test_other_kernels_strike_the_same_blow(kernel: str) -> None:
     base, other = solved("default"), solved(kernel)
     assert sorted(base["cases"]) == sorted(other["cases"]) and len(base["cases"]) == len(CASES) + len(HEAD_FIRST_CASES)
     assert {"in_place", "lunge", "step_back"} <= {a["decision"] for a in base["cases"].values()}
-    # the chain to 3 mm up to the impact: where a link grazes the target, which way it slides is decided
-    # by rounding (measured: 2.1 mm four frames before the step back's impact), though the head at the
-    # impact agrees to 0.3 mm. After the impact the close step back's slack chain does not agree: it
-    # differs by up to 27 mm in the recovery under Prescott (a known bug)
-    assert_same_blows(base, other, kernel, chain_atol=3e-3, chain_frames="to_impact")
+    # every key, the chain's too, over every frame: under the chain's 1 ms step a close step back's slack
+    # chain differed by 27 mm after the impact under Prescott; at 0.5 ms (measured) 6e-10 m, the body keys
+    # 3e-12, and with numpy's AVX loops off every number is the same
+    assert_same_blows(base, other, kernel)
