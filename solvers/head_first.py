@@ -101,6 +101,7 @@ class _Spin:
             np.asarray(spec.gravity, float),
             spec.damping,
             self.obstacle,
+            math.radians(SHAPES[params.strike_type].follow_turn),
         )
         tip = recover(plan.tip, seed.handle_tip[-1], self.shoulder, basis, follow_end)
         # the elbow points against the spin's axis (down, for a level swing): the thesis's per-blow poles

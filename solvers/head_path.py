@@ -223,14 +223,16 @@ def plan_head_path(
     gravity: np.ndarray,
     drag: float = 0.0,
     obstacle: Obstacle | None = None,
+    follow_turn: float = math.pi,
 ) -> HeadPlan:
     """The head spun from ``hanging`` (3,), at rest at frame 0, to ``aim`` (3,) at frame ``impact``.
 
     ``shoulder`` (F, 3) is the striking shoulder per frame; the spin's centre moves from its frame-0 to its
     impact position on a quintic ease (a lunge's steps would otherwise shake the head's acceleration, and
-    so the tip, at every footfall). ``basis`` is :func:`spin_basis`'s. After the impact the spin slows to
-    rest at ``follow_end`` and holds. With an ``obstacle`` (the target), an earlier round of the spin that
-    would pass through it is lifted over it (:func:`_over_obstacle`).
+    so the tip, at every footfall). ``basis`` is :func:`spin_basis`'s. After the impact the tip's spin
+    slows to rest within ``follow_turn`` rad or so, by ``follow_end`` at the latest, and holds. With an
+    ``obstacle`` (the target), an earlier round of the spin that would pass through it is lifted over it
+    (:func:`_over_obstacle`).
     """
     shoulder = np.asarray(shoulder, float)
     frames = len(shoulder)
@@ -273,7 +275,7 @@ def plan_head_path(
     n = int(blow.sum())
     tip = np.empty((len(t), 3))
     tip[blow] = spun_tip[:n]
-    tip[~blow] = _slowing(spun_tip[n - 3 : n + 2], dt, centre[-1], basis, t[~blow] - ti, tf - ti)
+    tip[~blow] = _slowing(spun_tip[n - 3 : n + 2], dt, centre[-1], basis, t[~blow] - ti, tf - ti, follow_turn)
     speed = np.linalg.norm(np.gradient(head, dt, axis=0), axis=1)[:n]
     every = slice(None, None, SUBSAMPLES)
     head_frames = np.concatenate([head[:n][every], np.repeat(head[n - 1 : n], frames - impact - 1, axis=0)])
@@ -380,15 +382,26 @@ def _spin_way(angle: np.ndarray, up: np.ndarray, basis: np.ndarray) -> np.ndarra
     return np.cos(up)[:, None] * (np.cos(angle)[:, None] * e1 + np.sin(angle)[:, None] * e2) + np.sin(up)[:, None] * k
 
 
-def _slowing(tip: np.ndarray, dt: float, centre: np.ndarray, basis: np.ndarray, after: np.ndarray, span: float):
+def _slowing(
+    tip: np.ndarray,
+    dt: float,
+    centre: np.ndarray,
+    basis: np.ndarray,
+    after: np.ndarray,
+    span: float,
+    follow_turn: float,
+) -> np.ndarray:
     """The tip after the blow: its turn, lift and reach about ``centre`` carried on from the five samples
     ``tip`` (5, 3) centred on the impact (value, rate and acceleration, so the arm's path stays C²) and
-    brought to rest ``span`` seconds later, then held. The head meets the target and slows by itself; the
-    arm follows through."""
+    brought to rest within ``span`` seconds, then held. The head meets the target and slows by itself; the
+    arm follows through, round by about ``follow_turn`` rad (the thesis's follow-through sweep): slowed
+    over the whole span from the impact's rate it swept on half a turn, which the recovery then had to
+    whip back (the head and the wrist were fastest there, not at the blow)."""
     coords = np.stack([_spin_coords(rel, basis) for rel in tip[1:4] - centre], axis=1)  # (coordinate, sample)
     coords[0] = np.unwrap(coords[0])
     value, rate = coords[:, 1], (coords[:, 2] - coords[:, 0]) / (2.0 * dt)
     accel = (coords[:, 2] - 2.0 * coords[:, 1] + coords[:, 0]) / dt**2
+    span = min(span, 2.0 * follow_turn / max(abs(float(rate[0])), 1e-9))  # a C² stop turns about rate·span/2
     rest = value + 0.5 * rate * span + accel * span**2 / 10.0
     curves = [
         BPoly.from_derivatives([0.0, span], [[v, r, a], [e, 0.0, 0.0]])
