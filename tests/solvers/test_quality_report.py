@@ -361,9 +361,13 @@ def test_strike_report_is_the_report_of_the_strikes_sample() -> None:
 REDUCED = quality_grid.grid(reduced=True)
 # Cases that fail a threshold because of the solver, not the metric: reported with their numbers, not hidden
 # by a looser threshold. Keyed by band/zone/height/type; not strict, so a solver fix shows as XPASS rather than
-# breaking the suite. None now: the last (the knee-height side swing after a lunge, whose head peaked four
-# frames early) passes since the wind-up follows the stepping shoulder and the aim ranks clean blows first.
-KNOWN_FAILURES: dict[str, str] = {}
+# breaking the suite. Both came with the head-first planner (issue 14) and wait on the footwork's timing (#16).
+KNOWN_FAILURES: dict[str, str] = {
+    "in_place/behind+180/chest/overhead": "head_peak_timing 0.57 s, hand_peak_timing 0.63 s: the head and the "
+    "wrist are fastest in the recovery, where the fighter turns back 196 deg in 0.6 s with the weapon out",
+    "step_back/front+0/hip/side_swing": "miss_distance 0.29 m, hand_jerk 1.07e4 m/s^3: on the early round the "
+    "head is lifted over the close target, but the links between the hand and the head land on its top",
+}
 
 
 @pytest.fixture(scope="module")

@@ -211,10 +211,10 @@ def test_invalid_attach_arguments_name_the_parameter_and_range() -> None:
 
 
 def test_the_head_lands_as_a_smooth_function_of_the_hand_plan():
-    """Friction in the chain's joints makes where the head is at the impact a smooth function of the hand's
-    plan, so the aim is a well-posed problem whose answer does not hang on a rounding bit: moving the point
-    the hand aims at in 1 cm steps moves the head by at most 2 cm per step (measured 0.1-1.3). Without it
-    (the chain before joint friction) the same steps moved the head by up to 4.8 cm each."""
+    """Where the head is at the impact is a smooth function of the hand's plan: moving the point the hand
+    aims at in 1 cm steps moves the head by at most 2 cm per step (measured 0.2-1.8). Before the chain's joint
+    friction and its 0.5 ms step the same steps moved it by up to 4.8 cm each; at 0.5 ms the frictionless
+    chain is as smooth on this blow (1.8), so the friction is no longer what keeps it so."""
     target = Target(position=(-0.8, -1.0, 0.0))
     seed = plan_strike(FIGHTER, WEAPON, target, np.eye(4))
     impact = seed.phases["impact"]
@@ -229,4 +229,3 @@ def test_the_head_lands_as_a_smooth_function_of_the_hand_plan():
         return np.linalg.norm(np.diff(heads, axis=0), axis=1) / np.diff(offsets)
 
     assert gains(SPEC).max() <= 2.0
-    assert gains(chain_spec(WEAPON, joint_damping=0.0)).max() > 2.0
