@@ -139,7 +139,8 @@ class Strike:
     """A solved strike: keys for the animated bones plus world paths of the hand and the weapon socket.
 
     The chain solver fills ``chain``, ``impact_frame``, ``head_speed``, ``miss_m``, ``contact_point``,
-    ``contact_frame`` and ``chain_stretch_max`` with ``dataclasses.replace`` (:func:`solvers.aim.attach_chain`).
+    ``contact_frame`` and ``chain_stretch_max`` with ``dataclasses.replace``
+    (:func:`solvers.strike_chain.attach_chain`).
     ``aim_point`` is always set: the point E the blow is meant to land on (formula 3.2's height on the target
     capsule's side facing the shoulder, world), wherever ``hand_aim`` sent the hand's path.
     """
@@ -394,9 +395,9 @@ def plan_strike(
     An out-of-reach target gives a Strike with no frames and the reason in ``plan.reason``.
     ``hand_aim`` ((3,) world) replaces the point the hand's path aims at (E of formula 3.2: B lies on
     the line shoulder → E, the weapon's reach short of it) without touching the decision or the torso's
-    turn: the head-aimed planner (solvers.aim) uses it to make the hand lead the lagging head.
+    turn (the removed search planner aimed the hand past E to make it lead the lagging head).
     ``tip_path`` replaces the hand's plan: the arm then puts the handle's tip on it at every frame, the
-    wrist held still (the head-first planner, solvers.aim, derives it from the head's path).
+    wrist held still (the head-first planner, solvers.head_first, derives it from the head's path).
     """
     params = StrikeParams() if params is None else params
     _check_inputs(rig, weapon, target, params, footwork)

@@ -1,8 +1,7 @@
 """Kinematics of a path for the quality metrics: speed, jerk, and the windows the peaks must fall in.
 
-A leaf (numpy only): the quality report measures strikes with it and the head-aimed planner
-(``solvers.aim``) ranks its candidates by the same numbers, so a blow the search calls clean is one the
-report passes. Paths are (F, 3) per frame, world or solve frame (only differences count), in metres.
+A leaf (numpy only), for the quality report's metrics. Paths are (F, 3) per frame, world or solve frame
+(only differences count), in metres.
 """
 
 from __future__ import annotations

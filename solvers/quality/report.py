@@ -107,8 +107,9 @@ HEAD_JERK_LIMIT = 2.0e3  # m/s³ peak: the skull rides on the trunk and the neck
 HAND_SPEED_LIMIT = 15.0  # m/s: the fastest human hands (a boxer's straight, a tennis serve) reach 10–14 m/s
 BODY_PENETRATION_LIMIT = 0.01  # m the flail may sink into its wielder's body capsules (solvers.body, the ones
 #   the chain collides with): 1 cm is the capsules' own fit to the body mesh, so deeper shows through it
-MISS_LIMIT = 0.05  # m from the head's surface to the aimed point E at the impact (solvers.aim's definition and
-#   its default tolerance): the head's own radius again, closer reads as the blow landing where it was aimed
+MISS_LIMIT = 0.05  # m from the head's surface to the aimed point E at the impact (solvers.strike_chain's
+#   definition and the aim's default tolerance): the head's own radius again, closer reads as the blow
+#   landing where it was aimed
 IMPACT_SPEED_MIN = 8.0  # m/s the flail head must at least be moving at the impact: a boxer's straight lands at
 #   about 8-10 m/s with a glove's mass behind it; a 1.5 kg head slower than a punch is a touch, not a blow
 MIN_BLOW_SPEED = 0.5  # m/s: a hand or head never faster than a slow walk strikes no blow whose peak could be timed
