@@ -161,7 +161,9 @@ def test_fbx_reimports_with_a_take_per_strike(exported, tmp_path):
         keyed = takes[strike]
         for bone in (*BODY_BONES, "flail_link_00", "flail_head"):
             assert bone in keyed and any(p.startswith("rotation") for p in keyed[bone]["paths"]), (strike, bone)
-        assert keyed["upperarm_r"]["moving"] and keyed["hand_r"]["moving"]
+        # the arm swings; the wrist is held cocked by the head-first planner (head_path.WRIST_BEND), so the
+        # hand's own rotation stays put, but it is keyed on every frame
+        assert keyed["upperarm_r"]["moving"] and keyed["lowerarm_r"]["moving"]
         assert keyed["hand_r"]["keys"] == exported["report"][strike]["frame_count"]
 
 
