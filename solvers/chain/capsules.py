@@ -42,28 +42,25 @@ class CapsuleTrack:
         ab = b - a
         return a, ab, 1.0 / np.maximum(dot(ab, ab), TINY)
 
-    def within(self, frame: int, anchors: np.ndarray, reach: np.ndarray) -> np.ndarray:
-        """Indices of the capsules that some character's chain could touch in the interval ``frame``:
-        ``anchors`` (S, C, 3) are the anchor at the interval's substeps, ``reach`` (K,) how far from the
-        anchor a particle's surface can get, capsule radius included. The others are skipped that frame,
-        which changes nothing: they would push no particle (their overlaps are all negative)."""
-        s = anchors.shape[0]
-        u = (np.arange(1, s + 1) / s)[:, None, None, None]
-        last = frame >= self.a.shape[0] - 1
-        a = self.a[-1][None] if last else self.a[frame][None] + u * self.da[frame][None]
-        b = self.b[-1][None] if last else self.b[frame][None] + u * self.db[frame][None]
-        ab = b - a
-        _, _, dist = segment_closest(anchors[:, :, None, :], a, ab, 1.0 / np.maximum(dot(ab, ab), TINY))
-        return np.nonzero((dist <= reach).any(axis=(0, 1)))[0]
+    def interval(self, frame: int, substeps: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(a, ab, 1/|ab|^2), each (substeps, C, K, ...), at the end of every substep of the interval
+        ``frame`` -> ``frame`` + 1 (a frame before the last): the arithmetic of :meth:`at`, done once per
+        frame for all substeps."""
+        u = (np.arange(1, substeps + 1) / substeps)[:, None, None, None]
+        a = self.a[frame] + u * self.da[frame]
+        ab = self.b[frame] + u * self.db[frame] - a
+        return a, ab, 1.0 / np.maximum(dot(ab, ab), TINY)
 
-    def some(self, frame: int, ks: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-        """The capsules ``ks`` over the interval ``frame``: (a, Δa, b, Δb), each (C, len(ks), 3), so that a
-        substep interpolates them as :meth:`at` does (the same arithmetic, on fewer capsules; past the last
-        frame Δ is 0, which holds them still there as :meth:`at` does)."""
-        if frame >= self.a.shape[0] - 1:
-            a, b = self.a[-1][:, ks], self.b[-1][:, ks]
-            return a, np.zeros_like(a), b, np.zeros_like(b)
-        return self.a[frame][:, ks], self.da[frame][:, ks], self.b[frame][:, ks], self.db[frame][:, ks]
+    def within(
+        self, anchors: np.ndarray, interval: tuple[np.ndarray, np.ndarray, np.ndarray], reach: np.ndarray
+    ) -> np.ndarray:
+        """Indices of the capsules that some character's chain could touch in an interval: ``anchors``
+        (S, C, 3) are the anchor at the interval's substeps, ``interval`` the capsules there
+        (:meth:`interval`), ``reach`` (K,) how far from the anchor a particle's surface can get, capsule
+        radius included. The others are skipped that frame, which changes nothing: they would push no
+        particle (their overlaps are all negative)."""
+        _, _, dist = segment_closest(anchors[:, :, None, :], *interval)
+        return np.nonzero((dist <= reach).any(axis=(0, 1)))[0]
 
     def point_velocity(self, frame: int, t: np.ndarray, fps: float) -> np.ndarray:
         """Velocity (C, K, 3) of the axis points at parameter t (C, K) during the interval ``frame``."""

@@ -10,18 +10,23 @@ from scipy.linalg.lapack import dptsv as _dptsv
 
 from .spec import ChainSpec
 
+try:  # np.clip's ufunc (numpy 2 moved it)
+    from numpy._core.umath import clip as _clip
+except ImportError:
+    from numpy.core.umath import clip as _clip
+
 TINY = 1e-12  # m; a segment shorter than this has no defined direction
 LOOP_CUMSUM_MIN_BATCH = 48  # from this many characters a loop of adds beats np.cumsum(axis=0)
 
 
-def dot(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+def dot(a: np.ndarray, b: np.ndarray, out: np.ndarray | None = None, prod: np.ndarray | None = None) -> np.ndarray:
     """Dot product over the last axis (3-vectors, or 2 for ground friction), always as (p0 + p1) + p2.
     Not einsum (its SIMD/FMA kernels depend on the memory layout) nor add.reduce (its order depends on
     the shape, and it is slow for a short last axis): either would let a character's result depend on
-    the batch it is in."""
-    p = a * b
-    out = p[..., 0].copy()
-    for i in range(1, p.shape[-1]):
+    the batch it is in. ``out`` and ``prod`` (the products) are optional buffers, for the hot loop."""
+    p = np.multiply(a, b, out=prod)
+    out = np.add(p[..., 0], p[..., 1], out=out)
+    for i in range(2, p.shape[-1]):
         out += p[..., i]
     return out
 
@@ -162,15 +167,28 @@ def solve_blocks(diag: np.ndarray, off: np.ndarray, rhs: np.ndarray, n: int) -> 
         rhs[k] = sol if info == 0 else 0.0
 
 
+class ClosestWork:
+    """Buffers for :func:`segment_closest` of points against segments broadcast to ``shape`` (…, 3), so
+    the substep loop allocates nothing."""
+
+    def __init__(self, shape: tuple[int, ...]) -> None:
+        self.ap, self.prod, self.d = np.empty(shape), np.empty(shape), np.empty(shape)
+        self.t, self.dist = np.empty(shape[:-1]), np.empty(shape[:-1])
+
+
 def segment_closest(
-    p: np.ndarray, a: np.ndarray, ab: np.ndarray, inv_ab2: np.ndarray
+    p: np.ndarray, a: np.ndarray, ab: np.ndarray, inv_ab2: np.ndarray, work: ClosestWork | None = None
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Points p against segments a + t ab (broadcasting): (t, d = p - closest point, |d|)."""
-    ap = p - a
-    t = dot(ap, ab) * inv_ab2
-    np.clip(t, 0.0, 1.0, out=t)
-    d = ap - t[..., None] * ab
-    return t, d, np.sqrt(dot(d, d))
+    """Points p against segments a + t ab (broadcasting): (t, d = p - closest point, |d|), in ``work``'s
+    buffers when given (they are overwritten by the next call)."""
+    w = ClosestWork(np.broadcast_shapes(p.shape, a.shape, ab.shape)) if work is None else work
+    ap = np.subtract(p, a, out=w.ap)
+    t = dot(ap, ab, w.t, w.prod)
+    t *= inv_ab2
+    _clip(t, 0.0, 1.0, out=t)  # np.clip's own ufunc, without its wrappers
+    np.subtract(ap, np.multiply(t[..., None], ab, out=w.prod), out=w.d)
+    dist = dot(w.d, w.d, w.dist, w.prod)
+    return t, w.d, np.sqrt(dist, out=dist)
 
 
 def safe_normals(d: np.ndarray, dist: np.ndarray, fallback: Callable[[], np.ndarray], ab: np.ndarray) -> np.ndarray:

@@ -14,6 +14,7 @@ from .head import fix_head
 from .kernels import (
     LOOP_CUMSUM_MIN_BATCH,
     TINY,
+    ClosestWork,
     dot,
     ground_project,
     hermite_substeps,
@@ -174,24 +175,21 @@ def simulate_chain(
         reach = spec.chain_length + float(radii.max()) + track.radius + CAPSULE_REACH_SLACK
 
     # local names for the hot loop (saves the attribute look-ups on every call)
-    copyto, multiply, add, subtract, sqrt, maximum, cumsum = (
-        np.copyto,
-        np.multiply,
-        np.add,
-        np.subtract,
-        np.sqrt,
-        np.maximum,
-        np.cumsum,
-    )
+    copyto, multiply, add, subtract, sqrt, maximum = np.copyto, np.multiply, np.add, np.subtract, np.sqrt, np.maximum
+    cumsum = np.add.accumulate  # np.cumsum's own call, without its wrappers
+    min_of, max_of = np.minimum.reduce, np.maximum.reduce  # x.min() and x.max() without their wrappers
+    x_dyn4 = x_dyn[:, :, None, :]  # the particles against each capsule
     sq0, sq1, sq2 = sq[..., 0], sq[..., 1], sq[..., 2]
     sqa0, sqa1, sqa2 = sq_a[..., 0], sq_a[..., 1], sq_a[..., 2]
     for f in range(f_total - 1):
         out_f = f + 1 - settle
         armed_k = None
         if track is not None:  # the capsules the chain can reach this frame (the others push nothing)
-            ks = track.within(f, sub[f * substeps : (f + 1) * substeps], reach)
+            interval = track.interval(f, substeps)
+            ks = track.within(sub[f * substeps : (f + 1) * substeps], interval, reach)
             rr_k = rr[..., ks]
-            ka, kda, kb, kdb = track.some(f, ks)
+            ka, kab, kinv = (arr[:, :, ks] for arr in interval)  # each substep's capsules, (S, C, k, ...)
+            closest = ClosestWork((n, c, ks.size, 3))
             if armed is not None:  # far from a capsule a particle is free of it, as it would be tested
                 armed[:, :, np.setdiff1d(np.arange(track.k), ks)] = True
                 if armed.all():
@@ -231,7 +229,7 @@ def simulate_chain(
             corr *= w_col
             x_dyn += corr
             # ground: push-out with Coulomb friction
-            if x_z.min() < floor_max:
+            if min_of(x_z, None) < floor_max:
                 np.subtract(floor_col, x_z, out=pen)
                 np.maximum(pen, 0.0, out=pen)
                 if mu > 0.0:
@@ -242,16 +240,13 @@ def simulate_chain(
                 x_z += pen
             # capsules: push-out, and the head's contacts with targets
             if track is not None and ks.size:
-                u = (s + 1) / substeps
-                a = ka + u * kda
-                ab = kb + u * kdb - a
-                inv = 1.0 / np.maximum(dot(ab, ab), TINY)
-                tt, dd, dist = segment_closest(x_dyn[:, :, None, :], a, ab, inv)
+                ab = kab[s]
+                tt, dd, dist = segment_closest(x_dyn4, ka[s], ab, kinv[s], closest)
                 cpen = rr_k - dist
                 if armed_k is not None:  # a particle that started inside a target is free of it till it leaves
                     armed_k |= cpen <= 0.0
                     cpen = np.where(armed_k, cpen, -1.0)
-                if cpen.max() > 0.0:
+                if max_of(cpen, None) > 0.0:
                     nrm = safe_normals(dd, dist, lambda dd=dd, x=x: (xp - x)[1:, :, None, :] + dd, ab)
                     if track.target_idx.size and out_f >= 1:
                         record_contact(cpen, nrm, dd, tt, x, xp, inv_h, track, f, fps, out_f, contact_out, ks)
@@ -262,7 +257,7 @@ def simulate_chain(
             add(sq0, sq1, out=ln)
             ln += sq2
             sqrt(ln, out=ln)
-            if ln.min() > TINY:
+            if min_of(ln, None) > TINY:
                 d /= ln3
                 if loop_sum:
                     for j in range(1, n):
@@ -273,7 +268,7 @@ def simulate_chain(
                 add(d, x_anchor_row, out=x_dyn)
             else:
                 project_lengths(x, seg, xp, d, ln)
-            if x_z.min() < floor_max:
+            if min_of(x_z, None) < floor_max:
                 ground_project(x, seg, floor_col)
             if f == 0 and settle > 1:
                 dx.fill(0.0)  # the first settle frame is quasi-static: it resolves the start's overlaps
