@@ -146,36 +146,44 @@ def plan_head_first_strike(
     spin = _Spin(seed, params, spec, target)
     done = 0
 
-    def candidates(offsets: list[np.ndarray]) -> tuple[list[Strike], np.ndarray]:
-        """Strikes whose planned head goes to aim + offset, and their simulated heads' errors at the impact."""
+    def planned(offset: np.ndarray) -> Strike:
+        """The strike whose planned head goes to aim + offset."""
+        return plan_strike(rig, weapon, target, world_matrix, params, once, tip_path=spin.tip_path(aim + offset))
+
+    def simulated(count: int) -> None:
         nonlocal done
-        strikes = [
-            plan_strike(rig, weapon, target, world_matrix, params, once, tip_path=spin.tip_path(aim + o))
-            for o in offsets
-        ]
+        done += count
+        if progress is not None:
+            progress(done, HEAD_FIRST_CANDIDATES)
+
+    def errors_of(strikes: list[Strike]) -> np.ndarray:
+        """The simulated heads' errors at the impact, one chain run for all of ``strikes``."""
         # the target left out: Newton aims the head's free flight (the target would pin the head, and the
         # Jacobian with it); the final run meets the target. A frame's motion needs the anchor one frame on.
         motion = simulate_strikes(strikes, None, spec, impact + 2, ground_z, radii)
-        errors = motion.positions[:, impact, motion.head_index] - aim
-        done += len(strikes)
-        if progress is not None:
-            progress(done, HEAD_FIRST_CANDIDATES)
-        return strikes, errors
+        simulated(len(strikes))
+        return motion.positions[:, impact, motion.head_index] - aim
 
     offset = np.zeros(3)
-    strikes, errors = candidates([offset] + [PROBE * axis for axis in np.eye(3)])
+    probes = [planned(o) for o in [offset] + [PROBE * axis for axis in np.eye(3)]]
+    errors = errors_of(probes)
     jacobian = (errors[1:] - errors[0]).T / PROBE
-    best, error = strikes[0], errors[0]
-    for _ in range(NEWTON_STEPS):
+    best, error = probes[0], errors[0]
+    for n in range(NEWTON_STEPS):
         step = -np.linalg.lstsq(jacobian, error, rcond=JACOBIAN_RCOND)[0]
         step = step * min(1.0, MAX_STEP / max(float(np.linalg.norm(step)), 1e-12))
         offset, previous = offset + step, error
-        (best,), (error,) = candidates([offset])
+        best = planned(offset)
+        if n == NEWTON_STEPS - 1:  # its run is the final one, with the target: its free flight's error would
+            break  # only correct a Jacobian that no later step uses
+        (error,) = errors_of([best])
         # Broyden's update: the Jacobian corrected along the step just taken (a secant), the rest kept, so
         # a map that bends away from the first differences is followed without another batch of probes
         if float(np.linalg.norm(step)) >= SECANT_MIN_STEP:
             jacobian = jacobian + np.outer(error - previous - jacobian @ step, step) / float(step @ step)
     aimed = attach_chain(best, weapon, target, impact_frame=impact, radii=radii, ground_z=ground_z)
+    if NEWTON_STEPS:
+        simulated(1)  # the last Newton step's candidate
     warnings = list(aimed.warnings)
     if aimed.miss_m > tolerance:
         warnings.append(
