@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .kernels import TINY, dot, segment_closest
+from .kernels import TINY, ClosestWork, dot, segment_closest
 from .spec import Capsules
 
 
@@ -68,6 +68,48 @@ class CapsuleTrack:
             return np.zeros(t.shape + (3,))
         va, vb = self.da[frame] * fps, self.db[frame] * fps
         return va + t[..., None] * (vb - va)
+
+
+class FrameCapsules:
+    """The capsules ``ks`` over one frame's substeps against the chain's N particles, for the substep loop.
+
+    Each substep tests N·C·k particle-capsule pairs. Tiled here per particle and stored component-major
+    (each coordinate of all the pairs one contiguous run), that test is a few ufunc calls on flat arrays
+    instead of broadcasts over (N, C, k, 3) with an inner loop of 3: the same arithmetic on the same
+    pairs (``segment_closest``), so the same bits, at a third of the cost.
+    """
+
+    def __init__(self, interval: tuple[np.ndarray, np.ndarray, np.ndarray], ks: np.ndarray, rr: np.ndarray) -> None:
+        a, self.ab, inv = (arr[:, :, ks] for arr in interval)  # (S, C, k, ...): the substeps' capsules
+        substeps, c, k = inv.shape
+        n = rr.shape[0]  # rr (N, K): each particle's and capsule's radii, added
+        self.shape = (n, c, k)
+        m = n * c * k
+
+        def pairs(v: np.ndarray) -> np.ndarray:  # (S, C, k, 3) -> (S, M, 3), component-major
+            tiled = np.broadcast_to(np.moveaxis(v, -1, 1)[:, :, None], (substeps, 3, n, c, k))
+            return np.ascontiguousarray(tiled).reshape(substeps, 3, m).transpose(0, 2, 1)
+
+        self.a, self.ab_pairs = pairs(a), pairs(self.ab)
+        self.inv = np.ascontiguousarray(np.broadcast_to(inv[:, None], (substeps, n, c, k))).reshape(substeps, m)
+        self.rr = np.ascontiguousarray(np.broadcast_to(rr[:, None, ks], self.shape)).reshape(m)
+        self.points = np.empty((3, n, c, k))
+        self.work = ClosestWork((m, 3))
+        self.pen = np.empty(m)
+
+    def overlaps(self, x_dyn: np.ndarray, s: int) -> np.ndarray:
+        """(N·C·k,) how deep each particle of ``x_dyn`` (N, C, 3) is in each capsule at the end of substep
+        ``s``; the pairs' closest points stay in :meth:`pairs_found` until the next call."""
+        np.copyto(self.points, x_dyn.transpose(2, 0, 1)[..., None])
+        pairs = self.points.reshape(3, -1).T
+        _, _, dist = segment_closest(pairs, self.a[s], self.ab_pairs[s], self.inv[s], self.work)
+        return np.subtract(self.rr, dist, out=self.pen)
+
+    def pairs_found(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """The last :meth:`overlaps` as (N, C, k) arrays: (t, d = particle - closest point (…, 3), |d|, depth)."""
+        w, shape = self.work, self.shape
+        d = w.d.T.reshape((3,) + shape).transpose(1, 2, 3, 0)
+        return w.t.reshape(shape), d, w.dist.reshape(shape), self.pen.reshape(shape)
 
 
 def armed_contacts(

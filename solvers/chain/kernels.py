@@ -169,10 +169,11 @@ def solve_blocks(diag: np.ndarray, off: np.ndarray, rhs: np.ndarray, n: int) -> 
 
 class ClosestWork:
     """Buffers for :func:`segment_closest` of points against segments broadcast to ``shape`` (…, 3), so
-    the substep loop allocates nothing."""
+    the substep loop allocates nothing. The vectors are stored component-major (``dot`` then adds
+    contiguous runs)."""
 
     def __init__(self, shape: tuple[int, ...]) -> None:
-        self.ap, self.prod, self.d = np.empty(shape), np.empty(shape), np.empty(shape)
+        self.ap, self.prod, self.d = (np.moveaxis(np.empty(shape[-1:] + shape[:-1]), 0, -1) for _ in range(3))
         self.t, self.dist = np.empty(shape[:-1]), np.empty(shape[:-1])
 
 

@@ -9,12 +9,11 @@ from scipy.linalg.lapack import dptsv as _dptsv
 
 from ..geometry import UP
 from ..validation import FPS, GROUND_Z, Range, check_count, check_number
-from .capsules import CapsuleTrack, armed_contacts, head_radii, record_contact
+from .capsules import CapsuleTrack, FrameCapsules, armed_contacts, head_radii, record_contact
 from .head import fix_head
 from .kernels import (
     LOOP_CUMSUM_MIN_BATCH,
     TINY,
-    ClosestWork,
     dot,
     ground_project,
     hermite_substeps,
@@ -22,7 +21,6 @@ from .kernels import (
     project_lengths,
     reachable_floors,
     safe_normals,
-    segment_closest,
     seq_sum,
     solve_blocks,
 )
@@ -145,6 +143,8 @@ def simulate_chain(
     gh2 = np.zeros_like(x)
     gh2[1:] = np.asarray(spec.gravity) * (h * h)
     x_anchor, x_anchor_row, x_dyn, x_tail, x_z = x[0], x[:1], x[1:], x[:-1], x[1:, :, 2]
+    x_z_flat = x.reshape(-1, 3)[c:, 2]  # x_z as one strided run (numpy's fast path for small arrays)
+    dx_prev, dx_mid, dx_next = dx[:-2], dx[1:-1], dx[2:]
     loop_sum = c >= LOOP_CUMSUM_MIN_BATCH
     floor_col = floor1[:, None]
     d = np.empty((n, c, 3))
@@ -152,7 +152,8 @@ def simulate_chain(
     sq = np.empty((n, c, 3))
     sq_a = sq[:-1]
     ln = np.empty((n, c))
-    ln3 = ln[..., None]
+    ln_flat, ln3 = ln.reshape(-1), ln[..., None]
+    off_sum = np.empty((n - 1, c))  # the off-diagonal before its weights, particle-major
     g = np.zeros((n + 1, c, 3))  # lambda_j n_j, with a zero row past the head
     g_j, g_next = g[:n], g[1:]
     corr = np.empty((n, c, 3))
@@ -166,8 +167,12 @@ def simulate_chain(
     rhs_t = rhs.T
     rhs_flat = rhs.reshape(-1)
     lam3 = rhs_t[..., None]
-    neg_wmid = -w[1:-1, None]
-    w_col = w[1:, None, None]
+    # the constants as arrays of their operands' shapes: numpy converts a scalar operand on every call
+    damp_full = np.full_like(dx, damp)
+    joint_full = np.full_like(bend, joint_k)
+    seg_ln, tiny_ln, seg_d = np.full_like(ln, seg), np.full_like(ln_flat, TINY), np.full_like(d, seg)
+    neg_wmid = np.ascontiguousarray(np.broadcast_to(-w[1:-1, None], off_sum.shape))
+    w_col = np.ascontiguousarray(np.broadcast_to(w[1:, None, None], d.shape))
     if track is not None:
         rr = track.radius[None, None, :] + radii[1:, None, None]  # (N, 1, K)
         # how far a particle's surface can be from the anchor when the capsules are tested: the chain's
@@ -178,18 +183,17 @@ def simulate_chain(
     copyto, multiply, add, subtract, sqrt, maximum = np.copyto, np.multiply, np.add, np.subtract, np.sqrt, np.maximum
     cumsum = np.add.accumulate  # np.cumsum's own call, without its wrappers
     min_of, max_of = np.minimum.reduce, np.maximum.reduce  # x.min() and x.max() without their wrappers
-    x_dyn4 = x_dyn[:, :, None, :]  # the particles against each capsule
-    sq0, sq1, sq2 = sq[..., 0], sq[..., 1], sq[..., 2]
-    sqa0, sqa1, sqa2 = sq_a[..., 0], sq_a[..., 1], sq_a[..., 2]
+    sq0, sq1, sq2 = (sq.reshape(-1, 3)[:, i] for i in range(3))  # flat strided runs, as x_z_flat
+    sqa0, sqa1, sqa2 = (sq_a.reshape(-1, 3)[:, i] for i in range(3))
+    off_sum_flat = off_sum.reshape(-1)
     for f in range(f_total - 1):
         out_f = f + 1 - settle
+        sub_f = sub[f * substeps : (f + 1) * substeps]
         armed_k = None
         if track is not None:  # the capsules the chain can reach this frame (the others push nothing)
             interval = track.interval(f, substeps)
-            ks = track.within(sub[f * substeps : (f + 1) * substeps], interval, reach)
-            rr_k = rr[..., ks]
-            ka, kab, kinv = (arr[:, :, ks] for arr in interval)  # each substep's capsules, (S, C, k, ...)
-            closest = ClosestWork((n, c, ks.size, 3))
+            ks = track.within(sub_f, interval, reach)
+            frame_caps = FrameCapsules(interval, ks, rr[:, 0])
             if armed is not None:  # far from a capsule a particle is free of it, as it would be tested
                 armed[:, :, np.setdiff1d(np.arange(track.k), ks)] = True
                 if armed.all():
@@ -199,29 +203,29 @@ def simulate_chain(
         for s in range(substeps):
             copyto(xp, x)
             if damp != 1.0:
-                dx *= damp  # exact exponential damping of h v
+                multiply(dx, damp_full, out=dx)  # exact exponential damping of h v
             if joint_k:  # bending damper: each joint's velocity pulled toward its neighbours' mean
-                subtract(dx[:-2], dx[1:-1], out=bend)
-                bend += dx[2:]
-                bend -= dx[1:-1]
-                bend *= joint_k
-                dx[1:-1] += bend
+                subtract(dx_prev, dx_mid, out=bend)
+                bend += dx_next
+                bend -= dx_mid
+                bend *= joint_full
+                dx_mid += bend
             dx += gh2
             x += dx  # predict
-            x_anchor[...] = sub[f * substeps + s]
+            copyto(x_anchor, sub_f[s])
             # one zero-compliance XPBD iteration, solved directly: (J W J^T) lambda = -C
             subtract(x_dyn, x_tail, out=d)
             multiply(d, d, out=sq)  # |d|^2 as (p0 + p1) + p2, like dot
-            add(sq0, sq1, out=ln)
-            ln += sq2
-            sqrt(ln, out=ln)
-            subtract(seg, ln, out=rhs_t)
-            maximum(ln, TINY, out=ln)
+            add(sq0, sq1, out=ln_flat)
+            ln_flat += sq2
+            sqrt(ln_flat, out=ln_flat)
+            subtract(seg_ln, ln, out=rhs_t)
+            maximum(ln_flat, tiny_ln, out=ln_flat)
             d /= ln3
             multiply(d_a, d_b, out=sq_a)
-            add(sqa0, sqa1, out=off_t)
-            off_t += sqa2
-            off_t *= neg_wmid
+            add(sqa0, sqa1, out=off_sum_flat)
+            off_sum_flat += sqa2
+            multiply(off_sum, neg_wmid, out=off_t)
             if _dptsv(diag, off_flat, rhs_flat, overwrite_b=1)[3] != 0:
                 solve_blocks(diag, off, rhs, n)  # a degenerate block: solve them one by one
             multiply(d, lam3, out=g_j)
@@ -229,7 +233,7 @@ def simulate_chain(
             corr *= w_col
             x_dyn += corr
             # ground: push-out with Coulomb friction
-            if min_of(x_z, None) < floor_max:
+            if min_of(x_z_flat, None) < floor_max:
                 np.subtract(floor_col, x_z, out=pen)
                 np.maximum(pen, 0.0, out=pen)
                 if mu > 0.0:
@@ -240,13 +244,15 @@ def simulate_chain(
                 x_z += pen
             # capsules: push-out, and the head's contacts with targets
             if track is not None and ks.size:
-                ab = kab[s]
-                tt, dd, dist = segment_closest(x_dyn4, ka[s], ab, kinv[s], closest)
-                cpen = rr_k - dist
+                cpen = frame_caps.overlaps(x_dyn, s)
                 if armed_k is not None:  # a particle that started inside a target is free of it till it leaves
+                    cpen = frame_caps.pairs_found()[3]
                     armed_k |= cpen <= 0.0
                     cpen = np.where(armed_k, cpen, -1.0)
                 if max_of(cpen, None) > 0.0:
+                    tt, dd, dist, _ = frame_caps.pairs_found()
+                    cpen = cpen.reshape(dist.shape)
+                    ab = frame_caps.ab[s]
                     nrm = safe_normals(dd, dist, lambda dd=dd, x=x: (xp - x)[1:, :, None, :] + dd, ab)
                     if track.target_idx.size and out_f >= 1:
                         record_contact(cpen, nrm, dd, tt, x, xp, inv_h, track, f, fps, out_f, contact_out, ks)
@@ -254,21 +260,21 @@ def simulate_chain(
             # exact inextensibility (inlined project_lengths: this loop is the hot path)
             subtract(x_dyn, x_tail, out=d)
             multiply(d, d, out=sq)
-            add(sq0, sq1, out=ln)
-            ln += sq2
-            sqrt(ln, out=ln)
-            if min_of(ln, None) > TINY:
+            add(sq0, sq1, out=ln_flat)
+            ln_flat += sq2
+            sqrt(ln_flat, out=ln_flat)
+            if min_of(ln_flat, None) > TINY:
                 d /= ln3
                 if loop_sum:
                     for j in range(1, n):
                         d[j] += d[j - 1]
                 else:
                     cumsum(d, axis=0, out=d)
-                d *= seg
+                d *= seg_d
                 add(d, x_anchor_row, out=x_dyn)
             else:
                 project_lengths(x, seg, xp, d, ln)
-            if min_of(x_z, None) < floor_max:
+            if min_of(x_z_flat, None) < floor_max:
                 ground_project(x, seg, floor_col)
             if f == 0 and settle > 1:
                 dx.fill(0.0)  # the first settle frame is quasi-static: it resolves the start's overlaps
