@@ -5,7 +5,8 @@
 2. ``solvers.head_path`` spins the head from hanging at rest to the target point at the impact and
    inverts the chain into the handle's tip path.
 3. ``plan_strike(tip_path=…)`` puts the tip there with the arm (the wrist held), so the keys are the
-   thesis's body with an arm that carries the planned tip.
+   thesis's body with an arm that carries the planned tip (``strike_planner``: the body solved once,
+   the arm per candidate).
 4. The chain is simulated forward; it lands the head a few centimetres from the plan (the rod is only a
    reading of a chain of links with mass). Newton's method on the planned aim point closes the gap: a
    finite-difference Jacobian from one batched run of 4 candidates, then ``NEWTON_STEPS`` single steps.
@@ -32,7 +33,7 @@ from .footwork_plan import Footwork, FootworkOnce
 from .head_path import LOOP_TILT, OVER_CLEARANCE, Obstacle, TipPath, plan_head_path, recover, spin_basis
 from .params import StrikeParams, Target, Weapon
 from .rig import Rig
-from .strike import Strike, plan_strike
+from .strike import Strike, strike_planner
 from .strike_chain import attach_chain, simulate_strikes
 from .trajectory import SHAPES
 from .validation import GROUND_Z, Range, check_number
@@ -137,7 +138,8 @@ def plan_head_first_strike(
     if not isinstance(params, StrikeParams):
         raise ValueError(f"params must be a solvers.params.StrikeParams; got {type(params).__name__}")
     once = None if footwork is None else FootworkOnce(footwork, params)
-    seed = plan_strike(rig, weapon, target, world_matrix, params, once)  # validates everything else
+    strike_for = strike_planner(rig, weapon, target, world_matrix, params, once)  # validates everything else
+    seed = strike_for(None)  # the body is solved once, for the seed and every candidate
     if seed.frame_count == 0:
         return seed
     spec = chain_spec(weapon)
@@ -148,7 +150,7 @@ def plan_head_first_strike(
 
     def planned(offset: np.ndarray) -> Strike:
         """The strike whose planned head goes to aim + offset."""
-        return plan_strike(rig, weapon, target, world_matrix, params, once, tip_path=spin.tip_path(aim + offset))
+        return strike_for(spin.tip_path(aim + offset))
 
     def simulated(count: int) -> None:
         nonlocal done

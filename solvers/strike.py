@@ -14,7 +14,7 @@ armature-unit locations) and world-space paths for the chain solver.
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -399,6 +399,26 @@ def plan_strike(
     ``tip_path`` replaces the hand's plan: the arm then puts the handle's tip on it at every frame, the
     wrist held still (the head-first planner, solvers.head_first, derives it from the head's path).
     """
+    return strike_planner(rig, weapon, target, world_matrix, params, footwork, hand_aim=hand_aim)(tip_path)
+
+
+def strike_planner(
+    rig: Rig,
+    weapon: Weapon,
+    target: Target,
+    world_matrix: np.ndarray,
+    params: StrikeParams | None = None,
+    footwork: Footwork | None = None,
+    *,
+    hand_aim: np.ndarray | None = None,
+) -> Callable[[TipPath | None], Strike]:
+    """``plan_strike`` in two stages: this solves (and validates) all but the striking arm, and returns
+    the function that finishes a strike for a ``tip_path`` (None: the thesis's hand plan).
+
+    Why: the body (decision, footwork, torso, clavicles, guard arm, the thesis's hand plan) does not
+    depend on the tip path, so the head-first planner solves it once for all its candidates; each
+    finished strike is the one ``plan_strike`` gives for the same arguments, bit for bit.
+    """
     params = StrikeParams() if params is None else params
     _check_inputs(rig, weapon, target, params, footwork)
     frame = SolveFrame.from_armature(world_matrix, rig)
@@ -416,11 +436,11 @@ def plan_strike(
     the_plan = plan(srig, weapon, base, target.half_height, target.radius, params)
     warnings: list[str] = []
     if the_plan.decision == "out_of_reach":
-        return _empty(frame, the_plan, params, [the_plan.reason])
+        empty = _empty(frame, the_plan, params, [the_plan.reason])
+        return lambda tip_path=None: empty
 
     phases = phase_frames(params)
     frames = phases.frame_count
-    planned_tip = None if tip_path is None else _check_tip_path(tip_path, frames)
     centre = the_plan.centre
     if footwork is None:
         if the_plan.decision in ("lunge", "step_back"):
@@ -531,132 +551,147 @@ def plan_strike(
     # the arms: two-bone IK, hinge elbows, wrists within their cone; where the elbow's side and the hand's
     # roll are free, they turn no faster than an arm can (limbs.arm_turn_bound): no flips
     arm_turn = arm_turn_bound(params.fps)
-    if tip_path is not None:
-        # the head-first planner's handle tip, reached exactly by an arm whose wrist holds still
-        bend = _wrist_bend(srig, side, tip_path.wrist_bend)
-        tip_local = _tip_local(srig, side, weapon.handle_length, bend)
-        virtual = offset_limb(arm, srig, tip_local)
-        shift = virtual.rest_flexion - arm.rest_flexion
-        tip_body = np.einsum("fji,fj->fi", rb, frame.to_solve(planned_tip) - tb)
-        poles = traj.poles
-        if tip_path.elbow_side is not None:  # the spin's own elbow: off the shoulder→tip line, that way
-            side_body = np.einsum("fji,j->fi", rb, frame.directions_to_solve(np.asarray(tip_path.elbow_side, float)))
-            poles = 0.5 * (heads[:, upper] + tip_body) + 0.5 * arm.max_reach * side_body
-        strike_arm = solve_limb_path(
-            virtual,
-            heads[:, upper],
-            tip_body,
-            poles,
-            min_flexion=max(MIN_ARM_FLEXION + shift, 0.0),
-            max_flexion=min(MAX_FLEXION + shift, math.pi - TIP_FLEXION_MARGIN),
-            max_turn=arm_turn,
-            parent_rotation=world[:, srig.parents[arm.upper]],
-        )
-        explicit[arm.upper] = strike_arm.upper_rotation
-        explicit[arm.lower] = strike_arm.lower_rotation
-        explicit[arm.end] = strike_arm.lower_rotation @ arm.end_relative @ bend
-    else:
-        strike_arm = solve_limb_path(
-            arm,
-            heads[:, upper],
-            traj.positions,
-            traj.poles,
-            min_flexion=MIN_ARM_FLEXION,
-            max_turn=arm_turn,
-            parent_rotation=world[:, srig.parents[arm.upper]],
-        )
-        explicit[arm.upper] = strike_arm.upper_rotation
-        explicit[arm.lower] = strike_arm.lower_rotation
-        # the hand: the forearm rolls and the wrist bends the handle toward its planned direction
-        explicit[arm.end] = aim_end(
-            arm,
-            strike_arm.lower_rotation,
-            arm_setup.handle_axis_local,
-            traj.handle_directions,
-            math.radians(params.wrist_cone),
-            HAND_TWIST_LIMIT,
-            arm_turn_bound(params.fps, HAND_TURN_RATE),
-        )
-        explicit[arm.end] = limit_rotation_rate(
-            explicit[arm.end], traj.phases.follow_end, RECOVERY_TURN_RATE / params.fps
-        )
+    # the guard arm first: it holds the guard hand on the chest whatever the striking arm does
     off_pole_dir = yaw_vectors(normalized(body_vector((0.5, 0.4, -0.8), off)), twist)
     off_pole = 0.5 * (heads[:, off_upper] + guard) + 0.5 * off_arm.max_reach * off_pole_dir
     off_parent = world[:, srig.parents[off_upper]]
     guard_arm = solve_limb_path(
         off_arm, heads[:, off_upper], guard, off_pole, max_turn=arm_turn, parent_rotation=off_parent
     )
-    explicit[off_arm.upper] = guard_arm.upper_rotation
-    explicit[off_arm.lower] = guard_arm.lower_rotation
-    explicit[off_arm.end] = guard_arm.lower_rotation @ off_arm.end_relative
-    world, heads = _world_pass(srig, frames, explicit, located)
+    body_explicit, body_warnings, body_world, body_heads = explicit, warnings, world, heads
 
-    # everything into the solve frame: the body transform carries the upper body, the legs are given
-    solve_explicit = {i: rb @ rot for i, rot in explicit.items()}
-    solve_located = {pelvis: np.einsum("fij,fj->fi", rb, heads[:, pelvis]) + tb}
-    if srig.has_role("root"):
-        root = srig.index("root")
-        solve_explicit[root] = rb @ srig.rest_rotations[root]
-        solve_located[root] = rb @ srig.heads[root] + tb
-    for role, rot in result.leg_rotations.items():
-        if role not in LEG_ROLES:
-            raise ValueError(f"footwork: leg_rotations has role '{role}'; allowed: {', '.join(LEG_ROLES)}")
-        rot = np.asarray(rot, float)
-        if rot.shape != (frames, 3, 3) or not np.all(np.isfinite(rot)):
-            raise ValueError(f"footwork: leg_rotations['{role}'] must be finite with shape ({frames}, 3, 3)")
-        solve_explicit[srig.index(role)] = rot
-    world_s, heads_s = _world_pass(srig, frames, solve_explicit, solve_located)
-
-    quats = local_quats_from_world(srig, world_s)
-    locations = np.zeros((frames, srig.bone_count, 3))
-    all_locations = local_locations_from_world(srig, world_s, heads_s)
-    for i in solve_located:
-        locations[:, i] = all_locations[:, i]
-    pose = forward_kinematics(srig, quats, locations)
-
-    animated = sorted({srig.index(role) for role in srig.roles if not role.startswith("weapon_")} | set(solve_explicit))
-    names = tuple(srig.names[i] for i in animated)
-    local_quats = continuous_hemisphere(quats[:, animated])
-    local_locations = frame.location_keys(locations[:, animated])
-
-    # world outputs
-    hand = srig.index(f"hand_{side}")
-    socket_s, socket_rot_s = _grip_frame(srig, side, pose.heads, pose.rotations)
-    socket_w = frame.to_world(socket_s)
-    socket_rot_w = frame.rotations_to_world(socket_rot_s)
-    handle_tip = socket_w + weapon.handle_length * socket_rot_w[:, :, 1]
-    if tip_path is None:
-        planned_hand = np.einsum("fij,fj->fi", rb, traj.positions) + tb
-        impact_error = float(np.linalg.norm(pose.heads[phases.impact, hand] - planned_hand[phases.impact]))
-        if impact_error > IMPACT_TOLERANCE:
-            warnings.append(f"the hand misses its planned impact point by {impact_error * 1000:.1f} mm (out of reach)")
-    else:  # the plan was the handle's tip: the wrist is where reaching it put it
-        planned_hand = pose.heads[:, hand].copy()
-        impact_error = float(np.linalg.norm(handle_tip[phases.impact] - planned_tip[phases.impact]))
-        if impact_error > IMPACT_TOLERANCE:
-            warnings.append(
-                f"the handle's tip misses its planned impact point by {impact_error * 1000:.1f} mm (out of reach)"
+    def finish(tip_path: TipPath | None = None) -> Strike:
+        """The strike with the striking arm on ``tip_path`` (None: the thesis's hand plan)."""
+        explicit, warnings, world, heads = dict(body_explicit), list(body_warnings), body_world, body_heads
+        planned_tip = None if tip_path is None else _check_tip_path(tip_path, frames)
+        if tip_path is not None:
+            # the head-first planner's handle tip, reached exactly by an arm whose wrist holds still
+            bend = _wrist_bend(srig, side, tip_path.wrist_bend)
+            tip_local = _tip_local(srig, side, weapon.handle_length, bend)
+            virtual = offset_limb(arm, srig, tip_local)
+            shift = virtual.rest_flexion - arm.rest_flexion
+            tip_body = np.einsum("fji,fj->fi", rb, frame.to_solve(planned_tip) - tb)
+            poles = traj.poles
+            if tip_path.elbow_side is not None:  # the spin's own elbow: off the shoulder→tip line, that way
+                side_body = np.einsum(
+                    "fji,j->fi", rb, frame.directions_to_solve(np.asarray(tip_path.elbow_side, float))
+                )
+                poles = 0.5 * (heads[:, upper] + tip_body) + 0.5 * arm.max_reach * side_body
+            strike_arm = solve_limb_path(
+                virtual,
+                heads[:, upper],
+                tip_body,
+                poles,
+                min_flexion=max(MIN_ARM_FLEXION + shift, 0.0),
+                max_flexion=min(MAX_FLEXION + shift, math.pi - TIP_FLEXION_MARGIN),
+                max_turn=arm_turn,
+                parent_rotation=world[:, srig.parents[arm.upper]],
             )
-    return Strike(
-        bone_names=names,
-        local_quats=local_quats,
-        local_locations=local_locations,
-        fps=float(params.fps),
-        frame_count=frames,
-        phases=phases.as_dict(),
-        plan=the_plan,
-        warnings=warnings,
-        hand_path=frame.to_world(pose.heads[:, hand]),
-        socket_path=socket_w,
-        socket_rotation=socket_rot_w,
-        handle_tip=handle_tip,
-        frame=frame,
-        pose=pose,
-        trajectory=traj,
-        planned_hand=planned_hand,
-        impact_hand_error=impact_error,
-        strike_side=side,
-        aim_point=aim_point,
-        hand_aim=aim_point if hand_aim_w is None else hand_aim_w,
-        hand_impact_frame=imp,
-    )
+            explicit[arm.upper] = strike_arm.upper_rotation
+            explicit[arm.lower] = strike_arm.lower_rotation
+            explicit[arm.end] = strike_arm.lower_rotation @ arm.end_relative @ bend
+        else:
+            strike_arm = solve_limb_path(
+                arm,
+                heads[:, upper],
+                traj.positions,
+                traj.poles,
+                min_flexion=MIN_ARM_FLEXION,
+                max_turn=arm_turn,
+                parent_rotation=world[:, srig.parents[arm.upper]],
+            )
+            explicit[arm.upper] = strike_arm.upper_rotation
+            explicit[arm.lower] = strike_arm.lower_rotation
+            # the hand: the forearm rolls and the wrist bends the handle toward its planned direction
+            explicit[arm.end] = aim_end(
+                arm,
+                strike_arm.lower_rotation,
+                arm_setup.handle_axis_local,
+                traj.handle_directions,
+                math.radians(params.wrist_cone),
+                HAND_TWIST_LIMIT,
+                arm_turn_bound(params.fps, HAND_TURN_RATE),
+            )
+            explicit[arm.end] = limit_rotation_rate(
+                explicit[arm.end], traj.phases.follow_end, RECOVERY_TURN_RATE / params.fps
+            )
+        explicit[off_arm.upper] = guard_arm.upper_rotation
+        explicit[off_arm.lower] = guard_arm.lower_rotation
+        explicit[off_arm.end] = guard_arm.lower_rotation @ off_arm.end_relative
+        world, heads = _world_pass(srig, frames, explicit, located)
+
+        # everything into the solve frame: the body transform carries the upper body, the legs are given
+        solve_explicit = {i: rb @ rot for i, rot in explicit.items()}
+        solve_located = {pelvis: np.einsum("fij,fj->fi", rb, heads[:, pelvis]) + tb}
+        if srig.has_role("root"):
+            root = srig.index("root")
+            solve_explicit[root] = rb @ srig.rest_rotations[root]
+            solve_located[root] = rb @ srig.heads[root] + tb
+        for role, rot in result.leg_rotations.items():
+            if role not in LEG_ROLES:
+                raise ValueError(f"footwork: leg_rotations has role '{role}'; allowed: {', '.join(LEG_ROLES)}")
+            rot = np.asarray(rot, float)
+            if rot.shape != (frames, 3, 3) or not np.all(np.isfinite(rot)):
+                raise ValueError(f"footwork: leg_rotations['{role}'] must be finite with shape ({frames}, 3, 3)")
+            solve_explicit[srig.index(role)] = rot
+        world_s, heads_s = _world_pass(srig, frames, solve_explicit, solve_located)
+
+        quats = local_quats_from_world(srig, world_s)
+        locations = np.zeros((frames, srig.bone_count, 3))
+        all_locations = local_locations_from_world(srig, world_s, heads_s)
+        for i in solve_located:
+            locations[:, i] = all_locations[:, i]
+        pose = forward_kinematics(srig, quats, locations)
+
+        animated = sorted(
+            {srig.index(role) for role in srig.roles if not role.startswith("weapon_")} | set(solve_explicit)
+        )
+        names = tuple(srig.names[i] for i in animated)
+        local_quats = continuous_hemisphere(quats[:, animated])
+        local_locations = frame.location_keys(locations[:, animated])
+
+        # world outputs
+        hand = srig.index(f"hand_{side}")
+        socket_s, socket_rot_s = _grip_frame(srig, side, pose.heads, pose.rotations)
+        socket_w = frame.to_world(socket_s)
+        socket_rot_w = frame.rotations_to_world(socket_rot_s)
+        handle_tip = socket_w + weapon.handle_length * socket_rot_w[:, :, 1]
+        if tip_path is None:
+            planned_hand = np.einsum("fij,fj->fi", rb, traj.positions) + tb
+            impact_error = float(np.linalg.norm(pose.heads[phases.impact, hand] - planned_hand[phases.impact]))
+            if impact_error > IMPACT_TOLERANCE:
+                warnings.append(
+                    f"the hand misses its planned impact point by {impact_error * 1000:.1f} mm (out of reach)"
+                )
+        else:  # the plan was the handle's tip: the wrist is where reaching it put it
+            planned_hand = pose.heads[:, hand].copy()
+            impact_error = float(np.linalg.norm(handle_tip[phases.impact] - planned_tip[phases.impact]))
+            if impact_error > IMPACT_TOLERANCE:
+                warnings.append(
+                    f"the handle's tip misses its planned impact point by {impact_error * 1000:.1f} mm (out of reach)"
+                )
+        return Strike(
+            bone_names=names,
+            local_quats=local_quats,
+            local_locations=local_locations,
+            fps=float(params.fps),
+            frame_count=frames,
+            phases=phases.as_dict(),
+            plan=the_plan,
+            warnings=warnings,
+            hand_path=frame.to_world(pose.heads[:, hand]),
+            socket_path=socket_w,
+            socket_rotation=socket_rot_w,
+            handle_tip=handle_tip,
+            frame=frame,
+            pose=pose,
+            trajectory=traj,
+            planned_hand=planned_hand,
+            impact_hand_error=impact_error,
+            strike_side=side,
+            aim_point=aim_point,
+            hand_aim=aim_point if hand_aim_w is None else hand_aim_w,
+            hand_impact_frame=imp,
+        )
+
+    return finish
