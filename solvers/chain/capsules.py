@@ -79,10 +79,13 @@ class FrameCapsules:
     pairs (``segment_closest``), so the same bits, at a third of the cost.
     """
 
-    def __init__(self, interval: tuple[np.ndarray, np.ndarray, np.ndarray], ks: np.ndarray, rr: np.ndarray) -> None:
+    def __init__(
+        self, interval: tuple[np.ndarray, np.ndarray, np.ndarray], ks: np.ndarray, rr: np.ndarray, x_dyn: np.ndarray
+    ) -> None:
+        """``rr`` (N, K): each particle's and capsule's radii, added; ``x_dyn`` (N, C, 3): the particles."""
         a, self.ab, inv = (arr[:, :, ks] for arr in interval)  # (S, C, k, ...): the substeps' capsules
         substeps, c, k = inv.shape
-        n = rr.shape[0]  # rr (N, K): each particle's and capsule's radii, added
+        n = rr.shape[0]
         self.shape = (n, c, k)
         m = n * c * k
 
@@ -93,17 +96,23 @@ class FrameCapsules:
         self.a, self.ab_pairs = pairs(a), pairs(self.ab)
         self.inv = np.ascontiguousarray(np.broadcast_to(inv[:, None], (substeps, n, c, k))).reshape(substeps, m)
         self.rr = np.ascontiguousarray(np.broadcast_to(rr[:, None, ks], self.shape)).reshape(m)
+        self.x_dyn = x_dyn.transpose(2, 0, 1)[..., None]  # (3, N, C, 1): a view, read at each substep
         self.points = np.empty((3, n, c, k))
+        self.pairs = self.points.reshape(3, m).T
         self.work = ClosestWork((m, 3))
         self.pen = np.empty(m)
+        self.zero, self.hit = np.zeros(m), np.empty(m, dtype=bool)
 
-    def overlaps(self, x_dyn: np.ndarray, s: int) -> np.ndarray:
-        """(N·C·k,) how deep each particle of ``x_dyn`` (N, C, 3) is in each capsule at the end of substep
-        ``s``; the pairs' closest points stay in :meth:`pairs_found` until the next call."""
-        np.copyto(self.points, x_dyn.transpose(2, 0, 1)[..., None])
-        pairs = self.points.reshape(3, -1).T
-        _, _, dist = segment_closest(pairs, self.a[s], self.ab_pairs[s], self.inv[s], self.work)
+    def overlaps(self, s: int) -> np.ndarray:
+        """(N·C·k,) how deep each particle is in each capsule at the end of substep ``s``; the pairs'
+        closest points stay in :meth:`pairs_found` until the next call."""
+        np.copyto(self.points, self.x_dyn)
+        _, _, dist = segment_closest(self.pairs, self.a[s], self.ab_pairs[s], self.inv[s], self.work)
         return np.subtract(self.rr, dist, out=self.pen)
+
+    def touching(self, pen: np.ndarray) -> bool:
+        """Whether any of the depths ``pen`` (N·C·k,) is positive (as ``pen.max() > 0`` for finite depths)."""
+        return bool(np.count_nonzero(np.greater(pen, self.zero, out=self.hit)))
 
     def pairs_found(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """The last :meth:`overlaps` as (N, C, k) arrays: (t, d = particle - closest point (…, 3), |d|, depth)."""

@@ -3,7 +3,7 @@ sum, so that a character's result does not depend on the batch it is in."""
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 
 import numpy as np
 from scipy.linalg.lapack import dptsv as _dptsv
@@ -25,9 +25,14 @@ def dot(a: np.ndarray, b: np.ndarray, out: np.ndarray | None = None, prod: np.nd
     the shape, and it is slow for a short last axis): either would let a character's result depend on
     the batch it is in. ``out`` and ``prod`` (the products) are optional buffers, for the hot loop."""
     p = np.multiply(a, b, out=prod)
-    out = np.add(p[..., 0], p[..., 1], out=out)
-    for i in range(2, p.shape[-1]):
-        out += p[..., i]
+    return sum_parts([p[..., i] for i in range(p.shape[-1])], out)
+
+
+def sum_parts(parts: Sequence[np.ndarray], out: np.ndarray | None = None) -> np.ndarray:
+    """``dot``'s sum of the products' components (at least two), in its order: (p0 + p1) + p2."""
+    out = np.add(parts[0], parts[1], out=out)
+    for part in parts[2:]:
+        out += part
     return out
 
 
@@ -168,13 +173,16 @@ def solve_blocks(diag: np.ndarray, off: np.ndarray, rhs: np.ndarray, n: int) -> 
 
 
 class ClosestWork:
-    """Buffers for :func:`segment_closest` of points against segments broadcast to ``shape`` (…, 3), so
-    the substep loop allocates nothing. The vectors are stored component-major (``dot`` then adds
-    contiguous runs)."""
+    """Buffers for :func:`segment_closest` of points against segments broadcast to ``shape`` (…, 3), and
+    their views, made once so the substep loop allocates nothing. The vectors are stored component-major
+    (``dot`` then adds contiguous runs)."""
 
     def __init__(self, shape: tuple[int, ...]) -> None:
         self.ap, self.prod, self.d = (np.moveaxis(np.empty(shape[-1:] + shape[:-1]), 0, -1) for _ in range(3))
         self.t, self.dist = np.empty(shape[:-1]), np.empty(shape[:-1])
+        self.parts = [self.prod[..., i] for i in range(shape[-1])]
+        self.t_col = self.t[..., None]
+        self.zero, self.one = np.zeros_like(self.t), np.ones_like(self.t)  # clip's bounds (a scalar costs a conversion)
 
 
 def segment_closest(
@@ -183,12 +191,14 @@ def segment_closest(
     """Points p against segments a + t ab (broadcasting): (t, d = p - closest point, |d|), in ``work``'s
     buffers when given (they are overwritten by the next call)."""
     w = ClosestWork(np.broadcast_shapes(p.shape, a.shape, ab.shape)) if work is None else work
-    ap = np.subtract(p, a, out=w.ap)
-    t = dot(ap, ab, w.t, w.prod)
+    np.subtract(p, a, out=w.ap)
+    np.multiply(w.ap, ab, out=w.prod)
+    t = sum_parts(w.parts, w.t)  # dot(ap, ab)
     t *= inv_ab2
-    _clip(t, 0.0, 1.0, out=t)  # np.clip's own ufunc, without its wrappers
-    np.subtract(ap, np.multiply(t[..., None], ab, out=w.prod), out=w.d)
-    dist = dot(w.d, w.d, w.dist, w.prod)
+    _clip(t, w.zero, w.one, out=t)  # np.clip's own ufunc, without its wrappers
+    np.subtract(w.ap, np.multiply(w.t_col, ab, out=w.prod), out=w.d)
+    np.multiply(w.d, w.d, out=w.prod)
+    dist = sum_parts(w.parts, w.dist)  # dot(d, d)
     return t, w.d, np.sqrt(dist, out=dist)
 
 

@@ -182,7 +182,10 @@ def simulate_chain(
     # local names for the hot loop (saves the attribute look-ups on every call)
     copyto, multiply, add, subtract, sqrt, maximum = np.copyto, np.multiply, np.add, np.subtract, np.sqrt, np.maximum
     cumsum = np.add.accumulate  # np.cumsum's own call, without its wrappers
-    min_of, max_of = np.minimum.reduce, np.maximum.reduce  # x.min() and x.max() without their wrappers
+    # the tests of a few numbers as a comparison and a count: cheaper than a reduction (x.min() and the like)
+    less, greater, count_nonzero = np.less, np.greater, np.count_nonzero
+    floor_max_flat, low = np.full(x_z_flat.shape, floor_max), np.empty(x_z_flat.shape, dtype=bool)
+    long_enough = np.empty(ln_flat.shape, dtype=bool)
     sq0, sq1, sq2 = (sq.reshape(-1, 3)[:, i] for i in range(3))  # flat strided runs, as x_z_flat
     sqa0, sqa1, sqa2 = (sq_a.reshape(-1, 3)[:, i] for i in range(3))
     off_sum_flat = off_sum.reshape(-1)
@@ -193,7 +196,7 @@ def simulate_chain(
         if track is not None:  # the capsules the chain can reach this frame (the others push nothing)
             interval = track.interval(f, substeps)
             ks = track.within(sub_f, interval, reach)
-            frame_caps = FrameCapsules(interval, ks, rr[:, 0])
+            frame_caps = FrameCapsules(interval, ks, rr[:, 0], x_dyn)
             if armed is not None:  # far from a capsule a particle is free of it, as it would be tested
                 armed[:, :, np.setdiff1d(np.arange(track.k), ks)] = True
                 if armed.all():
@@ -233,7 +236,7 @@ def simulate_chain(
             corr *= w_col
             x_dyn += corr
             # ground: push-out with Coulomb friction
-            if min_of(x_z_flat, None) < floor_max:
+            if count_nonzero(less(x_z_flat, floor_max_flat, out=low)):
                 np.subtract(floor_col, x_z, out=pen)
                 np.maximum(pen, 0.0, out=pen)
                 if mu > 0.0:
@@ -244,12 +247,12 @@ def simulate_chain(
                 x_z += pen
             # capsules: push-out, and the head's contacts with targets
             if track is not None and ks.size:
-                cpen = frame_caps.overlaps(x_dyn, s)
+                cpen = frame_caps.overlaps(s)
                 if armed_k is not None:  # a particle that started inside a target is free of it till it leaves
                     cpen = frame_caps.pairs_found()[3]
                     armed_k |= cpen <= 0.0
-                    cpen = np.where(armed_k, cpen, -1.0)
-                if max_of(cpen, None) > 0.0:
+                    cpen = np.where(armed_k, cpen, -1.0).reshape(-1)
+                if frame_caps.touching(cpen):
                     tt, dd, dist, _ = frame_caps.pairs_found()
                     cpen = cpen.reshape(dist.shape)
                     ab = frame_caps.ab[s]
@@ -263,7 +266,7 @@ def simulate_chain(
             add(sq0, sq1, out=ln_flat)
             ln_flat += sq2
             sqrt(ln_flat, out=ln_flat)
-            if min_of(ln_flat, None) > TINY:
+            if count_nonzero(greater(ln_flat, tiny_ln, out=long_enough)) == ln_flat.size:  # as ln.min() > TINY
                 d /= ln3
                 if loop_sum:
                     for j in range(1, n):
@@ -274,7 +277,7 @@ def simulate_chain(
                 add(d, x_anchor_row, out=x_dyn)
             else:
                 project_lengths(x, seg, xp, d, ln)
-            if min_of(x_z_flat, None) < floor_max:
+            if count_nonzero(less(x_z_flat, floor_max_flat, out=low)):
                 ground_project(x, seg, floor_col)
             if f == 0 and settle > 1:
                 dx.fill(0.0)  # the first settle frame is quasi-static: it resolves the start's overlaps
