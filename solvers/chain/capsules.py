@@ -31,6 +31,8 @@ class CapsuleTrack:
         self.radius = caps.radius
         self.target_idx = np.nonzero(caps.is_target)[0]
         self.k = caps.count
+        self._u: np.ndarray | None = None  # interval's substep fractions, and within's buffers, made once
+        self._work: ClosestWork | None = None
 
     def at(self, frame: int, u: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(a, ab, 1/|ab|^2), each (C, K, ...), at fraction u of the interval frame -> frame + 1."""
@@ -45,10 +47,12 @@ class CapsuleTrack:
     def interval(self, frame: int, substeps: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(a, ab, 1/|ab|^2), each (substeps, C, K, ...), at the end of every substep of the interval
         ``frame`` -> ``frame`` + 1 (a frame before the last): the arithmetic of :meth:`at`, done once per
-        frame for all substeps."""
-        u = (np.arange(1, substeps + 1) / substeps)[:, None, None, None]
-        a = self.a[frame] + u * self.da[frame]
-        ab = self.b[frame] + u * self.db[frame] - a
+        frame for all substeps (the last is ``at(frame, 1.0)``)."""
+        if self._u is None or self._u.shape[0] != substeps:
+            self._u = (np.arange(1, substeps + 1) / substeps)[:, None, None, None]
+            self._work = ClosestWork((substeps,) + self.a.shape[1:])
+        a = self.a[frame] + self._u * self.da[frame]
+        ab = self.b[frame] + self._u * self.db[frame] - a
         return a, ab, 1.0 / np.maximum(dot(ab, ab), TINY)
 
     def within(
@@ -59,7 +63,7 @@ class CapsuleTrack:
         (:meth:`interval`), ``reach`` (K,) how far from the anchor a particle's surface can get, capsule
         radius included. The others are skipped that frame, which changes nothing: they would push no
         particle (their overlaps are all negative)."""
-        _, _, dist = segment_closest(anchors[:, :, None, :], *interval)
+        _, _, dist = segment_closest(anchors[:, :, None, :], *interval, self._work)
         return np.nonzero((dist <= reach).any(axis=(0, 1)))[0]
 
     def point_velocity(self, frame: int, t: np.ndarray, fps: float) -> np.ndarray:
@@ -71,37 +75,43 @@ class CapsuleTrack:
 
 
 class FrameCapsules:
-    """The capsules ``ks`` over one frame's substeps against the chain's N particles, for the substep loop.
+    """The reachable capsules over each frame's substeps against the chain's N particles, for the substep
+    loop.
 
     Each substep tests N·C·k particle-capsule pairs. Tiled here per particle and stored component-major
     (each coordinate of all the pairs one contiguous run), that test is a few ufunc calls on flat arrays
     instead of broadcasts over (N, C, k, 3) with an inner loop of 3: the same arithmetic on the same
-    pairs (``segment_closest``), so the same bits, at a third of the cost.
+    pairs (``segment_closest``), so the same bits, at a third of the cost. The buffers are made once per
+    run and again only when the number of reachable capsules changes.
     """
 
-    def __init__(
-        self, interval: tuple[np.ndarray, np.ndarray, np.ndarray], ks: np.ndarray, rr: np.ndarray, x_dyn: np.ndarray
-    ) -> None:
+    def __init__(self, rr: np.ndarray, x_dyn: np.ndarray) -> None:
         """``rr`` (N, K): each particle's and capsule's radii, added; ``x_dyn`` (N, C, 3): the particles."""
+        self.rr_all = rr
+        self.x_dyn = x_dyn.transpose(2, 0, 1)[..., None]  # (3, N, C, 1): a view, read at each substep
+        self.shape = (0, 0, 0)
+
+    def load(self, interval: tuple[np.ndarray, np.ndarray, np.ndarray], ks: np.ndarray) -> None:
+        """The capsules ``ks`` over the substeps of a frame's ``interval`` (``CapsuleTrack.interval``)."""
         a, self.ab, inv = (arr[:, :, ks] for arr in interval)  # (S, C, k, ...): the substeps' capsules
         substeps, c, k = inv.shape
-        n = rr.shape[0]
-        self.shape = (n, c, k)
-        m = n * c * k
-
-        def pairs(v: np.ndarray) -> np.ndarray:  # (S, C, k, 3) -> (S, M, 3), component-major
-            tiled = np.broadcast_to(np.moveaxis(v, -1, 1)[:, :, None], (substeps, 3, n, c, k))
-            return np.ascontiguousarray(tiled).reshape(substeps, 3, m).transpose(0, 2, 1)
-
-        self.a, self.ab_pairs = pairs(a), pairs(self.ab)
-        self.inv = np.ascontiguousarray(np.broadcast_to(inv[:, None], (substeps, n, c, k))).reshape(substeps, m)
-        self.rr = np.ascontiguousarray(np.broadcast_to(rr[:, None, ks], self.shape)).reshape(m)
-        self.x_dyn = x_dyn.transpose(2, 0, 1)[..., None]  # (3, N, C, 1): a view, read at each substep
-        self.points = np.empty((3, n, c, k))
-        self.pairs = self.points.reshape(3, m).T
-        self.work = ClosestWork((m, 3))
-        self.pen = np.empty(m)
-        self.zero, self.hit = np.zeros(m), np.empty(m, dtype=bool)
+        n = self.rr_all.shape[0]
+        if self.shape != (n, c, k):
+            self.shape = (n, c, k)
+            m = n * c * k
+            self.a_cm, self.ab_cm = np.empty((substeps, 3, n, c, k)), np.empty((substeps, 3, n, c, k))
+            self.a, self.ab_pairs = (v.reshape(substeps, 3, m).transpose(0, 2, 1) for v in (self.a_cm, self.ab_cm))
+            self.inv = np.empty((substeps, m))
+            self.rr = np.empty(m)
+            self.points = np.empty((3, n, c, k))
+            self.pairs = self.points.reshape(3, m).T
+            self.work = ClosestWork((m, 3))
+            self.pen = np.empty(m)
+            self.zero, self.hit = np.zeros(m), np.empty(m, dtype=bool)
+        np.copyto(self.a_cm, a.transpose(0, 3, 1, 2)[:, :, None])
+        np.copyto(self.ab_cm, self.ab.transpose(0, 3, 1, 2)[:, :, None])
+        np.copyto(self.inv.reshape(substeps, n, c, k), inv[:, None])
+        np.copyto(self.rr.reshape(n, c, k), self.rr_all[:, None, ks])
 
     def overlaps(self, s: int) -> np.ndarray:
         """(N·C·k,) how deep each particle is in each capsule at the end of substep ``s``; the pairs'

@@ -178,11 +178,12 @@ class ClosestWork:
     (``dot`` then adds contiguous runs)."""
 
     def __init__(self, shape: tuple[int, ...]) -> None:
-        self.ap, self.prod, self.d = (np.moveaxis(np.empty(shape[-1:] + shape[:-1]), 0, -1) for _ in range(3))
+        last_first = tuple(range(1, len(shape))) + (0,)
+        self.ap, self.prod, self.d = (np.empty(shape[-1:] + shape[:-1]).transpose(last_first) for _ in range(3))
         self.t, self.dist = np.empty(shape[:-1]), np.empty(shape[:-1])
         self.parts = [self.prod[..., i] for i in range(shape[-1])]
         self.t_col = self.t[..., None]
-        self.zero, self.one = np.zeros_like(self.t), np.ones_like(self.t)  # clip's bounds (a scalar costs a conversion)
+        self.zero, self.one = np.zeros(shape[:-1]), np.ones(shape[:-1])  # clip's bounds (a scalar costs a conversion)
 
 
 def segment_closest(

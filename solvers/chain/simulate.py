@@ -178,6 +178,7 @@ def simulate_chain(
         # how far a particle's surface can be from the anchor when the capsules are tested: the chain's
         # length, plus a substep's motion before its lengths are made exact again (CAPSULE_REACH_SLACK)
         reach = spec.chain_length + float(radii.max()) + track.radius + CAPSULE_REACH_SLACK
+        frame_caps = FrameCapsules(rr[:, 0], x_dyn)
 
     # local names for the hot loop (saves the attribute look-ups on every call)
     copyto, multiply, add, subtract, sqrt, maximum = np.copyto, np.multiply, np.add, np.subtract, np.sqrt, np.maximum
@@ -196,7 +197,7 @@ def simulate_chain(
         if track is not None:  # the capsules the chain can reach this frame (the others push nothing)
             interval = track.interval(f, substeps)
             ks = track.within(sub_f, interval, reach)
-            frame_caps = FrameCapsules(interval, ks, rr[:, 0], x_dyn)
+            frame_caps.load(interval, ks)
             if armed is not None:  # far from a capsule a particle is free of it, as it would be tested
                 armed[:, :, np.setdiff1d(np.arange(track.k), ks)] = True
                 if armed.all():
@@ -288,7 +289,7 @@ def simulate_chain(
             armed = None if armed.all() else armed
         if out_f >= 0:
             if track is not None or x[-1, :, 2].min() < floor_head:
-                cap_now = track.at(f, 1.0) if track is not None else None
+                cap_now = tuple(arr[-1] for arr in interval) if track is not None else None  # track.at(f, 1.0)
                 fix_head(x, seg, spec.head_radius, floor, track, cap_now, head_radii(track, armed))
             pos_out[:, out_f] = x.transpose(1, 0, 2)
             np.multiply(dx.transpose(1, 0, 2), inv_h, out=vel_out[:, out_f])
