@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .kernels import TINY, ClosestWork, dot, segment_closest
+from .kernels import TINY, ClosestWork, count_nonzero, dot, segment_closest
 from .spec import Capsules
 
 
@@ -122,7 +122,7 @@ class FrameCapsules:
 
     def touching(self, pen: np.ndarray) -> bool:
         """Whether any of the depths ``pen`` (N·C·k,) is positive (as ``pen.max() > 0`` for finite depths)."""
-        return bool(np.count_nonzero(np.greater(pen, self.zero, out=self.hit)))
+        return bool(count_nonzero(np.greater(pen, self.zero, out=self.hit)))
 
     def pairs_found(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """The last :meth:`overlaps` as (N, C, k) arrays: (t, d = particle - closest point (…, 3), |d|, depth)."""

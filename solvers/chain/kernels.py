@@ -10,9 +10,11 @@ from scipy.linalg.lapack import dptsv as _dptsv
 
 from .spec import ChainSpec
 
-try:  # np.clip's ufunc (numpy 2 moved it)
+try:  # np.clip's ufunc and np.count_nonzero's C function, without their Python wrappers (numpy 2 moved them)
+    from numpy._core.multiarray import count_nonzero as count_nonzero
     from numpy._core.umath import clip as _clip
 except ImportError:
+    from numpy.core.multiarray import count_nonzero as count_nonzero
     from numpy.core.umath import clip as _clip
 
 TINY = 1e-12  # m; a segment shorter than this has no defined direction

@@ -14,6 +14,7 @@ from .head import fix_head
 from .kernels import (
     LOOP_CUMSUM_MIN_BATCH,
     TINY,
+    count_nonzero,
     dot,
     ground_project,
     hermite_substeps,
@@ -184,7 +185,7 @@ def simulate_chain(
     copyto, multiply, add, subtract, sqrt, maximum = np.copyto, np.multiply, np.add, np.subtract, np.sqrt, np.maximum
     cumsum = np.add.accumulate  # np.cumsum's own call, without its wrappers
     # the tests of a few numbers as a comparison and a count: cheaper than a reduction (x.min() and the like)
-    less, greater, count_nonzero = np.less, np.greater, np.count_nonzero
+    less, greater = np.less, np.greater
     floor_max_flat, low = np.full(x_z_flat.shape, floor_max), np.empty(x_z_flat.shape, dtype=bool)
     long_enough = np.empty(ln_flat.shape, dtype=bool)
     sq0, sq1, sq2 = (sq.reshape(-1, 3)[:, i] for i in range(3))  # flat strided runs, as x_z_flat
