@@ -161,8 +161,9 @@ def plan_head_first_strike(
     def errors_of(strikes: list[Strike]) -> np.ndarray:
         """The simulated heads' errors at the impact, one chain run for all of ``strikes``."""
         # the target left out: Newton aims the head's free flight (the target would pin the head, and the
-        # Jacobian with it); the final run meets the target. A frame's motion needs the anchor one frame on.
-        motion = simulate_strikes(strikes, None, spec, impact + 2, ground_z, radii)
+        # Jacobian with it); the final run meets the target. The impact frame's motion needs the anchor one
+        # frame on, not that frame's simulation.
+        motion = simulate_strikes(strikes, None, spec, impact + 2, ground_z, radii, output_frames=impact + 1)
         simulated(len(strikes))
         return motion.positions[:, impact, motion.head_index] - aim
 

@@ -57,9 +57,11 @@ def simulate_strikes(
     frames: int,
     ground_z: float,
     radii: Mapping[str, float] | None,
+    output_frames: int | None = None,
 ) -> ChainMotion:
     """One batched chain run over the first ``frames`` frames of ``strikes`` (all with the same timing);
-    ``target`` None leaves the target's capsule out."""
+    ``target`` None leaves the target's capsule out. ``output_frames`` (None: ``frames``) simulates only
+    that many: the later frames only shape the handle's motion up to them (``simulate_chain``'s frames)."""
     anchor = np.stack([s.handle_tip[:frames] for s in strikes])
     caps = [strike_capsules(s, target, frames, radii) for s in strikes]
     capsules = Capsules(
@@ -76,6 +78,7 @@ def simulate_strikes(
         capsules=capsules,
         ground_z=ground_z,
         settle_frames=SETTLE_FRAMES,
+        frames=output_frames,
     )
 
 

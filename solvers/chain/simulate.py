@@ -59,6 +59,7 @@ def simulate_chain(
     initial: np.ndarray | None = None,
     *,
     settle_frames: int = 0,
+    frames: int | None = None,
 ) -> ChainMotion:
     """Simulate the chain hanging from a kinematic handle tip ``anchor``, (F, 3) or batched (C, F, 3).
 
@@ -69,7 +70,9 @@ def simulate_chain(
     ``settle_frames`` (>= 0) frames with the anchor held at its first position run first, not output;
     with two or more the first keeps no velocity at all, so a chain that starts inside a capsule is
     moved out rather than thrown. A target capsule the anchor starts inside does not act on the links
-    inside it until they leave it (:func:`armed_contacts`).
+    inside it until they leave it (:func:`armed_contacts`). ``frames`` (1 to the anchor's; None: all)
+    simulates and outputs only the first ``frames`` frames: the anchor's later frames still shape its
+    motion up to them (the tangent at the last one), so they are the full run's first frames, bit for bit.
     """
     if not isinstance(spec, ChainSpec):
         raise ValueError(f"spec must be a ChainSpec, got {type(spec).__name__}")
@@ -80,12 +83,13 @@ def simulate_chain(
     if capsules is not None and not isinstance(capsules, Capsules):
         raise ValueError(f"capsules must be a Capsules or None, got {type(capsules).__name__}")
     anc, batched = _as_anchor(anchor)
-    c, f_out = anc.shape[:2]
+    c, f_anchor = anc.shape[:2]
+    f_out = f_anchor if frames is None else check_count("frames", frames, Range(1, f_anchor, integer=True))
     n, seg = spec.link_count, spec.segment_length
     pcount = n + 1
     track = None
     if capsules is not None and capsules.count:
-        track = CapsuleTrack(capsules, c, f_out, settle)
+        track = CapsuleTrack(capsules, c, f_anchor, settle)
     if initial is not None:
         init = np.asarray(initial, dtype=np.float64)
         if init.shape == (pcount, 3):
@@ -96,7 +100,7 @@ def simulate_chain(
             raise ValueError("initial must be finite (no NaN/inf)")
     if settle:
         anc = np.concatenate([np.repeat(anc[:, :1], settle, axis=1), anc], axis=1)
-    f_total = anc.shape[1]
+    f_total = settle + f_out  # the frames simulated, settling included (the anchor may have more)
 
     h = 1.0 / (fps * substeps)
     inv_h = 1.0 / h

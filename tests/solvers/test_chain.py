@@ -217,6 +217,18 @@ def test_identical_inputs_give_bit_identical_outputs():
         assert np.array_equal(getattr(first, name), getattr(second, name)), name
 
 
+def test_a_run_of_the_first_frames_is_the_full_runs_first_frames_bit_for_bit():
+    """``frames`` stops the simulation early; the anchor after it still shapes the motion up to it."""
+    total, first = 40, 23
+    anchor = figure_eight(7.0, total)
+    caps = capsules_static(total, [[0.3, 0.2, 0.8]], [[0.3, 0.2, 1.6]], [0.1], is_target=np.array([True]))
+    full = simulate_chain(anchor, SPEC, FPS, capsules=caps, settle_frames=2)
+    short = simulate_chain(anchor, SPEC, FPS, capsules=caps, settle_frames=2, frames=first)
+    assert short.positions.shape == (first, SPEC.link_count + 1, 3)
+    for name in ("positions", "velocities", "head_speed", "contact", "contact_point", "contact_speed"):
+        np.testing.assert_array_equal(getattr(short, name), getattr(full, name)[:first], err_msg=name)
+
+
 @pytest.mark.parametrize("with_capsules", [False, True])
 def test_batched_run_equals_per_character_runs(with_capsules):
     frames = 75
@@ -501,6 +513,8 @@ def test_invalid_spec_fields_raise_naming_the_field_and_range(field, value):
         ({"initial": np.zeros((3, 3))}, "initial"),
         ({"ground_z": float("inf")}, "ground_z"),
         ({"settle_frames": -1}, "settle_frames"),
+        ({"frames": 0}, "frames"),
+        ({"frames": 6}, "frames"),
         ({"capsules": capsules_static(7, [[0, 0, 0]], [[0, 0, 1]], [0.1])}, "frames"),
     ],
 )
