@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .kernels import TINY, ClosestWork, count_nonzero, dot, segment_closest
+from .kernels import TINY, ClosestWork, count_nonzero, dot, segment_closest, sum_parts
 from .spec import Capsules
 
 
@@ -55,6 +55,11 @@ class CapsuleTrack:
         ab = self.b[frame] + self._u * self.db[frame] - a
         return a, ab, 1.0 / np.maximum(dot(ab, ab), TINY)
 
+    def travel(self, frame: int, ks: np.ndarray) -> float:
+        """The farthest any end of the capsules ``ks`` moves over the interval ``frame`` -> ``frame`` + 1."""
+        da, db = self.da[frame][:, ks], self.db[frame][:, ks]
+        return float(np.sqrt(np.maximum(dot(da, da), dot(db, db)).max(initial=0.0)))
+
     def within(
         self, anchors: np.ndarray, interval: tuple[np.ndarray, np.ndarray, np.ndarray], reach: np.ndarray
     ) -> np.ndarray:
@@ -74,6 +79,11 @@ class CapsuleTrack:
         return va + t[..., None] * (vb - va)
 
 
+MARGIN_SLACK = 1e-9  # m a particle's clearance from the capsules must exceed what it and they moved by, for
+#   FrameCapsules.clear: far more than the rounding of the distances (1e-15 m), so a skipped test is one
+#   that would have found no overlap
+
+
 class FrameCapsules:
     """The reachable capsules over each frame's substeps against the chain's N particles, for the substep
     loop.
@@ -83,6 +93,10 @@ class FrameCapsules:
     instead of broadcasts over (N, C, k, 3) with an inner loop of 3: the same arithmetic on the same
     pairs (``segment_closest``), so the same bits, at a third of the cost. The buffers are made once per
     run and again only when the number of reachable capsules changes.
+
+    Most substeps need no test at all (:meth:`clear`): the chain is seldom within centimetres of the body,
+    and a particle's distance to a capsule changes by no more than the particle and the capsule's ends
+    have moved since it was measured.
     """
 
     def __init__(self, rr: np.ndarray, x_dyn: np.ndarray) -> None:
@@ -90,9 +104,21 @@ class FrameCapsules:
         self.rr_all = rr
         self.x_dyn = x_dyn.transpose(2, 0, 1)[..., None]  # (3, N, C, 1): a view, read at each substep
         self.shape = (0, 0, 0)
+        # flat views (numpy's fast path for small arrays): the particles, where the last test found them,
+        # their moves since, and their clearances then
+        if not x_dyn.flags.c_contiguous:
+            raise ValueError("x_dyn must be C-contiguous (its flat view is read at every substep)")
+        self.x_flat, self.x_test = x_dyn.reshape(-1), np.empty(x_dyn.size)
+        self.delta = np.empty(x_dyn.size)
+        self.delta_parts = [self.delta.reshape(-1, 3)[:, i] for i in range(3)]
+        self.margin, self.moved = np.empty(x_dyn.size // 3), np.empty(x_dyn.size // 3)
+        self.ok = np.empty(x_dyn.size // 3, dtype=bool)
+        self.tested_at = -1  # the substep of this frame whose test set the margins (-1: none yet)
+        self.travelled = np.zeros((1, self.margin.size))  # [j]: how far the capsules' ends move in j substeps
 
-    def load(self, interval: tuple[np.ndarray, np.ndarray, np.ndarray], ks: np.ndarray) -> None:
-        """The capsules ``ks`` over the substeps of a frame's ``interval`` (``CapsuleTrack.interval``)."""
+    def load(self, interval: tuple[np.ndarray, np.ndarray, np.ndarray], ks: np.ndarray, travel: float) -> None:
+        """The capsules ``ks`` over the substeps of a frame's ``interval`` (``CapsuleTrack.interval``);
+        ``travel`` is the farthest any of their ends moves over the frame."""
         a, self.ab, inv = (arr[:, :, ks] for arr in interval)  # (S, C, k, ...): the substeps' capsules
         substeps, c, k = inv.shape
         n = self.rr_all.shape[0]
@@ -112,13 +138,38 @@ class FrameCapsules:
         np.copyto(self.ab_cm, self.ab.transpose(0, 3, 1, 2)[:, :, None])
         np.copyto(self.inv.reshape(substeps, n, c, k), inv[:, None])
         np.copyto(self.rr.reshape(n, c, k), self.rr_all[:, None, ks])
+        self.tested_at = -1
+        if self.travelled.shape[0] != substeps:
+            self.travelled = np.empty((substeps, self.margin.size))
+        self.travelled[:] = (np.arange(substeps) * (travel / substeps))[:, None]
+
+    def clear(self, s: int) -> bool:
+        """Whether no particle can overlap a capsule at substep ``s``, so that :meth:`overlaps` would find
+        nothing: each particle has moved, since this frame's last test, by less than its clearance then
+        less what the capsules' ends have moved since (a point's distance to a segment is 1-Lipschitz in
+        the point and in the segment's ends)."""
+        if self.tested_at < 0:
+            return False
+        np.subtract(self.x_flat, self.x_test, out=self.delta)
+        np.multiply(self.delta, self.delta, out=self.delta)
+        moved = np.sqrt(sum_parts(self.delta_parts, self.moved), out=self.moved)
+        moved += self.travelled[s - self.tested_at]
+        return count_nonzero(np.less(moved, self.margin, out=self.ok)) == moved.size
 
     def overlaps(self, s: int) -> np.ndarray:
         """(N·C·k,) how deep each particle is in each capsule at the end of substep ``s``; the pairs'
-        closest points stay in :meth:`pairs_found` until the next call."""
+        closest points stay in :meth:`pairs_found` until the next call. Each particle's clearance (its
+        least distance to a capsule's surface) is kept for :meth:`clear`."""
         np.copyto(self.points, self.x_dyn)
         _, _, dist = segment_closest(self.pairs, self.a[s], self.ab_pairs[s], self.inv[s], self.work)
-        return np.subtract(self.rr, dist, out=self.pen)
+        pen = np.subtract(self.rr, dist, out=self.pen)
+        margin = self.margin.reshape(self.shape[:2])
+        np.maximum.reduce(pen.reshape(self.shape), axis=2, out=margin)
+        np.negative(margin, out=margin)
+        margin -= MARGIN_SLACK
+        np.copyto(self.x_test, self.x_flat)
+        self.tested_at = s
+        return pen
 
     def touching(self, pen: np.ndarray) -> bool:
         """Whether any of the depths ``pen`` (N·C·k,) is positive (as ``pen.max() > 0`` for finite depths)."""

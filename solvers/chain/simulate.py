@@ -202,7 +202,7 @@ def simulate_chain(
         if track is not None:  # the capsules the chain can reach this frame (the others push nothing)
             interval = track.interval(f, substeps)
             ks = track.within(sub_f, interval, reach)
-            frame_caps.load(interval, ks)
+            frame_caps.load(interval, ks, track.travel(f, ks))
             if armed is not None:  # far from a capsule a particle is free of it, as it would be tested
                 armed[:, :, np.setdiff1d(np.arange(track.k), ks)] = True
                 if armed.all():
@@ -252,7 +252,7 @@ def simulate_chain(
                     x[1:, :, :2] -= dxy * frac[..., None]
                 x_z += pen
             # capsules: push-out, and the head's contacts with targets
-            if track is not None and ks.size:
+            if track is not None and ks.size and (armed_k is not None or not frame_caps.clear(s)):
                 cpen = frame_caps.overlaps(s)
                 if armed_k is not None:  # a particle that started inside a target is free of it till it leaves
                     cpen = frame_caps.pairs_found()[3]

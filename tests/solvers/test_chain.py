@@ -9,6 +9,7 @@ import pytest
 from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
+from solvers.chain import capsules as capsules_mod
 from solvers.chain import simulate as simulate_mod
 from solvers.chain.links import link_frames
 from solvers.chain.simulate import simulate_chain
@@ -650,5 +651,54 @@ def test_capsules_out_of_the_chains_reach_are_skipped_without_changing_a_bit(mon
     monkeypatch.setattr(simulate_mod, "CAPSULE_REACH_SLACK", 1e9)
     testing_all = simulate_chain(anchor, SPEC, FPS, capsules=caps)
     assert testing_all.contact.any()  # the post is hit
+    for field in ("positions", "velocities", "contact", "contact_point", "contact_speed", "contact_capsule"):
+        np.testing.assert_array_equal(getattr(skipping, field), getattr(testing_all, field), err_msg=field)
+
+
+def _contact_scenes() -> dict[str, tuple[np.ndarray, Capsules]]:
+    """Chains among capsules: wrapping round a post, wedged by a moving leg, and a batch of mixed contacts."""
+    frames = 60
+    t = np.arange(frames) / FPS
+    post = capsules_static(frames, [[0.75, 0.0, 0.8]], [[0.75, 0.0, 1.6]], [0.1], is_target=np.array([True]))
+    leg_a = np.stack([0.4 * np.sin(3 * t), np.full_like(t, -0.3), np.full_like(t, 0.06)], axis=-1)[:, None]
+    leg = Capsules(a=leg_a, b=leg_a + np.array([0.0, 0.6, 0.02]), radius=np.array([0.06]))
+    rng = np.random.default_rng(5)
+    anchors = np.stack(
+        [circle(s, frames, radius=0.35, z=0.9, vertical=i % 2 == 0) for i, s in enumerate([3.0, 7.0, 9.0])]
+    )
+    a = rng.uniform([-0.6, -0.6, 0.2], [0.6, 0.6, 1.4], size=(3, 1, 4, 3)) + np.zeros((1, frames, 1, 1))
+    mixed = Capsules(a=a, b=a + rng.normal(scale=0.3, size=(3, 1, 4, 3)), radius=rng.uniform(0.04, 0.15, 4))
+    return {
+        "post": (circle(3.0, frames), post),
+        "leg": (circle(5.0, frames, radius=0.35, z=0.45, vertical=True), leg),
+        "mixed": (anchors, mixed),
+    }
+
+
+@pytest.mark.parametrize("scene", ["post", "leg", "mixed"])
+def test_substeps_whose_capsule_test_is_skipped_change_no_bit(scene, monkeypatch):
+    """A substep skips the particle-capsule test when no particle can have reached a capsule since the
+    last one (capsules.FrameCapsules.clear): the same motion, to the last bit, as testing every substep."""
+    anchor, caps = _contact_scenes()[scene]
+    frame_caps = capsules_mod.FrameCapsules
+    counts = {"skipped": 0, "pushed": 0}
+    clear, touching = frame_caps.clear, frame_caps.touching
+
+    def counted_clear(self, s):
+        skip = clear(self, s)
+        counts["skipped"] += skip
+        return skip
+
+    def counted_touching(self, pen):
+        touch = touching(self, pen)
+        counts["pushed"] += touch
+        return touch
+
+    monkeypatch.setattr(frame_caps, "clear", counted_clear)
+    skipping = simulate_chain(anchor, SPEC, FPS, capsules=caps, settle_frames=2)
+    monkeypatch.setattr(frame_caps, "clear", lambda self, s: False)
+    monkeypatch.setattr(frame_caps, "touching", counted_touching)
+    testing_all = simulate_chain(anchor, SPEC, FPS, capsules=caps, settle_frames=2)
+    assert counts["skipped"] > 0 and counts["pushed"] > 0  # both paths taken
     for field in ("positions", "velocities", "contact", "contact_point", "contact_speed", "contact_capsule"):
         np.testing.assert_array_equal(getattr(skipping, field), getattr(testing_all, field), err_msg=field)
