@@ -79,9 +79,9 @@ class CapsuleTrack:
         return va + t[..., None] * (vb - va)
 
 
-MARGIN_SLACK = 1e-9  # m a particle's clearance from the capsules must exceed what it and they moved by, for
-#   FrameCapsules.clear: far more than the rounding of the distances (1e-15 m), so a skipped test is one
-#   that would have found no overlap
+MARGIN_SLACK = 1e-9  # m by which a particle's clearance must exceed what it and the capsules moved, for
+#   FrameCapsules.clear to skip a test: far more than the distances' rounding (1e-15 m), so a skipped test is
+#   one that would have found no overlap
 
 
 class FrameCapsules:
@@ -91,7 +91,7 @@ class FrameCapsules:
     Each substep tests N·C·k particle-capsule pairs. Tiled here per particle and stored component-major
     (each coordinate of all the pairs one contiguous run), that test is a few ufunc calls on flat arrays
     instead of broadcasts over (N, C, k, 3) with an inner loop of 3: the same arithmetic on the same
-    pairs (``segment_closest``), so the same bits, at a third of the cost. The buffers are made once per
+    pairs (``segment_closest``), so the same bits, in about 60% of the time. The buffers are made once per
     run and again only when the number of reachable capsules changes.
 
     Most substeps need no test at all (:meth:`clear`): the chain is seldom within centimetres of the body,

@@ -180,12 +180,15 @@ class ClosestWork:
     (``dot`` then adds contiguous runs)."""
 
     def __init__(self, shape: tuple[int, ...]) -> None:
-        last_first = tuple(range(1, len(shape))) + (0,)
-        self.ap, self.prod, self.d = (np.empty(shape[-1:] + shape[:-1]).transpose(last_first) for _ in range(3))
-        self.t, self.dist = np.empty(shape[:-1]), np.empty(shape[:-1])
-        self.parts = [self.prod[..., i] for i in range(shape[-1])]
+        lead = shape[:-1]
+        base = np.empty((3, shape[-1]) + lead)  # ap, prod, d, each (component, ...)
+        last = (*range(1, len(shape)), 0)
+        self.ap, self.prod, self.d = base[0].transpose(last), base[1].transpose(last), base[2].transpose(last)
+        self.parts = [base[1, i] for i in range(shape[-1])]
+        self.t, self.dist = np.empty(lead), np.empty(lead)
         self.t_col = self.t[..., None]
-        self.zero, self.one = np.zeros(shape[:-1]), np.ones(shape[:-1])  # clip's bounds (a scalar costs a conversion)
+        self.zero, self.one = np.zeros(lead), np.empty(lead)  # clip's bounds (a scalar costs a conversion)
+        self.one.fill(1.0)
 
 
 def segment_closest(
@@ -193,7 +196,7 @@ def segment_closest(
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Points p against segments a + t ab (broadcasting): (t, d = p - closest point, |d|), in ``work``'s
     buffers when given (they are overwritten by the next call)."""
-    w = ClosestWork(np.broadcast_shapes(p.shape, a.shape, ab.shape)) if work is None else work
+    w = ClosestWork(np.broadcast(p, a, ab).shape) if work is None else work
     np.subtract(p, a, out=w.ap)
     np.multiply(w.ap, ab, out=w.prod)
     t = sum_parts(w.parts, w.t)  # dot(ap, ab)
