@@ -115,6 +115,7 @@ class FrameCapsules:
         self.ok = np.empty(x_dyn.size // 3, dtype=bool)
         self.tested_at = -1  # the substep of this frame whose test set the margins (-1: none yet)
         self.travelled = np.zeros((1, self.margin.size))  # [j]: how far the capsules' ends move in j substeps
+        self.allowed = np.zeros_like(self.travelled)  # [j]: how far (squared) a particle may move in j substeps
 
     def load(self, interval: tuple[np.ndarray, np.ndarray, np.ndarray], ks: np.ndarray, travel: float) -> None:
         """The capsules ``ks`` over the substeps of a frame's ``interval`` (``CapsuleTrack.interval``);
@@ -140,7 +141,10 @@ class FrameCapsules:
         np.copyto(self.rr.reshape(n, c, k), self.rr_all[:, None, ks])
         self.tested_at = -1
         if self.travelled.shape[0] != substeps:
-            self.travelled = np.empty((substeps, self.margin.size))
+            self.travelled, self.allowed = (
+                np.empty((substeps, self.margin.size)),
+                np.empty((substeps, self.margin.size)),
+            )
         self.travelled[:] = (np.arange(substeps) * (travel / substeps))[:, None]
 
     def clear(self, s: int) -> bool:
@@ -152,9 +156,8 @@ class FrameCapsules:
             return False
         np.subtract(self.x_flat, self.x_test, out=self.delta)
         np.multiply(self.delta, self.delta, out=self.delta)
-        moved = np.sqrt(sum_parts(self.delta_parts, self.moved), out=self.moved)
-        moved += self.travelled[s - self.tested_at]
-        return count_nonzero(np.less(moved, self.margin, out=self.ok)) == moved.size
+        moved = sum_parts(self.delta_parts, self.moved)  # squared, as ``allowed``
+        return count_nonzero(np.less(moved, self.allowed[s - self.tested_at], out=self.ok)) == moved.size
 
     def overlaps(self, s: int) -> np.ndarray:
         """(N·C·k,) how deep each particle is in each capsule at the end of substep ``s``; the pairs'
@@ -167,6 +170,9 @@ class FrameCapsules:
         np.maximum.reduce(pen.reshape(self.shape), axis=2, out=margin)
         np.negative(margin, out=margin)
         margin -= MARGIN_SLACK
+        allowed = np.subtract(self.margin, self.travelled, out=self.allowed)  # clearance left after j substeps
+        np.maximum(allowed, 0.0, out=allowed)
+        np.multiply(allowed, allowed, out=allowed)
         np.copyto(self.x_test, self.x_flat)
         self.tested_at = s
         return pen
