@@ -120,24 +120,26 @@ class FrameCapsules:
     def load(self, interval: tuple[np.ndarray, np.ndarray, np.ndarray], ks: np.ndarray, travel: float) -> None:
         """The capsules ``ks`` over the substeps of a frame's ``interval`` (``CapsuleTrack.interval``);
         ``travel`` is the farthest any of their ends moves over the frame."""
-        a, self.ab, inv = (arr[:, :, ks] for arr in interval)  # (S, C, k, ...): the substeps' capsules
-        substeps, c, k = inv.shape
+        every = ks.size == interval[2].shape[-1]
+        self.a_k, self.ab, self.inv_k = interval if every else (arr[:, :, ks] for arr in interval)  # (S, C, k, …)
+        substeps, c, k = self.inv_k.shape
         n = self.rr_all.shape[0]
         if self.shape != (n, c, k):
             self.shape = (n, c, k)
             m = n * c * k
-            self.a_cm, self.ab_cm = np.empty((substeps, 3, n, c, k)), np.empty((substeps, 3, n, c, k))
-            self.a, self.ab_pairs = (v.reshape(substeps, 3, m).transpose(0, 2, 1) for v in (self.a_cm, self.ab_cm))
-            self.inv = np.empty((substeps, m))
+            # one substep's capsules, tiled per particle (filled by overlaps, for the substeps it tests)
+            self.a_cm, self.ab_cm, self.inv = np.empty((3, n, c, k)), np.empty((3, n, c, k)), np.empty((n, c, k))
+            self.a, self.ab_pairs, self.inv_flat = (
+                self.a_cm.reshape(3, m).T,
+                self.ab_cm.reshape(3, m).T,
+                self.inv.reshape(m),
+            )
             self.rr = np.empty(m)
             self.points = np.empty((3, n, c, k))
             self.pairs = self.points.reshape(3, m).T
             self.work = ClosestWork((m, 3))
             self.pen = np.empty(m)
             self.zero, self.hit = np.zeros(m), np.empty(m, dtype=bool)
-        np.copyto(self.a_cm, a.transpose(0, 3, 1, 2)[:, :, None])
-        np.copyto(self.ab_cm, self.ab.transpose(0, 3, 1, 2)[:, :, None])
-        np.copyto(self.inv.reshape(substeps, n, c, k), inv[:, None])
         np.copyto(self.rr.reshape(n, c, k), self.rr_all[:, None, ks])
         self.tested_at = -1
         if self.travelled.shape[0] != substeps:
@@ -164,7 +166,10 @@ class FrameCapsules:
         closest points stay in :meth:`pairs_found` until the next call. Each particle's clearance (its
         least distance to a capsule's surface) is kept for :meth:`clear`."""
         np.copyto(self.points, self.x_dyn)
-        _, _, dist = segment_closest(self.pairs, self.a[s], self.ab_pairs[s], self.inv[s], self.work)
+        np.copyto(self.a_cm, self.a_k[s].transpose(2, 0, 1)[:, None])
+        np.copyto(self.ab_cm, self.ab[s].transpose(2, 0, 1)[:, None])
+        np.copyto(self.inv, self.inv_k[s])
+        _, _, dist = segment_closest(self.pairs, self.a, self.ab_pairs, self.inv_flat, self.work)
         pen = np.subtract(self.rr, dist, out=self.pen)
         margin = self.margin.reshape(self.shape[:2])
         np.maximum.reduce(pen.reshape(self.shape), axis=2, out=margin)
