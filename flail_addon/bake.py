@@ -25,9 +25,10 @@ from ..solvers.head_first import plan_head_first_strike
 from ..solvers.params import StrikeParams, Target, Weapon
 from ..solvers.plan_view import impact_index
 from ..solvers.rig import Rig, continuous_hemisphere
+from ..solvers.rigify_controls import Follower
 from ..solvers.rotation_modes import identity_values, quats_from_matrices, still_quats
 from ..solvers.strike import Strike
-from . import keys, rigid_chain
+from . import keys, rigid_chain, rigify_bake
 from .fighter import ensure_flail
 from .ownership import (
     BONE_MAP,
@@ -44,9 +45,8 @@ from .scene_io import (
     SceneError,
     bone_map,
     check_armature,
-    check_hierarchy,
-    read_rig,
     read_target,
+    solver_rig,
     world_matrix,
 )
 from .transaction import all_or_nothing
@@ -73,6 +73,7 @@ class SolverInputs:
     target: Target
     world: np.ndarray
     params: StrikeParams
+    followers: tuple[Follower, ...] = ()  # a Rigify-generated rig's controls, keyed instead of its bones
 
 
 def scene_fps(scene) -> float:
@@ -93,14 +94,14 @@ def prepare(context, armature) -> SolverInputs:
     if not mapped.complete:
         raise SceneError(mapped.problem())
     try:  # the solvers' validation of the rig, the target and the settings names the value and its range
-        rig = read_rig(armature, mapped.roles)
-        check_hierarchy(rig, mapped)
+        rig, follow = solver_rig(armature, mapped)
         return SolverInputs(
             rig=rig,
             weapon=weapon_from(settings),
             target=read_target(target),
             world=world_matrix(armature),
             params=strike_params_from(settings, scene_fps(context.scene)),
+            followers=follow,
         )
     except SceneError:
         raise
@@ -172,18 +173,25 @@ def _aimed_strike(inputs: SolverInputs, progress: Callable[[int, int], None] | N
         raise SceneError(str(error)) from error
 
 
-def _key_armature(armature, strike, frames: np.ndarray, name: str) -> tuple[bpy.types.Action, tuple[str, ...]]:
+def _key_armature(
+    context, armature, strike, inputs: SolverInputs, frames: np.ndarray, name: str
+) -> tuple[bpy.types.Action, tuple[str, ...]]:
     """A new action keying each bone in the rotation mode it already has (a user's Euler bones stay Euler),
-    and the bones it keys."""
+    and the bones it keys: the mapped bones, or a Rigify-generated rig's controls."""
+    if inputs.followers:
+        channels, bone_names = rigify_bake.control_channels(
+            context, armature, inputs.rig, inputs.followers, strike, frames
+        )
+    else:
+        connected = {bone.name for bone in armature.data.bones if bone.use_connect}
+        bone_names, quats, locations = keys_for_connected(strike, connected)  # Blender ignores their locations
+        modes = [armature.pose.bones[bone_name].rotation_mode for bone_name in bone_names]
+        channels = keys.pose_bone_channels(bone_names, frames, quats, locations, modes=modes)
     animation = armature.animation_data
     replaced = animation.action if animation else None
     users_action = replaced_by_bake(replaced) if is_baked(replaced) else replaced
-    connected = {bone.name for bone in armature.data.bones if bone.use_connect}
-    bone_names, quats, locations = keys_for_connected(strike, connected)  # Blender ignores their locations
-    modes = [armature.pose.bones[bone_name].rotation_mode for bone_name in bone_names]
     action = keys.assign_new_action(armature, name)
     mark_replaced(action, users_action)
-    channels = keys.pose_bone_channels(bone_names, frames, quats, locations, modes=modes)
     keys.write_channels(action, armature, channels)
     return action, bone_names
 
@@ -264,7 +272,7 @@ def bake_strike(
         strike = planned(inputs) if planned is not None else None
         if strike is None:
             strike = solve(inputs, progress)
-        return write_strike(context, armature, strike, inputs.weapon, inputs.params)
+        return write_strike(context, armature, strike, inputs)
 
 
 def strike_start_frame(scene, settings, frame_count: int = 1) -> int:
@@ -281,8 +289,10 @@ def strike_start_frame(scene, settings, frame_count: int = 1) -> int:
     return start
 
 
-def write_strike(context, armature, strike: Strike, weapon: Weapon, params: StrikeParams) -> BakeResult:
-    """Key a solved strike on ``armature`` and its flail: all of it, or (SceneError) nothing at all."""
+def write_strike(context, armature, strike: Strike, inputs: SolverInputs) -> BakeResult:
+    """Key a strike solved from ``inputs`` on ``armature`` and its flail: all of it, or (SceneError) nothing
+    at all."""
+    weapon, params = inputs.weapon, inputs.params
     if strike.plan.decision == "out_of_reach":
         raise SceneError(f"Nothing baked: {strike.plan.reason}")
     settings = armature.flail_strike
@@ -295,7 +305,7 @@ def write_strike(context, armature, strike: Strike, weapon: Weapon, params: Stri
         parts = None
         if keys_chain or settings.chain_mode == "RIGID_BODY":
             parts = ensure_flail(armature, strike.strike_side, weapon)  # before any key: its rest is the rig's
-        action, keyed = _key_armature(armature, strike, frames, name)
+        action, keyed = _key_armature(context, armature, strike, inputs, frames, name)
         _record(action, strike, start, keyed)
         action[BONE_MAP] = bone_map(settings, armature).summary()  # the panel's and the report's
         chain_actions = _key_chain(parts, strike, frames, name) if keys_chain else []

@@ -124,4 +124,4 @@ class BakeJob:
             raise SceneError(
                 "The fighter, its target or a setting changed while the strike was solved: nothing baked. Bake again"
             )
-        return Outcome(result=write_strike(context, armature, strike, inputs.weapon, inputs.params))
+        return Outcome(result=write_strike(context, armature, strike, inputs))

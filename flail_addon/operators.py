@@ -16,7 +16,7 @@ from .job import BakeJob, Outcome
 from .live_preview import planned_strike
 from .ownership import RIGID_FRAMES, active_armature, read_record
 from .properties import WEAPON_FIELDS, properties_for, set_weapon, weapon_from
-from .scene_io import SceneError, bone_map, check_armature, check_hierarchy, guess_roles, read_rig
+from .scene_io import SceneError, bone_map, check_armature, guess_roles, solver_rig
 from .transaction import all_or_nothing
 
 
@@ -230,13 +230,14 @@ def rig_check(armature) -> tuple[str, str]:
     if not mapped.complete:
         return "WARNING", mapped.problem()
     try:
-        check_hierarchy(read_rig(armature, mapped.roles), mapped)
+        _, follow = solver_rig(armature, mapped)
     except SceneError as error:
         return "WARNING", str(error)
     except ValueError as error:  # the rig itself (a zero-length bone, ...), as the solver says it
         return "WARNING", f"{mapped.summary()}: {error}"
     optional = f"; optional roles not found: {', '.join(mapped.missing_optional)}" if mapped.missing_optional else ""
-    return "INFO", f"{mapped.summary()}: all required roles found{optional}"
+    controls = f"; the strike is keyed on its {len(follow)} FK/IK controls" if follow else ""
+    return "INFO", f"{mapped.summary()}: all required roles found{optional}{controls}"
 
 
 class FLAIL_OT_check_rig(bpy.types.Operator):

@@ -15,7 +15,7 @@ from ..solvers.quality.report import MotionSample, chain_spec_for, sample_from_a
 from .bake import scene_fps
 from .ownership import flail_parts, last_strike, read_record
 from .properties import weapon_from
-from .scene_io import SceneError, read_rig, role_map, world_matrix
+from .scene_io import SceneError, bone_map, solver_rig, world_matrix
 
 
 def baked_action(armature):
@@ -55,7 +55,7 @@ def read_motion(context, armature, action=None) -> MotionSample:
     start, count = int(record.frame_start), int(record.frame_count)
     impact = int(record.impact_frame) - start
     settings = armature.flail_strike
-    rig = read_rig(armature, role_map(settings, armature))
+    rig, _ = solver_rig(armature, bone_map(settings, armature))  # a Rigify rig's ORG bones, as the solver hung them
     pose_names = [b.name for b in armature.pose.bones]
     if pose_names != list(rig.names):
         order = [pose_names.index(n) for n in rig.names]

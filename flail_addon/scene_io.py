@@ -9,6 +9,7 @@ import numpy as np
 from ..solvers import bone_maps
 from ..solvers.params import Target
 from ..solvers.rig import Rig, rig_from_arrays
+from ..solvers.rigify_controls import Follower, followers, role_tree_rig
 from ..solvers.strike import check_rig
 from ..solvers.target_shape import target_size
 from .ownership import TARGET_HALF_HEIGHT, TARGET_RADIUS
@@ -83,6 +84,20 @@ def check_hierarchy(rig: Rig, mapped: bone_maps.BoneMap) -> None:
     except ValueError as error:
         note = f" ({mapped.note})" if mapped.note else ""
         raise SceneError(f"{mapped.summary()}: {error}{note}") from error
+
+
+def solver_rig(armature, mapped: bone_maps.BoneMap) -> tuple[Rig, tuple[Follower, ...]]:
+    """The rig the solver poses, and the controls that follow it (none but on a Rigify-generated rig);
+    a SceneError when the mapped bones do not hang as the strike needs.
+
+    A Rigify-generated rig's ORG bones hang from its MCH and control bones: the solver poses them as a rig
+    of their own (``role_tree_rig``) and the bake keys the controls that move them."""
+    rig = read_rig(armature, mapped.roles)
+    follow = followers(mapped.roles, rig.names)
+    if follow:
+        return role_tree_rig(rig), follow
+    check_hierarchy(rig, mapped)
+    return rig, ()
 
 
 def read_rig(armature, roles: dict[str, str]) -> Rig:

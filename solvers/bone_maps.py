@@ -494,8 +494,8 @@ def _label(found: _Found) -> str:
 def _note(found: _Found) -> str:
     if found.convention == "RIGIFY_GENERATED" and found.breaks:
         return (
-            "Rigify's generated rig hangs its spine and its arms from different control bones, so no set of its "
-            "bones forms the chain pelvis → spine → clavicle → arm the strike poses; bake onto the metarig instead"
+            "Rigify's generated rig hangs its ORG bones from MCH and control bones, so the strike is keyed on its "
+            "controls, and this rig lacks some of them (torso, upper_arm_fk.L/.R, foot_ik.L/.R)"
         )
     return ""
 

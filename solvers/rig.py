@@ -28,6 +28,34 @@ REQUIRED_ROLES: tuple[str, ...] = (
 OPTIONAL_ROLES: tuple[str, ...] = ("root", "spine_02", "spine_03", "weapon_r", "weapon_l")
 ALL_ROLES: tuple[str, ...] = REQUIRED_ROLES + OPTIONAL_ROLES
 
+# role → the roles it hangs from, nearest first (the first one a rig maps is its parent), parents listed
+# before children: the hierarchy a rig of the role bones alone takes (a Rigify-generated rig's ORG bones).
+_TOP_SPINE = ("spine_03", "spine_02", "spine_01")
+ROLE_PARENTS: dict[str, tuple[str, ...]] = {
+    "root": (),
+    "pelvis": ("root",),
+    "spine_01": ("pelvis",),
+    "spine_02": ("spine_01",),
+    "spine_03": ("spine_02", "spine_01"),
+    "neck": _TOP_SPINE,
+    "head": ("neck",),
+    **{
+        role: parents
+        for side in ("l", "r")
+        for role, parents in (
+            (f"clavicle_{side}", _TOP_SPINE),
+            (f"upperarm_{side}", (f"clavicle_{side}",)),
+            (f"lowerarm_{side}", (f"upperarm_{side}",)),
+            (f"hand_{side}", (f"lowerarm_{side}",)),
+            (f"weapon_{side}", (f"hand_{side}",)),
+            (f"thigh_{side}", ("pelvis",)),
+            (f"calf_{side}", (f"thigh_{side}",)),
+            (f"foot_{side}", (f"calf_{side}",)),
+            (f"ball_{side}", (f"foot_{side}",)),
+        )
+    },
+}
+
 MIN_BONE_LENGTH = 1e-5  # metres; shorter bones have no defined direction
 
 

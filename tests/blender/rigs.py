@@ -117,3 +117,15 @@ def add_rigify_metarig() -> bpy.types.Object:
     bpy.ops.object.armature_human_metarig_add()
     bpy.ops.object.mode_set(mode="OBJECT")
     return bpy.context.view_layer.objects.active
+
+
+def generated_rigify_rig() -> bpy.types.Object:
+    """The rig Rigify generates from its human metarig (rigify enabled), the metarig deleted: what an
+    animator who rigs with Rigify animates (706 bones: controls, MCH, ORG and DEF)."""
+    metarig = add_rigify_metarig()
+    assert bpy.ops.pose.rigify_generate() == {"FINISHED"}
+    generated = bpy.context.view_layer.objects.active
+    assert generated != metarig
+    bpy.data.objects.remove(metarig)
+    bpy.ops.object.mode_set(mode="OBJECT")
+    return generated

@@ -98,15 +98,28 @@ def test_a_missing_role_is_named_with_the_closest_bones(empty_scene):
 
 
 @pytest.mark.slow
-def test_a_rigify_generated_rig_is_recognised_and_refused_saying_why(rigify_metarig):
+def test_a_rigify_generated_rig_is_recognised_and_baked_on_its_controls(rigify_metarig):
+    """Its ORG bones carry the roles; the strike is keyed on the controls an animator edits, none on ORG,
+    MCH or DEF bones. Without its controls it is refused, saying which."""
     bpy.ops.pose.rigify_generate()
     rig = bpy.context.view_layer.objects.active
     assert rig.name == "rig" and len(rig.data.bones) > 500
     aim(rig)
     level, message = addon_module("operators").rig_check(rig)
-    assert level == "WARNING"
-    assert message.startswith("AUTO: found a Rigify-generated rig (its ORG- bones): rig: "), message
-    assert "must hang below" in message and "bake onto the metarig instead" in message
+    assert level == "INFO", message
+    assert message.startswith("AUTO: found a Rigify-generated rig (its ORG- bones): all required roles found")
+    assert "keyed on its" in message and "FK/IK controls" in message
+    assert bpy.ops.flail.bake_strike() == {"FINISHED"}
+    action = rig.animation_data.action
+    keyed = {c.data_path.split('"')[1] for c in addon_module("keys").action_fcurves(action, rig)}
+    assert {"torso", "upper_arm_fk.R", "hand_fk.R", "foot_ik.L", "upper_arm_parent.R"} <= keyed
+    assert not any(name.startswith(("ORG-", "MCH-", "DEF-")) for name in keyed), sorted(keyed)
+
+    bpy.ops.object.mode_set(mode="EDIT")
+    rig.data.edit_bones["torso"].name = "body_main"  # a rig edited after generating: no torso control
+    bpy.ops.object.mode_set(mode="OBJECT")
+    level, message = addon_module("operators").rig_check(rig)
+    assert level == "WARNING" and "must hang below" in message and "lacks some of them (torso" in message
     actions = len(bpy.data.actions)
     with pytest.raises(
         RuntimeError, match=r"AUTO: found a Rigify-generated rig \(its ORG- bones\): rig: .* hang below"

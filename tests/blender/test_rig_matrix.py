@@ -8,8 +8,9 @@ settings at targets in front, to the left, to the right and behind; what Blender
 
 The rigs: the built-in fighter; a Mixamo-convention skeleton (Mixamo's names, fingers, no weapon socket)
 through Blender's glTF exporter and importer, through FBX, and through FBX in centimetres (the armature
-turned 90° about X at scale 0.01); Blender's Rigify human metarig. Each rig is built once per module and
-each (rig, target) baked once; every check reads the same bake.
+turned 90° about X at scale 0.01); Blender's Rigify human metarig, and the rig Rigify generates from it
+(baked onto its controls; the hand measured on its DEF- bone). Each rig is built once per module and each
+(rig, target) baked once; every check reads the same bake.
 
 ``FLAIL_RIG_STILLS=folder`` also renders one Workbench still per rig at the impact of its front target,
 from the striking side (the README's pictures of the rigs).
@@ -39,14 +40,26 @@ TIP_TOLERANCE = 0.002  # m: the chain's first link from the handle's tip (issue 
 SOLVER_TOLERANCE = 0.001  # m: a bone or the head from where the solver put it (Blender keys float32)
 TARGET_DISTANCE = 1.5  # m from the armature's origin: in striking distance of the default flail
 TARGETS = {"front": 0.0, "left": 60.0, "right": -50.0, "behind": 180.0}  # deg, left +: each zone's middle
-RIGS = ("fighter", "mixamo_gltf", "mixamo_fbx", "mixamo_fbx_cm", "rigify_metarig")
+RIGS = ("fighter", "mixamo_gltf", "mixamo_fbx", "mixamo_fbx_cm", "rigify_metarig", "rigify_generated")
 STILL_TARGET = "front"
 LIFT_OFF = (
     "footwork, not the rig: the metarig's lunge lifts the stepping foot's ball through the report's 5 mm contact "
     "band while it already moves forward (6.5 mm in the last frame it touches); the solver's own report fails "
     "it the same, Blender plays it to 1e-6 m (docs/design.md, issue 15)"
 )
-KNOWN_FAILURES = {("rigify_metarig", where, "foot_slide"): LIFT_OFF for where in ("front", "left", "right")}
+IK_SHRINK = (
+    "Rigify's IK legs, not the bake: Blender's IK solver, with the ik_stretch 0.1 Rigify gives the leg's MCH "
+    "chain, shortens a leg bent 33° by 1.0–1.3 % instead of only bending it, so the knee lands 21–23 mm from the "
+    "solver's (the foot within 0.3 mm); the leg's FK controls are keyed too and play it exactly (docs/design.md)"
+)
+KNOWN_FAILURES = {
+    **{
+        (rig, where, "foot_slide"): LIFT_OFF
+        for rig in ("rigify_metarig", "rigify_generated")
+        for where in ("front", "left", "right")
+    },
+    **{("rigify_generated", where, "bone_stretch"): IK_SHRINK for where in TARGETS},
+}
 
 
 def addon(name: str):
@@ -81,12 +94,19 @@ class Seen:
         )
 
 
+def deformed(armature, bone_name: str):
+    """The pose bone a skinned mesh follows: a Rigify-generated rig's DEF- copy of an ORG- bone."""
+    deform = bone_name.replace("ORG-", "DEF-", 1)
+    return armature.pose.bones.get(deform) or armature.pose.bones[bone_name]
+
+
 def follow(armature, strike, weapon) -> tuple[float, float, float, float]:
-    """Step through the baked frames: the worst grip, link-to-tip, hand and head distances."""
+    """Step through the baked frames: the worst grip, link-to-tip, hand and head distances (the hand the
+    mesh follows: on a Rigify-generated rig its DEF- bone)."""
     scene = bpy.context.scene
     parts = addon("flail_addon.ownership").flail_parts(armature)
     (handle,), first_link, (head,) = parts["handle"], parts["link"][0], parts["head"]
-    hand_bone = armature.pose.bones[strike.frame.rig.roles[f"hand_{strike.strike_side}"]]
+    hand_bone = deformed(armature, strike.frame.rig.roles[f"hand_{strike.strike_side}"])
     half_link = weapon.chain_length / weapon.link_count / 2
     start = int(armature.animation_data.action["flail_frame_start"])
     worst = np.zeros(4)
@@ -155,8 +175,10 @@ def add_stick_body(armature, strike) -> None:
     strike keys, weighted to it, deformed by the armature as a skinned mesh would be."""
     mesh_data = addon("solvers.meshes").MeshData(np.zeros((0, 3)), [])
     owners = []
-    for name in strike.bone_names:
+    root = strike.frame.rig.roles.get("root")
+    for name in (n for n in strike.bone_names if n != root):  # the root bone lies on the floor: no limb
         bone = armature.data.bones[name]
+        bone.use_deform = True  # a Rigify rig's ORG bones deform nothing of their own
         a, b = (np.array(armature.matrix_world @ p) for p in (bone.head_local, bone.tail_local))
         start = len(mesh_data.vertices)
         mesh_data = mesh_data.merged(addon("solvers.meshes").capsule(a, b, STICK_RADIUS, segments=8, cap_rings=2))
@@ -223,6 +245,9 @@ def rig(request, installed_addon, mixamo_files) -> RigUnderTest:
     elif name == "rigify_metarig":
         with rigs.rigify_enabled():
             armature = rigs.add_rigify_metarig()
+    elif name == "rigify_generated":
+        with rigs.rigify_enabled():
+            armature = rigs.generated_rigify_rig()
     else:
         armature = rigs.import_armature(mixamo_files[name])
     if target is None:
@@ -280,3 +305,33 @@ def test_what_blender_plays_passes_the_quality_threshold(rig, where, metric, req
     assert m.passed, (
         f"{case}: {m.name} = {m.value:.4g} {m.unit}, limit {m.threshold:.4g}, frame {m.frame} {m.where or ''}"
     )
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("where", TARGETS)
+def test_a_rigify_rig_plays_the_strike_through_its_controls(rig, where):
+    """On a Rigify-generated rig the bake keys the controls an animator edits, arms FK and legs IK, and the
+    rig's own constraints carry the deform bones there: the DEF feet where the solver's feet are."""
+    if rig.name != "rigify_generated":
+        pytest.skip("only a Rigify-generated rig has controls")
+    seen, armature = rig.seen(where), rig.armature
+    action = armature.animation_data.action
+    curves = {(c.data_path, c.array_index): c for c in addon("flail_addon.keys").action_fcurves(action, armature)}
+    for side in "LR":
+        assert f'pose.bones["upper_arm_fk.{side}"].rotation_quaternion' in {p for p, _ in curves}
+        assert f'pose.bones["foot_ik.{side}"].location' in {p for p, _ in curves}
+    start, count = int(action["flail_frame_start"]), int(action["flail_frame_count"])
+    scene = bpy.context.scene
+    worst_foot = 0.0
+    for f in range(0, count, 4):
+        scene.frame_set(start + f)
+        for side in "LR":
+            assert armature.pose.bones[f"upper_arm_parent.{side}"]["IK_FK"] == pytest.approx(1.0)  # FK arms
+            assert armature.pose.bones[f"thigh_parent.{side}"]["IK_FK"] == pytest.approx(0.0)  # IK legs
+            org, deform = (armature.pose.bones[f"{p}-foot.{side}"] for p in ("ORG", "DEF"))
+            worst_foot = max(worst_foot, (org.head - deform.head).length)
+    scene.frame_set(start)
+    assert worst_foot < SOLVER_TOLERANCE, (
+        f"{rig.name}/{where}: a DEF foot is {worst_foot * 1000:.2f} mm off its ORG foot"
+    )
+    assert seen.hand < SOLVER_TOLERANCE  # DEF-hand as the solver put the hand
