@@ -403,7 +403,7 @@ def test_a_rigify_generated_rig_maps_the_bone_set_that_hangs_as_the_roles_do(org
     else:  # Rigify's own layout: the spine and the arms hang from different controls
         assert ("spine_01", "clavicle_l") in found.breaks and ("pelvis", "spine_01") in found.breaks
         assert "clavicle_l ('ORG-shoulder.L') does not hang below spine_01 ('ORG-spine.001')" in found.hierarchy_text()
-        assert "metarig" in found.note
+        assert "keyed on its controls" in found.note  # shown only where the rig lacks them
 
 
 # -- what AUTO leaves alone, and what it cannot find ------------------------------------------------
