@@ -87,6 +87,7 @@ def _pinned_locals(context, armature, follow, world, switches, progress) -> np.n
     try:
         for bone, prop, value in switches:
             bone[prop] = type(bone[prop])(value)
+        armature.update_tag()  # a custom property set from Python does not re-run the drivers that read it
         for pose_bone in pose_bones:
             empty = bpy.data.objects.new(PIN_NAME, None)
             context.scene.collection.objects.link(empty)
@@ -114,4 +115,5 @@ def _pinned_locals(context, armature, follow, world, switches, progress) -> np.n
             bpy.data.objects.remove(empty)
         for bone, prop, value in saved:
             bone[prop] = value
+        armature.update_tag()
         context.view_layer.update()

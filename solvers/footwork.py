@@ -20,8 +20,10 @@ Readings of the thesis:
 - Formulas 3.7/3.8: the foot's height over its ground line is ``sin(π·s)·h`` for the step's progress
   s in [0, 1], computed from s, never accumulated; s = V·t/π (3.8's lerp = V·t runs 0 → π, each frame
   adding dt·V), so a step lasts π/V seconds. Deviation: a height the leg cannot lift to (the knee past
-  SWING_KNEE_LIMIT) is capped there. Formula 3.9: x, y move linearly with s; a turning step also
-  turns about the body's centre, so its path is that rotation plus the linear part.
+  SWING_KNEE_LIMIT) is capped there. Formula 3.9: x, y move with s; a turning step also turns about the
+  body's centre, so its path is that rotation plus the linear part. Deviation: they move with the C1
+  ease of s, not s itself, so the foot lifts off and lands with no speed along the ground (moving with s,
+  the ball was dragged 5.6–6.5 mm through the ground contact of a lunge while its lift was under 5 mm).
 - A move off the stance's forward line turns the stepping feet toward the target (at most
   MAX_TOE_OUT, about the ball joint), so each hip stays over its foot's line and the ankle does not
   roll sideways. The body follows the feet at an eased (C1) pace that ends BODY_LAG_SHARE of a step
@@ -352,7 +354,7 @@ def plan_footwork(
         f = st.foot
         s = _progress(t, st.start, st.end)
         after = t >= st.start
-        pos, y = st.path(s)
+        pos, y = st.path(_smoothstep(s))  # eased: no speed along the ground at lift-off or landing
         ball[:, f] = np.where(after[:, None], pos, ball[:, f])
         yaw[:, f] = np.where(after, y, yaw[:, f])
         # the body completes its share of the move during the next double support, so the CoM leads the

@@ -42,24 +42,13 @@ TARGET_DISTANCE = 1.5  # m from the armature's origin: in striking distance of t
 TARGETS = {"front": 0.0, "left": 60.0, "right": -50.0, "behind": 180.0}  # deg, left +: each zone's middle
 RIGS = ("fighter", "mixamo_gltf", "mixamo_fbx", "mixamo_fbx_cm", "rigify_metarig", "rigify_generated")
 STILL_TARGET = "front"
-LIFT_OFF = (
-    "footwork, not the rig: the metarig's lunge lifts the stepping foot's ball through the report's 5 mm contact "
-    "band while it already moves forward (6.5 mm in the last frame it touches); the solver's own report fails "
-    "it the same, Blender plays it to 1e-6 m (docs/design.md, issue 15)"
-)
 IK_SHRINK = (
     "Rigify's IK legs, not the bake: Blender's IK solver, with the ik_stretch 0.1 Rigify gives the leg's MCH "
-    "chain, shortens a leg bent 33° by 1.0–1.3 % instead of only bending it, so the knee lands 21–23 mm from the "
-    "solver's (the foot within 0.3 mm); the leg's FK controls are keyed too and play it exactly (docs/design.md)"
+    "chain, shortens a leg bent 33° by 1.0–1.3 % instead of only bending it (lowering the torso by hand does the "
+    "same), so the knee lands 21–23 mm from the solver's, the foot within 0.3 mm; the legs' FK controls are keyed "
+    "too and play it exactly (docs/design.md)"
 )
-KNOWN_FAILURES = {
-    **{
-        (rig, where, "foot_slide"): LIFT_OFF
-        for rig in ("rigify_metarig", "rigify_generated")
-        for where in ("front", "left", "right")
-    },
-    **{("rigify_generated", where, "bone_stretch"): IK_SHRINK for where in TARGETS},
-}
+KNOWN_FAILURES = {("rigify_generated", where, "bone_stretch"): IK_SHRINK for where in TARGETS}
 
 
 def addon(name: str):
@@ -335,3 +324,37 @@ def test_a_rigify_rig_plays_the_strike_through_its_controls(rig, where):
         f"{rig.name}/{where}: a DEF foot is {worst_foot * 1000:.2f} mm off its ORG foot"
     )
     assert seen.hand < SOLVER_TOLERANCE  # DEF-hand as the solver put the hand
+    assert fk_knee_gap(armature, curves, start, count) < SOLVER_TOLERANCE  # the legs' FK controls are keyed too
+
+
+def fk_knee_gap(armature, curves, start: int, count: int) -> float:
+    """Metres: the farthest a knee plays from the solver's with the legs switched to FK (their IK_FK keys
+    muted), over the baked frames; the switch is put back."""
+    inputs = addon("flail_addon.bake").prepare(bpy.context, armature)
+    strike = addon("flail_addon.bake").solve(inputs)
+    posed = addon("solvers.rigify_controls").posed_matrices(
+        inputs.rig, strike.bone_names, strike.local_quats, strike.local_locations
+    )
+    world = np.array(armature.matrix_world)
+    switches = [curves[f'pose.bones["thigh_parent.{side}"]["IK_FK"]', 0] for side in "LR"]
+    scene, gap = bpy.context.scene, 0.0
+    try:
+        for curve in switches:
+            curve.mute = True
+        for side in "LR":
+            armature.pose.bones[f"thigh_parent.{side}"]["IK_FK"] = 1.0
+        armature.update_tag()  # a custom property set from Python does not re-run the drivers that read it
+        for f in range(0, count, 4):
+            scene.frame_set(start + f)
+            for side in "LR":
+                knee = armature.pose.bones[f"ORG-shin.{side}"]
+                solved = (world @ posed[f, inputs.rig.index(knee.name)])[:3, 3]
+                gap = max(gap, float(np.linalg.norm(np.array(armature.matrix_world @ knee.head) - solved)))
+    finally:
+        for curve in switches:
+            curve.mute = False
+        for side in "LR":
+            armature.pose.bones[f"thigh_parent.{side}"]["IK_FK"] = 0.0
+        armature.update_tag()
+        scene.frame_set(start)
+    return gap
