@@ -63,11 +63,6 @@ def role_map(settings, armature) -> dict[str, str]:
     return dict(bone_map(settings, armature).roles)
 
 
-def missing_roles(settings, armature) -> list[str]:
-    """Required roles the armature's bones do not provide under the chosen map."""
-    return list(bone_map(settings, armature).missing_required)
-
-
 def guess_roles(armature) -> dict[str, str]:
     """The roles AUTO finds on this armature (a start for a custom map)."""
     bones = armature.data.bones

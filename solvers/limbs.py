@@ -453,15 +453,6 @@ def swing_twist_clamp(local: np.ndarray, cone: float, twist_limit: float) -> np.
     return out.as_matrix().reshape(*shape, 3, 3)
 
 
-def end_rotation(
-    limb: Limb, lower_rotation: np.ndarray, wanted: np.ndarray, cone: float, twist_limit: float
-) -> np.ndarray:
-    """The end bone's (hand's) world rotation: ``wanted`` (…, 3, 3) limited to a cone off the forearm."""
-    follow = lower_rotation @ limb.end_relative  # the hand with no wrist motion
-    basis = np.swapaxes(follow, -1, -2) @ wanted
-    return follow @ swing_twist_clamp(basis, cone, twist_limit)
-
-
 def aim_end(
     limb: Limb,
     lower_rotation: np.ndarray,

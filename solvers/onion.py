@@ -58,21 +58,6 @@ def composite(background: np.ndarray, layers: list[np.ndarray], alphas: np.ndarr
     return np.clip(out, 0.0, 1.0)
 
 
-def difference_mask(image: np.ndarray, reference: np.ndarray, threshold: float = 0.06) -> np.ndarray:
-    """Pixels (H, W) where any channel of ``image`` differs from ``reference`` by more than ``threshold``."""
-    a = np.asarray(image, dtype=float)[..., :3]
-    b = np.asarray(reference, dtype=float)[..., :3]
-    if a.shape != b.shape:
-        raise ValueError(f"shapes differ: {a.shape} and {b.shape}")
-    return np.abs(a - b).max(axis=-1) > threshold
-
-
-def is_blank(image: np.ndarray, tolerance: float = 0.02) -> bool:
-    """True when the image is one flat colour (nothing rendered) to within ``tolerance``."""
-    rgb = np.asarray(image, dtype=float)[..., :3]
-    return bool(np.all(np.abs(rgb - rgb.reshape(-1, 3).mean(axis=0)) <= tolerance))
-
-
 def image_from_pixels(pixels: np.ndarray, width: int, height: int, channels: int = 4) -> np.ndarray:
     """Blender's flat pixel buffer (rows bottom-up) as a top-down (H, W, C) image."""
     return np.asarray(pixels, dtype=float).reshape(height, width, channels)[::-1]

@@ -54,13 +54,31 @@ def test_composite_lays_stronger_poses_on_top():
     assert onion.composite(background, [red], np.array([0.0])).tolist() == background.tolist()
 
 
+# image checks of the tests' own
+
+
+def difference_mask(image: np.ndarray, reference: np.ndarray, threshold: float = 0.06) -> np.ndarray:
+    """Pixels (H, W) where any channel of ``image`` differs from ``reference`` by more than ``threshold``."""
+    a = np.asarray(image, dtype=float)[..., :3]
+    b = np.asarray(reference, dtype=float)[..., :3]
+    if a.shape != b.shape:
+        raise ValueError(f"shapes differ: {a.shape} and {b.shape}")
+    return np.abs(a - b).max(axis=-1) > threshold
+
+
+def is_blank(image: np.ndarray, tolerance: float = 0.02) -> bool:
+    """True when the image is one flat colour (nothing rendered) to within ``tolerance``."""
+    rgb = np.asarray(image, dtype=float)[..., :3]
+    return bool(np.all(np.abs(rgb - rgb.reshape(-1, 3).mean(axis=0)) <= tolerance))
+
+
 def test_image_statistics():
     flat = np.full((4, 4, 3), 0.3)
-    assert onion.is_blank(flat)
+    assert is_blank(flat)
     spot = flat.copy()
     spot[1, 2] = 0.9
-    assert not onion.is_blank(spot)
-    assert onion.difference_mask(spot, flat).sum() == 1
+    assert not is_blank(spot)
+    assert difference_mask(spot, flat).sum() == 1
     pixels = onion.pixels_from_image(np.arange(24, dtype=float).reshape(2, 3, 4))
     assert onion.image_from_pixels(pixels, 3, 2).tolist() == np.arange(24).reshape(2, 3, 4).tolist()
 
@@ -147,11 +165,11 @@ def test_movie_frames_show_the_fighter_moving(rendered):
     frames = decode(rendered["movie"] / "strike_01.mp4")
     entry = rendered["entry"]
     assert len(frames) == entry["frame_count"]
-    assert not any(onion.is_blank(f) for f in frames)
+    assert not any(is_blank(f) for f in frames)
     impact = entry["impact_frame"] - entry["frames"][0]
-    moved = onion.difference_mask(frames[impact], frames[0], threshold=0.15)
+    moved = difference_mask(frames[impact], frames[0], threshold=0.15)
     assert 0.001 < moved.mean() < 0.3, moved.mean()  # the fighter moves, the ground and target stay
-    changes = [onion.difference_mask(a, b, threshold=0.15).mean() for a, b in zip(frames, frames[1:], strict=False)]
+    changes = [difference_mask(a, b, threshold=0.15).mean() for a, b in zip(frames, frames[1:], strict=False)]
     assert sum(c > 0.0002 for c in changes) >= len(changes) // 2, changes
 
 
@@ -159,9 +177,9 @@ def test_onion_still_shows_several_poses(rendered):
     ghosts = read_png(rendered["movie"] / "strike_01_onion.png")
     alone = read_png(rendered["single"] / "strike_01_onion.png")
     assert ghosts.shape == alone.shape == (HEIGHT, WIDTH, 3)
-    assert not onion.is_blank(ghosts) and not onion.is_blank(alone)
+    assert not is_blank(ghosts) and not is_blank(alone)
     # The same camera, background and key pose: what differs are the other poses, ghosted in.
-    extra = onion.difference_mask(ghosts, alone, threshold=0.04)
+    extra = difference_mask(ghosts, alone, threshold=0.04)
     assert 0.003 < extra.mean() < 0.3, extra.mean()
     # and they lie apart from one another: the extra pixels spread over a wide part of the picture
     columns = np.flatnonzero(extra.any(axis=0))

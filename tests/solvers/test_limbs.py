@@ -16,7 +16,6 @@ from solvers.limbs import (
     LimbPose,
     aim_end,
     axis_angle_matrix,
-    end_rotation,
     limb_from_rig,
     limb_rotations,
     limit_rotation_rate,
@@ -168,18 +167,6 @@ def test_swing_twist_clamp() -> None:
     twist = Rotation.from_rotvec([0.0, 2.0, 0.0]).as_matrix()[None]
     out = swing_twist_clamp(twist, 0.5, 1.0)
     np.testing.assert_allclose(Rotation.from_matrix(out).as_rotvec(), [[0.0, 1.0, 0.0]], atol=1e-12)
-
-
-@settings(max_examples=20, deadline=None)
-@given(st.integers(0, 2**31 - 1), st.floats(0.0, 1.5))
-def test_the_hand_stays_within_its_cone(seed: int, cone: float) -> None:
-    lower = Rotation.random(16, random_state=seed).as_matrix()
-    wanted = Rotation.random(16, random_state=seed + 1).as_matrix()
-    hand = end_rotation(ARM, lower, wanted, cone, math.radians(90.0))
-    follow = lower @ ARM.end_relative
-    dev = np.degrees(np.arccos(np.clip(np.sum(hand[:, :, 1] * follow[:, :, 1], axis=1), -1.0, 1.0)))
-    assert np.all(dev <= math.degrees(cone) + 1e-4)
-    np.testing.assert_allclose(np.linalg.det(hand), 1.0, atol=1e-9)
 
 
 def test_rotate_toward_turns_a_share_capped() -> None:
