@@ -214,6 +214,7 @@ def write_record(
         action["flail_head_speed"] = float(strike.head_speed)
     action["flail_frame_start"] = int(frame_start)
     action["flail_frame_count"] = int(strike.frame_count)
+    action["flail_phase_seconds"] = strike.phase_seconds  # the wind-up is as long as the steps need
     action["flail_bones"] = list(strike.bone_names if bones is None else bones)
     report = strike_report(strike)  # the motion-quality summary the panel shows
     action["flail_quality"] = report.quality

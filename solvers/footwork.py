@@ -76,6 +76,7 @@ __all__ = [
     "PHASE_KEYS",
     "FootworkPlan",
     "Step",
+    "footwork_frames",
     "nominal_footwork_time",
     "plan_footwork",
     "solve_legs",
@@ -290,10 +291,7 @@ def _windows(
 def nominal_footwork_time(
     rig: Rig, kind: str, displacement: np.ndarray, turn_yaw: float, params: StrikeParams
 ) -> tuple[float, float]:
-    """Seconds the approach needs before the impact at speed V, and the return after the follow-through.
-
-    For trajectory/strike timing: a wind-up + strike shorter than the first number compresses the steps.
-    """
+    """Seconds the approach needs before the impact at speed V, and the return after the follow-through."""
     d, yaw, _, _, _ = _validate(kind, displacement, turn_yaw, dict.fromkeys(PHASE_KEYS, 0), 1, 30.0, params)
     moves, _ = _moves(rig, kind, d, yaw, params)
     if not moves:
@@ -301,6 +299,20 @@ def nominal_footwork_time(
     tau = math.pi / params.step_speed
     span = (len(moves) * (1.0 + PUSH_SHARE) + BODY_LAG_SHARE) * tau
     return span + PLANT_LEAD_TIME, (span if params.return_to_stance else 0.0)
+
+
+def footwork_frames(
+    rig: Rig, kind: str, displacement: np.ndarray, turn_yaw: float, params: StrikeParams
+) -> tuple[int, int]:
+    """The fewest frames from the wind-up's start to the impact, and from the follow-through's end to the
+    recovery's, that give every step of the approach and of the return the thesis's π/V (formulas 3.6–3.8):
+    what ``trajectory.phase_frames`` lengthens the clip to (issue 16)."""
+    approach, back = nominal_footwork_time(rig, kind, displacement, turn_yaw, params)
+    if approach == 0.0:
+        return 0, 0
+    fps = float(params.fps)
+    lead = max(1, math.ceil(PLANT_LEAD_TIME * fps - _EPS))  # as _windows plants the last step
+    return math.ceil((approach - PLANT_LEAD_TIME) * fps - _EPS) + lead, math.ceil(back * fps - _EPS)
 
 
 def _progress(t: np.ndarray, start: float, end: float) -> np.ndarray:

@@ -35,7 +35,7 @@ from .params import StrikeParams, Target, Weapon
 from .rig import Rig
 from .strike import Strike, strike_planner
 from .strike_chain import attach_chain, simulate_strikes
-from .trajectory import SHAPES
+from .trajectory import SHAPES, phase_frames
 from .validation import GROUND_Z, Range, check_number
 
 __all__ = ["HEAD_FIRST_CANDIDATES", "NEWTON_STEPS", "plan_head_first_strike"]
@@ -74,6 +74,9 @@ class _Spin:
         self.shoulder = seed.frame.to_world(seed.pose.heads[:, srig.index(f"upperarm_{side}")])
         self.hanging = seed.handle_tip[0] - np.array([0.0, 0.0, spec.chain_length])
         self.body_axis = seed.frame.to_world(np.array([*seed.plan.centre, 0.0]))
+        # a wind-up lengthened for the feet (issue 16) spins the head only over the thesis's own wind-up
+        # and strike, so the blow is as fast as without steps
+        self.spin_start = seed.phases["impact"] - phase_frames(params).impact
 
     def tip_path(self, aim: np.ndarray) -> TipPath:
         """The tip that carries the head to ``aim`` at the impact, then back to the stance."""
@@ -103,6 +106,7 @@ class _Spin:
             spec.damping,
             self.obstacle,
             math.radians(SHAPES[params.strike_type].follow_turn),
+            spin_start=self.spin_start,
         )
         tip = recover(plan.tip, seed.handle_tip[-1], self.shoulder, basis, follow_end)
         # the elbow points against the spin's axis (down, for a level swing): the thesis's per-blow poles

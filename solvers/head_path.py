@@ -223,21 +223,26 @@ def plan_head_path(
     drag: float = 0.0,
     obstacle: Obstacle | None = None,
     follow_turn: float = math.pi,
+    spin_start: int = 0,
 ) -> HeadPlan:
-    """The head spun from ``hanging`` (3,), at rest at frame 0, to ``aim`` (3,) at frame ``impact``.
+    """The head spun from ``hanging`` (3,), at rest until frame ``spin_start``, to ``aim`` (3,) at frame
+    ``impact``.
 
     ``shoulder`` (F, 3) is the striking shoulder per frame; the spin's centre moves from its frame-0 to its
     impact position on a quintic ease (a lunge's steps would otherwise shake the head's acceleration, and
     so the tip, at every footfall). ``basis`` is :func:`spin_basis`'s. After the impact the tip's spin
     slows to rest within ``follow_turn`` rad or so, by ``follow_end`` at the latest, and holds. With an
     ``obstacle`` (the target), an earlier round of the spin that would pass through it is lifted over it
-    (:func:`_over_obstacle`).
+    (:func:`_over_obstacle`). A wind-up that waits for the feet (issue 16) starts the spin late, so that it
+    lasts as long and strikes as fast as without steps; until then the head hangs, carried by the shoulder.
     """
     shoulder = np.asarray(shoulder, float)
     frames = len(shoulder)
     dt = 1.0 / (fps * SUBSAMPLES)
     t = np.arange((frames - 1) * SUBSAMPLES + 1) * dt
     ti, tf = impact / fps, follow_end / fps
+    ts = min(max(spin_start, 0), impact - 1) / fps
+    spin_time = ti - ts  # the spin's own clock runs from ts: tau = t - ts
     e1, e2, k = basis.T
     # the tip leans with the head's acceleration, so the tip's speed follows the head's jerk: every curve
     # of the head starts with no jerk or snap either (degree 9 there), or the hand would set off at 6 m/s
@@ -252,23 +257,27 @@ def plan_head_path(
     turn = (-math.atan2(float(flat @ e2), float(flat @ e1))) % (2.0 * math.pi)  # hanging → aim, blow's sense
     if turn < MIN_TURN:
         turn += 2.0 * math.pi
-    rate = END_RATE * turn / ti
+    rate = END_RATE * turn / spin_time
     # each coordinate C² in time, at rest at the start to START_ORDER (the hanging chain), the turn at its
     # impact rate with no acceleration at the blow
-    phi = BPoly.from_derivatives([0.0, ti], [[-turn, *rest[1:]], [0.0, rate, 0.0]])
-    lift = BPoly.from_derivatives([0.0, LIFT_SHARE * ti, ti], [[lift0, *rest[1:]], [0.0, 0.0, 0.0], [0.0, 0.0, 0.0]])
+    phi = BPoly.from_derivatives([0.0, spin_time], [[-turn, *rest[1:]], [0.0, rate, 0.0]])
+    lift = BPoly.from_derivatives(
+        [0.0, LIFT_SHARE * spin_time, spin_time], [[lift0, *rest[1:]], [0.0, 0.0, 0.0], [0.0, 0.0, 0.0]]
+    )
     # the reach too is reached by then, while the head is slow: spun fast at a short radius the taut chain
     # would pull the tip inside the arm's shortest reach (close targets), or whip past the body
-    radius = BPoly.from_derivatives([0.0, LIFT_SHARE * ti, ti], [[r0, *rest[1:]], [r_e, 0.0, 0.0], [r_e, 0.0, 0.0]])
+    radius = BPoly.from_derivatives(
+        [0.0, LIFT_SHARE * spin_time, spin_time], [[r0, *rest[1:]], [r_e, 0.0, 0.0], [r_e, 0.0, 0.0]]
+    )
     blow = t <= ti + 0.5 * dt
     # the spin is carried on at its impact rate for a few samples past the blow, so that the head's
     # acceleration (and so the tip) at the impact comes from central differences
     on = t <= ti + 4.5 * dt
-    before = np.minimum(t[on], ti)
+    before = np.clip(t[on] - ts, 0.0, spin_time)
     up, r = lift(before), radius(before)
     angle = np.where(t[on] > ti, rate * (t[on] - ti), phi(before))
     if obstacle is not None:
-        up = up + _over_obstacle(before / ti, centre[on], r, angle, up, basis, obstacle)
+        up = up + _over_obstacle(before / spin_time, centre[on], r, angle, up, basis, obstacle)
     head = centre[on] + r[:, None] * _spin_way(angle, up, basis)
     spun_tip = rod_tip(head, dt, chain_length, gravity, drag)
     n = int(blow.sum())

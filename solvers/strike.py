@@ -20,6 +20,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .decision import ARM_USE, Plan, arm_reach, grip_offset, leg_length, plan
+from .footwork import footwork_frames
 from .footwork_plan import LEG_ROLES, Footwork, FootworkRequest, FootworkResult
 from .frame import SolveFrame
 from .geometry import FORWARD, SIDES, UP, rot_z, signed_angle
@@ -65,6 +66,7 @@ from .trajectory import (
     guard_hand,
     hand_trajectory,
     phase_frames,
+    phase_seconds,
     yaw_vectors,
 )
 
@@ -176,6 +178,11 @@ class Strike:
     contact_frame: int | None = None  # first frame of the blow at which the head touches the target
     chain_stretch_max: float | None = None  # worst relative link/total length error over all frames
     aim_evaluations: int = 0  # chain simulations the aimed planner spent (0: not aimed)
+
+    @property
+    def phase_seconds(self) -> dict[str, float]:
+        """Each phase's length (s): the wind-up waits for the feet, the rest keep the thesis's (issue 16)."""
+        return phase_seconds(self.phases, self.fps)
 
     @property
     def decision(self) -> str:
@@ -440,6 +447,9 @@ def strike_planner(
         return lambda tip_path=None: empty
 
     phases = phase_frames(params)
+    if footwork is not None:  # the wind-up and the recovery as long as the steps need (issue 16)
+        needs = footwork_frames(srig, the_plan.decision, the_plan.displacement, math.radians(the_plan.turn_yaw), params)
+        phases = phase_frames(params, *needs)
     frames = phases.frame_count
     centre = the_plan.centre
     if footwork is None:

@@ -14,7 +14,7 @@ any planned turn and lunge), so the blow is planned as if the target were where 
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 
 import numpy as np
@@ -71,11 +71,24 @@ class Phases:
         }
 
 
-def phase_frames(params: StrikeParams) -> Phases:
+PHASE_NAMES = ("windup", "strike", "follow", "recovery")  # the phases between the five boundaries
+
+
+def phase_seconds(boundaries: Mapping[str, int], fps: float) -> dict[str, float]:
+    """Each phase's length in seconds, from the boundary frames (``Phases.as_dict``, ``Strike.phases``)."""
+    keys = ("windup_start", "strike_start", "impact", "follow_end", "recovery_end")
+    return {
+        name: (boundaries[b] - boundaries[a]) / fps for name, a, b in zip(PHASE_NAMES, keys[:-1], keys[1:], strict=True)
+    }
+
+
+def phase_frames(params: StrikeParams, approach_frames: int = 0, return_frames: int = 0) -> Phases:
     """Quantise the phase durations to whole frames so the impact is exactly on a frame.
 
     Boundaries are rounded cumulatively (no drift); each phase gets at least MIN_PHASE_FRAMES, and the
-    recovery none when ``return_to_stance`` is off.
+    recovery none when ``return_to_stance`` is off. The wind-up lasts as long as the feet need:
+    ``approach_frames`` from its start to the impact, and the recovery ``return_frames`` (issue 16: a step
+    is never squeezed below the thesis's π/V; the strike, follow-through and recovery keep their lengths).
     """
     fps = float(params.fps)
     times = params.phase_times
@@ -87,6 +100,10 @@ def phase_frames(params: StrikeParams) -> Phases:
             bounds.append(bounds[-1])
             continue
         bounds.append(max(int(round(elapsed * fps)), bounds[-1] + MIN_PHASE_FRAMES))
+    wait = max(0, approach_frames - bounds[2])  # the wind-up waits for the feet
+    bounds = [bounds[0], *(b + wait for b in bounds[1:])]
+    if bounds[4] > bounds[3]:
+        bounds[4] = max(bounds[4], bounds[3] + return_frames)
     return Phases(*bounds, fps=fps)
 
 

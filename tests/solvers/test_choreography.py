@@ -1,0 +1,120 @@
+"""The blow waits for the feet (issue 16): a wind-up as long as the steps need, never a step squeezed below
+the thesis's π/V, and a head that spins only over the thesis's own wind-up and strike, so the blow is as
+fast after a lunge as without one."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from solvers.fighter_rig import fighter_rig
+from solvers.footwork import footwork_frames, strike_footwork
+from solvers.footwork_plan import FootworkRequest
+from solvers.head_first import plan_head_first_strike
+from solvers.head_path import plan_head_path
+from solvers.params import StrikeParams, Target, Weapon
+from solvers.strike import plan_strike
+from solvers.trajectory import phase_frames, phase_seconds
+
+FIGHTER = fighter_rig()
+STEPPING = {  # target (world) → the decision it gives
+    "lunge": (0.0, -2.0, 0.0),
+    "step_back": (0.0, -0.45, 0.0),
+    "turn_behind": (0.0, 1.5, 0.0),
+    "turn_and_lunge": (0.6, 1.9, 0.0),
+}
+
+
+@settings(max_examples=40, deadline=None)
+@given(approach=st.integers(0, 400), back=st.integers(0, 400), fps=st.sampled_from([24.0, 30.0, 60.0]))
+def test_the_wind_up_and_the_recovery_take_what_the_feet_need(approach, back, fps):
+    params = StrikeParams(fps=fps)
+    thesis, timed = phase_frames(params), phase_frames(params, approach, back)
+    assert timed.impact >= approach and timed.recovery_end - timed.follow_end >= back
+    assert timed.impact - timed.strike_start == thesis.impact - thesis.strike_start  # the arm's own phases
+    assert timed.follow_end - timed.impact == thesis.follow_end - thesis.impact
+    if approach <= thesis.impact and back <= thesis.recovery_end - thesis.follow_end:
+        assert timed == thesis  # nothing to wait for: the thesis's clip
+
+
+@pytest.mark.parametrize("where", STEPPING)
+def test_no_step_is_squeezed_below_pi_over_v(where):
+    """Every step of the approach and of the return lasts the thesis's π/V, and nothing is sped up."""
+    params = StrikeParams()
+    seen = []
+
+    def footwork(request: FootworkRequest):
+        seen.append(request)
+        return strike_footwork(request)
+
+    strike = plan_strike(FIGHTER, Weapon(), Target(position=STEPPING[where]), np.eye(4), params, footwork)
+    assert strike.plan.decision != "in_place" or strike.plan.turn_yaw != 0.0, strike.plan
+    assert not [w for w in strike.warnings if "sped up" in w], strike.warnings
+    (request,) = {id(r): r for r in seen}.values()
+    plan = request.plan
+    need_approach, need_return = footwork_frames(
+        request.rig, plan.decision, plan.displacement, math.radians(plan.turn_yaw), params
+    )
+    assert need_approach > phase_frames(params).impact  # the thesis's 0.6 s would have squeezed them
+    assert strike.phases["impact"] >= need_approach
+    assert strike.phases["recovery_end"] - strike.phases["follow_end"] >= need_return
+
+
+def still_shoulder_plan(impact: int, spin_start: int):
+    frames = impact + 20
+    shoulder = np.tile([0.2, 0.0, 1.45], (frames, 1))
+    basis = np.eye(3)[:, [0, 1, 2]]
+    return plan_head_path(
+        shoulder,
+        np.array([0.2, -0.35, 0.6]),
+        np.array([0.9, -1.2, 1.1]),
+        basis,
+        30.0,
+        impact,
+        impact + 8,
+        0.8,
+        np.array([0.0, 0.0, -9.81]),
+        spin_start=spin_start,
+    )
+
+
+@pytest.mark.parametrize("wait", [0, 7, 30])
+def test_a_late_spin_is_the_thesis_spin_later(wait):
+    """With the shoulder still, a spin that starts ``wait`` frames late is the same spin shifted by them: the
+    head hangs until then, and it is as fast at the blow."""
+    on_time = still_shoulder_plan(22, 0)
+    late = still_shoulder_plan(22 + wait, wait)
+    np.testing.assert_allclose(late.head[wait:], on_time.head[: len(late.head) - wait], atol=1e-9)
+    np.testing.assert_allclose(late.head[:wait], np.broadcast_to(late.head[0], (wait, 3)), atol=1e-12)
+    assert late.speed[22 + wait] == pytest.approx(on_time.speed[22], rel=1e-9)
+
+
+def test_a_lunge_strikes_as_fast_as_a_blow_in_place():
+    """The head-first blow after a lunge's long wind-up is no slower than the same blow struck in place
+    (before this, the spin was spread over the whole wind-up and hit at a third of the speed)."""
+    params = StrikeParams()
+    lunge = plan_head_first_strike(
+        FIGHTER, Weapon(), Target(position=STEPPING["lunge"]), np.eye(4), params, strike_footwork
+    )
+    here = plan_head_first_strike(
+        FIGHTER, Weapon(), Target(position=(0.0, -1.5, 0.0)), np.eye(4), params, strike_footwork
+    )
+    assert lunge.plan.decision == "lunge" and here.plan.decision == "in_place"
+    assert lunge.phases["impact"] > here.phases["impact"]
+    assert lunge.head_speed > 0.8 * here.head_speed, (lunge.head_speed, here.head_speed)
+
+
+def test_the_strike_reports_each_phase_s_length():
+    strike = plan_strike(
+        FIGHTER, Weapon(), Target(position=STEPPING["lunge"]), np.eye(4), StrikeParams(), strike_footwork
+    )
+    seconds = strike.phase_seconds
+    assert list(seconds) == ["windup", "strike", "follow", "recovery"]
+    assert sum(seconds.values()) == pytest.approx((strike.frame_count - 1) / strike.fps)
+    thesis = phase_seconds(phase_frames(StrikeParams()).as_dict(), strike.fps)
+    assert seconds["strike"] == thesis["strike"] and seconds["follow"] == thesis["follow"]  # the arm's own phases
+    assert seconds["windup"] > thesis["windup"] + 0.5  # it waited for the feet
