@@ -5,7 +5,8 @@
 2. ``solvers.head_path`` spins the head from hanging at rest to the target point at the impact and
    inverts the chain into the handle's tip path.
 3. ``plan_strike(tip_path=…)`` puts the tip there with the arm (the wrist held), so the keys are the
-   thesis's body with an arm that carries the planned tip.
+   thesis's body with an arm that carries the planned tip (``strike_planner``: the body solved once,
+   the arm per candidate).
 4. The chain is simulated forward; it lands the head a few centimetres from the plan (the rod is only a
    reading of a chain of links with mass). Newton's method on the planned aim point closes the gap: a
    finite-difference Jacobian from one batched run of 4 candidates, then ``NEWTON_STEPS`` single steps.
@@ -32,7 +33,7 @@ from .footwork_plan import Footwork, FootworkOnce
 from .head_path import LOOP_TILT, OVER_CLEARANCE, Obstacle, TipPath, plan_head_path, recover, spin_basis
 from .params import StrikeParams, Target, Weapon
 from .rig import Rig
-from .strike import Strike, plan_strike
+from .strike import Strike, strike_planner
 from .strike_chain import attach_chain, simulate_strikes
 from .trajectory import SHAPES
 from .validation import GROUND_Z, Range, check_number
@@ -137,7 +138,8 @@ def plan_head_first_strike(
     if not isinstance(params, StrikeParams):
         raise ValueError(f"params must be a solvers.params.StrikeParams; got {type(params).__name__}")
     once = None if footwork is None else FootworkOnce(footwork, params)
-    seed = plan_strike(rig, weapon, target, world_matrix, params, once)  # validates everything else
+    strike_for = strike_planner(rig, weapon, target, world_matrix, params, once)  # validates everything else
+    seed = strike_for(None)  # the body is solved once, for the seed and every candidate
     if seed.frame_count == 0:
         return seed
     spec = chain_spec(weapon)
@@ -146,36 +148,45 @@ def plan_head_first_strike(
     spin = _Spin(seed, params, spec, target)
     done = 0
 
-    def candidates(offsets: list[np.ndarray]) -> tuple[list[Strike], np.ndarray]:
-        """Strikes whose planned head goes to aim + offset, and their simulated heads' errors at the impact."""
+    def planned(offset: np.ndarray) -> Strike:
+        """The strike whose planned head goes to aim + offset."""
+        return strike_for(spin.tip_path(aim + offset))
+
+    def simulated(count: int) -> None:
         nonlocal done
-        strikes = [
-            plan_strike(rig, weapon, target, world_matrix, params, once, tip_path=spin.tip_path(aim + o))
-            for o in offsets
-        ]
-        # the target left out: Newton aims the head's free flight (the target would pin the head, and the
-        # Jacobian with it); the final run meets the target. A frame's motion needs the anchor one frame on.
-        motion = simulate_strikes(strikes, None, spec, impact + 2, ground_z, radii)
-        errors = motion.positions[:, impact, motion.head_index] - aim
-        done += len(strikes)
+        done += count
         if progress is not None:
             progress(done, HEAD_FIRST_CANDIDATES)
-        return strikes, errors
+
+    def errors_of(strikes: list[Strike]) -> np.ndarray:
+        """The simulated heads' errors at the impact, one chain run for all of ``strikes``."""
+        # the target left out: Newton aims the head's free flight (the target would pin the head, and the
+        # Jacobian with it); the final run meets the target. The impact frame's motion needs the anchor one
+        # frame on, not that frame's simulation.
+        motion = simulate_strikes(strikes, None, spec, impact + 2, ground_z, radii, output_frames=impact + 1)
+        simulated(len(strikes))
+        return motion.positions[:, impact, motion.head_index] - aim
 
     offset = np.zeros(3)
-    strikes, errors = candidates([offset] + [PROBE * axis for axis in np.eye(3)])
+    probes = [planned(o) for o in [offset] + [PROBE * axis for axis in np.eye(3)]]
+    errors = errors_of(probes)
     jacobian = (errors[1:] - errors[0]).T / PROBE
-    best, error = strikes[0], errors[0]
-    for _ in range(NEWTON_STEPS):
+    best, error = probes[0], errors[0]
+    for n in range(NEWTON_STEPS):
         step = -np.linalg.lstsq(jacobian, error, rcond=JACOBIAN_RCOND)[0]
         step = step * min(1.0, MAX_STEP / max(float(np.linalg.norm(step)), 1e-12))
         offset, previous = offset + step, error
-        (best,), (error,) = candidates([offset])
+        best = planned(offset)
+        if n == NEWTON_STEPS - 1:  # its run is the final one, with the target: its free flight's error would
+            break  # only correct a Jacobian that no later step uses
+        (error,) = errors_of([best])
         # Broyden's update: the Jacobian corrected along the step just taken (a secant), the rest kept, so
         # a map that bends away from the first differences is followed without another batch of probes
         if float(np.linalg.norm(step)) >= SECANT_MIN_STEP:
             jacobian = jacobian + np.outer(error - previous - jacobian @ step, step) / float(step @ step)
     aimed = attach_chain(best, weapon, target, impact_frame=impact, radii=radii, ground_z=ground_z)
+    if NEWTON_STEPS:
+        simulated(1)  # the last Newton step's candidate
     warnings = list(aimed.warnings)
     if aimed.miss_m > tolerance:
         warnings.append(

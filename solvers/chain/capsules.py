@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .kernels import TINY, dot, segment_closest
+from .kernels import TINY, ClosestWork, count_nonzero, dot, segment_closest, sum_parts
 from .spec import Capsules
 
 
@@ -31,6 +31,8 @@ class CapsuleTrack:
         self.radius = caps.radius
         self.target_idx = np.nonzero(caps.is_target)[0]
         self.k = caps.count
+        self._u: np.ndarray | None = None  # interval's substep fractions, and within's buffers, made once
+        self._work: ClosestWork | None = None
 
     def at(self, frame: int, u: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(a, ab, 1/|ab|^2), each (C, K, ...), at fraction u of the interval frame -> frame + 1."""
@@ -42,28 +44,32 @@ class CapsuleTrack:
         ab = b - a
         return a, ab, 1.0 / np.maximum(dot(ab, ab), TINY)
 
-    def within(self, frame: int, anchors: np.ndarray, reach: np.ndarray) -> np.ndarray:
-        """Indices of the capsules that some character's chain could touch in the interval ``frame``:
-        ``anchors`` (S, C, 3) are the anchor at the interval's substeps, ``reach`` (K,) how far from the
-        anchor a particle's surface can get, capsule radius included. The others are skipped that frame,
-        which changes nothing: they would push no particle (their overlaps are all negative)."""
-        s = anchors.shape[0]
-        u = (np.arange(1, s + 1) / s)[:, None, None, None]
-        last = frame >= self.a.shape[0] - 1
-        a = self.a[-1][None] if last else self.a[frame][None] + u * self.da[frame][None]
-        b = self.b[-1][None] if last else self.b[frame][None] + u * self.db[frame][None]
-        ab = b - a
-        _, _, dist = segment_closest(anchors[:, :, None, :], a, ab, 1.0 / np.maximum(dot(ab, ab), TINY))
-        return np.nonzero((dist <= reach).any(axis=(0, 1)))[0]
+    def interval(self, frame: int, substeps: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(a, ab, 1/|ab|^2), each (substeps, C, K, ...), at the end of every substep of the interval
+        ``frame`` -> ``frame`` + 1 (a frame before the last): the arithmetic of :meth:`at`, done once per
+        frame for all substeps (the last is ``at(frame, 1.0)``)."""
+        if self._u is None or self._u.shape[0] != substeps:
+            self._u = (np.arange(1, substeps + 1) / substeps)[:, None, None, None]
+            self._work = ClosestWork((substeps,) + self.a.shape[1:])
+        a = self.a[frame] + self._u * self.da[frame]
+        ab = self.b[frame] + self._u * self.db[frame] - a
+        return a, ab, 1.0 / np.maximum(dot(ab, ab), TINY)
 
-    def some(self, frame: int, ks: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-        """The capsules ``ks`` over the interval ``frame``: (a, Δa, b, Δb), each (C, len(ks), 3), so that a
-        substep interpolates them as :meth:`at` does (the same arithmetic, on fewer capsules; past the last
-        frame Δ is 0, which holds them still there as :meth:`at` does)."""
-        if frame >= self.a.shape[0] - 1:
-            a, b = self.a[-1][:, ks], self.b[-1][:, ks]
-            return a, np.zeros_like(a), b, np.zeros_like(b)
-        return self.a[frame][:, ks], self.da[frame][:, ks], self.b[frame][:, ks], self.db[frame][:, ks]
+    def travel(self, frame: int, ks: np.ndarray) -> float:
+        """The farthest any end of the capsules ``ks`` moves over the interval ``frame`` -> ``frame`` + 1."""
+        da, db = self.da[frame][:, ks], self.db[frame][:, ks]
+        return float(np.sqrt(np.maximum(dot(da, da), dot(db, db)).max(initial=0.0)))
+
+    def within(
+        self, anchors: np.ndarray, interval: tuple[np.ndarray, np.ndarray, np.ndarray], reach: np.ndarray
+    ) -> np.ndarray:
+        """Indices of the capsules that some character's chain could touch in an interval: ``anchors``
+        (S, C, 3) are the anchor at the interval's substeps, ``interval`` the capsules there
+        (:meth:`interval`), ``reach`` (K,) how far from the anchor a particle's surface can get, capsule
+        radius included. The others are skipped that frame, which changes nothing: they would push no
+        particle (their overlaps are all negative)."""
+        _, _, dist = segment_closest(anchors[:, :, None, :], *interval, self._work)
+        return np.nonzero((dist <= reach).any(axis=(0, 1)))[0]
 
     def point_velocity(self, frame: int, t: np.ndarray, fps: float) -> np.ndarray:
         """Velocity (C, K, 3) of the axis points at parameter t (C, K) during the interval ``frame``."""
@@ -71,6 +77,120 @@ class CapsuleTrack:
             return np.zeros(t.shape + (3,))
         va, vb = self.da[frame] * fps, self.db[frame] * fps
         return va + t[..., None] * (vb - va)
+
+
+MARGIN_SLACK = 1e-9  # m by which a particle's clearance must exceed what it and the capsules moved, for
+#   FrameCapsules.clear to skip a test: far more than the distances' rounding (1e-15 m), so a skipped test is
+#   one that would have found no overlap
+
+
+class FrameCapsules:
+    """The reachable capsules over each frame's substeps against the chain's N particles, for the substep
+    loop.
+
+    Each substep tests N·C·k particle-capsule pairs. Tiled here per particle and stored component-major
+    (each coordinate of all the pairs one contiguous run), that test is a few ufunc calls on flat arrays
+    instead of broadcasts over (N, C, k, 3) with an inner loop of 3: the same arithmetic on the same
+    pairs (``segment_closest``), so the same bits, in about 60% of the time. The buffers are made once per
+    run and again only when the number of reachable capsules changes.
+
+    Most substeps need no test at all (:meth:`clear`): the chain is seldom within centimetres of the body,
+    and a particle's distance to a capsule changes by no more than the particle and the capsule's ends
+    have moved since it was measured.
+    """
+
+    def __init__(self, rr: np.ndarray, x_dyn: np.ndarray) -> None:
+        """``rr`` (N, K): each particle's and capsule's radii, added; ``x_dyn`` (N, C, 3): the particles."""
+        self.rr_all = rr
+        self.x_dyn = x_dyn.transpose(2, 0, 1)[..., None]  # (3, N, C, 1): a view, read at each substep
+        self.shape = (0, 0, 0)
+        # flat views (numpy's fast path for small arrays): the particles, where the last test found them,
+        # their moves since, and their clearances then
+        if not x_dyn.flags.c_contiguous:
+            raise ValueError("x_dyn must be C-contiguous (its flat view is read at every substep)")
+        self.x_flat, self.x_test = x_dyn.reshape(-1), np.empty(x_dyn.size)
+        self.delta = np.empty(x_dyn.size)
+        self.delta_parts = [self.delta.reshape(-1, 3)[:, i] for i in range(3)]
+        self.margin, self.moved = np.empty(x_dyn.size // 3), np.empty(x_dyn.size // 3)
+        self.ok = np.empty(x_dyn.size // 3, dtype=bool)
+        self.tested_at = -1  # the substep of this frame whose test set the margins (-1: none yet)
+        self.travelled = np.zeros((1, self.margin.size))  # [j]: how far the capsules' ends move in j substeps
+        self.allowed = np.zeros_like(self.travelled)  # [j]: how far (squared) a particle may move in j substeps
+
+    def load(self, interval: tuple[np.ndarray, np.ndarray, np.ndarray], ks: np.ndarray, travel: float) -> None:
+        """The capsules ``ks`` over the substeps of a frame's ``interval`` (``CapsuleTrack.interval``);
+        ``travel`` is the farthest any of their ends moves over the frame."""
+        every = ks.size == interval[2].shape[-1]
+        self.a_k, self.ab, self.inv_k = interval if every else (arr[:, :, ks] for arr in interval)  # (S, C, k, …)
+        substeps, c, k = self.inv_k.shape
+        n = self.rr_all.shape[0]
+        if self.shape != (n, c, k):
+            self.shape = (n, c, k)
+            m = n * c * k
+            # one substep's capsules, tiled per particle (filled by overlaps, for the substeps it tests)
+            self.a_cm, self.ab_cm, self.inv = np.empty((3, n, c, k)), np.empty((3, n, c, k)), np.empty((n, c, k))
+            self.a, self.ab_pairs, self.inv_flat = (
+                self.a_cm.reshape(3, m).T,
+                self.ab_cm.reshape(3, m).T,
+                self.inv.reshape(m),
+            )
+            self.rr = np.empty(m)
+            self.points = np.empty((3, n, c, k))
+            self.pairs = self.points.reshape(3, m).T
+            self.work = ClosestWork((m, 3))
+            self.pen = np.empty(m)
+            self.zero, self.hit = np.zeros(m), np.empty(m, dtype=bool)
+        np.copyto(self.rr.reshape(n, c, k), self.rr_all[:, None, ks])
+        self.tested_at = -1
+        if self.travelled.shape[0] != substeps:
+            self.travelled, self.allowed = (
+                np.empty((substeps, self.margin.size)),
+                np.empty((substeps, self.margin.size)),
+            )
+        self.travelled[:] = (np.arange(substeps) * (travel / substeps))[:, None]
+
+    def clear(self, s: int) -> bool:
+        """Whether no particle can overlap a capsule at substep ``s``, so that :meth:`overlaps` would find
+        nothing: each particle has moved, since this frame's last test, by less than its clearance then
+        less what the capsules' ends have moved since (a point's distance to a segment is 1-Lipschitz in
+        the point and in the segment's ends)."""
+        if self.tested_at < 0:
+            return False
+        np.subtract(self.x_flat, self.x_test, out=self.delta)
+        np.multiply(self.delta, self.delta, out=self.delta)
+        moved = sum_parts(self.delta_parts, self.moved)  # squared, as ``allowed``
+        return count_nonzero(np.less(moved, self.allowed[s - self.tested_at], out=self.ok)) == moved.size
+
+    def overlaps(self, s: int) -> np.ndarray:
+        """(N·C·k,) how deep each particle is in each capsule at the end of substep ``s``; the pairs'
+        closest points stay in :meth:`pairs_found` until the next call. Each particle's clearance (its
+        least distance to a capsule's surface) is kept for :meth:`clear`."""
+        np.copyto(self.points, self.x_dyn)
+        np.copyto(self.a_cm, self.a_k[s].transpose(2, 0, 1)[:, None])
+        np.copyto(self.ab_cm, self.ab[s].transpose(2, 0, 1)[:, None])
+        np.copyto(self.inv, self.inv_k[s])
+        _, _, dist = segment_closest(self.pairs, self.a, self.ab_pairs, self.inv_flat, self.work)
+        pen = np.subtract(self.rr, dist, out=self.pen)
+        margin = self.margin.reshape(self.shape[:2])
+        np.maximum.reduce(pen.reshape(self.shape), axis=2, out=margin)
+        np.negative(margin, out=margin)
+        margin -= MARGIN_SLACK
+        allowed = np.subtract(self.margin, self.travelled, out=self.allowed)  # clearance left after j substeps
+        np.maximum(allowed, 0.0, out=allowed)
+        np.multiply(allowed, allowed, out=allowed)
+        np.copyto(self.x_test, self.x_flat)
+        self.tested_at = s
+        return pen
+
+    def touching(self, pen: np.ndarray) -> bool:
+        """Whether any of the depths ``pen`` (N·C·k,) is positive (as ``pen.max() > 0`` for finite depths)."""
+        return bool(count_nonzero(np.greater(pen, self.zero, out=self.hit)))
+
+    def pairs_found(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """The last :meth:`overlaps` as (N, C, k) arrays: (t, d = particle - closest point (…, 3), |d|, depth)."""
+        w, shape = self.work, self.shape
+        d = w.d.T.reshape((3,) + shape).transpose(1, 2, 3, 0)
+        return w.t.reshape(shape), d, w.dist.reshape(shape), self.pen.reshape(shape)
 
 
 def armed_contacts(

@@ -3,26 +3,38 @@ sum, so that a character's result does not depend on the batch it is in."""
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 
 import numpy as np
 from scipy.linalg.lapack import dptsv as _dptsv
 
 from .spec import ChainSpec
 
+try:  # np.clip's ufunc and np.count_nonzero's C function, without their Python wrappers (numpy 2 moved them)
+    from numpy._core.multiarray import count_nonzero as count_nonzero
+    from numpy._core.umath import clip as _clip
+except ImportError:
+    from numpy.core.multiarray import count_nonzero as count_nonzero
+    from numpy.core.umath import clip as _clip
+
 TINY = 1e-12  # m; a segment shorter than this has no defined direction
 LOOP_CUMSUM_MIN_BATCH = 48  # from this many characters a loop of adds beats np.cumsum(axis=0)
 
 
-def dot(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+def dot(a: np.ndarray, b: np.ndarray, out: np.ndarray | None = None, prod: np.ndarray | None = None) -> np.ndarray:
     """Dot product over the last axis (3-vectors, or 2 for ground friction), always as (p0 + p1) + p2.
     Not einsum (its SIMD/FMA kernels depend on the memory layout) nor add.reduce (its order depends on
     the shape, and it is slow for a short last axis): either would let a character's result depend on
-    the batch it is in."""
-    p = a * b
-    out = p[..., 0].copy()
-    for i in range(1, p.shape[-1]):
-        out += p[..., i]
+    the batch it is in. ``out`` and ``prod`` (the products) are optional buffers, for the hot loop."""
+    p = np.multiply(a, b, out=prod)
+    return sum_parts([p[..., i] for i in range(p.shape[-1])], out)
+
+
+def sum_parts(parts: Sequence[np.ndarray], out: np.ndarray | None = None) -> np.ndarray:
+    """``dot``'s sum of the products' components (at least two), in its order: (p0 + p1) + p2."""
+    out = np.add(parts[0], parts[1], out=out)
+    for part in parts[2:]:
+        out += part
     return out
 
 
@@ -162,15 +174,38 @@ def solve_blocks(diag: np.ndarray, off: np.ndarray, rhs: np.ndarray, n: int) -> 
         rhs[k] = sol if info == 0 else 0.0
 
 
+class ClosestWork:
+    """Buffers for :func:`segment_closest` of points against segments broadcast to ``shape`` (…, 3), and
+    their views, made once so the substep loop allocates nothing. The vectors are stored component-major
+    (``dot`` then adds contiguous runs)."""
+
+    def __init__(self, shape: tuple[int, ...]) -> None:
+        lead = shape[:-1]
+        base = np.empty((3, shape[-1]) + lead)  # ap, prod, d, each (component, ...)
+        last = (*range(1, len(shape)), 0)
+        self.ap, self.prod, self.d = base[0].transpose(last), base[1].transpose(last), base[2].transpose(last)
+        self.parts = [base[1, i] for i in range(shape[-1])]
+        self.t, self.dist = np.empty(lead), np.empty(lead)
+        self.t_col = self.t[..., None]
+        self.zero, self.one = np.zeros(lead), np.empty(lead)  # clip's bounds (a scalar costs a conversion)
+        self.one.fill(1.0)
+
+
 def segment_closest(
-    p: np.ndarray, a: np.ndarray, ab: np.ndarray, inv_ab2: np.ndarray
+    p: np.ndarray, a: np.ndarray, ab: np.ndarray, inv_ab2: np.ndarray, work: ClosestWork | None = None
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Points p against segments a + t ab (broadcasting): (t, d = p - closest point, |d|)."""
-    ap = p - a
-    t = dot(ap, ab) * inv_ab2
-    np.clip(t, 0.0, 1.0, out=t)
-    d = ap - t[..., None] * ab
-    return t, d, np.sqrt(dot(d, d))
+    """Points p against segments a + t ab (broadcasting): (t, d = p - closest point, |d|), in ``work``'s
+    buffers when given (they are overwritten by the next call)."""
+    w = ClosestWork(np.broadcast(p, a, ab).shape) if work is None else work
+    np.subtract(p, a, out=w.ap)
+    np.multiply(w.ap, ab, out=w.prod)
+    t = sum_parts(w.parts, w.t)  # dot(ap, ab)
+    t *= inv_ab2
+    _clip(t, w.zero, w.one, out=t)  # np.clip's own ufunc, without its wrappers
+    np.subtract(w.ap, np.multiply(w.t_col, ab, out=w.prod), out=w.d)
+    np.multiply(w.d, w.d, out=w.prod)
+    dist = sum_parts(w.parts, w.dist)  # dot(d, d)
+    return t, w.d, np.sqrt(dist, out=dist)
 
 
 def safe_normals(d: np.ndarray, dist: np.ndarray, fallback: Callable[[], np.ndarray], ab: np.ndarray) -> np.ndarray:

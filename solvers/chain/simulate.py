@@ -9,11 +9,12 @@ from scipy.linalg.lapack import dptsv as _dptsv
 
 from ..geometry import UP
 from ..validation import FPS, GROUND_Z, Range, check_count, check_number
-from .capsules import CapsuleTrack, armed_contacts, head_radii, record_contact
+from .capsules import CapsuleTrack, FrameCapsules, armed_contacts, head_radii, record_contact
 from .head import fix_head
 from .kernels import (
     LOOP_CUMSUM_MIN_BATCH,
     TINY,
+    count_nonzero,
     dot,
     ground_project,
     hermite_substeps,
@@ -21,7 +22,6 @@ from .kernels import (
     project_lengths,
     reachable_floors,
     safe_normals,
-    segment_closest,
     seq_sum,
     solve_blocks,
 )
@@ -59,6 +59,7 @@ def simulate_chain(
     initial: np.ndarray | None = None,
     *,
     settle_frames: int = 0,
+    frames: int | None = None,
 ) -> ChainMotion:
     """Simulate the chain hanging from a kinematic handle tip ``anchor``, (F, 3) or batched (C, F, 3).
 
@@ -69,7 +70,9 @@ def simulate_chain(
     ``settle_frames`` (>= 0) frames with the anchor held at its first position run first, not output;
     with two or more the first keeps no velocity at all, so a chain that starts inside a capsule is
     moved out rather than thrown. A target capsule the anchor starts inside does not act on the links
-    inside it until they leave it (:func:`armed_contacts`).
+    inside it until they leave it (:func:`armed_contacts`). ``frames`` (1 to the anchor's; None: all)
+    simulates and outputs only the first ``frames`` frames: the anchor's later frames still shape its
+    motion up to them (the tangent at the last one), so they are the full run's first frames, bit for bit.
     """
     if not isinstance(spec, ChainSpec):
         raise ValueError(f"spec must be a ChainSpec, got {type(spec).__name__}")
@@ -80,12 +83,13 @@ def simulate_chain(
     if capsules is not None and not isinstance(capsules, Capsules):
         raise ValueError(f"capsules must be a Capsules or None, got {type(capsules).__name__}")
     anc, batched = _as_anchor(anchor)
-    c, f_out = anc.shape[:2]
+    c, f_anchor = anc.shape[:2]
+    f_out = f_anchor if frames is None else check_count("frames", frames, Range(1, f_anchor, integer=True))
     n, seg = spec.link_count, spec.segment_length
     pcount = n + 1
     track = None
     if capsules is not None and capsules.count:
-        track = CapsuleTrack(capsules, c, f_out, settle)
+        track = CapsuleTrack(capsules, c, f_anchor, settle)
     if initial is not None:
         init = np.asarray(initial, dtype=np.float64)
         if init.shape == (pcount, 3):
@@ -96,7 +100,7 @@ def simulate_chain(
             raise ValueError("initial must be finite (no NaN/inf)")
     if settle:
         anc = np.concatenate([np.repeat(anc[:, :1], settle, axis=1), anc], axis=1)
-    f_total = anc.shape[1]
+    f_total = settle + f_out  # the frames simulated, settling included (the anchor may have more)
 
     h = 1.0 / (fps * substeps)
     inv_h = 1.0 / h
@@ -144,6 +148,8 @@ def simulate_chain(
     gh2 = np.zeros_like(x)
     gh2[1:] = np.asarray(spec.gravity) * (h * h)
     x_anchor, x_anchor_row, x_dyn, x_tail, x_z = x[0], x[:1], x[1:], x[:-1], x[1:, :, 2]
+    x_z_flat = x.reshape(-1, 3)[c:, 2]  # x_z as one strided run (numpy's fast path for small arrays)
+    dx_prev, dx_mid, dx_next = dx[:-2], dx[1:-1], dx[2:]
     loop_sum = c >= LOOP_CUMSUM_MIN_BATCH
     floor_col = floor1[:, None]
     d = np.empty((n, c, 3))
@@ -151,7 +157,8 @@ def simulate_chain(
     sq = np.empty((n, c, 3))
     sq_a = sq[:-1]
     ln = np.empty((n, c))
-    ln3 = ln[..., None]
+    ln_flat, ln3 = ln.reshape(-1), ln[..., None]
+    off_sum = np.empty((n - 1, c))  # the off-diagonal before its weights, particle-major
     g = np.zeros((n + 1, c, 3))  # lambda_j n_j, with a zero row past the head
     g_j, g_next = g[:n], g[1:]
     corr = np.empty((n, c, 3))
@@ -165,33 +172,37 @@ def simulate_chain(
     rhs_t = rhs.T
     rhs_flat = rhs.reshape(-1)
     lam3 = rhs_t[..., None]
-    neg_wmid = -w[1:-1, None]
-    w_col = w[1:, None, None]
+    # the constants as arrays of their operands' shapes: numpy converts a scalar operand on every call
+    damp_full = np.full_like(dx, damp)
+    joint_full = np.full_like(bend, joint_k)
+    seg_ln, tiny_ln, seg_d = np.full_like(ln, seg), np.full_like(ln_flat, TINY), np.full_like(d, seg)
+    neg_wmid = np.ascontiguousarray(np.broadcast_to(-w[1:-1, None], off_sum.shape))
+    w_col = np.ascontiguousarray(np.broadcast_to(w[1:, None, None], d.shape))
     if track is not None:
         rr = track.radius[None, None, :] + radii[1:, None, None]  # (N, 1, K)
         # how far a particle's surface can be from the anchor when the capsules are tested: the chain's
         # length, plus a substep's motion before its lengths are made exact again (CAPSULE_REACH_SLACK)
         reach = spec.chain_length + float(radii.max()) + track.radius + CAPSULE_REACH_SLACK
+        frame_caps = FrameCapsules(rr[:, 0], x_dyn)
 
     # local names for the hot loop (saves the attribute look-ups on every call)
-    copyto, multiply, add, subtract, sqrt, maximum, cumsum = (
-        np.copyto,
-        np.multiply,
-        np.add,
-        np.subtract,
-        np.sqrt,
-        np.maximum,
-        np.cumsum,
-    )
-    sq0, sq1, sq2 = sq[..., 0], sq[..., 1], sq[..., 2]
-    sqa0, sqa1, sqa2 = sq_a[..., 0], sq_a[..., 1], sq_a[..., 2]
+    copyto, multiply, add, subtract, sqrt, maximum = np.copyto, np.multiply, np.add, np.subtract, np.sqrt, np.maximum
+    cumsum = np.add.accumulate  # np.cumsum's own call, without its wrappers
+    # the tests of a few numbers as a comparison and a count: cheaper than a reduction (x.min() and the like)
+    less, greater = np.less, np.greater
+    floor_max_flat, low = np.full(x_z_flat.shape, floor_max), np.empty(x_z_flat.shape, dtype=bool)
+    long_enough = np.empty(ln_flat.shape, dtype=bool)
+    sq0, sq1, sq2 = (sq.reshape(-1, 3)[:, i] for i in range(3))  # flat strided runs, as x_z_flat
+    sqa0, sqa1, sqa2 = (sq_a.reshape(-1, 3)[:, i] for i in range(3))
+    off_sum_flat = off_sum.reshape(-1)
     for f in range(f_total - 1):
         out_f = f + 1 - settle
+        sub_f = sub[f * substeps : (f + 1) * substeps]
         armed_k = None
         if track is not None:  # the capsules the chain can reach this frame (the others push nothing)
-            ks = track.within(f, sub[f * substeps : (f + 1) * substeps], reach)
-            rr_k = rr[..., ks]
-            ka, kda, kb, kdb = track.some(f, ks)
+            interval = track.interval(f, substeps)
+            ks = track.within(sub_f, interval, reach)
+            frame_caps.load(interval, ks, track.travel(f, ks))
             if armed is not None:  # far from a capsule a particle is free of it, as it would be tested
                 armed[:, :, np.setdiff1d(np.arange(track.k), ks)] = True
                 if armed.all():
@@ -201,29 +212,29 @@ def simulate_chain(
         for s in range(substeps):
             copyto(xp, x)
             if damp != 1.0:
-                dx *= damp  # exact exponential damping of h v
+                multiply(dx, damp_full, out=dx)  # exact exponential damping of h v
             if joint_k:  # bending damper: each joint's velocity pulled toward its neighbours' mean
-                subtract(dx[:-2], dx[1:-1], out=bend)
-                bend += dx[2:]
-                bend -= dx[1:-1]
-                bend *= joint_k
-                dx[1:-1] += bend
+                subtract(dx_prev, dx_mid, out=bend)
+                bend += dx_next
+                bend -= dx_mid
+                bend *= joint_full
+                dx_mid += bend
             dx += gh2
             x += dx  # predict
-            x_anchor[...] = sub[f * substeps + s]
+            copyto(x_anchor, sub_f[s])
             # one zero-compliance XPBD iteration, solved directly: (J W J^T) lambda = -C
             subtract(x_dyn, x_tail, out=d)
             multiply(d, d, out=sq)  # |d|^2 as (p0 + p1) + p2, like dot
-            add(sq0, sq1, out=ln)
-            ln += sq2
-            sqrt(ln, out=ln)
-            subtract(seg, ln, out=rhs_t)
-            maximum(ln, TINY, out=ln)
+            add(sq0, sq1, out=ln_flat)
+            ln_flat += sq2
+            sqrt(ln_flat, out=ln_flat)
+            subtract(seg_ln, ln, out=rhs_t)
+            maximum(ln_flat, tiny_ln, out=ln_flat)
             d /= ln3
             multiply(d_a, d_b, out=sq_a)
-            add(sqa0, sqa1, out=off_t)
-            off_t += sqa2
-            off_t *= neg_wmid
+            add(sqa0, sqa1, out=off_sum_flat)
+            off_sum_flat += sqa2
+            multiply(off_sum, neg_wmid, out=off_t)
             if _dptsv(diag, off_flat, rhs_flat, overwrite_b=1)[3] != 0:
                 solve_blocks(diag, off, rhs, n)  # a degenerate block: solve them one by one
             multiply(d, lam3, out=g_j)
@@ -231,7 +242,7 @@ def simulate_chain(
             corr *= w_col
             x_dyn += corr
             # ground: push-out with Coulomb friction
-            if x_z.min() < floor_max:
+            if count_nonzero(less(x_z_flat, floor_max_flat, out=low)):
                 np.subtract(floor_col, x_z, out=pen)
                 np.maximum(pen, 0.0, out=pen)
                 if mu > 0.0:
@@ -241,17 +252,16 @@ def simulate_chain(
                     x[1:, :, :2] -= dxy * frac[..., None]
                 x_z += pen
             # capsules: push-out, and the head's contacts with targets
-            if track is not None and ks.size:
-                u = (s + 1) / substeps
-                a = ka + u * kda
-                ab = kb + u * kdb - a
-                inv = 1.0 / np.maximum(dot(ab, ab), TINY)
-                tt, dd, dist = segment_closest(x_dyn[:, :, None, :], a, ab, inv)
-                cpen = rr_k - dist
+            if track is not None and ks.size and (armed_k is not None or not frame_caps.clear(s)):
+                cpen = frame_caps.overlaps(s)
                 if armed_k is not None:  # a particle that started inside a target is free of it till it leaves
+                    cpen = frame_caps.pairs_found()[3]
                     armed_k |= cpen <= 0.0
-                    cpen = np.where(armed_k, cpen, -1.0)
-                if cpen.max() > 0.0:
+                    cpen = np.where(armed_k, cpen, -1.0).reshape(-1)
+                if frame_caps.touching(cpen):
+                    tt, dd, dist, _ = frame_caps.pairs_found()
+                    cpen = cpen.reshape(dist.shape)
+                    ab = frame_caps.ab[s]
                     nrm = safe_normals(dd, dist, lambda dd=dd, x=x: (xp - x)[1:, :, None, :] + dd, ab)
                     if track.target_idx.size and out_f >= 1:
                         record_contact(cpen, nrm, dd, tt, x, xp, inv_h, track, f, fps, out_f, contact_out, ks)
@@ -259,21 +269,21 @@ def simulate_chain(
             # exact inextensibility (inlined project_lengths: this loop is the hot path)
             subtract(x_dyn, x_tail, out=d)
             multiply(d, d, out=sq)
-            add(sq0, sq1, out=ln)
-            ln += sq2
-            sqrt(ln, out=ln)
-            if ln.min() > TINY:
+            add(sq0, sq1, out=ln_flat)
+            ln_flat += sq2
+            sqrt(ln_flat, out=ln_flat)
+            if count_nonzero(greater(ln_flat, tiny_ln, out=long_enough)) == ln_flat.size:  # as ln.min() > TINY
                 d /= ln3
                 if loop_sum:
                     for j in range(1, n):
                         d[j] += d[j - 1]
                 else:
                     cumsum(d, axis=0, out=d)
-                d *= seg
+                d *= seg_d
                 add(d, x_anchor_row, out=x_dyn)
             else:
                 project_lengths(x, seg, xp, d, ln)
-            if x_z.min() < floor_max:
+            if count_nonzero(less(x_z_flat, floor_max_flat, out=low)):
                 ground_project(x, seg, floor_col)
             if f == 0 and settle > 1:
                 dx.fill(0.0)  # the first settle frame is quasi-static: it resolves the start's overlaps
@@ -284,7 +294,7 @@ def simulate_chain(
             armed = None if armed.all() else armed
         if out_f >= 0:
             if track is not None or x[-1, :, 2].min() < floor_head:
-                cap_now = track.at(f, 1.0) if track is not None else None
+                cap_now = tuple(arr[-1] for arr in interval) if track is not None else None  # track.at(f, 1.0)
                 fix_head(x, seg, spec.head_radius, floor, track, cap_now, head_radii(track, armed))
             pos_out[:, out_f] = x.transpose(1, 0, 2)
             np.multiply(dx.transpose(1, 0, 2), inv_h, out=vel_out[:, out_f])
