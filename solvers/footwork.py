@@ -21,9 +21,12 @@ Readings of the thesis:
   s in [0, 1], computed from s, never accumulated; s = V·t/π (3.8's lerp = V·t runs 0 → π, each frame
   adding dt·V), so a step lasts π/V seconds. Deviation: a height the leg cannot lift to (the knee past
   SWING_KNEE_LIMIT) is capped there. Formula 3.9: x, y move with s; a turning step also turns about the
-  body's centre, so its path is that rotation plus the linear part. Deviation: they move with the C1
-  ease of s, not s itself, so the foot lifts off and lands with no speed along the ground (moving with s,
-  the ball was dragged 5.6–6.5 mm through the ground contact of a lunge while its lift was under 5 mm).
+  body's centre, so its path is that rotation plus the linear part. Deviation: they move with s eased
+  (GROUND_EASE of the way to its C1 ease), so the foot lifts off and lands slowly along the ground: moving
+  with s, the ball was dragged 5.6–6.5 mm through the ground contact of a lunge while its lift was under
+  5 mm, and 13 mm at a lunge's landing once the steps took their full π/V; fully eased, the front foot of
+  a lunge's return stayed put while the hip left it, and the leg reached it only by pointing the foot
+  148° in the first frame off the ground.
 - A move off the stance's forward line turns the stepping feet toward the target (at most
   MAX_TOE_OUT, about the ball joint), so each hip stays over its foot's line and the ankle does not
   roll sideways. The body follows the feet at an eased (C1) pace that ends BODY_LAG_SHARE of a step
@@ -91,6 +94,7 @@ MAX_TOE_OUT = math.radians(75.0)  # a diagonal move turns the stepping feet towa
 MAX_TURN_STEP = math.pi / 2  # largest body turn per pair of turning steps (see the module docstring)
 PUSH_SHARE = 0.3  # toe-off before each lift-off, share of a step's duration (double support)
 TOE_OFF_ROLL = math.radians(20.0)  # heel lift at lift-off; it flattens over the first half of the swing
+GROUND_EASE = 0.75  # share of the C1 ease in a step's ground path (the rest linear): see the module docstring
 PLANT_LEAD_TIME = 0.1  # s: the last step of the approach plants at least this long before the impact
 LUNGE_KNEE_RESERVE = 0.03  # at the full lunge depth the legs keep 3 % of their length in knee bend
 BODY_LAG_SHARE = 0.3  # the body's move ends this share of a step after the foot lands (in the double support)
@@ -366,7 +370,7 @@ def plan_footwork(
         f = st.foot
         s = _progress(t, st.start, st.end)
         after = t >= st.start
-        pos, y = st.path(_smoothstep(s))  # eased: no speed along the ground at lift-off or landing
+        pos, y = st.path(s + GROUND_EASE * (_smoothstep(s) - s))  # eased: slow along the ground at lift-off and landing
         ball[:, f] = np.where(after[:, None], pos, ball[:, f])
         yaw[:, f] = np.where(after, y, yaw[:, f])
         # the body completes its share of the move during the next double support, so the CoM leads the
