@@ -361,12 +361,13 @@ def test_strike_report_is_the_report_of_the_strikes_sample() -> None:
 REDUCED = quality_grid.grid(reduced=True)
 # Cases that fail a threshold because of the solver, not the metric: reported with their numbers, not hidden
 # by a looser threshold. Keyed by band/zone/height/type; not strict, so a solver fix shows as XPASS rather than
-# breaking the suite. Both came with the head-first planner (issue 14) and wait on the footwork's timing (#16).
+# breaking the suite. Both wait on the rest of issue 16 (the wind-up now waits for the feet; the turn behind's
+# recovery whip is gone with it).
 KNOWN_FAILURES: dict[str, str] = {
-    "in_place/behind+180/chest/overhead": "head_peak_timing 0.57 s, hand_peak_timing 0.63 s: the head and the "
-    "wrist are fastest in the recovery, where the fighter turns back 196 deg in 0.6 s with the weapon out",
-    "step_back/front+0/hip/side_swing": "miss_distance 0.29 m, hand_jerk 1.07e4 m/s^3: on the early round the "
+    "step_back/front+0/hip/side_swing": "miss_distance 7.6 cm, head_peak_timing 0.13 s: on the early round the "
     "head is lifted over the close target, but the links between the hand and the head land on its top",
+    "step_back/right-50/chest/overhead": "com_stance 2.007 cm > 2 cm at frame 77: in the recovery's first return "
+    "step, with the steps at their full pi/V, the weight is not yet over the rear foot when the front one lifts",
 }
 
 

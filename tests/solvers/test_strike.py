@@ -503,7 +503,11 @@ def test_a_strike_at_an_ntsc_frame_rate(fps: float, angle: float, distance: floa
     assert params.fps == fps
     s = plan_strike(FIGHTER, WEAPON, target_toward(angle, distance), np.eye(4), params, footwork=strike_footwork)
     assert s.decision == ("in_place" if distance < 2.0 else "lunge") and s.fps == fps
-    assert s.frame_count == round(sum(params.phase_times) * fps) + 1
+    thesis = round(sum(params.phase_times) * fps) + 1
+    if s.decision == "in_place":
+        assert s.frame_count == thesis
+    else:  # the wind-up and the recovery wait for the feet (issue 16), every step π/V at this rate too
+        assert s.frame_count > thesis and not [w for w in s.warnings if "sped up" in w], s.warnings
     for arr in (s.local_quats, s.local_locations, s.hand_path, s.socket_path):
         assert np.all(np.isfinite(arr))
     rig = s.frame.rig
