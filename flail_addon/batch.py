@@ -335,7 +335,8 @@ class Baker:
 
     def _check_frames(self, settings) -> None:
         """StrikeError when the strike would run past Blender's last frame, where keys collapse and the
-        marker is clamped: its length is known before solving (the phase times at the scene's rate)."""
+        marker is clamped, as far as it is known before solving: the thesis's phase times at the scene's
+        rate. Steps lengthen a clip (issue 16); the bake then refuses it by its solved length, keying nothing."""
         start = settings.start_frame
         if start > bake.LAST_FRAME:
             raise StrikeError(

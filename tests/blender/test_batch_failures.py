@@ -179,10 +179,10 @@ print("RESULT:" + json.dumps({"frame_start": scene.frame_start}))
 
 
 def test_strikes_past_blenders_last_frame_are_refused(tmp_path):
-    """A scene that starts 50 frames before Blender's last (1048574): the first strike fits, the next
+    """A scene that starts 150 frames before Blender's last (1048574): the first strike fits, the next
     one (gap 0) would run past it and is refused, not collapsed onto the last frame."""
     blend = tmp_path / "late.blend"
-    start = MAXFRAME - 50
+    start = MAXFRAME - 150  # one strike (up to 112 frames with its steps) fits, two do not
     assert run_probe(MAKE_LATE_BLEND, [str(blend), str(start)], tmp_path / "probe") == {"frame_start": start}
     out = tmp_path / "out"
     proc = run_script(
@@ -195,8 +195,9 @@ def test_strikes_past_blenders_last_frame_are_refused(tmp_path):
     first, second = json.loads((out / "strikes_report.json").read_text())
     assert "error" not in first and first["frames"][0] == start and first["frames"][1] <= MAXFRAME
     assert set(second) == {"name", "error"}, second
-    assert f"from frame {first['frames'][1] + 1} to " in second["error"], second
-    assert f"beyond Blender's last frame {MAXFRAME}" in second["error"], second
+    # refused by its solved length (a lunge's steps lengthen it past the thesis's, which the batch checks first)
+    assert f"= {first['frames'][1] + 1} is out of range" in second["error"], second
+    assert "must fit on Blender's timeline" in second["error"], second
 
 
 # --------------------------------------------------------------------------------------------------
