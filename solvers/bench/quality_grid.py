@@ -60,6 +60,11 @@ REDUCED: tuple[
     ("step_back", "front", "hip", "side_swing"),
     ("step_back", "right", "chest", "overhead"),
     ("out_of_reach", "front", "chest", "side_swing"),
+    # the full grid's worst kinds (issue 16): turns behind into a lunge and a step back
+    ("lunge", "behind", "knee", "side_swing"),
+    ("lunge", "behind", "hip", "overhead"),
+    ("step_back", "behind", "chest", "side_swing"),
+    ("step_back", "behind", "knee", "overhead"),
 )
 
 
