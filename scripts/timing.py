@@ -218,11 +218,13 @@ def bare_key_write(bpy, bones: int, frames: int, repeats: int) -> dict:
 
 
 def our_bake(bpy, repeats: int) -> dict:
-    from flail_strike.flail_addon.ownership import read_record  # bpy: only for the Blender figures
+    from flail_strike.flail_addon.bake import SOLVED  # bpy: only for the Blender figures
+    from flail_strike.flail_addon.ownership import read_record
 
     armature = fresh_fighter(bpy)
 
     def bake():
+        SOLVED.clear()  # every repeat solves: the same inputs would otherwise take the strike solved before
         assert bpy.ops.flail.bake_strike() == {"FINISHED"}
 
     t = timed(bake, repeats)
