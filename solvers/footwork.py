@@ -30,7 +30,9 @@ Readings of the thesis:
 - A move off the stance's forward line turns the stepping feet toward the target (at most
   MAX_TOE_OUT, about the ball joint), so each hip stays over its foot's line and the ankle does not
   roll sideways. The body follows the feet at an eased (C1) pace that ends BODY_LAG_SHARE of a step
-  after each landing.
+  after each landing, STEP_BACK_LAG_SHARE after a step back: the body goes back onto the new foot once it
+  is down (with the body's move done by the landing, a step back's CoM left the front foot's support by
+  0.33 m while the rear foot was in the air).
 - Balance (not in the thesis; the quality report's ``com_stance``/``com_step`` failed after lunges and
   step backs): the pelvis, with the upper body on it, keeps the centre of mass over the support. It
   follows the ankles, not the balls, so a foot turned out about its ball takes the hips along onto the
@@ -98,6 +100,7 @@ GROUND_EASE = 0.75  # share of the C1 ease in a step's ground path (the rest lin
 PLANT_LEAD_TIME = 0.1  # s: the last step of the approach plants at least this long before the impact
 LUNGE_KNEE_RESERVE = 0.03  # at the full lunge depth the legs keep 3 % of their length in knee bend
 BODY_LAG_SHARE = 0.3  # the body's move ends this share of a step after the foot lands (in the double support)
+STEP_BACK_LAG_SHARE = 0.8  # a step back's: the body goes back onto the new foot once it is down, not before
 SWAY_SHARE = 0.3  # the weight shift's peak (near lift-off): this share of the way to the supporting foot
 PRE_SHIFT_SHARE = 0.3  # the weight shift onto the supporting foot starts this share of a step before the toe-off
 SUPPORT_POINT_SHARE = 0.25  # the weight goes over the supporting foot's ball, this share of the way to its ankle
@@ -222,11 +225,16 @@ def _moves(
     return moves, shortfall
 
 
-def _step_time(count: int, window: tuple[float, float], speed: float) -> float:
+def _body_lag(kind: str) -> float:
+    """Share of a step after its landing by which the body has followed it."""
+    return STEP_BACK_LAG_SHARE if kind == "step_back" else BODY_LAG_SHARE
+
+
+def _step_time(count: int, window: tuple[float, float], speed: float, last_lag: float = BODY_LAG_SHARE) -> float:
     """One step's swing time: π/V (formula 3.8: lerp = V·t reaches π), or less if ``count`` steps don't fit."""
     nominal = math.pi / speed
     span = max(window[1] - window[0], 0.0)
-    slots = count * (1.0 + PUSH_SHARE) + BODY_LAG_SHARE  # toe-off + swing each, then the body settles
+    slots = count * (1.0 + PUSH_SHARE) + last_lag  # toe-off + swing each, then the body settles
     return nominal if not count or slots * nominal <= span else span / slots
 
 
@@ -244,7 +252,7 @@ def _schedule(
     geoms = [leg_geometry(rig, s) for s in SIDES]
     feet = [_Placement(g.ball_joint[:2].copy(), 0.0) for g in geoms]
     steps: list[Step] = []
-    t0, tau = approach[0], _step_time(len(moves), approach, speed)
+    t0, tau = approach[0], _step_time(len(moves), approach, speed, _body_lag(moves[-1][1]) if moves else BODY_LAG_SHARE)
     approach_tau, return_tau = tau, 0.0
     for k, (f, kind, pivot, turn, shift, toe) in enumerate(moves):
         cur = feet[f]
@@ -301,8 +309,9 @@ def nominal_footwork_time(
     if not moves:
         return 0.0, 0.0
     tau = math.pi / params.step_speed
-    span = (len(moves) * (1.0 + PUSH_SHARE) + BODY_LAG_SHARE) * tau
-    return span + PLANT_LEAD_TIME, (span if params.return_to_stance else 0.0)
+    span = (len(moves) * (1.0 + PUSH_SHARE) + _body_lag(moves[-1][1])) * tau
+    back = (len(moves) * (1.0 + PUSH_SHARE) + BODY_LAG_SHARE) * tau
+    return span + PLANT_LEAD_TIME, (back if params.return_to_stance else 0.0)
 
 
 def footwork_frames(
@@ -375,7 +384,7 @@ def plan_footwork(
         yaw[:, f] = np.where(after, y, yaw[:, f])
         # the body completes its share of the move during the next double support, so the CoM leads the
         # supporting foot less while this one is in the air
-        settle = st.end + BODY_LAG_SHARE * (st.end - st.start)
+        settle = st.end + _body_lag(st.kind) * (st.end - st.start)
         sigma = _smoothstep(_progress(t, st.start, settle))
         spos, sfy = st.path(sigma)
         sy = st.stance_yaw(sigma)

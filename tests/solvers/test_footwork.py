@@ -551,18 +551,7 @@ def test_the_hook_plugs_into_plan_strike(position: tuple[float, float, float]) -
         ("lunge", 60.0, 0.5, "side_swing"),  # feet turned out 60°: the CoM stood 6.8 cm off the strip they made
         ("lunge", 0.0, 1.3, "overhead"),
         ("step_back", -50.0, 1.3, "overhead"),  # the rear foot's toe-off left the CoM 3.6 cm off its ball
-        pytest.param(
-            "step_back",
-            60.0,
-            0.95,
-            "side_swing",
-            marks=pytest.mark.xfail(
-                strict=True,
-                reason="com_step 0.33 m > 0.3 at frame 45 (issue 16): with its steps at their full pi/V, the step "
-                "back's last approach step is in the air 8 frames before the impact with the body already moving "
-                "back (it was 0.36 m before the return step's fix, then passed while the steps were squeezed)",
-            ),
-        ),  # the first return step lifted with the CoM 0.36 m off the support
+        ("step_back", 60.0, 0.95, "side_swing"),  # the first return step lifted with the CoM 0.36 m off the support
     ],
 )
 def test_the_centre_of_mass_stays_over_the_support(band: str, angle: float, aim_z: float, strike_type: str) -> None:

@@ -366,8 +366,6 @@ REDUCED = quality_grid.grid(reduced=True)
 KNOWN_FAILURES: dict[str, str] = {
     "step_back/front+0/hip/side_swing": "miss_distance 7.6 cm, head_peak_timing 0.13 s: on the early round the "
     "head is lifted over the close target, but the links between the hand and the head land on its top",
-    "step_back/right-50/chest/overhead": "com_stance 2.007 cm > 2 cm at frame 77: in the recovery's first return "
-    "step, with the steps at their full pi/V, the weight is not yet over the rear foot when the front one lifts",
     "lunge/behind+180/knee/side_swing": "hand_peak_timing 0.47 s, hand_jerk 1.4e4 m/s^3: the wrist is fastest "
     "(4.7 m/s, 4.4 at the blow) 14 frames early, carried by the lunge's last step as the head's spin sets in",
     "lunge/behind+180/hip/overhead": "hand_peak_timing 0.47 s: the wrist is fastest (4.4 m/s, 3.2 at the blow) "
