@@ -446,10 +446,13 @@ def strike_planner(
         empty = _empty(frame, the_plan, params, [the_plan.reason])
         return lambda tip_path=None: empty
 
-    phases = phase_frames(params)
-    if footwork is not None:  # the wind-up and the recovery as long as the steps need (issue 16)
-        needs = footwork_frames(srig, the_plan.decision, the_plan.displacement, math.radians(the_plan.turn_yaw), params)
-        phases = phase_frames(params, *needs)
+    # the wind-up and the recovery as long as the steps need (issue 16); without footwork the feet stay put
+    needs = (
+        footwork_frames(srig, the_plan.decision, the_plan.displacement, math.radians(the_plan.turn_yaw), params)
+        if footwork is not None
+        else (0, 0)
+    )
+    phases = phase_frames(params, *needs)
     frames = phases.frame_count
     centre = the_plan.centre
     if footwork is None:
