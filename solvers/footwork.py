@@ -128,15 +128,11 @@ def _rot2(angle: float) -> np.ndarray:
     return np.array([[c, -s], [s, c]])
 
 
-def _validate(
-    kind: str,
-    displacement: np.ndarray,
-    turn_yaw: float,
-    phases: Mapping[str, int],
-    frame_count: int,
-    fps: float,
-    params: StrikeParams,
-) -> tuple[np.ndarray, float, dict[str, int], int, float]:
+def _checked_move(
+    kind: str, displacement: np.ndarray, turn_yaw: float, params: StrikeParams
+) -> tuple[np.ndarray, float]:
+    """The move checked, as (displacement (2,), turn in radians); apart from the timing, since
+    nominal_footwork_time checks a move that has no timing yet."""
     if kind not in DECISIONS:
         raise ValueError(f"kind = {kind!r}; allowed: {', '.join(DECISIONS)}")
     if not isinstance(params, StrikeParams):
@@ -156,6 +152,11 @@ def _validate(
         raise ValueError(f"displacement must be (0, 0) for kind {kind!r}; allowed: a move only for lunge/step_back")
     if kind == "out_of_reach" and abs(yaw) > _EPS:
         raise ValueError("turn_yaw must be 0 for kind 'out_of_reach' (the fighter does nothing); allowed range: 0")
+    return d, yaw
+
+
+def _checked_timing(phases: Mapping[str, int], frame_count: int, fps: float) -> tuple[dict[str, int], int, float]:
+    """The phases, frame count and fps checked (each phase boundary a frame at or after the one before)."""
     count = check_count("frame_count", frame_count, FRAME_COUNT)
     rate = check_number("fps", fps, FPS)
     if not isinstance(phases, Mapping):
@@ -168,7 +169,7 @@ def _validate(
     for key in PHASE_KEYS:
         frames[key] = check_count(f"phases['{key}']", phases[key], Range(lo, count - 1, integer=True))
         lo = frames[key]  # each phase boundary at or after the previous one
-    return d, yaw, frames, count, rate
+    return frames, count, rate
 
 
 def _lead_side(params: StrikeParams) -> int:
@@ -304,7 +305,7 @@ def nominal_footwork_time(
     rig: Rig, kind: str, displacement: np.ndarray, turn_yaw: float, params: StrikeParams
 ) -> tuple[float, float]:
     """Seconds the approach needs before the impact at speed V, and the return after the follow-through."""
-    d, yaw, _, _, _ = _validate(kind, displacement, turn_yaw, dict.fromkeys(PHASE_KEYS, 0), 1, 30.0, params)
+    d, yaw = _checked_move(kind, displacement, turn_yaw, params)
     moves, _ = _moves(rig, kind, d, yaw, params)
     if not moves:
         return 0.0, 0.0
@@ -351,7 +352,8 @@ def plan_footwork(
     ``turn_yaw`` the body's turn (radians, + = left) — decision.Plan gives degrees; ``phases`` maps
     PHASE_KEYS to frames in 0..frame_count−1, in order; ``fps`` frames per second.
     """
-    d, yaw_turn, frames, count, fps = _validate(kind, displacement, turn_yaw, phases, frame_count, fps, params)
+    d, yaw_turn = _checked_move(kind, displacement, turn_yaw, params)
+    frames, count, fps = _checked_timing(phases, frame_count, fps)
     geoms = [leg_geometry(rig, s) for s in SIDES]
     pelvis = rig.index("pelvis")
     pelvis_rest = rig.heads[pelvis]
