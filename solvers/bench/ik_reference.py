@@ -278,6 +278,31 @@ def _fabrik_error(P: np.ndarray, T: np.ndarray, root: np.ndarray, L: np.ndarray)
     return np.sqrt(d[0] * d[0] + d[1] * d[1] + d[2] * d[2])
 
 
+def _fabrik_sweep(
+    xs: list[float],
+    ys: list[float],
+    zs: list[float],
+    lengths: list[float],
+    pinned: tuple[int, float, float, float],
+    order: list[tuple[int, int]],
+) -> None:
+    """One scalar FABRIK pass: joint ``pinned`` = (index, x, y, z) put there, then each (joint, bone) of
+    ``order`` pulled to its bone's length from the joint before it; the backward and forward passes differ
+    only in these, so both are this one loop (the same float operations as ``_fabrik_place``)."""
+    sqrt = math.sqrt
+    min_bone = MIN_BONE  # locals: global lookups are ~10% of this loop
+    k, ax, ay, az = pinned
+    xs[k], ys[k], zs[k] = ax, ay, az
+    for j, b in order:
+        dx, dy, dz = xs[j] - ax, ys[j] - ay, zs[j] - az
+        r = sqrt(dx * dx + dy * dy + dz * dz)
+        if r <= min_bone:
+            dx, dy, dz, r = 1.0, 0.0, 0.0, 1.0
+        s = lengths[b] / r
+        ax, ay, az = ax + dx * s, ay + dy * s, az + dz * s
+        xs[j], ys[j], zs[j] = ax, ay, az
+
+
 def _fabrik_single(
     xs: list[float], ys: list[float], zs: list[float], t: list[float], lengths: list[float], tol: float, max_iter: int
 ) -> int:
@@ -289,36 +314,17 @@ def _fabrik_single(
     """
     n = len(lengths)
     tx, ty, tz = t
-    rx, ry, rz = xs[0], ys[0], zs[0]
+    end, root = (n, tx, ty, tz), (0, xs[0], ys[0], zs[0])
+    backward = [(i, i) for i in range(n - 1, -1, -1)]  # joint i hangs from joint i + 1 by bone i
+    forward = [(i + 1, i) for i in range(n)]  # joint i + 1 hangs from joint i by bone i
     sqrt = math.sqrt
-    min_bone = MIN_BONE  # locals: global lookups are ~10% of this loop
-    backward = range(n - 1, -1, -1)
-    forward = [(i, i + 1) for i in range(n)]
     it = 0
     while it < max_iter:
         ex, ey, ez = xs[n] - tx, ys[n] - ty, zs[n] - tz
         if sqrt(ex * ex + ey * ey + ez * ez) <= tol:
             break
-        ax, ay, az = tx, ty, tz
-        xs[n], ys[n], zs[n] = ax, ay, az
-        for i in backward:
-            dx, dy, dz = xs[i] - ax, ys[i] - ay, zs[i] - az
-            r = sqrt(dx * dx + dy * dy + dz * dz)
-            if r <= min_bone:
-                dx, dy, dz, r = 1.0, 0.0, 0.0, 1.0
-            s = lengths[i] / r
-            ax, ay, az = ax + dx * s, ay + dy * s, az + dz * s
-            xs[i], ys[i], zs[i] = ax, ay, az
-        ax, ay, az = rx, ry, rz
-        xs[0], ys[0], zs[0] = ax, ay, az
-        for i, j in forward:
-            dx, dy, dz = xs[j] - ax, ys[j] - ay, zs[j] - az
-            r = sqrt(dx * dx + dy * dy + dz * dz)
-            if r <= min_bone:
-                dx, dy, dz, r = 1.0, 0.0, 0.0, 1.0
-            s = lengths[i] / r
-            ax, ay, az = ax + dx * s, ay + dy * s, az + dz * s
-            xs[j], ys[j], zs[j] = ax, ay, az
+        _fabrik_sweep(xs, ys, zs, lengths, end, backward)
+        _fabrik_sweep(xs, ys, zs, lengths, root, forward)
         it += 1
     return it
 
