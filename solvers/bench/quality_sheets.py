@@ -145,18 +145,27 @@ def _save(fig: Figure, path: Path) -> None:
     os.replace(tmp, path)
 
 
-def contact_sheet(results: list[CaseResult], path: Path) -> Path:
-    """One PNG: per case a top view (forward up) and a side view (toward the target, right)."""
-    rows, cols = _sheet_shape(len(results), 2)
-    fig = Figure(figsize=(1.5 * cols, 1.75 * rows))
+def _case_axes(count: int, width: float, height: float) -> tuple[Figure, list[tuple[Axes, Axes]]]:
+    """A sheet of ``count`` cases, two axes side by side for each (``width`` x ``height`` inches an axis),
+    the spare cells blank: both sheets lay their cases out so."""
+    rows, cols = _sheet_shape(max(count, 1), 2)
+    fig = Figure(figsize=(width * cols, height * rows))
     axes = fig.subplots(rows, cols, squeeze=False)
     for ax in axes.flat:
         ax.axis("off")
-    for i, result in enumerate(results):
+    pairs = []
+    for i in range(count):
         r, c = divmod(i, cols // 2)
-        ax_top, ax_side = axes[r, 2 * c], axes[r, 2 * c + 1]
-        ax_top.axis("on")
-        ax_side.axis("on")
+        pairs.append((axes[r, 2 * c], axes[r, 2 * c + 1]))
+        for ax in pairs[-1]:
+            ax.axis("on")
+    return fig, pairs
+
+
+def contact_sheet(results: list[CaseResult], path: Path) -> Path:
+    """One PNG: per case a top view (forward up) and a side view (toward the target, right)."""
+    fig, pairs = _case_axes(len(results), 1.5, 1.75)
+    for (ax_top, ax_side), result in zip(pairs, results, strict=True):
         _draw_panel(ax_top, ax_side, result)
     fig.suptitle(
         "Per case: top view (forward up) | side view (target right). Blue hand, red flail head (solid: the blow),\n"
@@ -172,19 +181,12 @@ def contact_sheet(results: list[CaseResult], path: Path) -> Path:
 def profile_sheet(results: list[CaseResult], path: Path) -> Path:
     """One PNG: per struck case the hand/head speed and the main joint angles against time from the impact."""
     struck = [r for r in results if r.struck]
-    rows, cols = _sheet_shape(max(len(struck), 1), 2)
-    fig = Figure(figsize=(1.9 * cols, 1.5 * rows))
-    axes = fig.subplots(rows, cols, squeeze=False)
-    for ax in axes.flat:
-        ax.axis("off")
-    for i, result in enumerate(struck):
-        r, c = divmod(i, cols // 2)
-        ax_v, ax_a = axes[r, 2 * c], axes[r, 2 * c + 1]
+    fig, pairs = _case_axes(len(struck), 1.9, 1.5)
+    for i, ((ax_v, ax_a), result) in enumerate(zip(pairs, struck, strict=True)):
         ms = result.series
         t = ms.time
         side = 0 if result.sample.strike_side == "l" else 1
         for ax in (ax_v, ax_a):
-            ax.axis("on")
             ax.tick_params(labelsize=4, length=2, pad=1)
             ax.axvline(0.0, color="0.5", lw=0.5, ls="--")
         ax_v.plot(t, ms.series["hand_speed"], color="#2471a3", lw=0.8, label="hand")
