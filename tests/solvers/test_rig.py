@@ -112,35 +112,32 @@ def _fields() -> dict:
     )
 
 
-def test_validation_errors_name_the_problem() -> None:
-    f = _fields()
-    f["tails"][5] = f["heads"][5]
-    with pytest.raises(ValueError, match="zero length"):
-        Rig(**f)
-    f = _fields()
-    f["heads"][2, 1] = np.nan
-    with pytest.raises(ValueError, match="rig.heads must be finite"):
-        Rig(**f)
-    f = _fields()
-    del f["roles"]["hand_r"]
-    with pytest.raises(ValueError, match="missing hand_r"):
-        Rig(**f)
-    f = _fields()
-    f["roles"]["elbow"] = "lowerarm_r"
-    with pytest.raises(ValueError, match="unknown roles"):
-        Rig(**f)
-    f = _fields()
-    f["parents"][3] = 10
-    with pytest.raises(ValueError, match="parent must come before"):
-        Rig(**f)
-    f = _fields()
-    f["rest_rotations"][4] *= 2.0
-    with pytest.raises(ValueError, match="rotation matrix"):
-        Rig(**f)
-    f = _fields()
-    f["roles"]["pelvis"] = "nope"
-    with pytest.raises(ValueError, match="does not have"):
-        Rig(**f)
+def _with(array: np.ndarray, index: int | tuple[int, ...], value: object) -> np.ndarray:
+    """A copy of ``array`` with one entry changed, so that each broken rig below breaks one thing."""
+    out = array.copy()
+    out[index] = value
+    return out
+
+
+# (the fields that differ from RIG's, what the refusal says)
+BROKEN_FIELDS = [
+    ({"tails": _with(RIG.tails, 5, RIG.heads[5])}, "zero length"),
+    ({"heads": _with(RIG.heads, (2, 1), np.nan)}, "rig.heads must be finite"),
+    ({"roles": {r: b for r, b in RIG.roles.items() if r != "hand_r"}}, "missing hand_r"),
+    ({"roles": {**RIG.roles, "elbow": "lowerarm_r"}}, "unknown roles"),
+    ({"parents": _with(RIG.parents, 3, 10)}, "parent must come before"),
+    ({"rest_rotations": _with(RIG.rest_rotations, 4, 2.0 * RIG.rest_rotations[4])}, "rotation matrix"),
+    ({"roles": {**RIG.roles, "pelvis": "nope"}}, "does not have"),
+]
+
+
+@pytest.mark.parametrize(("changed", "message"), BROKEN_FIELDS)
+def test_validation_errors_name_the_problem(changed: dict, message: str) -> None:
+    with pytest.raises(ValueError, match=message):
+        Rig(**{**_fields(), **changed})
+
+
+def test_forward_kinematics_names_a_wrong_shape() -> None:
     with pytest.raises(ValueError, match="local_quats must have shape"):
         forward_kinematics(RIG, np.zeros((2, 3, 4)))
 
