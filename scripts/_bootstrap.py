@@ -14,10 +14,13 @@ alone or drives the add-on. It also gives the script its own arguments and its e
 
 from __future__ import annotations
 
+import contextlib
 import importlib.util
 import os
 import sys
+from collections.abc import Iterator
 from pathlib import Path
+from types import ModuleType
 
 ROOT = Path(__file__).resolve().parent.parent
 PACKAGE = "flail_strike"
@@ -56,6 +59,21 @@ def register_addon():
     if not hasattr(bpy.types, "FLAIL_PT_main"):
         package.register()
     return package
+
+
+@contextlib.contextmanager
+def addon_registered() -> Iterator[ModuleType]:
+    """The add-on registered for the block (``register_addon``) and unregistered after it if the block
+    registered it: Blender 4.2 crashes at exit with add-on classes registered."""
+    import bpy  # only the Blender-side scripts need it, and only once they run
+
+    registered_here = not hasattr(bpy.types, "FLAIL_PT_main")
+    package = register_addon()
+    try:
+        yield package
+    finally:
+        if registered_here:
+            package.unregister()
 
 
 def exit_with(code: int) -> None:

@@ -289,15 +289,12 @@ def parse_arguments(argv: list[str]) -> tuple[argparse.Namespace, Batch, list[st
     return args, replace(batch, strikes=strikes), list(dict.fromkeys(formats))
 
 
-def open_scene(blend: Path | None):
-    """Open ``blend``, keep the file Blender opened, or start empty; register the add-on. Returns
-    (package, registered_here)."""
+def open_scene(blend: Path | None) -> None:
+    """Open ``blend``, keep the file Blender opened, or start empty."""
     if blend is not None:
         bpy.ops.wm.open_mainfile(filepath=str(blend.resolve()))
     elif not bpy.data.filepath:
         bpy.ops.wm.read_factory_settings(use_empty=True)
-    registered_here = not hasattr(bpy.types, "FLAIL_PT_main")
-    return _bootstrap.register_addon(), registered_here
 
 
 def run(args: argparse.Namespace, batch: Batch, formats: list[str]) -> int:
@@ -367,21 +364,18 @@ def write_outputs(outputs: Outputs, args, formats: list[str], entries: list[dict
 
 def main(argv: list[str]) -> int:
     INTERRUPTS.install()
-    registered_here = False
     try:
         args, batch, formats = parse_arguments(argv)
         check_outputs(args, batch, formats)  # before Blender opens anything
-        package, registered_here = open_scene(args.blend)
-        return run(args, batch, formats)
+        open_scene(args.blend)
+        with _bootstrap.addon_registered():
+            return run(args, batch, formats)
     except UsageError as error:
         print(f"bake.py: error: {error}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         print("bake.py: interrupted (Ctrl-C): nothing written", file=sys.stderr)
         return 130
-    finally:
-        if registered_here:
-            package.unregister()  # Blender 4.2 crashes at exit with add-on classes registered
 
 
 if __name__ == "__main__":

@@ -41,9 +41,7 @@ def main(argv: list[str]) -> int:
         parser.error(str(error))
     began = time.perf_counter()
     bpy.ops.wm.read_factory_settings(use_empty=True)
-    registered_here = not hasattr(bpy.types, "FLAIL_PT_main")
-    package = _bootstrap.register_addon()
-    try:
+    with _bootstrap.addon_registered():
         context = bpy.context
         fighter = add_fighter(context)
         batch = Batch([StrikeSpec(name=NAME, given_name=NAME)])
@@ -60,9 +58,6 @@ def main(argv: list[str]) -> int:
             save_blend_copy(temp)
         report = args.out / f"{NAME}_report.json"
         write_json(report, entries)
-    finally:
-        if registered_here:
-            package.unregister()  # Blender 4.2 crashes at exit with add-on classes registered
     entry = entries[0]
     print(
         f"demo: {entry['decision']} strike in the {entry['zone']} zone, frames {entry['frames'][0]}-"

@@ -90,26 +90,22 @@ def main(argv: list[str]) -> int:
             "render_preview.py: error: give a baked .blend (--blend FILE, or blender -b FILE -P ...)", file=sys.stderr
         )
         return 2
-    registered_here = not hasattr(bpy.types, "FLAIL_PT_main")
-    package = _bootstrap.register_addon()
-    try:
-        strikes = scene_strikes(bpy.context.scene)
-        strike = pick_strike(strikes, args.action)
-        if frames and not all(strike.first <= f <= strike.last for f in frames):
-            raise UsageError(f"--onion-frames must lie within the strike's frames {strike.first}-{strike.last}")
-        out = args.out or Path(bpy.data.filepath).parent
-        out.mkdir(parents=True, exist_ok=True)
-        render_strike(bpy.context, strike, out, args.engine, resolution, args.onion, frames, not args.no_video)
-        return 0
-    except UsageError as error:
-        print(f"render_preview.py: error: {error}", file=sys.stderr)
-        return 2
-    except RuntimeError as error:
-        print(f"render_preview.py: render failed: {error}", file=sys.stderr)
-        return 1
-    finally:
-        if registered_here:
-            package.unregister()  # Blender 4.2 crashes at exit with add-on classes registered
+    with _bootstrap.addon_registered():
+        try:
+            strikes = scene_strikes(bpy.context.scene)
+            strike = pick_strike(strikes, args.action)
+            if frames and not all(strike.first <= f <= strike.last for f in frames):
+                raise UsageError(f"--onion-frames must lie within the strike's frames {strike.first}-{strike.last}")
+            out = args.out or Path(bpy.data.filepath).parent
+            out.mkdir(parents=True, exist_ok=True)
+            render_strike(bpy.context, strike, out, args.engine, resolution, args.onion, frames, not args.no_video)
+            return 0
+        except UsageError as error:
+            print(f"render_preview.py: error: {error}", file=sys.stderr)
+            return 2
+        except RuntimeError as error:
+            print(f"render_preview.py: render failed: {error}", file=sys.stderr)
+            return 1
 
 
 if __name__ == "__main__":
