@@ -5,6 +5,7 @@ from __future__ import annotations
 import bpy
 from bpy.props import EnumProperty, IntProperty
 
+from .armature_operator import ArmatureOperator
 from .ownership import RIGID_FRAMES, RIGID_SEGMENT, active_fighter
 from .rigid_chain import (
     QUALITY,
@@ -22,21 +23,20 @@ QUALITY_ITEMS = [
 NO_ARMATURE = "Select a fighter's armature, or a part of its flail"
 
 
-def _fighter(operator: bpy.types.Operator, context) -> bpy.types.Object | None:
-    """The armature to work on, or None after reporting why there is none."""
-    armature = active_fighter(context)
-    if armature is None:
-        operator.report({"ERROR"}, NO_ARMATURE)
-        return None
-    try:
-        chain_bodies(armature)
-    except ValueError as error:
-        operator.report({"ERROR"}, str(error))
-        return None
-    return armature
+class _OnFighter(ArmatureOperator):
+    """An operator on a fighter's rigid-body chain: the active armature, or the one whose flail part is
+    active, with every part of its flail."""
+
+    no_armature = NO_ARMATURE
+
+    def find_armature(self, context) -> bpy.types.Object | None:
+        armature = active_fighter(context)
+        if armature is not None:
+            chain_bodies(armature)  # its ValueError names the part that is missing
+        return armature
 
 
-class FLAIL_OT_build_rigid_chain(bpy.types.Operator):
+class FLAIL_OT_build_rigid_chain(_OnFighter, bpy.types.Operator):
     """Make the flail a chain of Blender rigid bodies hanging from the handle, which follows the hand"""
 
     bl_idname = "flail.build_rigid_chain"
@@ -47,10 +47,7 @@ class FLAIL_OT_build_rigid_chain(bpy.types.Operator):
     frame_start: IntProperty(name="Start Frame", default=1, description="First frame of the strike")
     frame_end: IntProperty(name="End Frame", default=250, description="Last frame of the strike")
 
-    def execute(self, context):
-        armature = _fighter(self, context)
-        if armature is None:
-            return {"CANCELLED"}
+    def run(self, context, armature):
         # Unless given, take the fighter's chain quality and the scene's frame range.
         settings = getattr(armature, "flail_strike", None)
         if not self.properties.is_property_set("quality") and getattr(settings, "chain_quality", None) in QUALITY:
@@ -72,17 +69,14 @@ class FLAIL_OT_build_rigid_chain(bpy.types.Operator):
         return {"FINISHED"}
 
 
-class FLAIL_OT_bake_rigid_chain(bpy.types.Operator):
+class FLAIL_OT_bake_rigid_chain(_OnFighter, bpy.types.Operator):
     """Simulate the rigid-body chain over its frames and key the links and the head, so the keys drive them"""
 
     bl_idname = "flail.bake_rigid_chain"
     bl_label = "Bake Rigid-Body Chain"
     bl_options = {"REGISTER", "UNDO"}
 
-    def execute(self, context):
-        armature = _fighter(self, context)
-        if armature is None:
-            return {"CANCELLED"}
+    def run(self, context, armature):
         frame_start, frame_end = armature.get(RIGID_FRAMES, (0, 0))
         wm = context.window_manager
         wm.progress_begin(0, max(frame_end - frame_start + 1, 1))
@@ -105,17 +99,14 @@ class FLAIL_OT_bake_rigid_chain(bpy.types.Operator):
         return {"FINISHED"}
 
 
-class FLAIL_OT_free_rigid_chain(bpy.types.Operator):
+class FLAIL_OT_free_rigid_chain(_OnFighter, bpy.types.Operator):
     """Delete the rigid-body chain's baked keys and let the simulation move the chain again"""
 
     bl_idname = "flail.free_rigid_chain"
     bl_label = "Free Rigid-Body Bake"
     bl_options = {"REGISTER", "UNDO"}
 
-    def execute(self, context):
-        armature = _fighter(self, context)
-        if armature is None:
-            return {"CANCELLED"}
+    def run(self, context, armature):
         if not bake_actions(armature):
             self.report({"ERROR"}, f"{armature.name}'s rigid-body chain has no bake to free")
             return {"CANCELLED"}

@@ -10,6 +10,7 @@ from bpy.props import FloatProperty
 from ..solvers.fighter_rig import FIGHTER_HEIGHT, HEIGHT_RANGE
 from ..solvers.head_first import HEAD_FIRST_CANDIDATES
 from ..solvers.rig import ALL_ROLES
+from .armature_operator import ArmatureOperator
 from .bake import bake_strike, clear_strike, enter_object_mode, impact_index, prepare, return_to_mode
 from .fighter import build_fighter
 from .job import BakeJob, Outcome
@@ -179,19 +180,16 @@ class FLAIL_OT_bake_strike(bpy.types.Operator):
         return {"FINISHED"}
 
 
-class FLAIL_OT_bake_chain(bpy.types.Operator):
+class FLAIL_OT_bake_chain(ArmatureOperator, bpy.types.Operator):
     """Bake the flail's chain: Solver mode re-bakes the strike with its chain keys; Rigid Body mode
     simulates Blender's rigid-body chain over the last strike and keys it"""
 
     bl_idname = "flail.bake_chain"
     bl_label = "Bake Chain"
     bl_options = {"REGISTER", "UNDO"}
+    no_armature = "Select the fighter's armature to bake its chain"
 
-    def execute(self, context):
-        armature = active_armature(context)
-        if armature is None:
-            self.report({"ERROR"}, "Select the fighter's armature to bake its chain")
-            return {"CANCELLED"}
+    def run(self, context, armature):
         needs_strike = armature.flail_strike.chain_mode == "SOLVER" or armature.get(RIGID_FRAMES) is None
         if needs_strike and bake_now(self, context) != {"FINISHED"}:
             return {"CANCELLED"}
@@ -204,20 +202,19 @@ class FLAIL_OT_bake_chain(bpy.types.Operator):
             return {"CANCELLED"}
 
 
-class FLAIL_OT_clear_strike(bpy.types.Operator):
+class FLAIL_OT_clear_strike(ArmatureOperator, bpy.types.Operator):
     """Take the baked strike off the fighter and its flail (the actions are kept with a fake user)"""
 
     bl_idname = "flail.clear_strike"
     bl_label = "Clear"
     bl_options = {"REGISTER", "UNDO"}
 
-    def execute(self, context):
+    def find_armature(self, context):
         armature = active_armature(context)
-        try:
-            check_armature(armature)
-        except SceneError as error:
-            self.report({"ERROR"}, str(error))
-            return {"CANCELLED"}
+        check_armature(armature)  # its SceneError says why this one cannot lose its keys
+        return armature
+
+    def run(self, context, armature):
         count = clear_strike(armature)
         self.report({"INFO"}, f"Cleared {count} baked action(s)")
         return {"FINISHED"}
@@ -240,35 +237,28 @@ def rig_check(armature) -> tuple[str, str]:
     return "INFO", f"{mapped.summary()}: all required roles found{optional}{controls}"
 
 
-class FLAIL_OT_check_rig(bpy.types.Operator):
+class FLAIL_OT_check_rig(ArmatureOperator, bpy.types.Operator):
     """Say which bone naming the bone map found on this armature, and the roles (pelvis, spine, arms, legs)
     it cannot find, with the bones whose names came closest"""
 
     bl_idname = "flail.check_rig"
     bl_label = "Check Rig"
+    no_armature = "Select an armature to check"
 
-    def execute(self, context):
-        armature = active_armature(context)
-        if armature is None:
-            self.report({"ERROR"}, "Select an armature to check")
-            return {"CANCELLED"}
+    def run(self, context, armature):
         level, message = rig_check(armature)
         self.report({level}, message)
         return {"FINISHED"}
 
 
-class FLAIL_OT_init_custom_map(bpy.types.Operator):
+class FLAIL_OT_init_custom_map(ArmatureOperator, bpy.types.Operator):
     """Fill the custom bone map with every role: the bones the AUTO map finds, to edit from there"""
 
     bl_idname = "flail.init_custom_map"
     bl_label = "Fill Roles from Auto"
     bl_options = {"REGISTER", "UNDO"}
 
-    def execute(self, context):
-        armature = active_armature(context)
-        if armature is None:
-            self.report({"ERROR"}, "Select an armature first")
-            return {"CANCELLED"}
+    def run(self, context, armature):
         settings = armature.flail_strike
         guess = guess_roles(armature)
         settings.custom_bone_map.clear()
