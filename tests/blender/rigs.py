@@ -80,6 +80,16 @@ def store_y_up_in_centimetres(armature) -> None:
     bpy.context.view_layer.update()
 
 
+def to_centimetre_units(armature) -> None:
+    """Make the armature look like an FBX from Unreal: bones in centimetres, object scale 0.01 (the bake
+    and the quality read-back tests both place one so)."""
+    select_only(armature)
+    armature.scale = (100.0, 100.0, 100.0)
+    bpy.ops.object.transform_apply(location=False, rotation=False, scale=True)
+    armature.scale = (0.01, 0.01, 0.01)
+    bpy.context.view_layer.update()
+
+
 def export_selected(armature, path: Path) -> None:
     """``armature`` alone, through Blender's own exporter for ``path``'s suffix (.glb or .fbx)."""
     select_only(armature)

@@ -13,6 +13,7 @@ bpy = pytest.importorskip("bpy")
 from mathutils import Matrix, Vector  # noqa: E402
 
 from tests.blender.ext_tools import MODULE  # noqa: E402
+from tests.blender.rigs import to_centimetre_units  # noqa: E402
 
 
 def addon_module(name: str):
@@ -79,17 +80,6 @@ def test_bake_on_the_built_in_fighter(fighter):
         assert key in action
     markers = [m for m in bpy.context.scene.timeline_markers if m.frame == action["flail_impact_frame"]]
     assert markers
-
-
-def to_centimetre_units(armature) -> None:
-    """Make the armature look like an FBX from Unreal: bones in centimetres, object scale 0.01."""
-    for obj in bpy.context.view_layer.objects:
-        obj.select_set(obj == armature)
-    bpy.context.view_layer.objects.active = armature
-    armature.scale = (100.0, 100.0, 100.0)
-    bpy.ops.object.transform_apply(location=False, rotation=False, scale=True)
-    armature.scale = (0.01, 0.01, 0.01)
-    bpy.context.view_layer.update()
 
 
 @pytest.mark.parametrize(

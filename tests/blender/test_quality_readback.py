@@ -13,6 +13,7 @@ bpy = pytest.importorskip("bpy")
 from mathutils import Matrix, Vector  # noqa: E402
 
 from tests.blender.ext_tools import MODULE  # noqa: E402
+from tests.blender.rigs import to_centimetre_units  # noqa: E402
 
 # How close the read-back values must be: Blender stores the pose in float32 (~1e-7 relative); jerk
 # multiplies a third difference of positions by fps³ (27 000 at 30 fps); the chain's particles are rebuilt
@@ -75,13 +76,7 @@ def test_a_bake_carries_its_quality_and_the_played_back_report_agrees(fighter):
 def test_a_lunge_on_a_turned_centimetre_armature_reads_back_the_same(fighter):
     """A placed, rotated FBX-like armature (0.01 scale) lunging: the solve frame is rebuilt from Blender."""
     target = fighter.flail_strike.target
-    for obj in bpy.context.view_layer.objects:
-        obj.select_set(obj == fighter)
-    bpy.context.view_layer.objects.active = fighter
-    fighter.scale = (100.0, 100.0, 100.0)
-    bpy.ops.object.transform_apply(location=False, rotation=False, scale=True)
-    fighter.scale = (0.01, 0.01, 0.01)
-    bpy.context.view_layer.update()
+    to_centimetre_units(fighter)
     placement = Matrix.Translation((1.0, -0.5, 0.0)) @ Matrix.Rotation(math.radians(65.0), 4, "Z")
     fighter.matrix_world = placement @ fighter.matrix_world
     target.location = placement @ Vector((0.35, -2.0, 0.0))  # 2 m ahead, a little left: one lunge
