@@ -23,7 +23,9 @@ if "BLENDER_USER_RESOURCES" not in os.environ or "PYTEST_XDIST_WORKER" in os.env
 
 
 # Property tests draw the same examples on every run and machine, so CI's verdict is the code's, not the
-# draw's (HYPOTHESIS_PROFILE=explore draws fresh ones, to hunt for new failures by hand).
+# draw's (HYPOTHESIS_PROFILE=explore draws fresh ones, to hunt for new failures by hand). Hypothesis also
+# draws some values from the constants in the project's modules imported so far, so another selection of
+# test files can draw other examples: a case found that way belongs in the test's @example list.
 settings.register_profile("reproducible", derandomize=True)
 settings.register_profile("explore", derandomize=False)
 settings.load_profile(os.environ.get("HYPOTHESIS_PROFILE", "reproducible"))

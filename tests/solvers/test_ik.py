@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from hypothesis import assume, given, settings
+from hypothesis import assume, example, given, settings
 from hypothesis import strategies as st
 from hypothesis.extra import numpy as hnp
 
@@ -427,6 +427,7 @@ def test_ccd_hinge_out_of_plane_target_stays_planar() -> None:
     limit=st.floats(0.0, np.pi),
     low=st.floats(0.0, 1.0),
 )
+@example(seed=126, n=5, hinge=True, limit=np.pi, low=1.0)  # a hinge range [0, π] with a joint folded back at π
 def test_ccd_property_limits_hold_for_any_chain(seed: int, n: int, hinge: bool, limit: float, low: float) -> None:
     """Any start pose (projected first), any limits: every joint's bend is inside them afterwards."""
     rng = np.random.default_rng(seed)
@@ -445,6 +446,10 @@ def test_ccd_property_limits_hold_for_any_chain(seed: int, n: int, hinge: bool, 
         bones = np.diff(res.joints, axis=0)
         parents = np.vstack([chain[1] - chain[0], bones[:-1]])
         signed = np.arctan2(np.cross(parents, bones) @ axis, np.sum(parents * bones, axis=-1))
+        # measured in the turn centred on the range: where it ends at ±π, a joint at that limit (folded
+        # back on its parent) is at atan2's cut, and the rounding of its cross product picks -π or π
+        mid = 0.5 * (lo + hi)
+        signed = mid + np.arctan2(np.sin(signed - mid), np.cos(signed - mid))
         assert np.all(signed >= lo - 1e-9) and np.all(signed <= hi + 1e-9)
         assert np.max(np.abs((res.joints - chain[0]) @ axis)) < 1e-9
     else:
