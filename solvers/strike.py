@@ -62,7 +62,6 @@ from .trajectory import (
     HandTrajectory,
     body_vector,
     end_point,
-    end_point_height,
     guard_hand,
     hand_trajectory,
     phase_frames,
@@ -81,7 +80,6 @@ TORSO_SHARE_OF_SHOULDERS = 0.9  # torso radius as a share of half the shoulder w
 HAND_CLEARANCE = 0.06  # m kept between a hand's path and the torso
 IMPACT_TOLERANCE = 1e-3  # m: the hand reaches the planned impact point within this, or a warning says why
 TIP_FLEXION_MARGIN = math.radians(5.0)  # the tip-reaching arm's virtual flexion stays this short of 180°
-HAND_AIM_RANGE = 100.0  # m: a hand_aim farther than this from the armature's origin is an input error
 
 
 # --------------------------------------------------------------------------------------------------
@@ -144,7 +142,7 @@ class Strike:
     ``contact_frame`` and ``chain_stretch_max`` with ``dataclasses.replace``
     (:func:`solvers.strike_chain.attach_chain`).
     ``aim_point`` is always set: the point E the blow is meant to land on (formula 3.2's height on the target
-    capsule's side facing the shoulder, world), wherever ``hand_aim`` sent the hand's path.
+    capsule's side facing the shoulder, world).
     """
 
     bone_names: tuple[str, ...]
@@ -173,7 +171,6 @@ class Strike:
     miss_m: float | None = None
     contact_point: np.ndarray | None = field(default=None)
     aim_point: np.ndarray | None = None  # (3,) world: E, where the head should touch the target
-    hand_aim: np.ndarray | None = None  # (3,) world: the point the hand's path was aimed at (E unless aimed)
     hand_impact_frame: int | None = None  # frame the hand reaches its end point B (the hand plan's impact)
     contact_frame: int | None = None  # first frame of the blow at which the head touches the target
     chain_stretch_max: float | None = None  # worst relative link/total length error over all frames
@@ -216,23 +213,6 @@ def _check_tip_path(tip_path: object, frames: int) -> np.ndarray:
     if tip.shape != (frames, 3) or not np.all(np.isfinite(tip)):
         raise ValueError(f"tip_path.tip must be finite with shape ({frames}, 3), one point per frame; got {tip.shape}")
     return tip
-
-
-def _check_hand_aim(hand_aim: object, world_matrix: np.ndarray) -> np.ndarray | None:
-    """``hand_aim`` as a (3,) float array, or ValueError naming the allowed range."""
-    if hand_aim is None:
-        return None
-    try:
-        a = np.array(hand_aim, dtype=float)
-    except (TypeError, ValueError):
-        a = None
-    origin = np.asarray(world_matrix, float)[:3, 3]
-    if a is None or a.shape != (3,) or not np.all(np.isfinite(a)) or np.linalg.norm(a - origin) > HAND_AIM_RANGE:
-        raise ValueError(
-            f"hand_aim must be None or 3 finite numbers (world m) within {HAND_AIM_RANGE:g} m of the armature's "
-            f"origin; got {hand_aim!r}"
-        )
-    return a
 
 
 _CHAINS = (
@@ -392,7 +372,6 @@ def plan_strike(
     params: StrikeParams | None = None,
     footwork: Footwork | None = None,
     *,
-    hand_aim: np.ndarray | None = None,
     tip_path: TipPath | None = None,
 ) -> Strike:
     """Solve one strike of ``rig`` (armature space, as Blender stores it) at ``target`` (world).
@@ -400,13 +379,10 @@ def plan_strike(
     ``footwork`` provides root motion and legs for the plan (see :class:`FootworkRequest`); without it
     the feet stay planted and a planned lunge, step back or turn is reported in ``warnings`` instead.
     An out-of-reach target gives a Strike with no frames and the reason in ``plan.reason``.
-    ``hand_aim`` ((3,) world) replaces the point the hand's path aims at (E of formula 3.2: B lies on
-    the line shoulder → E, the weapon's reach short of it) without touching the decision or the torso's
-    turn (the removed search planner aimed the hand past E to make it lead the lagging head).
     ``tip_path`` replaces the hand's plan: the arm then puts the handle's tip on it at every frame, the
     wrist held still (the head-first planner, solvers.head_first, derives it from the head's path).
     """
-    return strike_planner(rig, weapon, target, world_matrix, params, footwork, hand_aim=hand_aim)(tip_path)
+    return strike_planner(rig, weapon, target, world_matrix, params, footwork)(tip_path)
 
 
 def strike_planner(
@@ -416,8 +392,6 @@ def strike_planner(
     world_matrix: np.ndarray,
     params: StrikeParams | None = None,
     footwork: Footwork | None = None,
-    *,
-    hand_aim: np.ndarray | None = None,
 ) -> Callable[[TipPath | None], Strike]:
     """``plan_strike`` in two stages: this solves (and validates) all but the striking arm, and returns
     the function that finishes a strike for a ``tip_path`` (None: the thesis's hand plan).
@@ -429,7 +403,6 @@ def strike_planner(
     params = StrikeParams() if params is None else params
     _check_inputs(rig, weapon, target, params, footwork)
     frame = SolveFrame.from_armature(world_matrix, rig)
-    hand_aim_w = _check_hand_aim(hand_aim, world_matrix)
     srig = frame.rig
     check_rig(srig)
     side = params.strike_side
@@ -531,12 +504,7 @@ def strike_planner(
         z_range=(float(pelvis_head[0, 2]), float(heads[0, upper, 2])),
     )
     imp = phases.impact
-    if hand_aim_w is None:
-        aim = AimTarget(base=aim_base, half_height=target.half_height, radius=target.radius)
-    else:  # a radius-0 capsule whose formula-3.2 point is hand_aim itself, as the body at the impact sees it
-        lift = target.half_height + end_point_height(target.half_height, params.k)
-        aimed = (frame.to_solve(hand_aim_w) - tb[imp]) @ rb[imp]
-        aim = AimTarget(base=aimed - lift * UP, half_height=target.half_height, radius=0.0)
+    aim = AimTarget(base=aim_base, half_height=target.half_height, radius=target.radius)
     stepping = footwork is not None and the_plan.decision in ("lunge", "step_back")
     traj = hand_trajectory(params, phases, heads[:, upper], arm_setup, aim, body, chest_yaw=twist, stepping=stepping)
     # E for the real target as the body really stands at the impact (without footwork a turn is not made)
@@ -545,7 +513,7 @@ def strike_planner(
         heads[imp, upper], real_base, target.half_height, params.k, target.radius, 0.0, 0.0, math.inf
     )
     aim_point = frame.to_world(rb[imp] @ e_body + tb[imp])
-    if traj.shortfall > 1e-6 and hand_aim_w is None:  # a hand_aim is a direction to lead in, not a reach
+    if traj.shortfall > 1e-6:
         warnings.append(f"even at full reach the head stops {traj.shortfall:.3f} m short of the aimed point")
 
     # clavicles follow their hands a little; the guard hand rides on the chest
@@ -703,7 +671,6 @@ def strike_planner(
             impact_hand_error=impact_error,
             strike_side=side,
             aim_point=aim_point,
-            hand_aim=aim_point if hand_aim_w is None else hand_aim_w,
             hand_impact_frame=imp,
         )
 

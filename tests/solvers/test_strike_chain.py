@@ -68,22 +68,11 @@ def test_a_short_or_batched_run_is_bit_identical_to_the_full_run() -> None:
     run's, or the miss it found would not be the miss returned."""
     target = Target(position=(0.3, -1.4, 0.0))
     a = plan_strike(FIGHTER, WEAPON, target, np.eye(4), StrikeParams())
-    b = plan_strike(FIGHTER, WEAPON, target, np.eye(4), StrikeParams(), hand_aim=a.aim_point + [0.4, 0.1, -0.3])
+    b = plan_strike(FIGHTER, WEAPON, Target(position=(0.7, -1.2, 0.0)), np.eye(4), StrikeParams(strike_type="overhead"))
     full = simulate_strikes([b], target, SPEC, b.frame_count, 0.0, None)
     short = simulate_strikes([a, b], target, SPEC, 26, 0.0, None)
     np.testing.assert_array_equal(short.positions[1, :25], full.positions[0, :25])
     np.testing.assert_array_equal(short.velocities[1, :25], full.velocities[0, :25])
-
-
-def test_hand_aim_at_e_is_the_thesis_strike() -> None:
-    params = StrikeParams(strike_type="overhead")
-    target = Target(position=(0.5, -1.3, 0.0))
-    plain = plan_strike(FIGHTER, WEAPON, target, world(30.0), params)
-    again = plan_strike(FIGHTER, WEAPON, target, world(30.0), params, hand_aim=plain.aim_point)
-    np.testing.assert_allclose(again.local_quats, plain.local_quats, atol=1e-12)  # world → body frame rounding
-    np.testing.assert_allclose(again.handle_tip, plain.handle_tip, atol=1e-12)
-    far = plan_strike(FIGHTER, WEAPON, target, world(30.0), params, hand_aim=plain.aim_point + [0.0, 0.0, -0.5])
-    assert np.abs(far.hand_path[plain.phases["impact"]] - plain.hand_path[plain.phases["impact"]]).max() > 0.05
 
 
 @pytest.mark.parametrize("name", [aimed_case(name) for name in ("side-middle-left", "over-far-left", "side-step-back")])
@@ -204,28 +193,20 @@ def test_invalid_attach_arguments_name_the_parameter_and_range() -> None:
         attach_chain(strike, None, target)
     with pytest.raises(ValueError, match="target must be a solvers.params.Target"):
         attach_chain(strike, WEAPON, (0.0, -1.5, 0.0))
-    with pytest.raises(ValueError, match=r"hand_aim must be None or 3 finite numbers"):
-        plan_strike(FIGHTER, WEAPON, target, np.eye(4), hand_aim=(0.0, np.nan, 1.0))
-    with pytest.raises(ValueError, match=r"within 100 m of the armature's origin"):
-        plan_strike(FIGHTER, WEAPON, target, np.eye(4), hand_aim=(0.0, 500.0, 1.0))
 
 
 def test_the_head_lands_as_a_smooth_function_of_the_hand_plan():
-    """Where the head is at the impact is a smooth function of the hand's plan: moving the point the hand
-    aims at in 1 cm steps moves the head by at most 2 cm per step (measured 0.2-1.8). Before the chain's joint
-    friction and its 0.5 ms step the same steps moved it by up to 4.8 cm each; at 0.5 ms the frictionless
-    chain is as smooth on this blow (1.8), so the friction is no longer what keeps it so."""
-    target = Target(position=(-0.8, -1.0, 0.0))
-    seed = plan_strike(FIGHTER, WEAPON, target, np.eye(4))
-    impact = seed.phases["impact"]
+    """Where the head is at the impact (in free flight) is a smooth function of the hand's plan: moving the
+    target in 1 cm steps moves E by 0.8 cm a step and the head by at most 2 cm per cm E moves (measured
+    0.6-0.8; 0.6-0.9 without the chain's joint friction). The steps moved the point the hand aims at until
+    that input (hand_aim) went with the search planner that used it: 0.2-1.8 then, and up to 4.8 before the
+    friction and the chain's 0.5 ms step."""
     offsets = np.linspace(-0.04, 0.04, 9)
-    strikes = [
-        plan_strike(FIGHTER, WEAPON, target, np.eye(4), hand_aim=seed.aim_point + [o, 0.0, 0.0]) for o in offsets
-    ]
-
-    def gains(spec) -> np.ndarray:
-        motion = simulate_strikes(strikes, target, spec, impact + 2, 0.0, None)
-        heads = motion.positions[:, impact, -1]
-        return np.linalg.norm(np.diff(heads, axis=0), axis=1) / np.diff(offsets)
-
-    assert gains(SPEC).max() <= 2.0
+    targets = [Target(position=(-0.8 + o, -1.0, 0.0)) for o in offsets]
+    strikes = [plan_strike(FIGHTER, WEAPON, target, np.eye(4)) for target in targets]
+    impact = strikes[0].phases["impact"]
+    assert {s.phases["impact"] for s in strikes} == {impact}
+    heads = simulate_strikes(strikes, None, SPEC, impact + 2, 0.0, None).positions[:, impact, -1]
+    aims = np.array([s.aim_point for s in strikes])
+    gains = np.linalg.norm(np.diff(heads, axis=0), axis=1) / np.linalg.norm(np.diff(aims, axis=0), axis=1)
+    assert gains.max() <= 2.0
