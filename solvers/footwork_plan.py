@@ -9,7 +9,7 @@ hook, which plans a :class:`FootworkPlan` (its :class:`Step` s) and solves the l
 from __future__ import annotations
 
 from collections.abc import Callable, Mapping
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -19,7 +19,7 @@ from .params import StrikeParams
 from .rig import Rig
 from .trajectory import Phases
 
-__all__ = ["LEG_ROLES", "Footwork", "FootworkOnce", "FootworkPlan", "FootworkRequest", "FootworkResult", "Step"]
+__all__ = ["LEG_ROLES", "Footwork", "FootworkPlan", "FootworkRequest", "FootworkResult", "Step"]
 
 LEG_ROLES = tuple(f"{p}_{s}" for s in SIDES for p in ("thigh", "calf", "foot", "ball"))
 
@@ -133,28 +133,3 @@ class FootworkPlan:
     compressed: bool  # the approach did not fit before the impact at speed V and was sped up
     return_compressed: bool  # the return did not fit in the recovery at speed V and was sped up
     shortfall: float  # m of |displacement| the steps do not cover (beyond one advance-lunge)
-
-
-class FootworkOnce:
-    """A footwork hook that solves once, for the user's parameters: the aimed planners vary only the
-    hand's or the tip's path, which the feet never see, so every candidate strike reuses the first result."""
-
-    def __init__(self, footwork: Footwork, params: StrikeParams) -> None:
-        self.footwork = footwork
-        self.params = params
-        self.key: tuple | None = None
-        self.result: FootworkResult | None = None
-
-    def __call__(self, request: FootworkRequest) -> FootworkResult:
-        key = (
-            request.plan.decision,
-            request.plan.displacement.tobytes(),
-            request.plan.turn_yaw,
-            request.phases,
-            np.ascontiguousarray(request.pelvis_rotation).tobytes(),
-            np.ascontiguousarray(request.pelvis_head).tobytes(),
-        )
-        if self.result is None or key != self.key:
-            self.key = key
-            self.result = self.footwork(replace(request, params=self.params))
-        return self.result

@@ -29,7 +29,7 @@ import numpy as np
 
 from .chain.spec import ChainSpec
 from .flail import chain_spec
-from .footwork_plan import Footwork, FootworkOnce
+from .footwork_plan import Footwork
 from .head_path import LOOP_TILT, OVER_CLEARANCE, Obstacle, TipPath, plan_head_path, recover, spin_basis
 from .params import StrikeParams, Target, Weapon
 from .rig import Rig
@@ -141,8 +141,7 @@ def plan_head_first_strike(
     params = StrikeParams() if params is None else params
     if not isinstance(params, StrikeParams):
         raise ValueError(f"params must be a solvers.params.StrikeParams; got {type(params).__name__}")
-    once = None if footwork is None else FootworkOnce(footwork, params)
-    strike_for = strike_planner(rig, weapon, target, world_matrix, params, once)  # validates everything else
+    strike_for = strike_planner(rig, weapon, target, world_matrix, params, footwork)  # validates everything else
     seed = strike_for(None)  # the body is solved once, for the seed and every candidate
     if seed.frame_count == 0:
         return seed
