@@ -24,6 +24,7 @@ from ..solvers.footwork import strike_footwork
 from ..solvers.head_first import plan_head_first_strike
 from ..solvers.params import StrikeParams, Target, Weapon
 from ..solvers.plan_view import impact_index
+from ..solvers.request import StrikeRequest
 from ..solvers.rig import Rig, continuous_hemisphere
 from ..solvers.rigify_controls import Follower
 from ..solvers.rotation_modes import identity_values, quats_from_matrices, still_quats
@@ -158,15 +159,8 @@ def solve(inputs: SolverInputs, progress: Callable[[int, int], None] | None = No
 
 def _aimed_strike(inputs: SolverInputs, progress: Callable[[int, int], None] | None) -> Strike:
     try:
-        return plan_head_first_strike(
-            inputs.rig,
-            inputs.weapon,
-            inputs.target,
-            inputs.world,
-            inputs.params,
-            footwork=strike_footwork,
-            progress=progress,
-        )
+        request = StrikeRequest(inputs.rig, inputs.weapon, inputs.target, inputs.world, inputs.params, strike_footwork)
+        return plan_head_first_strike(request, progress=progress)
     except SceneError:
         raise
     except ValueError as error:

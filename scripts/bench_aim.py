@@ -30,6 +30,7 @@ from flail_strike.solvers.bench.aim_targets import zone_target  # noqa: E402
 from flail_strike.solvers.fighter_rig import fighter_rig  # noqa: E402
 from flail_strike.solvers.head_first import plan_head_first_strike  # noqa: E402
 from flail_strike.solvers.params import StrikeParams, Target, Weapon  # noqa: E402
+from flail_strike.solvers.request import StrikeRequest  # noqa: E402
 
 
 def parse_args(argv: list[str]) -> argparse.Namespace:
@@ -57,7 +58,7 @@ def main(argv: list[str]) -> dict:
 
     def aim(params: StrikeParams, target: Target):
         t0 = time.perf_counter()
-        strike = plan_head_first_strike(rig, weapon, target, world, params, tolerance=args.tolerance)
+        strike = plan_head_first_strike(StrikeRequest(rig, weapon, target, world, params), tolerance=args.tolerance)
         return strike, time.perf_counter() - t0
 
     # one aimed strike, timed

@@ -29,10 +29,9 @@ import numpy as np
 
 from .chain.spec import ChainSpec
 from .flail import chain_spec
-from .footwork_plan import Footwork
 from .head_path import LOOP_TILT, OVER_CLEARANCE, Obstacle, TipPath, plan_head_path, recover, spin_basis
-from .params import StrikeParams, Target, Weapon
-from .rig import Rig
+from .params import StrikeParams, Target
+from .request import StrikeRequest, check_request
 from .strike import Strike, strike_planner
 from .strike_chain import attach_chain, simulate_strikes
 from .trajectory import SHAPES, phase_frames
@@ -115,33 +114,28 @@ class _Spin:
 
 
 def plan_head_first_strike(
-    rig: Rig,
-    weapon: Weapon,
-    target: Target,
-    world_matrix: np.ndarray,
-    params: StrikeParams | None = None,
-    footwork: Footwork | None = None,
+    request: StrikeRequest,
     tolerance: float = 0.05,
     *,
     radii: Mapping[str, float] | None = None,
     ground_z: float = 0.0,
     progress: Callable[[int, int], None] | None = None,
 ) -> Strike:
-    """A strike planned head first whose simulated head lands on the target point (module docstring).
+    """The strike of ``request`` planned head first, its simulated head landing on the target point
+    (module docstring).
 
-    ``footwork`` solves the steps of a lunge or step back (``solvers.footwork.strike_footwork``; None: the
-    feet stay put); ``radii`` overrides body capsule radii (``solvers.body.body_parts``); ``ground_z``
+    The request's ``footwork`` solves the steps of a lunge or step back (``solvers.footwork.strike_footwork``;
+    None: the feet stay put); ``radii`` overrides body capsule radii (``solvers.body.body_parts``); ``ground_z``
     (−1e5 to 1e5 m) is the world ground's height. ``tolerance`` (0.001 to 1 m) only decides whether a
     miss is reported in ``warnings``; ``progress`` hears (candidates simulated, HEAD_FIRST_CANDIDATES)
     after each batch. The impact frame is the thesis's (``phases['impact']``). An out-of-reach target gives
     ``plan_strike``'s empty Strike.
     """
+    request = check_request(request)
     tolerance = check_number("tolerance", tolerance, TOLERANCE)
     ground_z = check_number("ground_z", ground_z, GROUND_Z)
-    params = StrikeParams() if params is None else params
-    if not isinstance(params, StrikeParams):
-        raise ValueError(f"params must be a solvers.params.StrikeParams; got {type(params).__name__}")
-    strike_for = strike_planner(rig, weapon, target, world_matrix, params, footwork)  # validates everything else
+    weapon, target, params = request.weapon, request.target, request.params
+    strike_for = strike_planner(request)
     seed = strike_for(None)  # the body is solved once, for the seed and every candidate
     if seed.frame_count == 0:
         return seed

@@ -1,4 +1,4 @@
-"""One strike, end to end: validate, decide, plan the hand, twist the torso, solve the arms, key the bones.
+"""One strike, end to end: decide, plan the hand, twist the torso, solve the arms, key the bones.
 
 The pipeline follows the thesis's final flowchart (fig. 4.1): measure the target (decision.py), move
 the feet if needed (the footwork hook), twist the torso and wind the arm up (torso.py), plan the hand
@@ -8,7 +8,8 @@ and carried by the footwork's per-frame body transform, so a lunge or a turn mov
 the legs rigidly while the legs come from the footwork itself.
 
 ``plan_strike`` returns a frozen :class:`Strike` with keys ready for Blender (bone-local quaternions,
-armature-unit locations) and world-space paths for the chain solver.
+armature-unit locations) and world-space paths for the chain solver. Its inputs are a
+:class:`solvers.request.StrikeRequest`, checked when it is made; ``strike_planner`` takes one.
 """
 
 from __future__ import annotations
@@ -43,6 +44,7 @@ from .limbs import (
     solve_limb_path,
 )
 from .params import StrikeParams, Target, Weapon
+from .request import StrikeRequest, check_request
 from .rig import (
     Pose,
     Rig,
@@ -188,21 +190,6 @@ class Strike:
 
 # --------------------------------------------------------------------------------------------------
 # validation
-
-
-def _check_inputs(rig: object, weapon: object, target: object, params: object, footwork: object) -> None:
-    if not isinstance(rig, Rig):
-        raise ValueError(f"rig must be a solvers.rig.Rig; got {type(rig).__name__}")
-    if not isinstance(weapon, Weapon):
-        raise ValueError(f"weapon must be a solvers.params.Weapon; got {type(weapon).__name__}")
-    if not isinstance(target, Target):
-        raise ValueError(f"target must be a solvers.params.Target; got {type(target).__name__}")
-    if not isinstance(params, StrikeParams):
-        raise ValueError(f"params must be a solvers.params.StrikeParams; got {type(params).__name__}")
-    if footwork is not None and not callable(footwork):
-        raise ValueError("footwork must be None or a callable taking a FootworkRequest")
-    weapon.__post_init__()
-    params.validate()
 
 
 def _check_tip_path(tip_path: object, frames: int) -> np.ndarray:
@@ -374,7 +361,8 @@ def plan_strike(
     *,
     tip_path: TipPath | None = None,
 ) -> Strike:
-    """Solve one strike of ``rig`` (armature space, as Blender stores it) at ``target`` (world).
+    """Solve one strike of ``rig`` (armature space, as Blender stores it) at ``target`` (world): the
+    :class:`StrikeRequest` of these arguments, planned in one go.
 
     ``footwork`` provides root motion and legs for the plan (see :class:`FootworkRequest`); without it
     the feet stay planted and a planned lunge, step back or turn is reported in ``warnings`` instead.
@@ -382,27 +370,20 @@ def plan_strike(
     ``tip_path`` replaces the hand's plan: the arm then puts the handle's tip on it at every frame, the
     wrist held still (the head-first planner, solvers.head_first, derives it from the head's path).
     """
-    return strike_planner(rig, weapon, target, world_matrix, params, footwork)(tip_path)
+    return strike_planner(StrikeRequest(rig, weapon, target, world_matrix, params, footwork))(tip_path)
 
 
-def strike_planner(
-    rig: Rig,
-    weapon: Weapon,
-    target: Target,
-    world_matrix: np.ndarray,
-    params: StrikeParams | None = None,
-    footwork: Footwork | None = None,
-) -> Callable[[TipPath | None], Strike]:
-    """``plan_strike`` in two stages: this solves (and validates) all but the striking arm, and returns
+def strike_planner(request: StrikeRequest) -> Callable[[TipPath | None], Strike]:
+    """``plan_strike`` in two stages: this solves all but the striking arm of ``request``, and returns
     the function that finishes a strike for a ``tip_path`` (None: the thesis's hand plan).
 
     Why: the body (decision, footwork, torso, clavicles, guard arm, the thesis's hand plan) does not
     depend on the tip path, so the head-first planner solves it once for all its candidates; each
     finished strike is the one ``plan_strike`` gives for the same arguments, bit for bit.
     """
-    params = StrikeParams() if params is None else params
-    _check_inputs(rig, weapon, target, params, footwork)
-    frame = SolveFrame.from_armature(world_matrix, rig)
+    request = check_request(request)
+    weapon, target, params, footwork = request.weapon, request.target, request.params, request.footwork
+    frame = SolveFrame.from_armature(request.world_matrix, request.rig)
     srig = frame.rig
     check_rig(srig)
     side = params.strike_side

@@ -28,6 +28,7 @@ from ..quality.report import (
     report_from_series,
     sample_from_strike,
 )
+from ..request import StrikeRequest
 from ..rig import Rig
 from ..strike import Strike
 
@@ -165,7 +166,7 @@ def grid(reduced: bool = False) -> list[Case]:
 
 def solve(rig: Rig, weapon: Weapon, target: Target, params: StrikeParams) -> Strike:
     """The Strike the Bake operator would make."""
-    return plan_head_first_strike(rig, weapon, target, np.eye(4), params, footwork=strike_footwork)
+    return plan_head_first_strike(StrikeRequest(rig, weapon, target, np.eye(4), params, strike_footwork))
 
 
 def run_case(case: Case) -> CaseResult:

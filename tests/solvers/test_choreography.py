@@ -17,6 +17,7 @@ from solvers.footwork_plan import FootworkRequest
 from solvers.head_first import plan_head_first_strike
 from solvers.head_path import plan_head_path
 from solvers.params import StrikeParams, Target, Weapon
+from solvers.request import StrikeRequest
 from solvers.strike import plan_strike
 from solvers.trajectory import phase_frames, phase_seconds
 
@@ -98,10 +99,10 @@ def test_a_lunge_strikes_as_fast_as_a_blow_in_place():
     (before this, the spin was spread over the whole wind-up and hit at a third of the speed)."""
     params = StrikeParams()
     lunge = plan_head_first_strike(
-        FIGHTER, Weapon(), Target(position=STEPPING["lunge"]), np.eye(4), params, strike_footwork
+        StrikeRequest(FIGHTER, Weapon(), Target(position=STEPPING["lunge"]), np.eye(4), params, strike_footwork)
     )
     here = plan_head_first_strike(
-        FIGHTER, Weapon(), Target(position=(0.0, -1.5, 0.0)), np.eye(4), params, strike_footwork
+        StrikeRequest(FIGHTER, Weapon(), Target(position=(0.0, -1.5, 0.0)), np.eye(4), params, strike_footwork)
     )
     assert lunge.plan.decision == "lunge" and here.plan.decision == "in_place"
     assert lunge.phases["impact"] > here.phases["impact"]

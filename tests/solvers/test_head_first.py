@@ -18,6 +18,7 @@ from solvers.head_first import HEAD_FIRST_CANDIDATES, head_centre_aim, plan_head
 from solvers.head_path import FIRST_TOUCH_DEPTH, TipPath, rod_tip, spin_basis
 from solvers.limbs import limb_from_rig, offset_limb, solve_limb
 from solvers.params import StrikeParams, Target, Weapon
+from solvers.request import StrikeRequest
 from solvers.rig import forward_kinematics, local_quats_from_world, normalized
 from solvers.strike import plan_strike
 
@@ -32,10 +33,10 @@ CASES = {  # target positions round the built-in fighter (facing −Y): in place
 
 
 def _strike(position: tuple[float, float, float], world: np.ndarray | None = None, **params):
+    world = np.eye(4) if world is None else world
     return plan_head_first_strike(
-        FIGHTER, WEAPON, Target(position=position), np.eye(4) if world is None else world, StrikeParams(**params),
-        strike_footwork,
-    )  # fmt: skip
+        StrikeRequest(FIGHTER, WEAPON, Target(position=position), world, StrikeParams(**params), strike_footwork)
+    )
 
 
 @pytest.fixture(scope="module")
@@ -213,9 +214,9 @@ def test_the_fighters_placement_changes_nothing_in_its_own_frame(struck) -> None
 def test_the_same_inputs_give_the_same_strike_and_progress_hears_every_batch(struck) -> None:
     heard: list[tuple[int, int]] = []
     again = plan_head_first_strike(
-        FIGHTER, WEAPON, Target(position=CASES["front"]), np.eye(4), StrikeParams(), strike_footwork,
+        StrikeRequest(FIGHTER, WEAPON, Target(position=CASES["front"]), np.eye(4), StrikeParams(), strike_footwork),
         progress=lambda done, most: heard.append((done, most)),
-    )  # fmt: skip
+    )
     base = struck["front"]
     assert np.array_equal(again.local_quats, base.local_quats)
     assert np.array_equal(again.chain.positions, base.chain.positions)
@@ -230,9 +231,12 @@ def test_the_head_is_aimed_a_head_radius_out_of_the_target() -> None:
 
 
 def test_out_of_reach_and_bad_arguments() -> None:
-    far = plan_head_first_strike(FIGHTER, WEAPON, Target(position=(0.0, -9.0, 0.0)), np.eye(4))
+    far = plan_head_first_strike(StrikeRequest(FIGHTER, WEAPON, Target(position=(0.0, -9.0, 0.0)), np.eye(4)))
     assert far.frame_count == 0 and far.chain is None
+    request = StrikeRequest(FIGHTER, WEAPON, Target(), np.eye(4))
     with pytest.raises(ValueError, match=r"tolerance = 0 is out of range; allowed range: 0.001 to 1.0 m"):
-        plan_head_first_strike(FIGHTER, WEAPON, Target(), np.eye(4), tolerance=0)
+        plan_head_first_strike(request, tolerance=0)
     with pytest.raises(ValueError, match=r"ground_z must be a number"):
-        plan_head_first_strike(FIGHTER, WEAPON, Target(), np.eye(4), ground_z="0")
+        plan_head_first_strike(request, ground_z="0")
+    with pytest.raises(ValueError, match=r"request must be a solvers.request.StrikeRequest; got Rig"):
+        plan_head_first_strike(FIGHTER)

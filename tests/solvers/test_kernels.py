@@ -56,12 +56,14 @@ from solvers.fighter_rig import fighter_rig
 from solvers.footwork import strike_footwork
 from solvers.head_first import plan_head_first_strike
 from solvers.params import StrikeParams, Target, Weapon
+from solvers.request import StrikeRequest
 for case in grid(reduced=True):
     if case.name.startswith(tuple(sys.argv[2:])):
         record(case.name, solve(fighter_rig(), Weapon(), case.target, case.params))
 for name, (position, params) in json.loads(sys.argv[1]).items():
     target, strike_params = Target(position=tuple(position)), StrikeParams(**params)
-    record(name, plan_head_first_strike(fighter_rig(), Weapon(), target, np.eye(4), strike_params, strike_footwork))
+    request = StrikeRequest(fighter_rig(), Weapon(), target, np.eye(4), strike_params, strike_footwork)
+    record(name, plan_head_first_strike(request))
 print(json.dumps(out))
 """
 )

@@ -18,6 +18,7 @@ from solvers.footwork import strike_footwork
 from solvers.frame import transform_rig
 from solvers.head_first import plan_head_first_strike
 from solvers.params import StrikeParams, Target, Weapon
+from solvers.request import StrikeRequest
 from solvers.rig import Rig
 from solvers.strike import plan_strike
 
@@ -120,9 +121,9 @@ def test_the_aimed_bake_on_a_t_pose_fbx_rig_without_sockets_hits_as_on_the_fight
     as across CPU kernels, test_kernels.py)."""
     plain = without_sockets(FIGHTER)
     target = Target(position=(0.3, -1.5, 0.0))
-    ref = plan_head_first_strike(plain, Weapon(), target, np.eye(4), StrikeParams(), strike_footwork)
+    ref = plan_head_first_strike(StrikeRequest(plain, Weapon(), target, np.eye(4), StrikeParams(), strike_footwork))
     rig = transform_rig(rested(plain, 0.0, np.array([0.3, -1.0, 2.0, 0.5])), Y_UP.T, 100.0, np.zeros(3))
-    other = plan_head_first_strike(rig, Weapon(), target, FBX, StrikeParams(), strike_footwork)
+    other = plan_head_first_strike(StrikeRequest(rig, Weapon(), target, FBX, StrikeParams(), strike_footwork))
     assert other.impact_frame == ref.impact_frame and other.aim_evaluations == ref.aim_evaluations
     assert float(np.linalg.norm(other.hand_path - ref.hand_path, axis=-1).max()) < TOLERANCE
     head_gap = np.linalg.norm(other.chain.positions[:, -1] - ref.chain.positions[:, -1], axis=-1)

@@ -20,6 +20,7 @@ from solvers.footwork import strike_footwork
 from solvers.head_first import HEAD_FIRST_CANDIDATES, plan_head_first_strike
 from solvers.params import StrikeParams, Target, Weapon
 from solvers.quality.chain import LENGTH_ERROR_MAX, chain_length_error, head_body_penetration
+from solvers.request import StrikeRequest
 from solvers.strike import Strike, plan_strike
 from solvers.strike_chain import attach_chain, simulate_strikes, strike_capsules
 
@@ -51,7 +52,7 @@ def aimed(name: str) -> tuple[Strike, Target]:
     kind, share, angle, k = AIMED[name]
     params = StrikeParams(strike_type=kind, height_coef=k)
     target = bench_zone_target(FIGHTER, WEAPON, params, share, angle, 0.9, np.eye(4))
-    return plan_head_first_strike(FIGHTER, WEAPON, target, np.eye(4), params, strike_footwork), target
+    return plan_head_first_strike(StrikeRequest(FIGHTER, WEAPON, target, np.eye(4), params, strike_footwork)), target
 
 
 def on_case(name: str) -> pytest.MarkDecorator:
@@ -164,7 +165,7 @@ def test_substeps_keep_a_half_millisecond_step_and_the_window_its_seconds() -> N
     ],
 )
 def test_degenerate_strikes_stay_finite(weapon: Weapon, params: StrikeParams, target: Target, m: np.ndarray) -> None:
-    strike = plan_head_first_strike(FIGHTER, weapon, target, m, params)
+    strike = plan_head_first_strike(StrikeRequest(FIGHTER, weapon, target, m, params))
     spec = chain_spec(weapon)
     assert strike.aim_evaluations <= HEAD_FIRST_CANDIDATES
     for arr in (strike.chain.positions, strike.chain.velocities, strike.chain.head_speed, strike.aim_point):
@@ -175,7 +176,7 @@ def test_degenerate_strikes_stay_finite(weapon: Weapon, params: StrikeParams, ta
 
 
 def test_out_of_reach_gives_the_empty_strike() -> None:
-    strike = plan_head_first_strike(FIGHTER, WEAPON, Target(position=(0.0, -9.0, 0.0)), np.eye(4))
+    strike = plan_head_first_strike(StrikeRequest(FIGHTER, WEAPON, Target(position=(0.0, -9.0, 0.0)), np.eye(4)))
     assert strike.frame_count == 0 and strike.chain is None and strike.aim_evaluations == 0
     assert strike.plan.decision == "out_of_reach"
     assert attach_chain(strike, WEAPON, Target(position=(0.0, -9.0, 0.0))) is strike
