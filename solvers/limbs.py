@@ -234,11 +234,11 @@ def solve_limb_path(
     root: np.ndarray,
     target: np.ndarray,
     pole: np.ndarray,
-    min_flexion: float = 0.0,
-    max_flexion: float = MAX_FLEXION,
     *,
     max_turn: float = math.inf,
     parent_rotation: np.ndarray | None = None,
+    min_flexion: float = 0.0,
+    max_flexion: float = MAX_FLEXION,
 ) -> LimbPose:
     """:func:`solve_limb` for a limb moving along a path: axis 0 of ``target`` and ``pole`` (F, 3) is time.
 
