@@ -41,7 +41,8 @@ Readings of the thesis:
   (a C1 sin² bump peaking at SWAY_SHARE of the way near lift-off), so the weight is on that foot before
   the other lifts — a recovery from a lunge first moves back over the rear foot. A foot rolls onto its
   ball for the toe-off only as far as it steps toward its toes (a backward step pushes off the flat
-  foot), so the support does not shrink to a ball under a body that is moving back.
+  foot), so the support does not shrink to a ball under a body that is moving back; and its heel rises
+  only after HEEL_WAIT_SHARE of the toe-off, once the weight has come onto the foot just landed.
 - The lunge is on the leading leg (section "Scope": the style lunges on the leading leg): the foot
   opposite the flail hand (``params.strike_side``): a right-handed fighter lunges on the left leg.
   The step back is taken by the rear leg, the flail hand's side.
@@ -105,6 +106,9 @@ SWAY_SHARE = 0.3  # the weight shift's peak (near lift-off): this share of the w
 PRE_SHIFT_SHARE = 0.3  # the weight shift onto the supporting foot starts this share of a step before the toe-off
 SUPPORT_POINT_SHARE = 0.25  # the weight goes over the supporting foot's ball, this share of the way to its ankle
 SWING_KNEE_LIMIT = math.radians(120.0)  # a lift needing more knee bend than this is capped (limit 150°)
+HEEL_WAIT_SHARE = 0.5  # the heel stays down for this share of the toe-off before it rises, so the weight
+#   comes onto the foot just landed first (rising from the touch-down, the rear heel left the CoM up to 3 cm
+#   outside the two feet's support after step backs to the right: com_stance)
 ROLL_EPS = 1e-6  # rad: a heel roll above this lifts the heel off the ground (ball contact only)
 _EPS = 1e-9
 FRAME_COUNT = Range(1, 10**7, integer=True)  # a strike's frames
@@ -404,7 +408,7 @@ def plan_footwork(
         length = float(np.hypot(*chord))
         ahead = float(chord @ forward) / length if length > 1e-6 else 1.0  # cosine of the step to the toes
         roll_off = TOE_OFF_ROLL * min(max(ahead, 0.0), 1.0)
-        ramp = _smoothstep(_progress(t, st.push_start, st.start))
+        ramp = _smoothstep(_progress(t, st.push_start + HEEL_WAIT_SHARE * (st.start - st.push_start), st.start))
         toe_off = np.where((t >= st.push_start) & (t <= st.start), roll_off * ramp, 0.0)
         flatten = np.where(inside, roll_off * (1.0 - _smoothstep(2.0 * s)), 0.0)
         push_roll[:, f] = np.maximum(push_roll[:, f], np.maximum(toe_off, flatten))

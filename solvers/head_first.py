@@ -29,9 +29,10 @@ import numpy as np
 
 from .chain.spec import ChainSpec
 from .flail import chain_spec
-from .head_path import LOOP_TILT, OVER_CLEARANCE, Obstacle, TipPath, plan_head_path, recover, spin_basis
+from .head_path import LOOP_TILT, OVER_CLEARANCE, Obstacle, TipPath, plan_head_path, recover, spin_basis, spin_share
 from .params import StrikeParams, Target
 from .request import StrikeRequest, check_request
+from .rig import normalized
 from .strike import Strike, strike_planner
 from .strike_chain import attach_chain, simulate_strikes
 from .trajectory import SHAPES, phase_frames
@@ -49,6 +50,20 @@ SECANT_MIN_STEP = 0.002  # m: Broyden's update is skipped after a shorter step (
 #   the chain's rounding, not its slope: from 0.1 mm off, such updates threw the aim 5 mm away)
 TOLERANCE = Range(0.001, 1.0, "m")  # the miss beyond which the strike warns
 HEAD_FIRST_CANDIDATES = 4 + NEWTON_STEPS  # candidate strikes one aimed strike simulates
+
+
+def elbow_sides(spun: np.ndarray, share: np.ndarray) -> np.ndarray:
+    """The way the striking elbow points at each frame (F, 3), world: ``spun`` (3,), against the spin's
+    axis, where the spin holds the arm (``share`` (F,) 1); where it does not (the guard while the head hangs,
+    the recovery), the same way with its upward part taken out. Why: a close, low target turns the
+    overhead into a reverse level swing whose axis points down, and an elbow pointed up from the first
+    frame held the waiting guard arm over the head (shoulder_cone 170-178° on close step backs). An elbow
+    already pointing down is the same at every frame."""
+    guard = np.array(spun, dtype=float)
+    guard[2] = min(guard[2], 0.0)
+    if float(np.linalg.norm(guard)) < 1e-6:  # the spin's axis straight down: no sideways part to keep
+        guard = np.array([0.0, 0.0, -1.0])
+    return normalized(guard + np.asarray(share, float)[:, None] * (np.asarray(spun, float) - guard))
 
 
 def head_centre_aim(aim_point: np.ndarray, target: Target, head_radius: float) -> np.ndarray:
@@ -110,7 +125,8 @@ class _Spin:
         tip = recover(plan.tip, seed.handle_tip[-1], self.shoulder, basis, follow_end)
         # the elbow points against the spin's axis (down, for a level swing): the thesis's per-blow poles
         # were made for its hand paths, and under a spin they flipped the overhead's arm
-        return TipPath(tip=tip, elbow_side=-basis[:, 2])
+        spun = -basis[:, 2]
+        return TipPath(tip=tip, elbow_side=elbow_sides(spun, spin_share(len(tip), self.spin_start, impact, follow_end)))
 
 
 def plan_head_first_strike(

@@ -58,6 +58,7 @@ __all__ = [
     "recover",
     "rod_tip",
     "spin_basis",
+    "spin_share",
 ]
 
 START_ORDER = 4  # the head's path starts with its derivatives up to this order at zero (to snap: the tip,
@@ -67,13 +68,14 @@ MIN_TURN = 3.5  # rad (200°): the least the head turns about the shoulder befor
 #   round spins once more (a head swung through less gathers too little speed)
 END_RATE = 2.5  # the turn rate at the impact, as a multiple of the mean, so the speed peaks at the blow: at 2
 #   the start's held derivatives make the rate overshoot and peak at 85% of the way (3 frames early)
-LIFT_SHARE = 0.55  # share of the time to the impact by which the head has risen into the spin's plane and
-#   gone out to the blow's radius
+LIFT_SHARE = 0.75  # share of the time to the impact by which the head has risen into the spin's plane and
+#   gone out to the blow's radius (at 0.55 the rise ended while the head was slow, and its stop threw the wrist
+#   to its peak speed 0.3-0.7 s before the blow: 27 grid cases failed hand_peak_timing, 8 at 0.75)
 LOOP_TILT = {"side_swing": 0.0, "overhead": math.radians(35.0)}  # the loop's plane turned about shoulder→E
 FIRST_TOUCH_DEPTH = 0.005  # m: how far the planned head may dip into the target's cylinder before the aim
 #   (a head arriving on a circle from above a low target otherwise cuts through the target above E)
 OVER_CLEARANCE = 0.05  # m: how far above the target's top the head passes on an earlier round of the spin
-OVER_START = LIFT_SHARE  # share of the time to the impact over which the tilt sets in (the start hangs at rest)
+OVER_START = 0.55  # share of the time to the impact over which the tilt sets in (the start hangs at rest)
 OVER_DEEP = 0.3  # m: the lift is sized by how deep the unlifted head would pass into the target, in full
 #   from this deep (a graze gets almost none: sizing it in full from a touch made the lift jump with the aim)
 MAX_OVER_LIFT = math.radians(60.0)  # the most the spin's lift is raised to carry the head over the target
@@ -88,7 +90,8 @@ class TipPath:
 
     tip: np.ndarray  # (F, 3)
     wrist_bend: float = WRIST_BEND
-    elbow_side: np.ndarray | None = None  # (3,) world: the elbow points this way (None: the blow type's poles)
+    elbow_side: np.ndarray | None = None  # (3,) or (F, 3) world: the elbow points this way (None: the blow
+    #   type's poles)
 
 
 @dataclass(frozen=True)
@@ -309,6 +312,16 @@ def recover(
     angle, up, reach = (a + (b - a) * ease for a, b in zip(start, end, strict=True))
     tip[follow_end + 1 :] = shoulder[follow_end + 1 :] + reach[:, None] * _spin_way(angle, up, basis)
     return tip
+
+
+def spin_share(frames: int, spin_start: int, impact: int, follow_end: int) -> np.ndarray:
+    """(frames,) how far the spin has taken over the arm: 0 while the head hangs, rising (a quintic ease)
+    as the head rises into the spin's plane (LIFT_SHARE of the spin), 1 through the blow and the
+    follow-through, easing back to 0 over the recovery."""
+    f = np.arange(frames, dtype=float)
+    rise = max(LIFT_SHARE * (impact - spin_start), 1.0)
+    fall = max(frames - 1 - follow_end, 1)
+    return _ease((f - spin_start) / rise) * (1.0 - _ease((f - follow_end) / fall))
 
 
 def _over_obstacle(

@@ -535,9 +535,8 @@ def strike_planner(request: StrikeRequest) -> Callable[[TipPath | None], Strike]
             tip_body = np.einsum("fji,fj->fi", rb, frame.to_solve(planned_tip) - tb)
             poles = traj.poles
             if tip_path.elbow_side is not None:  # the spin's own elbow: off the shoulder→tip line, that way
-                side_body = np.einsum(
-                    "fji,j->fi", rb, frame.directions_to_solve(np.asarray(tip_path.elbow_side, float))
-                )
+                elbow_world = np.broadcast_to(np.asarray(tip_path.elbow_side, float), (frames, 3))
+                side_body = np.einsum("fji,fj->fi", rb, frame.directions_to_solve(elbow_world))
                 poles = 0.5 * (heads[:, upper] + tip_body) + 0.5 * arm.max_reach * side_body
             strike_arm = solve_limb_path(
                 virtual,
