@@ -361,17 +361,10 @@ def test_strike_report_is_the_report_of_the_strikes_sample() -> None:
 REDUCED = quality_grid.grid(reduced=True)
 # Cases that fail a threshold because of the solver, not the metric: reported with their numbers, not hidden
 # by a looser threshold. Keyed by band/zone/height/type; not strict, so a solver fix shows as XPASS rather than
-# breaking the suite. Both wait on the rest of issue 16 (the wind-up now waits for the feet; the turn behind's
-# recovery whip is gone with it).
+# breaking the suite.
 KNOWN_FAILURES: dict[str, str] = {
-    "step_back/front+0/hip/side_swing": "miss_distance 7.6 cm, head_peak_timing 0.13 s: on the early round the "
-    "head is lifted over the close target, but the links between the hand and the head land on its top",
-    "lunge/behind+180/knee/side_swing": "hand_peak_timing 0.47 s, hand_jerk 1.4e4 m/s^3: the wrist is fastest "
-    "(4.7 m/s, 4.4 at the blow) 14 frames early, carried by the lunge's last step as the head's spin sets in",
-    "lunge/behind+180/hip/overhead": "hand_peak_timing 0.47 s: the wrist is fastest (4.4 m/s, 3.2 at the blow) "
-    "14 frames early, carried by the lunge's last step as the head's spin sets in",
-    "step_back/behind+180/knee/overhead": "miss_distance 26 cm, shoulder_cone 176 deg, head_peak_timing 0.13 s: "
-    "a close step back's blow, as on the front, but overhead and turned round: the arm reaches past its cone",
+    "lunge/behind+180/hip/overhead": "miss_distance 6.2 cm: after a turn behind and a lunge the simulated head "
+    "lands 6 cm off its plan, and the fixed Newton steps on the aim point do not close it (issue 14)",
 }
 
 
