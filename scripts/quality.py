@@ -11,8 +11,8 @@ Outputs, each written atomically into ``--out``:
   at the impact and faint at the strike's start and end, the target;
 - ``profiles.png``: per case the hand and head speeds and the main joint angles over time.
 
-    python scripts/quality.py [--out DIR] [--reduced]
-    blender -b -P scripts/quality.py -- [--out DIR] [--reduced]
+    python scripts/quality.py [--out DIR] [--reduced] [--bands lunge ...] [--zones behind ...]
+    blender -b -P scripts/quality.py -- [same arguments]
 """
 
 from __future__ import annotations
@@ -23,7 +23,7 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))  # Blender's -P does not put scripts/ there
 import _bootstrap  # noqa: E402
-from flail_strike.solvers.bench.quality_grid import grid, run_grid, summary  # noqa: E402
+from flail_strike.solvers.bench.quality_grid import BANDS, ZONES, grid, run_grid, summary  # noqa: E402
 from flail_strike.solvers.bench.quality_sheets import write_outputs  # noqa: E402
 
 
@@ -31,8 +31,16 @@ def main(argv: list[str]) -> int:
     parser = argparse.ArgumentParser(prog="quality.py", description=__doc__.splitlines()[0])
     parser.add_argument("--out", type=Path, default=_bootstrap.ROOT / "out" / "quality", help="output folder")
     parser.add_argument("--reduced", action="store_true", help="the small grid the tests run")
+    parser.add_argument("--bands", nargs="+", choices=list(BANDS), help="only these decisions' cases (default: all)")
+    parser.add_argument("--zones", nargs="+", choices=list(ZONES), help="only these zones' cases (default: all)")
     args = parser.parse_args(argv)
-    cases = grid(reduced=args.reduced)
+    cases = [
+        c
+        for c in grid(reduced=args.reduced)
+        if (args.bands is None or c.band in args.bands) and (args.zones is None or c.zone in args.zones)
+    ]
+    if not cases:
+        parser.error("no case of the grid has those bands and zones")
     results = run_grid(cases, log=sys.stdout)
     paths = write_outputs(results, args.out)
     s = summary(results)

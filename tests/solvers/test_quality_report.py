@@ -5,6 +5,9 @@ from __future__ import annotations
 
 import json
 import math
+import subprocess
+import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -426,3 +429,17 @@ def test_math_of_a_target_angle() -> None:
     x, y = c.target.position[:2]
     assert math.degrees(math.atan2(x, -y)) == pytest.approx(c.angle)
     assert math.hypot(x, y) - c.target.radius == pytest.approx(c.distance)
+
+
+def test_the_quality_script_runs_only_the_chosen_bands_and_zones(tmp_path) -> None:
+    """``scripts/quality.py --bands/--zones`` solves and draws only those cases (the README's sheet of the
+    behind-zone lunges is made so); a choice no case has is refused with a message, exit status 2."""
+    script = Path(__file__).resolve().parents[2] / "scripts" / "quality.py"
+    run = [sys.executable, str(script), "--reduced", "--bands", "out_of_reach", "--out", str(tmp_path)]
+    done = subprocess.run(run, capture_output=True, text=True, timeout=300)
+    assert done.returncode == 0, done.stderr
+    cases = json.loads((tmp_path / "quality.json").read_text())["cases"]
+    assert [c["case"].split("/")[0] for c in cases] == ["out_of_reach"]
+    none = [sys.executable, str(script), "--reduced", "--bands", "lunge", "--zones", "right", "--out", str(tmp_path)]
+    refused = subprocess.run(none, capture_output=True, text=True, timeout=300)
+    assert refused.returncode == 2 and "no case of the grid" in refused.stderr
