@@ -98,14 +98,19 @@ def shoulder_cone(rig: Rig, pose: Pose, side: str) -> np.ndarray:
 
 
 def spine_twist(rig: Rig, pose: Pose) -> np.ndarray:
-    """Degrees the chest (the top torso bone) is turned about +Z against the root (or the rest pose)."""
+    """Degrees the chest (the top torso bone) is turned about +Z against the root, or, on a rig without a
+    root bone, against the feet (the mean of their headings). Why the feet: such a rig carries its root
+    motion on the pelvis, and against the rest pose a whole-body turn behind read as a 180° twist."""
+
+    def heading(bone: int) -> np.ndarray:
+        return pose.rotations[..., bone, :, :] @ (rig.rest_rotations[bone].T @ np.array([0.0, -1.0, 0.0]))
+
     top = max(rig.index(r) for r in ("spine_01", "spine_02", "spine_03") if rig.has_role(r))
-    chest_fwd = pose.rotations[..., top, :, :] @ (rig.rest_rotations[top].T @ np.array([0.0, -1.0, 0.0]))
+    chest_fwd = heading(top)
     if rig.has_role("root"):
-        r = rig.index("root")
-        base_fwd = pose.rotations[..., r, :, :] @ (rig.rest_rotations[r].T @ np.array([0.0, -1.0, 0.0]))
-    else:
-        base_fwd = np.broadcast_to([0.0, -1.0, 0.0], chest_fwd.shape)
+        base_fwd = heading(rig.index("root"))
+    else:  # the feet are required roles
+        base_fwd = heading(rig.index("foot_l")) + heading(rig.index("foot_r"))
     cross = base_fwd[..., 0] * chest_fwd[..., 1] - base_fwd[..., 1] * chest_fwd[..., 0]
     dot = base_fwd[..., 0] * chest_fwd[..., 0] + base_fwd[..., 1] * chest_fwd[..., 1]
     return np.degrees(np.arctan2(cross, dot))

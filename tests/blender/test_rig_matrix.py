@@ -4,7 +4,8 @@ settings at targets in front, to the left, to the right and behind; what Blender
 - the handle's grip within 1 cm of the solver's grip, the chain's first link within 2 mm of the handle's
   tip, the hand and the head as the solver put them;
 - the head meeting the target at the impact, no bone turning faster than the quality report allows,
-  bone lengths constant, planted feet planted (the report's own thresholds, read back from Blender).
+  bone lengths constant, planted feet planted, the spine twisted at most 90° and the centre of mass over
+  both feet while both are down (the report's own thresholds, read back from Blender).
 
 The rigs: the built-in fighter; a Mixamo-convention skeleton (Mixamo's names, fingers, no weapon socket)
 through Blender's glTF exporter and importer, through FBX, and through FBX in centimetres (the armature
@@ -280,8 +281,8 @@ def test_the_hand_and_the_head_play_as_the_solver_put_them(rig, where):
 @pytest.mark.parametrize("where", TARGETS)
 @pytest.mark.parametrize(
     "metric",
-    ["miss_distance", "bone_turn_rate", "bone_turn_step", "bone_stretch", "foot_slide"],
-    ids=["head-meets-target", "turn-rate", "turn-step", "bone-lengths", "planted-feet"],
+    ["miss_distance", "bone_turn_rate", "bone_turn_step", "bone_stretch", "foot_slide", "spine_twist", "com_stance"],
+    ids=["head-meets-target", "turn-rate", "turn-step", "bone-lengths", "planted-feet", "spine-twist", "balance"],
 )
 def test_what_blender_plays_passes_the_quality_threshold(rig, where, metric, request):
     if (rig.name, where, metric) in KNOWN_FAILURES:

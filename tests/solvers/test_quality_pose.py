@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -85,6 +86,17 @@ def test_spine_twist() -> None:
     assert spine_twist(RIG, posed(spine_03=("y", 30.0)))[0] == pytest.approx(30.0)
     assert spine_twist(RIG, posed(pelvis=("y", -20.0), spine_01=("y", -10.0)))[0] == pytest.approx(-30.0)
     assert any("spine twists" in v for v in pose_violations(RIG, posed(spine_02=("y", 80.0)), 70.0))
+
+
+def test_spine_twist_on_a_rig_without_a_root_is_against_the_feet() -> None:
+    """A rig without a root bone turns behind on its pelvis: the whole body turned is no twist (it read
+    180° against the rest pose), the chest turned against the feet is."""
+    rootless = replace(RIG, roles={role: bone for role, bone in RIG.roles.items() if role != "root"})
+    turned = posed(root=("y", 180.0))  # the root bone points up: the whole body turns behind
+    assert abs(spine_twist(rootless, turned)[0]) == pytest.approx(0.0, abs=1e-9)
+    twisted = posed(root=("y", 180.0), spine_03=("y", 30.0))
+    assert spine_twist(rootless, twisted)[0] == pytest.approx(30.0)
+    assert spine_twist(RIG, twisted)[0] == pytest.approx(30.0)
 
 
 def test_jerk_of_known_paths() -> None:
