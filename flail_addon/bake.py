@@ -75,6 +75,7 @@ class SolverInputs:
     world: np.ndarray
     params: StrikeParams
     followers: tuple[Follower, ...] = ()  # a Rigify-generated rig's controls, keyed instead of its bones
+    bone_map: str = ""  # which bone map found the bones (``BoneMap.summary``): the strike's record keeps it
 
 
 def scene_fps(scene) -> float:
@@ -103,6 +104,7 @@ def prepare(context, armature) -> SolverInputs:
             world=world_matrix(armature),
             params=strike_params_from(settings, scene_fps(context.scene)),
             followers=follow,
+            bone_map=mapped.summary(),
         )
     except SceneError:
         raise
@@ -111,7 +113,7 @@ def prepare(context, armature) -> SolverInputs:
 
 
 def fingerprint(inputs: SolverInputs) -> str:
-    """A digest of everything the solver reads: equal digests, equal strikes (the solver is deterministic)."""
+    """A digest of everything the bake read: equal digests, equal strikes (the solver is deterministic)."""
     return hashlib.sha256(pickle.dumps(inputs, protocol=4)).hexdigest()
 
 
@@ -298,10 +300,11 @@ def write_strike(context, armature, strike: Strike, inputs: SolverInputs) -> Bak
     with all_or_nothing(context, fighter_and_flail(armature)):
         parts = None
         if keys_chain or settings.chain_mode == "RIGID_BODY":
-            parts = ensure_flail(armature, strike.strike_side, weapon)  # before any key: its rest is the rig's
+            # before any key: its rest is the rig's, as the bake read it
+            parts = ensure_flail(armature, strike.strike_side, weapon, inputs.rig, inputs.world)
         action, keyed = _key_armature(context, armature, strike, inputs, frames, name)
         _record(action, strike, start, keyed)
-        action[BONE_MAP] = bone_map(settings, armature).summary()  # the panel's and the report's
+        action[BONE_MAP] = inputs.bone_map  # the panel's and the report's
         chain_actions = _key_chain(parts, strike, frames, name) if keys_chain else []
         if settings.chain_mode == "RIGID_BODY":
             end = int(start + strike.frame_count - 1)

@@ -14,6 +14,7 @@ from mathutils import Matrix, Vector
 from ..solvers import meshes, target_shape
 from ..solvers.fighter_rig import FIGHTER_HEIGHT, fighter_body, fighter_bones
 from ..solvers.params import Weapon
+from ..solvers.rig import Rig
 from ..solvers.strike import rest_grip
 from . import ownership
 from .ownership import BUILT_SIZES, record_sizes
@@ -131,17 +132,32 @@ def build_fighter(context, height: float = FIGHTER_HEIGHT, size: Weapon | None =
     return {"collection": collection, "armature": armature, "body": body, "flail": flail, "target": target}
 
 
-def build_flail_for(context, armature: bpy.types.Object, size: Weapon, side: str = "r") -> dict:
+def build_flail_for(
+    context,
+    armature: bpy.types.Object,
+    size: Weapon,
+    side: str = "r",
+    rig: Rig | None = None,
+    world: np.ndarray | None = None,
+) -> dict:
     """Give any armature a flail in its ``side`` hand (at its weapon socket where the bone map has one),
-    marked like the built-in fighter's; returns its parts by role."""
-    seat = _rest_seat(armature, side)  # first: a rig that cannot hold a flail gets no half-built one
+    marked like the built-in fighter's; returns its parts by role (``rig``, ``world``: see ``_rest_seat``)."""
+    seat = _rest_seat(armature, side, rig, world)  # first: a rig that cannot hold a flail gets no half-built one
     collection = bpy.data.collections.new(f"{armature.name}_Flail")
     context.scene.collection.children.link(collection)
     return _build_flail(collection, collection.name, armature, size, seat)
 
 
-def ensure_flail(armature: bpy.types.Object, side: str, weapon: Weapon) -> dict:
+def ensure_flail(
+    armature: bpy.types.Object,
+    side: str,
+    weapon: Weapon,
+    rig: Rig | None = None,
+    world: np.ndarray | None = None,
+) -> dict:
     """The fighter's flail parts by role, with the handle in the ``side`` hand as the solver holds it.
+    ``rig`` and ``world``: the rig and world matrix the bake read (so the bone map is not resolved
+    again); without them they are read from the armature.
 
     A rig without a flail gets one. A flail the bake cannot use as it is (a part missing or doubled, a
     size other than the Weapon settings, linked from a library) is refused with a SceneError that says
@@ -150,8 +166,8 @@ def ensure_flail(armature: bpy.types.Object, side: str, weapon: Weapon) -> dict:
     from it in the rig's rest pose, whatever pose or action the rig has now."""
     parts = ownership.flail_parts(armature)
     if not any(parts.values()):
-        return build_flail_for(bpy.context, armature, weapon, side)
-    seat = _rest_seat(armature, side)
+        return build_flail_for(bpy.context, armature, weapon, side, rig, world)
+    seat = _rest_seat(armature, side, rig, world)
     _check_complete(armature, parts)
     _check_sizes(armature, parts, weapon)
     _check_editable(parts)
@@ -171,12 +187,17 @@ def ensure_flail(armature: bpy.types.Object, side: str, weapon: Weapon) -> dict:
 # Where the flail sits: the solver's grip, in the rig's rest pose
 
 
-def _rest_seat(armature: bpy.types.Object, side: str) -> tuple[str, Matrix]:
+def _rest_seat(
+    armature: bpy.types.Object, side: str, rig: Rig | None = None, world: np.ndarray | None = None
+) -> tuple[str, Matrix]:
     """The bone that carries the handle and the grip's world matrix (metres, no scale, +Y along the
-    handle) in the rig's rest pose: ``solvers.strike.rest_grip`` read through the fighter's bone map."""
+    handle) in the rig's rest pose: ``solvers.strike.rest_grip`` of ``rig`` (the armature's rest pose
+    under its roles) placed by ``world`` (the armature's world matrix). A bake passes the ones it read;
+    without them they are read here, through the fighter's bone map."""
     try:
-        rig = read_rig(armature, role_map(armature.flail_strike, armature))
-        grip = rest_grip(rig, world_matrix(armature), side)
+        if rig is None:
+            rig = read_rig(armature, role_map(armature.flail_strike, armature))
+        grip = rest_grip(rig, world_matrix(armature) if world is None else world, side)
     except (ValueError, KeyError) as error:
         raise SceneError(f"'{armature.name}' cannot hold a flail in its {side} hand: {error}") from error
     bone = rig.names[rig.index(grip.role)]
