@@ -168,7 +168,10 @@ def ensure_flail(
     if not any(parts.values()):
         return build_flail_for(bpy.context, armature, weapon, side, rig, world)
     seat = _rest_seat(armature, side, rig, world)
-    _check_complete(armature, parts)
+    try:
+        ownership.check_complete(armature, parts)
+    except ValueError as error:
+        raise SceneError(str(error)) from error
     _check_sizes(armature, parts, weapon)
     _check_editable(parts)
     # Checked: from here on the flail is changed, never refused.
@@ -242,28 +245,6 @@ SIZE_TOLERANCE = 1e-6  # m: the panel and the record hold the same float32 value
 
 def _names(objects: list) -> str:
     return ", ".join(o.name for o in objects)
-
-
-def _check_complete(armature: bpy.types.Object, parts: dict) -> None:
-    """One handle, one head and the links numbered from the handle, as many as it was built with."""
-    everything = [o for objs in parts.values() for o in objs]
-    for role in ("handle", "head"):
-        if len(parts[role]) > 1:
-            raise SceneError(
-                f"'{armature.name}' has {len(parts[role])} flails ({role}s {_names(parts[role])}): delete all "
-                "but one of them, with their links and heads"
-            )
-    missing = [role for role in ("handle", "link", "head") if not parts[role]]
-    handle = parts["handle"][0] if parts["handle"] else None
-    built = handle.get(BUILT_SIZES["link_count"]) if handle is not None else None
-    numbers = [link.get(ownership.INDEX) for link in parts["link"]]
-    if not missing and numbers != list(range(built if built is not None else len(numbers))):
-        missing.append("links (it has links numbered " + ", ".join(str(n) for n in numbers) + ")")
-    if missing:
-        raise SceneError(
-            f"The flail of '{armature.name}' is missing its {' and '.join(missing)}: delete the rest of it and "
-            f"bake again to build a new one (what is left: {_names(everything)})"
-        )
 
 
 def _check_sizes(armature: bpy.types.Object, parts: dict, weapon: Weapon) -> None:

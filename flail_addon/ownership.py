@@ -22,8 +22,9 @@ Files from earlier versions name the fighter in a string (``OWNER_NAME``); it is
 is missing, and still written for readers that predate the pointer.
 
 It is also the one home of the other facts the add-on keeps on Blender data: which armature is the
-fighter, which actions are baked strikes and what a strike's record on its action holds, what a flail was
-built with and what a target's capsule is, and how a baked action goes onto the NLA.
+fighter, which actions are baked strikes and what a strike's record on its action holds, when a fighter's
+parts make one whole flail and what it was built with, what a target's capsule is, and how a baked action
+goes onto the NLA.
 """
 
 from __future__ import annotations
@@ -378,6 +379,46 @@ def flail_parts(armature: bpy.types.Object) -> dict[str, list[bpy.types.Object]]
     for obj in owned(armature, FLAIL_ROLES):
         parts[obj[ROLE]].append(obj)
     return parts
+
+
+def check_complete(armature: bpy.types.Object, parts: dict[str, list[bpy.types.Object]]) -> None:
+    """A ValueError, saying what to do, unless ``parts`` (``flail_parts``) make one whole flail: one
+    handle, one head and the links numbered from the handle, as many as it was built with. The one rule
+    for the bake (``fighter.ensure_flail``) and the rigid-body chain alike."""
+    everything = [o for objs in parts.values() for o in objs]
+    if not everything:
+        raise ValueError(
+            f"'{armature.name}' has no complete flail (one handle, links and one head): bake a strike to build one"
+        )
+    for role in ("handle", "head"):
+        if len(parts[role]) > 1:
+            raise ValueError(
+                f"'{armature.name}' has {len(parts[role])} flails ({role}s {_names(parts[role])}): delete all "
+                "but one of them, with their links and heads"
+            )
+    missing = [role for role in FLAIL_ROLES if not parts[role]]
+    handle = parts["handle"][0] if parts["handle"] else None
+    built = handle.get(BUILT_SIZES["link_count"]) if handle is not None else None
+    numbers = [link.get(INDEX) for link in parts["link"]]
+    if not missing and numbers != list(range(built if built is not None else len(numbers))):
+        missing.append("links (it has links numbered " + ", ".join(str(n) for n in numbers) + ")")
+    if missing:
+        raise ValueError(
+            f"The flail of '{armature.name}' is missing its {' and '.join(missing)}: delete the rest of it and "
+            f"bake again to build a new one (what is left: {_names(everything)})"
+        )
+
+
+def complete_flail(armature: bpy.types.Object) -> dict[str, list[bpy.types.Object]]:
+    """The fighter's flail parts by role (``flail_parts``) when they make one whole flail, else the
+    ValueError of ``check_complete``."""
+    parts = flail_parts(armature)
+    check_complete(armature, parts)
+    return parts
+
+
+def _names(objects: list) -> str:
+    return ", ".join(o.name for o in objects)
 
 
 def fighter_and_flail(armature: bpy.types.Object) -> list[bpy.types.Object]:

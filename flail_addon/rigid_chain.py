@@ -30,7 +30,6 @@ from mathutils import Matrix, Quaternion, Vector
 
 from ..solvers import meshes
 from . import keys, ownership
-from .ownership import INDEX
 
 CONSTRAINT_ROLE = "chain_constraint"
 COLLECTION_ROLE = "chain_constraints"
@@ -47,17 +46,14 @@ MARGIN = 0.0005  # m
 
 def chain_bodies(armature: bpy.types.Object) -> tuple[bpy.types.Object, list[bpy.types.Object], bpy.types.Object]:
     """The handle, the links in chain order and the head of the fighter ``armature``, or a ValueError
-    saying why they cannot be simulated."""
-    parts = ownership.flail_parts(armature)
-    handles, links, heads = parts["handle"], parts["link"], parts["head"]
-    if len(handles) != 1 or len(heads) != 1 or not links:
-        raise ValueError(f"{armature.name} has no complete flail (one handle, links and one head)")
-    if [o.get(INDEX) for o in links] != list(range(len(links))):
-        raise ValueError(f"{armature.name}'s links are not numbered 0..{len(links) - 1}")
-    for obj in [*links, heads[0]]:
+    saying why they cannot be simulated: the flail is not whole (``ownership.complete_flail``), or a
+    part that should move freely is parented."""
+    parts = ownership.complete_flail(armature)
+    (handle,), links, (head,) = parts["handle"], parts["link"], parts["head"]
+    for obj in [*links, head]:
         if obj.parent is not None:
             raise ValueError(f"{obj.name} is parented: a simulated rigid body must not be")
-    return handles[0], links, heads[0]
+    return handle, links, head
 
 
 def _built_size(armature: bpy.types.Object, handle: bpy.types.Object, name: str) -> float:

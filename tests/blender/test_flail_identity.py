@@ -152,6 +152,19 @@ def test_a_missing_part_is_refused_naming_what_is_left(fighter):
     assert counts() == before
 
 
+def test_the_bake_and_the_rigid_body_chain_refuse_an_incomplete_flail_alike(fighter):
+    """One rule for a whole flail (``ownership.check_complete``): a chain short of the links it was built
+    with is refused by the bake and by the rigid-body chain, with the same words."""
+    bpy.data.objects.remove(parts_of(fighter)["link"][-1])
+    message = r"missing its links \(it has links numbered 0, 1, 2, 3, 4, 5, 6, 7, 8\): delete the rest of it"
+    before = counts()
+    with pytest.raises(RuntimeError, match=message):
+        bpy.ops.flail.bake_strike()
+    with pytest.raises(RuntimeError, match=message):
+        bpy.ops.flail.build_rigid_chain()
+    assert counts() == before
+
+
 # -- the flail in the fist ------------------------------------------------------------------------------
 
 
