@@ -29,6 +29,7 @@ import numpy as np
 from mathutils import Matrix, Quaternion, Vector
 
 from ..solvers import meshes
+from ..solvers.params import Weapon
 from . import keys, ownership
 
 CONSTRAINT_ROLE = "chain_constraint"
@@ -40,7 +41,7 @@ STASH = "flail_stashed_action"  # on a link or head: the action it had before th
 # Substeps per frame and solver iterations. Substeps close the joints far more than iterations do, and
 # the cost per frame grows with their product; the gaps and costs measured for each are in the tests.
 QUALITY = {"LOW": (10, 10), "MEDIUM": (30, 30), "HIGH": (100, 100)}
-LINK_MASS = 0.03  # kg, where the fighter's settings give none; lighter links stretch the chain more
+LINK_MASS = Weapon().link_mass  # kg, the Weapon default, where the fighter gives none; lighter links stretch more
 MARGIN = 0.0005  # m
 
 
