@@ -5,6 +5,7 @@ from __future__ import annotations
 import bpy
 from bpy.props import EnumProperty, IntProperty
 
+from ..solvers.rigid_body_chain import chain_stretched
 from .armature_operator import ArmatureOperator
 from .ownership import RIGID_FRAMES, RIGID_SEGMENT, active_fighter
 from .rigid_chain import (
@@ -93,8 +94,7 @@ class FLAIL_OT_bake_rigid_chain(_OnFighter, bpy.types.Operator):
             f"Baked {len(baked['frames'])} frames of {len(baked['actions'])} parts; joints opened up to "
             f"{gap_mm:.1f} mm; {baked['ms_per_frame']:.1f} ms per frame",
         )
-        seg = armature.get(RIGID_SEGMENT, 0.0)
-        if seg and baked["max_gap"] > 0.25 * seg:
+        if chain_stretched(baked["max_gap"], armature.get(RIGID_SEGMENT, 0.0)):
             self.report({"WARNING"}, f"The chain stretched by {gap_mm:.0f} mm at a joint: build it at a higher quality")
         return {"FINISHED"}
 
