@@ -220,6 +220,8 @@ def _sample_bones(context, armature, bone_names: list[str], frames: range) -> tu
             local = armature.convert_space(
                 pose_bone=pose_bone, matrix=pose_bone.matrix, from_space="POSE", to_space="LOCAL"
             )
+            # Reading the scene: Blender's own float32 rotation of its matrix (solvers.rotation_modes'
+            # quats_from_matrices + continuous_hemisphere would move these keys by up to 4e-6).
             quat = local.to_quaternion()
             if previous[b] is not None:
                 quat.make_compatible(previous[b])

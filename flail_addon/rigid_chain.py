@@ -336,6 +336,8 @@ def bake_rigid_chain(context, armature: bpy.types.Object, progress: Callable[[in
         scene.frame_set(int(frame))  # in order: each frame steps the simulation from the one before
         for b, obj in enumerate(moving):
             world_matrix = obj.matrix_world
+            # Reading the scene: Blender's own float32 split of its matrix, so the keys are what it showed
+            # (solvers.rotation_modes' quats_from_matrices + continuous_hemisphere move them by up to 1e-6).
             location, rotation, _ = world_matrix.decompose()
             if f:
                 rotation.make_compatible(Quaternion(quats[b, f - 1]))
