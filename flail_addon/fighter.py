@@ -14,6 +14,7 @@ from mathutils import Matrix, Vector
 from ..solvers import meshes, target_shape
 from ..solvers.fighter_rig import FIGHTER_HEIGHT, fighter_body, fighter_bones
 from ..solvers.params import Weapon
+from ..solvers.rig import Rig
 from ..solvers.strike import rest_grip
 from . import ownership
 from .ownership import BUILT_SIZES, record_sizes
@@ -131,17 +132,32 @@ def build_fighter(context, height: float = FIGHTER_HEIGHT, size: Weapon | None =
     return {"collection": collection, "armature": armature, "body": body, "flail": flail, "target": target}
 
 
-def build_flail_for(context, armature: bpy.types.Object, size: Weapon, side: str = "r") -> dict:
+def build_flail_for(
+    context,
+    armature: bpy.types.Object,
+    size: Weapon,
+    side: str = "r",
+    rig: Rig | None = None,
+    world: np.ndarray | None = None,
+) -> dict:
     """Give any armature a flail in its ``side`` hand (at its weapon socket where the bone map has one),
-    marked like the built-in fighter's; returns its parts by role."""
-    seat = _rest_seat(armature, side)  # first: a rig that cannot hold a flail gets no half-built one
+    marked like the built-in fighter's; returns its parts by role (``rig``, ``world``: see ``_rest_seat``)."""
+    seat = _rest_seat(armature, side, rig, world)  # first: a rig that cannot hold a flail gets no half-built one
     collection = bpy.data.collections.new(f"{armature.name}_Flail")
     context.scene.collection.children.link(collection)
     return _build_flail(collection, collection.name, armature, size, seat)
 
 
-def ensure_flail(armature: bpy.types.Object, side: str, weapon: Weapon) -> dict:
+def ensure_flail(
+    armature: bpy.types.Object,
+    side: str,
+    weapon: Weapon,
+    rig: Rig | None = None,
+    world: np.ndarray | None = None,
+) -> dict:
     """The fighter's flail parts by role, with the handle in the ``side`` hand as the solver holds it.
+    ``rig`` and ``world``: the rig and world matrix the bake read (so the bone map is not resolved
+    again); without them they are read from the armature.
 
     A rig without a flail gets one. A flail the bake cannot use as it is (a part missing or doubled, a
     size other than the Weapon settings, linked from a library) is refused with a SceneError that says
@@ -150,9 +166,12 @@ def ensure_flail(armature: bpy.types.Object, side: str, weapon: Weapon) -> dict:
     from it in the rig's rest pose, whatever pose or action the rig has now."""
     parts = ownership.flail_parts(armature)
     if not any(parts.values()):
-        return build_flail_for(bpy.context, armature, weapon, side)
-    seat = _rest_seat(armature, side)
-    _check_complete(armature, parts)
+        return build_flail_for(bpy.context, armature, weapon, side, rig, world)
+    seat = _rest_seat(armature, side, rig, world)
+    try:
+        ownership.check_complete(armature, parts)
+    except ValueError as error:
+        raise SceneError(str(error)) from error
     _check_sizes(armature, parts, weapon)
     _check_editable(parts)
     # Checked: from here on the flail is changed, never refused.
@@ -171,12 +190,17 @@ def ensure_flail(armature: bpy.types.Object, side: str, weapon: Weapon) -> dict:
 # Where the flail sits: the solver's grip, in the rig's rest pose
 
 
-def _rest_seat(armature: bpy.types.Object, side: str) -> tuple[str, Matrix]:
+def _rest_seat(
+    armature: bpy.types.Object, side: str, rig: Rig | None = None, world: np.ndarray | None = None
+) -> tuple[str, Matrix]:
     """The bone that carries the handle and the grip's world matrix (metres, no scale, +Y along the
-    handle) in the rig's rest pose: ``solvers.strike.rest_grip`` read through the fighter's bone map."""
+    handle) in the rig's rest pose: ``solvers.strike.rest_grip`` of ``rig`` (the armature's rest pose
+    under its roles) placed by ``world`` (the armature's world matrix). A bake passes the ones it read;
+    without them they are read here, through the fighter's bone map."""
     try:
-        rig = read_rig(armature, role_map(armature.flail_strike, armature))
-        grip = rest_grip(rig, world_matrix(armature), side)
+        if rig is None:
+            rig = read_rig(armature, role_map(armature.flail_strike, armature))
+        grip = rest_grip(rig, world_matrix(armature) if world is None else world, side)
     except (ValueError, KeyError) as error:
         raise SceneError(f"'{armature.name}' cannot hold a flail in its {side} hand: {error}") from error
     bone = rig.names[rig.index(grip.role)]
@@ -221,28 +245,6 @@ SIZE_TOLERANCE = 1e-6  # m: the panel and the record hold the same float32 value
 
 def _names(objects: list) -> str:
     return ", ".join(o.name for o in objects)
-
-
-def _check_complete(armature: bpy.types.Object, parts: dict) -> None:
-    """One handle, one head and the links numbered from the handle, as many as it was built with."""
-    everything = [o for objs in parts.values() for o in objs]
-    for role in ("handle", "head"):
-        if len(parts[role]) > 1:
-            raise SceneError(
-                f"'{armature.name}' has {len(parts[role])} flails ({role}s {_names(parts[role])}): delete all "
-                "but one of them, with their links and heads"
-            )
-    missing = [role for role in ("handle", "link", "head") if not parts[role]]
-    handle = parts["handle"][0] if parts["handle"] else None
-    built = handle.get(BUILT_SIZES["link_count"]) if handle is not None else None
-    numbers = [link.get(ownership.INDEX) for link in parts["link"]]
-    if not missing and numbers != list(range(built if built is not None else len(numbers))):
-        missing.append("links (it has links numbered " + ", ".join(str(n) for n in numbers) + ")")
-    if missing:
-        raise SceneError(
-            f"The flail of '{armature.name}' is missing its {' and '.join(missing)}: delete the rest of it and "
-            f"bake again to build a new one (what is left: {_names(everything)})"
-        )
 
 
 def _check_sizes(armature: bpy.types.Object, parts: dict, weapon: Weapon) -> None:

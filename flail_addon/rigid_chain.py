@@ -29,8 +29,8 @@ import numpy as np
 from mathutils import Matrix, Quaternion, Vector
 
 from ..solvers import meshes
+from ..solvers.params import Weapon
 from . import keys, ownership
-from .ownership import INDEX
 
 CONSTRAINT_ROLE = "chain_constraint"
 COLLECTION_ROLE = "chain_constraints"
@@ -41,23 +41,20 @@ STASH = "flail_stashed_action"  # on a link or head: the action it had before th
 # Substeps per frame and solver iterations. Substeps close the joints far more than iterations do, and
 # the cost per frame grows with their product; the gaps and costs measured for each are in the tests.
 QUALITY = {"LOW": (10, 10), "MEDIUM": (30, 30), "HIGH": (100, 100)}
-LINK_MASS = 0.03  # kg, where the fighter's settings give none; lighter links stretch the chain more
+LINK_MASS = Weapon().link_mass  # kg, the Weapon default, where the fighter gives none; lighter links stretch more
 MARGIN = 0.0005  # m
 
 
 def chain_bodies(armature: bpy.types.Object) -> tuple[bpy.types.Object, list[bpy.types.Object], bpy.types.Object]:
     """The handle, the links in chain order and the head of the fighter ``armature``, or a ValueError
-    saying why they cannot be simulated."""
-    parts = ownership.flail_parts(armature)
-    handles, links, heads = parts["handle"], parts["link"], parts["head"]
-    if len(handles) != 1 or len(heads) != 1 or not links:
-        raise ValueError(f"{armature.name} has no complete flail (one handle, links and one head)")
-    if [o.get(INDEX) for o in links] != list(range(len(links))):
-        raise ValueError(f"{armature.name}'s links are not numbered 0..{len(links) - 1}")
-    for obj in [*links, heads[0]]:
+    saying why they cannot be simulated: the flail is not whole (``ownership.complete_flail``), or a
+    part that should move freely is parented."""
+    parts = ownership.complete_flail(armature)
+    (handle,), links, (head,) = parts["handle"], parts["link"], parts["head"]
+    for obj in [*links, head]:
         if obj.parent is not None:
             raise ValueError(f"{obj.name} is parented: a simulated rigid body must not be")
-    return handles[0], links, heads[0]
+    return handle, links, head
 
 
 def _built_size(armature: bpy.types.Object, handle: bpy.types.Object, name: str) -> float:
@@ -339,6 +336,8 @@ def bake_rigid_chain(context, armature: bpy.types.Object, progress: Callable[[in
         scene.frame_set(int(frame))  # in order: each frame steps the simulation from the one before
         for b, obj in enumerate(moving):
             world_matrix = obj.matrix_world
+            # Reading the scene: Blender's own float32 split of its matrix, so the keys are what it showed
+            # (solvers.rotation_modes' quats_from_matrices + continuous_hemisphere move them by up to 1e-6).
             location, rotation, _ = world_matrix.decompose()
             if f:
                 rotation.make_compatible(Quaternion(quats[b, f - 1]))
