@@ -50,7 +50,7 @@ class Plan:
     distance: float  # horizontal distance to the target's surface, m
     radii: Radii
     displacement: np.ndarray  # (2,) planned pelvis/feet move on the ground (lunge, step back), m
-    turn_yaw: float  # degrees the body turns (behind zone) before the blow; footwork animates it
+    turn_deg: float  # degrees the body turns (behind zone) before the blow; footwork animates it
     reason: str  # human-readable why
     target: np.ndarray = field(default_factory=lambda: np.zeros(3))  # capsule base, solve frame
     impact_height: float = 0.0  # z of the aimed point, formula 3.2 (solve frame)
@@ -59,7 +59,7 @@ class Plan:
     @property
     def strike_angle(self) -> float:
         """Target direction relative to the body after the planned turn, degrees (left positive)."""
-        return float(_wrap_deg(self.angle - self.turn_yaw))
+        return float(_wrap_deg(self.angle - self.turn_deg))
 
 
 def _wrap_deg(a: float) -> float:
@@ -214,17 +214,17 @@ def plan(
     )
     if radii.strike <= 0.0:
         reason = f"the aimed height {impact_height:.2f} m is beyond the arm and weapon's reach from the shoulder"
-        return Plan(decision="out_of_reach", displacement=np.zeros(2), turn_yaw=0.0, reason=reason, **common)
+        return Plan(decision="out_of_reach", displacement=np.zeros(2), turn_deg=0.0, reason=reason, **common)
     if distance > radii.lunge:
         reason = f"target is {distance:.2f} m away; one lunge reaches {radii.lunge:.2f} m"
-        return Plan(decision="out_of_reach", displacement=np.zeros(2), turn_yaw=0.0, reason=reason, **common)
+        return Plan(decision="out_of_reach", displacement=np.zeros(2), turn_deg=0.0, reason=reason, **common)
     if distance > radii.strike:
         move = (distance - radii.preferred) * direction
         reason = f"target at {distance:.2f} m is past the striking distance {radii.strike:.2f} m: lunge"
-        return Plan(decision="lunge", displacement=move, turn_yaw=turn, reason=reason, **common)
+        return Plan(decision="lunge", displacement=move, turn_deg=turn, reason=reason, **common)
     if distance < radii.too_close:
         move = -(radii.preferred - distance) * direction
         reason = f"target at {distance:.2f} m is inside the too-close radius {radii.too_close:.2f} m: step back"
-        return Plan(decision="step_back", displacement=move, turn_yaw=turn, reason=reason, **common)
+        return Plan(decision="step_back", displacement=move, turn_deg=turn, reason=reason, **common)
     reason = f"target at {distance:.2f} m is within the striking distance {radii.strike:.2f} m"
-    return Plan(decision="in_place", displacement=np.zeros(2), turn_yaw=turn, reason=reason, **common)
+    return Plan(decision="in_place", displacement=np.zeros(2), turn_deg=turn, reason=reason, **common)

@@ -133,7 +133,7 @@ def _rot2(angle: float) -> np.ndarray:
 
 
 def _checked_move(
-    kind: str, displacement: np.ndarray, turn_yaw: float, params: StrikeParams
+    kind: str, displacement: np.ndarray, turn_rad: float, params: StrikeParams
 ) -> tuple[np.ndarray, float]:
     """The move checked, as (displacement (2,), turn in radians); apart from the timing, since
     nominal_footwork_time checks a move that has no timing yet."""
@@ -147,15 +147,15 @@ def _checked_move(
         raise ValueError("displacement must be 2 finite numbers (m); allowed range: any finite vector") from None
     if d.shape != (2,) or not np.all(np.isfinite(d)):
         raise ValueError(f"displacement must be 2 finite numbers (m); allowed range: any finite vector; got {d!r}")
-    if isinstance(turn_yaw, (bool, np.bool_)) or not isinstance(turn_yaw, (int, float, np.integer, np.floating)):
-        raise ValueError(f"turn_yaw must be a number in -pi to pi radians; got {turn_yaw!r}")
-    yaw = float(turn_yaw)
+    if isinstance(turn_rad, (bool, np.bool_)) or not isinstance(turn_rad, (int, float, np.integer, np.floating)):
+        raise ValueError(f"turn_rad must be a number in -pi to pi radians; got {turn_rad!r}")
+    yaw = float(turn_rad)
     if not (math.isfinite(yaw) and -math.pi - 1e-12 <= yaw <= math.pi + 1e-12):
-        raise ValueError(f"turn_yaw = {turn_yaw!r} is out of range; allowed range: -pi to pi radians")
+        raise ValueError(f"turn_rad = {turn_rad!r} is out of range; allowed range: -pi to pi radians")
     if kind in ("in_place", "out_of_reach") and float(np.hypot(*d)) > _EPS:
         raise ValueError(f"displacement must be (0, 0) for kind {kind!r}; allowed: a move only for lunge/step_back")
     if kind == "out_of_reach" and abs(yaw) > _EPS:
-        raise ValueError("turn_yaw must be 0 for kind 'out_of_reach' (the fighter does nothing); allowed range: 0")
+        raise ValueError("turn_rad must be 0 for kind 'out_of_reach' (the fighter does nothing); allowed range: 0")
     return d, yaw
 
 
@@ -192,7 +192,7 @@ _Move = tuple[int, str, np.ndarray, float, np.ndarray, float | None]  # foot, ki
 
 
 def _moves(
-    rig: Rig, kind: str, displacement: np.ndarray, turn_yaw: float, params: StrikeParams
+    rig: Rig, kind: str, displacement: np.ndarray, turn_rad: float, params: StrikeParams
 ) -> tuple[list[_Move], float]:
     """The approach as (foot, kind, pivot, turn, shift, toe-out) in order, and the shortfall (m); no timing.
 
@@ -202,12 +202,12 @@ def _moves(
     geoms = [leg_geometry(rig, s) for s in SIDES]
     centre = rig.heads[rig.index("pelvis"), :2]
     moves: list[_Move] = []
-    if abs(turn_yaw) > _EPS:
-        pairs = max(1, math.ceil(abs(turn_yaw) / MAX_TURN_STEP - 1e-9))
-        order = (0, 1) if turn_yaw > 0 else (1, 0)  # the foot on the turning side opens the turn
+    if abs(turn_rad) > _EPS:
+        pairs = max(1, math.ceil(abs(turn_rad) / MAX_TURN_STEP - 1e-9))
+        order = (0, 1) if turn_rad > 0 else (1, 0)  # the foot on the turning side opens the turn
         for _ in range(pairs):
             for f in order:
-                moves.append((f, "turn", centre.copy(), turn_yaw / pairs, np.zeros(2), None))
+                moves.append((f, "turn", centre.copy(), turn_rad / pairs, np.zeros(2), None))
     distance = float(np.hypot(*displacement))
     shortfall = 0.0
     if kind in ("lunge", "step_back") and distance > _EPS:
@@ -216,7 +216,7 @@ def _moves(
         lead = _lead_side(params)
         first = lead if kind == "lunge" else 1 - lead
         toward = u if kind == "lunge" else -u  # the feet point along the line to the target
-        facing = _rot2(turn_yaw) @ np.array([0.0, -1.0])
+        facing = _rot2(turn_rad) @ np.array([0.0, -1.0])
         bearing = math.atan2(facing[0] * toward[1] - facing[1] * toward[0], facing @ toward)
         toe = max(-MAX_TOE_OUT, min(MAX_TOE_OUT, bearing))
         if distance <= depth / 2:
@@ -306,10 +306,10 @@ def _windows(
 
 
 def nominal_footwork_time(
-    rig: Rig, kind: str, displacement: np.ndarray, turn_yaw: float, params: StrikeParams
+    rig: Rig, kind: str, displacement: np.ndarray, turn_rad: float, params: StrikeParams
 ) -> tuple[float, float]:
     """Seconds the approach needs before the impact at speed V, and the return after the follow-through."""
-    d, yaw = _checked_move(kind, displacement, turn_yaw, params)
+    d, yaw = _checked_move(kind, displacement, turn_rad, params)
     moves, _ = _moves(rig, kind, d, yaw, params)
     if not moves:
         return 0.0, 0.0
@@ -320,12 +320,12 @@ def nominal_footwork_time(
 
 
 def footwork_frames(
-    rig: Rig, kind: str, displacement: np.ndarray, turn_yaw: float, params: StrikeParams
+    rig: Rig, kind: str, displacement: np.ndarray, turn_rad: float, params: StrikeParams
 ) -> tuple[int, int]:
     """The fewest frames from the wind-up's start to the impact, and from the follow-through's end to the
     recovery's, that give every step of the approach and of the return the thesis's π/V (formulas 3.6–3.8):
     what ``trajectory.phase_frames`` lengthens the clip to (issue 16)."""
-    approach, back = nominal_footwork_time(rig, kind, displacement, turn_yaw, params)
+    approach, back = nominal_footwork_time(rig, kind, displacement, turn_rad, params)
     if approach == 0.0:
         return 0, 0
     fps = float(params.fps)
@@ -343,7 +343,7 @@ def plan_footwork(
     rig: Rig,
     kind: str,
     displacement: np.ndarray,
-    turn_yaw: float,
+    turn_rad: float,
     phases: Mapping[str, int],
     frame_count: int,
     fps: float,
@@ -353,10 +353,10 @@ def plan_footwork(
 
     ``rig`` is in the solve frame; ``kind`` is the decision ('lunge', 'step_back', 'in_place',
     'out_of_reach'); ``displacement`` (2,) the planned body move (m) — (0, 0) unless lunge/step_back;
-    ``turn_yaw`` the body's turn (radians, + = left) — decision.Plan gives degrees; ``phases`` maps
+    ``turn_rad`` the body's turn (radians, + = left) — decision.Plan.turn_deg gives degrees; ``phases`` maps
     PHASE_KEYS to frames in 0..frame_count−1, in order; ``fps`` frames per second.
     """
-    d, yaw_turn = _checked_move(kind, displacement, turn_yaw, params)
+    d, yaw_turn = _checked_move(kind, displacement, turn_rad, params)
     frames, count, fps = _checked_timing(phases, frame_count, fps)
     geoms = [leg_geometry(rig, s) for s in SIDES]
     pelvis = rig.index("pelvis")
@@ -539,7 +539,7 @@ def strike_footwork(request: FootworkRequest) -> FootworkResult:
     rig, plan, params, phases = request.rig, request.plan, request.params, request.phases
     frames = phases.frame_count
     fw = plan_footwork(
-        rig, plan.decision, plan.displacement, math.radians(plan.turn_yaw), phases.as_dict(), frames, phases.fps, params
+        rig, plan.decision, plan.displacement, math.radians(plan.turn_deg), phases.as_dict(), frames, phases.fps, params
     )
     rz = rot_z(fw.root_yaw)
     centre0 = rig.heads[rig.index("pelvis"), :2]
@@ -552,7 +552,7 @@ def strike_footwork(request: FootworkRequest) -> FootworkResult:
     legs = solve_legs(rig, pelvis_rotation, fw.pelvis_position, fw)
     warnings = []
     if fw.compressed:
-        need, _ = nominal_footwork_time(rig, plan.decision, plan.displacement, math.radians(plan.turn_yaw), params)
+        need, _ = nominal_footwork_time(rig, plan.decision, plan.displacement, math.radians(plan.turn_deg), params)
         count = sum(st.kind != "return" for st in fw.steps)
         nominal = math.pi / params.step_speed
         warnings.append(

@@ -42,7 +42,7 @@ class FootworkResult:
 
     ``body_transform`` (F, 4, 4) maps the body frame into the solve frame per frame (a turn about +Z
     and a move on the ground: the lunge, the step back, the turn of the behind zone); it should reach
-    the plan's ``turn_yaw``/``displacement`` by the impact. ``leg_rotations`` are world rotations in the
+    the plan's ``turn_deg``/``displacement`` by the impact. ``leg_rotations`` are world rotations in the
     solve frame for the leg roles (thigh/calf/foot/ball _l/_r); roles left out follow their parents.
     ``pelvis_offset`` moves the pelvis head (and the upper body with it) on top of the request's
     ``pelvis_head``, which already carries the stance crouch; the legs must be solved for that pelvis.

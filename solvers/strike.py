@@ -402,7 +402,7 @@ def strike_planner(request: StrikeRequest) -> Callable[[TipPath | None], Strike]
 
     # the wind-up and the recovery as long as the steps need (issue 16); without footwork the feet stay put
     needs = (
-        footwork_frames(srig, the_plan.decision, the_plan.displacement, math.radians(the_plan.turn_yaw), params)
+        footwork_frames(srig, the_plan.decision, the_plan.displacement, math.radians(the_plan.turn_deg), params)
         if footwork is not None
         else (0, 0)
     )
@@ -415,16 +415,16 @@ def strike_planner(request: StrikeRequest) -> Callable[[TipPath | None], Strike]
                 f"plan says {the_plan.decision} by {np.linalg.norm(the_plan.displacement):.2f} m but no footwork "
                 "was given: the feet stay planted and the blow is aimed from where the fighter stands"
             )
-        if the_plan.turn_yaw != 0.0:
+        if the_plan.turn_deg != 0.0:
             warnings.append(
                 f"target is behind ({the_plan.angle:.0f} deg) and no footwork turns the body: the blow is "
                 "struck as if the target were in front, where the body faces"
             )
         planned_body = np.eye(4)
         # the plan's turn still sets where the blow goes (the body would face the target after it)
-        aim_body = _planar_transform(the_plan.turn_yaw, np.zeros(2), centre)
+        aim_body = _planar_transform(the_plan.turn_deg, np.zeros(2), centre)
     else:
-        planned_body = _planar_transform(the_plan.turn_yaw, the_plan.displacement, centre)
+        planned_body = _planar_transform(the_plan.turn_deg, the_plan.displacement, centre)
         aim_body = planned_body
     planned_aim = (base - aim_body[:3, 3]) @ aim_body[:3, :3]
     strike_angle = signed_angle(FORWARD, planned_aim[:2] - centre)

@@ -53,12 +53,12 @@ def test_no_step_is_squeezed_below_pi_over_v(where):
         return strike_footwork(request)
 
     strike = plan_strike(FIGHTER, Weapon(), Target(position=STEPPING[where]), np.eye(4), params, footwork)
-    assert strike.plan.decision != "in_place" or strike.plan.turn_yaw != 0.0, strike.plan
+    assert strike.plan.decision != "in_place" or strike.plan.turn_deg != 0.0, strike.plan
     assert not [w for w in strike.warnings if "sped up" in w], strike.warnings
     (request,) = {id(r): r for r in seen}.values()
     plan = request.plan
     need_approach, need_return = footwork_frames(
-        request.rig, plan.decision, plan.displacement, math.radians(plan.turn_yaw), params
+        request.rig, plan.decision, plan.displacement, math.radians(plan.turn_deg), params
     )
     assert need_approach > phase_frames(params).impact  # the thesis's 0.6 s would have squeezed them
     assert strike.phases["impact"] >= need_approach

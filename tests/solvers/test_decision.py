@@ -162,10 +162,10 @@ def test_lunge_and_step_back_displacements_leave_the_preferred_distance(angle: f
 def test_behind_plans_a_turn_and_then_strikes_as_if_in_front() -> None:
     p = decide(1.2, 150.0)
     assert p.zone == "behind"
-    assert p.turn_yaw == pytest.approx(150.0)
+    assert p.turn_deg == pytest.approx(150.0)
     assert p.strike_angle == pytest.approx(0.0, abs=1e-9)
     side = decide(1.2, 60.0)
-    assert side.turn_yaw == 0.0 and side.strike_angle == pytest.approx(60.0)
+    assert side.turn_deg == 0.0 and side.strike_angle == pytest.approx(60.0)
 
 
 def test_target_on_top_of_the_fighter_is_refused() -> None:
@@ -196,7 +196,7 @@ def test_decisions_follow_the_radii_everywhere(distance: float, angle: float, gr
         return
     p = plan(RIG, WEAPON, target_at(distance, angle) + [0, 0, ground], 0.9, 0.3, PARAMS)
     r = p.radii
-    assert np.isfinite([p.angle, p.distance, *p.displacement, p.turn_yaw]).all()
+    assert np.isfinite([p.angle, p.distance, *p.displacement, p.turn_deg]).all()
     expected = (
         "out_of_reach"
         if p.distance > r.lunge

@@ -71,7 +71,7 @@ def solve(target: np.ndarray, params: StrikeParams) -> tuple[object, FootworkPla
     """Decision → footwork for a target, as strike.py would run them."""
     the_plan = plan(RIG, WEAPON, target, 0.9, TARGET_RADIUS, params)
     phases, count = phases_for(params)
-    turn = math.radians(the_plan.turn_yaw)
+    turn = math.radians(the_plan.turn_deg)
     fw = plan_footwork(RIG, the_plan.decision, the_plan.displacement, turn, phases, count, params.fps, params)
     return the_plan, fw, phases
 
@@ -466,7 +466,7 @@ def _call(**changes: object) -> FootworkPlan:
         rig=RIG,
         kind="lunge",
         displacement=np.array([0.0, -0.3]),
-        turn_yaw=0.0,
+        turn_rad=0.0,
         phases=phases,
         frame_count=count,
         fps=params.fps,
@@ -483,10 +483,10 @@ def _call(**changes: object) -> FootworkPlan:
         ({"displacement": np.zeros(3)}, "displacement must be 2 finite numbers"),
         ({"displacement": np.array([np.nan, 0.0])}, "displacement must be 2 finite numbers"),
         ({"kind": "in_place"}, "displacement must be (0, 0) for kind 'in_place'"),
-        ({"kind": "out_of_reach", "displacement": np.zeros(2), "turn_yaw": 1.0}, "turn_yaw must be 0"),
-        ({"turn_yaw": 4.0}, "allowed range: -pi to pi radians"),
-        ({"turn_yaw": float("nan")}, "allowed range: -pi to pi radians"),
-        ({"turn_yaw": "left"}, "turn_yaw must be a number"),
+        ({"kind": "out_of_reach", "displacement": np.zeros(2), "turn_rad": 1.0}, "turn_rad must be 0"),
+        ({"turn_rad": 4.0}, "allowed range: -pi to pi radians"),
+        ({"turn_rad": float("nan")}, "allowed range: -pi to pi radians"),
+        ({"turn_rad": "left"}, "turn_rad must be a number"),
         ({"frame_count": 0}, "frame_count = 0 is out of range; allowed range: 1 to"),
         ({"fps": 0.0}, "fps = 0.0 is out of range; allowed range: 23.976 to 240.0"),
         ({"fps": True}, "fps must be a number"),
@@ -535,7 +535,7 @@ def test_the_hook_plugs_into_plan_strike(position: tuple[float, float, float]) -
         result.frame.rig,
         result.plan.decision,
         result.plan.displacement,
-        math.radians(result.plan.turn_yaw),
+        math.radians(result.plan.turn_deg),
         phases,
         result.frame_count,
         params.fps,

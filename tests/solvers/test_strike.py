@@ -253,7 +253,7 @@ def test_without_footwork_a_lunge_is_reported_not_animated() -> None:
 
 def test_without_footwork_a_target_behind_is_struck_as_if_in_front() -> None:
     s = plan_strike(FIGHTER, WEAPON, target_toward(150.0, 1.4), np.eye(4))
-    assert s.plan.zone == "behind" and s.plan.turn_yaw == pytest.approx(150.0)
+    assert s.plan.zone == "behind" and s.plan.turn_deg == pytest.approx(150.0)
     assert any("as if the target were in front" in w for w in s.warnings)
     hand = s.pose.heads[s.phases["impact"], FIGHTER.index("hand_r")]
     assert hand[1] < -0.2  # the blow goes forward, not back over the shoulder
@@ -266,7 +266,7 @@ def _gliding_footwork(request: FootworkRequest) -> FootworkResult:
     t = np.clip(np.arange(frames) / request.phases.impact, 0.0, 1.0)
     s = t * t * (3 - 2 * t)
     tf = np.broadcast_to(np.eye(4), (frames, 4, 4)).copy()
-    yaw = np.radians(request.plan.turn_yaw) * s
+    yaw = np.radians(request.plan.turn_deg) * s
     c = np.array([*request.plan.centre, 0.0])
     rz = Rotation.from_euler("z", yaw).as_matrix()
     tf[:, :3, :3] = rz
@@ -295,8 +295,8 @@ def test_footwork_hook_carries_the_body_and_the_blow_lands(angle: float, distanc
     assert not any("no footwork" in w for w in s.warnings)
     assert s.impact_hand_error < 1e-3
     root = s.bone_names.index("root")
-    if s.decision != "in_place" or s.plan.turn_yaw:
-        assert np.abs(s.local_locations[:, root]).max() > 0.05 or abs(s.plan.turn_yaw) > 0
+    if s.decision != "in_place" or s.plan.turn_deg:
+        assert np.abs(s.local_locations[:, root]).max() > 0.05 or abs(s.plan.turn_deg) > 0
     rig = s.frame.rig
     assert pose_violations(rig, s.pose, StrikeParams().twist_limit, located_indices(rig)) == []
     if s.decision == "lunge":  # the body travelled to the plan's spot: the target is at the preferred distance
