@@ -23,12 +23,11 @@ from ..solvers.connected_bones import keys_for_connected
 from ..solvers.footwork import strike_footwork
 from ..solvers.head_first import plan_head_first_strike
 from ..solvers.params import StrikeParams, Target, Weapon
-from ..solvers.plan_view import impact_index
 from ..solvers.request import StrikeRequest
 from ..solvers.rig import Rig, continuous_hemisphere
 from ..solvers.rigify_controls import Follower
 from ..solvers.rotation_modes import identity_values, quats_from_matrices, still_quats
-from ..solvers.strike import Strike
+from ..solvers.strike import Strike, impact_index
 from . import keys, rigid_chain, rigify_bake
 from .fighter import ensure_flail
 from .ownership import (

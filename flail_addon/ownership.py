@@ -33,9 +33,8 @@ from dataclasses import dataclass
 
 import bpy
 
-from ..solvers.plan_view import impact_index
 from ..solvers.quality.report import strike_report
-from ..solvers.strike import Strike
+from ..solvers.strike import Strike, impact_index
 
 ROLE = "flail_role"  # on an object: handle, link, head, armature, body, target, ...
 INDEX = "flail_index"  # on a link: its place in the chain, from the handle

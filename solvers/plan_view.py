@@ -10,7 +10,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .strike import Strike
+from .strike import Strike, impact_index
 
 
 @dataclass(frozen=True)
@@ -24,11 +24,6 @@ class PlanView:
     head_after: np.ndarray  # (M, 3)
     impact: np.ndarray  # (3,) where the head (else the hand) is at the impact
     label: str  # the decision and the zone, as the panel names them
-
-
-def impact_index(strike: Strike) -> int:
-    """The frame (from the strike's first) where the head meets the target, else the planned impact."""
-    return int(strike.impact_frame if strike.impact_frame is not None else strike.phases["impact"])
 
 
 def plan_view(strike: Strike, frame: int) -> PlanView:

@@ -20,6 +20,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from .chain.spec import ChainMotion
 from .decision import ARM_USE, Plan, arm_reach, grip_offset, leg_length, plan
 from .footwork import footwork_frames
 from .footwork_plan import LEG_ROLES, Footwork, FootworkRequest, FootworkResult
@@ -167,7 +168,7 @@ class Strike:
         0.0  # m between the reached and the planned wrist (the tip, under a tip_path) at the impact
     )
     strike_side: str = "r"
-    chain: object | None = None
+    chain: ChainMotion | None = None
     impact_frame: int | None = None
     head_speed: float | None = None
     miss_m: float | None = None
@@ -186,6 +187,12 @@ class Strike:
     @property
     def decision(self) -> str:
         return self.plan.decision
+
+
+def impact_index(strike: Strike) -> int:
+    """The blow's frame (from the strike's first) as the Bake operator marks it: where the chain's head
+    meets the target (``impact_frame``, set by ``strike_chain.attach_chain``), else the planned impact."""
+    return int(strike.impact_frame if strike.impact_frame is not None else strike.phases["impact"])
 
 
 # --------------------------------------------------------------------------------------------------

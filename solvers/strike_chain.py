@@ -14,8 +14,9 @@ Definitions
 - **Miss** (``Strike.miss_m``): the distance from the head's *surface* to E at the impact frame,
   ``max(0, |head centre − E| − head_radius)``; 0 when the head touches E.
 - **Impact frame** (``Strike.impact_frame``): the frame :func:`attach_chain` is given, by default the
-  thesis's ``phases['impact']``. ``head_speed`` is the head's speed there; ``contact_point`` and
-  ``contact_frame`` the head's first touch of the target capsule in the strike and follow-through.
+  strike's own (``solvers.strike.impact_index``: the thesis's ``phases['impact']`` until a chain is
+  attached). ``head_speed`` is the head's speed there; ``contact_point`` and ``contact_frame`` the head's
+  first touch of the target capsule in the strike and follow-through.
 """
 
 from __future__ import annotations
@@ -31,7 +32,7 @@ from .chain.spec import Capsules, ChainMotion, ChainSpec
 from .flail import SETTLE_FRAMES, chain_spec, chain_substeps, head_miss
 from .params import Target, Weapon
 from .quality.chain import chain_length_error
-from .strike import Strike
+from .strike import Strike, impact_index
 from .validation import GROUND_Z, check_number
 
 __all__ = ["attach_chain", "simulate_strikes", "strike_capsules"]
@@ -101,9 +102,10 @@ def attach_chain(
 ) -> Strike:
     """``strike`` with its chain simulated (world) and the blow measured at ``impact_frame``.
 
-    ``impact_frame`` (0 to frame_count − 1) defaults to ``phases['impact']``; ``radii`` overrides body
-    capsule radii (``solvers.body.body_parts``); ``ground_z`` (−1e5 to 1e5 m) is the world ground's
-    height. A strike with no frames (out of reach) comes back unchanged.
+    ``impact_frame`` (0 to frame_count − 1) defaults to ``impact_index(strike)`` (``phases['impact']``
+    unless a chain was attached before); ``radii`` overrides body capsule radii
+    (``solvers.body.body_parts``); ``ground_z`` (−1e5 to 1e5 m) is the world ground's height.
+    A strike with no frames (out of reach) comes back unchanged.
     """
     strike = _check_strike(strike)
     spec = chain_spec(weapon)
@@ -113,7 +115,7 @@ def attach_chain(
     if strike.frame_count == 0:
         return strike
     frames = strike.frame_count
-    impact = strike.phases["impact"] if impact_frame is None else impact_frame
+    impact = impact_index(strike) if impact_frame is None else impact_frame
     if isinstance(impact, bool) or not isinstance(impact, int | np.integer) or not 0 <= impact < frames:
         raise ValueError(f"impact_frame must be a whole number in 0 to {frames - 1}; got {impact_frame!r}")
     motion = simulate_strikes([strike], target, spec, frames, ground_z, radii)

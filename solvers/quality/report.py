@@ -29,6 +29,7 @@ from ..frame import SolveFrame, decompose_world_matrix
 from ..geometry import SIDES, segment_distance
 from ..params import Weapon
 from ..rig import Pose, Rig
+from ..strike import Strike, impact_index
 from ..validation import FPS, check_number
 from .chain import LENGTH_ERROR_MAX, SUSPICIOUS_HEAD_SPEED, chain_length_error, head_body_penetration
 from .feet import (
@@ -365,21 +366,10 @@ def chain_from_link_centres(centres: np.ndarray, head: np.ndarray) -> np.ndarray
     return p
 
 
-def _impact_index(strike: object) -> int:
-    """The blow's frame as the Bake operator marks it: the chain's impact frame if set, else the plan's."""
-    frame = getattr(strike, "impact_frame", None)
-    return int(strike.phases["impact"] if frame is None else frame)
-
-
-def sample_from_strike(
-    strike: object,
-    rig: Rig | None = None,
-    weapon: Weapon | None = None,
-) -> MotionSample:
+def sample_from_strike(strike: Strike, rig: Rig | None = None) -> MotionSample:
     """The Strike's clip as a MotionSample: its FK pose in world space and its chain (if simulated).
 
-    ``rig`` (armature space) and the world matrix come from ``strike.frame`` unless given; ``weapon``
-    sizes the chain when the Strike's chain carries no spec.
+    ``rig`` (armature space) and the world matrix come from ``strike.frame`` unless given.
     """
     frame = strike.frame
     if frame is None or strike.pose is None or strike.frame_count == 0:
@@ -387,13 +377,7 @@ def sample_from_strike(
     if rig is not None and rig.bone_count != frame.rig.bone_count:
         raise ValueError(f"rig has {rig.bone_count} bones but the strike was solved on {frame.rig.bone_count}")
     world = frame.pose_to_world(strike.pose)
-    chain = getattr(strike, "chain", None)
-    positions = spec = None
-    if chain is not None:
-        positions = np.asarray(chain.positions, float)
-        spec = getattr(chain, "spec", None)
-    if spec is None and weapon is not None and positions is not None:
-        spec = chain_spec_for(weapon, positions.shape[1] - 1)
+    chain = strike.chain
     return MotionSample(
         rig=frame.armature_rig if rig is None else rig,
         world_matrix=frame.world_matrix,
@@ -401,12 +385,12 @@ def sample_from_strike(
         tails=world.tails,
         rotations=world.rotations,
         fps=float(strike.fps),
-        phases=dict(strike.phases, impact=_impact_index(strike)),
+        phases=dict(strike.phases, impact=impact_index(strike)),
         strike_side=strike.strike_side,
-        chain=positions,
-        chain_spec=spec,
-        aim_point=None if getattr(strike, "aim_point", None) is None else np.asarray(strike.aim_point, float),
-        miss_m=getattr(strike, "miss_m", None),
+        chain=None if chain is None else np.asarray(chain.positions, float),
+        chain_spec=None if chain is None else chain.spec,
+        aim_point=None if strike.aim_point is None else np.asarray(strike.aim_point, float),
+        miss_m=strike.miss_m,
     )
 
 
@@ -644,10 +628,6 @@ def _link_penetration(chain: np.ndarray, body: Capsules, spec: ChainSpec) -> np.
     return np.maximum(body.radius + spec.link_radius - dist, 0.0).max(axis=-1)
 
 
-def strike_report(
-    strike: object,
-    rig: Rig | None = None,
-    weapon: Weapon | None = None,
-) -> QualityReport:
+def strike_report(strike: Strike, rig: Rig | None = None) -> QualityReport:
     """The quality report of a solved Strike (see :func:`sample_from_strike` for the arguments)."""
-    return motion_report(sample_from_strike(strike, rig, weapon))
+    return motion_report(sample_from_strike(strike, rig))

@@ -9,7 +9,8 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from solvers.plan_view import impact_index, plan_view
+from solvers.plan_view import plan_view
+from solvers.strike import impact_index
 
 
 def _strike(frames: int = 12, impact: int = 8, impact_frame: int | None = None, chain: bool = True):
