@@ -20,7 +20,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .chain.spec import ChainMotion
+from .chain.spec import Capsules, ChainMotion
 from .decision import ARM_USE, Plan, arm_reach, grip_offset, leg_length, plan
 from .footwork import footwork_frames
 from .footwork_plan import LEG_ROLES, Footwork, FootworkRequest, FootworkResult
@@ -141,8 +141,8 @@ def planted_feet(request: FootworkRequest) -> FootworkResult:
 class Strike:
     """A solved strike: keys for the animated bones plus world paths of the hand and the weapon socket.
 
-    The chain solver fills ``chain``, ``impact_frame``, ``head_speed``, ``miss_m``, ``contact_point``,
-    ``contact_frame`` and ``chain_stretch_max`` with ``dataclasses.replace``
+    The chain solver fills ``chain``, ``body_capsules``, ``impact_frame``, ``head_speed``, ``miss_m``,
+    ``contact_point``, ``contact_frame`` and ``chain_stretch_max`` with ``dataclasses.replace``
     (:func:`solvers.strike_chain.attach_chain`).
     ``aim_point`` is always set: the point E the blow is meant to land on (formula 3.2's height on the target
     capsule's side facing the shoulder, world).
@@ -169,6 +169,7 @@ class Strike:
     )
     strike_side: str = "r"
     chain: ChainMotion | None = None
+    body_capsules: Capsules | None = None  # (F, K) world: the wielder's capsules the chain was simulated against
     impact_frame: int | None = None
     head_speed: float | None = None
     miss_m: float | None = None

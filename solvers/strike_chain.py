@@ -63,8 +63,22 @@ def simulate_strikes(
     """One batched chain run over the first ``frames`` frames of ``strikes`` (all with the same timing);
     ``target`` None leaves the target's capsule out. ``output_frames`` (None: ``frames``) simulates only
     that many: the later frames only shape the handle's motion up to them (``simulate_chain``'s frames)."""
+    bodies = [strike_capsules(s, None, frames, radii) for s in strikes]
+    return _simulate(strikes, bodies, target, spec, frames, ground_z, output_frames)
+
+
+def _simulate(
+    strikes: list[Strike],
+    bodies: list[Capsules],
+    target: Target | None,
+    spec: ChainSpec,
+    frames: int,
+    ground_z: float,
+    output_frames: int | None = None,
+) -> ChainMotion:
+    """:func:`simulate_strikes` on the wielders' capsules ``bodies`` (world, one per strike, ``frames`` long)."""
     anchor = np.stack([s.handle_tip[:frames] for s in strikes])
-    caps = [strike_capsules(s, target, frames, radii) for s in strikes]
+    caps = bodies if target is None else [join_capsules(b, target_capsule(target, frames)) for b in bodies]
     capsules = Capsules(
         a=np.stack([c.a for c in caps]),
         b=np.stack([c.b for c in caps]),
@@ -118,8 +132,9 @@ def attach_chain(
     impact = impact_index(strike) if impact_frame is None else impact_frame
     if isinstance(impact, bool) or not isinstance(impact, int | np.integer) or not 0 <= impact < frames:
         raise ValueError(f"impact_frame must be a whole number in 0 to {frames - 1}; got {impact_frame!r}")
-    motion = simulate_strikes([strike], target, spec, frames, ground_z, radii)
-    return _measured(strike, _unbatch(motion), spec, int(impact))
+    body = strike_capsules(strike, None, frames, radii)
+    motion = _simulate([strike], [body], target, spec, frames, ground_z)
+    return _measured(strike, _unbatch(motion), body, spec, int(impact))
 
 
 def _unbatch(motion: ChainMotion, c: int = 0) -> ChainMotion:
@@ -138,8 +153,9 @@ def _unbatch(motion: ChainMotion, c: int = 0) -> ChainMotion:
     )
 
 
-def _measured(strike: Strike, motion: ChainMotion, spec: ChainSpec, impact: int) -> Strike:
-    """``strike`` with the chain fields filled from ``motion`` (unbatched, all frames)."""
+def _measured(strike: Strike, motion: ChainMotion, body: Capsules, spec: ChainSpec, impact: int) -> Strike:
+    """``strike`` with the chain fields filled from ``motion`` (unbatched, all frames) and ``body``, the
+    wielder's capsules it was simulated against."""
     head = motion.positions[:, motion.head_index]
     window = slice(strike.phases["strike_start"], strike.phases["follow_end"] + 1)
     touched = np.nonzero(motion.contact[window])[0]
@@ -148,6 +164,7 @@ def _measured(strike: Strike, motion: ChainMotion, spec: ChainSpec, impact: int)
     return replace(
         strike,
         chain=motion,
+        body_capsules=body,
         impact_frame=impact,
         head_speed=float(motion.head_speed[impact]),
         miss_m=float(head_miss(head[impact], strike.aim_point, spec.head_radius)),

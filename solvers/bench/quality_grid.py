@@ -176,7 +176,7 @@ def run_case(case: Case) -> CaseResult:
     strike = solve(rig, weapon, case.target, case.params)
     result = CaseResult(case, strike.plan.decision, strike.plan.zone, strike=strike, warnings=list(strike.warnings))
     if strike.frame_count:
-        result.sample = sample_from_strike(strike, rig)
+        result.sample = sample_from_strike(strike)
         result.series = motion_series(result.sample)
         result.report = report_from_series(result.series)
     result.seconds = time.perf_counter() - t0

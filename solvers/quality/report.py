@@ -10,7 +10,8 @@ It runs on a :class:`MotionSample`: per-frame world heads, tails and orientation
 plus the chain's particles. A solved :class:`~solvers.strike.Strike` gives one
 (:func:`sample_from_strike`) and so does an action read back from Blender (``flail_addon.readback``),
 so the same metrics judge the solver's arrays and what Blender actually plays. Metrics are computed in
-the solve frame (ground z = 0, rest forward −Y), rebuilt from the armature's world matrix and rest pose.
+the solve frame (ground z = 0, rest forward −Y): a Strike's own, or for a read-back one rebuilt from the
+armature's world matrix and rest pose.
 """
 
 from __future__ import annotations
@@ -289,6 +290,11 @@ class MotionSample:
     stores it) with its role map, placed by ``world_matrix``. ``chain`` (F, N+1, 3) world particle
     positions: 0 the anchor (handle tip), N the head's centre; None when there is no flail motion.
     ``phases['impact']`` is the sample frame of the blow (for an aimed strike the frame its head lands on E).
+
+    A sample from a Strike (:func:`sample_from_strike`) also carries what the strike already computed, so
+    the metrics need not rebuild it: ``frame`` its solve frame, ``pose`` its pose there (the one ``heads``,
+    ``tails`` and ``rotations`` show in world space) and ``body_capsules`` the wielder's world capsules its
+    chain was simulated against. Without them (Blender's read-back) they are rebuilt from the world arrays.
     """
 
     rig: Rig
@@ -303,6 +309,9 @@ class MotionSample:
     chain_spec: ChainSpec | None = None
     aim_point: np.ndarray | None = None  # (3,) world: E, where the head should land at the impact
     miss_m: float | None = None  # the solver's own miss, used when there is no aim point to measure against
+    frame: SolveFrame | None = None  # the solve frame, when known (a Strike's own)
+    pose: Pose | None = None  # the bones in ``frame`` (set with it)
+    body_capsules: Capsules | None = None  # (F, K) world: the capsules the chain collided with, when known
 
     def __post_init__(self) -> None:
         b = self.rig.bone_count
@@ -318,6 +327,10 @@ class MotionSample:
             if chain.ndim != 3 or chain.shape[0] != f or chain.shape[-1] != 3 or chain.shape[1] < 2:
                 raise ValueError(f"chain must have shape ({f}, N+1, 3); got {chain.shape}")
             object.__setattr__(self, "chain", chain)
+        if (self.pose is None) != (self.frame is None):
+            raise ValueError("frame and pose come together: the pose is in that solve frame")
+        if self.pose is not None and np.shape(self.pose.heads) != heads.shape:
+            raise ValueError(f"pose must have the heads' shape {heads.shape}; got {np.shape(self.pose.heads)}")
         object.__setattr__(self, "fps", check_number("fps", self.fps, FPS))
         object.__setattr__(self, "heads", heads)
         object.__setattr__(self, "tails", tails)
@@ -333,10 +346,12 @@ class MotionSample:
         return int(self.phases["impact"])
 
     def solve_frame(self) -> SolveFrame:
-        return SolveFrame.from_armature(self.world_matrix, self.rig)
+        return SolveFrame.from_armature(self.world_matrix, self.rig) if self.frame is None else self.frame
 
     def solve_pose(self, frame: SolveFrame | None = None) -> Pose:
         """The sample's bones in the solve frame (metres, ground z = 0), as ``frame.rig`` poses."""
+        if self.pose is not None and (frame is None or frame is self.frame):
+            return self.pose
         frame = self.solve_frame() if frame is None else frame
         return Pose(
             rotations=np.einsum("ij,...jk->...ik", frame.rotation, self.rotations),
@@ -366,20 +381,16 @@ def chain_from_link_centres(centres: np.ndarray, head: np.ndarray) -> np.ndarray
     return p
 
 
-def sample_from_strike(strike: Strike, rig: Rig | None = None) -> MotionSample:
-    """The Strike's clip as a MotionSample: its FK pose in world space and its chain (if simulated).
-
-    ``rig`` (armature space) and the world matrix come from ``strike.frame`` unless given.
-    """
+def sample_from_strike(strike: Strike) -> MotionSample:
+    """The Strike's clip as a MotionSample: its FK pose in world space and its chain (if simulated), with
+    the solve frame, the pose there and the chain's body capsules the strike already holds."""
     frame = strike.frame
     if frame is None or strike.pose is None or strike.frame_count == 0:
         raise ValueError("the strike has no frames to judge (out of reach, or built without a pose)")
-    if rig is not None and rig.bone_count != frame.rig.bone_count:
-        raise ValueError(f"rig has {rig.bone_count} bones but the strike was solved on {frame.rig.bone_count}")
     world = frame.pose_to_world(strike.pose)
     chain = strike.chain
     return MotionSample(
-        rig=frame.armature_rig if rig is None else rig,
+        rig=frame.armature_rig,
         world_matrix=frame.world_matrix,
         heads=world.heads,
         tails=world.tails,
@@ -391,6 +402,9 @@ def sample_from_strike(strike: Strike, rig: Rig | None = None) -> MotionSample:
         chain_spec=None if chain is None else chain.spec,
         aim_point=None if strike.aim_point is None else np.asarray(strike.aim_point, float),
         miss_m=strike.miss_m,
+        frame=frame,
+        pose=strike.pose,
+        body_capsules=strike.body_capsules,
     )
 
 
@@ -540,9 +554,12 @@ def motion_series(sample: MotionSample) -> MotionSeries:
             for name in ("head_in_body", "chain_in_body", "chain_length_error"):
                 skipped[name] = "no chain spec (weapon) to measure against"
         else:
-            body = body_capsules(rig, pose)
-            out["head_in_body"] = head_body_penetration(chain, body, spec)
-            out["chain_in_body"] = _link_penetration(chain, body, spec)
+            if sample.body_capsules is None:
+                at, body = chain, body_capsules(rig, pose)  # the solve frame's
+            else:  # the strike's own, world
+                at, body = sample.chain, sample.body_capsules
+            out["head_in_body"] = head_body_penetration(at, body, spec)
+            out["chain_in_body"] = _link_penetration(at, body, spec)
             err = chain_length_error(chain, spec)
             out["chain_length_error"] = np.maximum(err["per_link"], err["total"])
             if sample.aim_point is not None:
@@ -628,6 +645,6 @@ def _link_penetration(chain: np.ndarray, body: Capsules, spec: ChainSpec) -> np.
     return np.maximum(body.radius + spec.link_radius - dist, 0.0).max(axis=-1)
 
 
-def strike_report(strike: Strike, rig: Rig | None = None) -> QualityReport:
-    """The quality report of a solved Strike (see :func:`sample_from_strike` for the arguments)."""
-    return motion_report(sample_from_strike(strike, rig))
+def strike_report(strike: Strike) -> QualityReport:
+    """The quality report of a solved Strike (its sample: :func:`sample_from_strike`)."""
+    return motion_report(sample_from_strike(strike))

@@ -570,7 +570,7 @@ def test_the_centre_of_mass_stays_over_the_support(band: str, angle: float, aim_
     target = Target(position=tuple(target_at(0.5 * (lo + hi), angle)), half_height=half, radius=TARGET_RADIUS)
     strike = plan_strike(RIG, WEAPON, target, np.eye(4), params, footwork=strike_footwork)
     assert strike.plan.decision == band
-    report = strike_report(strike, RIG)
+    report = strike_report(strike)
     assert report["com_stance"].value <= COM_STANCE_LIMIT, report.table()
     assert report["com_step"].value <= COM_STEP_LIMIT, report.table()
     assert report["pelvis_jerk"].passed and report["foot_slide"].passed, report.table()

@@ -3,6 +3,7 @@ against the thresholds, and the contact sheet."""
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 import subprocess
@@ -25,6 +26,7 @@ from solvers.quality import report as qr
 from solvers.quality.kinematics import path_speed
 from solvers.rig import forward_kinematics, identity_quats
 from solvers.strike import plan_strike
+from solvers.strike_chain import attach_chain
 
 RIG = fighter_rig()
 B = RIG.bone_count
@@ -355,6 +357,27 @@ def test_strike_report_is_the_report_of_the_strikes_sample() -> None:
     with pytest.raises(ValueError, match="no frames"):
         far = plan_strike(RIG, Weapon(), Target(position=(0.0, -9.0, 0.0)), np.eye(4), params, strike_footwork)
         qr.strike_report(far)
+
+
+def test_a_strikes_sample_keeps_the_strikes_own_solve_pose_and_body_capsules() -> None:
+    world = world_matrix(40.0, 0.01, (1.0, 2.0, 0.0))
+    rot = world[:3, :3] / 0.01
+    armature = transform_rig(RIG, rot.T, 100.0, np.zeros(3))
+    target = Target(position=tuple(rot @ [0.3, -1.6, 0.0] + world[:3, 3]))
+    strike = plan_strike(armature, Weapon(), target, world, StrikeParams(), strike_footwork)
+    strike = attach_chain(strike, Weapon(), target)
+    s = qr.sample_from_strike(strike)
+    assert strike.body_capsules is not None and strike.body_capsules.a.shape[0] == strike.frame_count
+    assert s.frame is strike.frame and s.pose is strike.pose and s.body_capsules is strike.body_capsules
+    assert s.solve_pose() is strike.pose
+    # rebuilt from the world arrays alone (as Blender's read-back is), the metrics agree to rounding
+    rebuilt = qr.motion_report(dataclasses.replace(s, frame=None, pose=None, body_capsules=None))
+    kept = qr.motion_report(s)
+    assert [m.name for m in kept.metrics] == [m.name for m in rebuilt.metrics] and "head_in_body" in kept
+    for m in kept.metrics:
+        assert rebuilt[m.name].value == pytest.approx(m.value, rel=1e-9, abs=1e-9), m.name
+    with pytest.raises(ValueError, match="frame and pose come together"):
+        dataclasses.replace(s, frame=None)
 
 
 # --------------------------------------------------------------------------------------------------
