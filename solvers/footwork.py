@@ -75,11 +75,11 @@ from .geometry import SIDES, rot_z
 from .legs import foot_pose, heel_lift, leg_geometry, solve_legs, toe_rotation
 from .limbs import hip_positions
 from .params import StrikeParams
+from .phases import PHASE_KEYS
 from .rig import Rig
 from .validation import FPS, Range, check_count, check_number
 
 __all__ = [
-    "PHASE_KEYS",
     "FootworkPlan",
     "Step",
     "footwork_frames",
@@ -90,7 +90,6 @@ __all__ = [
     "strike_footwork",
 ]
 
-PHASE_KEYS: tuple[str, ...] = ("windup_start", "strike_start", "impact", "follow_end", "recovery_end")
 LUNGE_STEP_SHARE = 0.9  # deepest lunge stance (foot to foot along the move), share of the leg length
 MAX_ADVANCE_SHARE = 1.0  # an advance step is at most this share of the lunge depth W
 MAX_TOE_OUT = math.radians(75.0)  # a diagonal move turns the stepping feet toward it by at most this
@@ -324,7 +323,7 @@ def footwork_frames(
 ) -> tuple[int, int]:
     """The fewest frames from the wind-up's start to the impact, and from the follow-through's end to the
     recovery's, that give every step of the approach and of the return the thesis's π/V (formulas 3.6–3.8):
-    what ``trajectory.phase_frames`` lengthens the clip to (issue 16)."""
+    what ``phases.phase_frames`` lengthens the clip to (issue 16)."""
     approach, back = nominal_footwork_time(rig, kind, displacement, turn_rad, params)
     if approach == 0.0:
         return 0, 0

@@ -16,8 +16,8 @@ import numpy as np
 from .decision import Plan
 from .geometry import SIDES
 from .params import StrikeParams
+from .phases import Phases
 from .rig import Rig
-from .trajectory import Phases
 
 __all__ = ["LEG_ROLES", "Footwork", "FootworkPlan", "FootworkRequest", "FootworkResult", "Step"]
 

@@ -31,11 +31,12 @@ from .chain.spec import ChainSpec
 from .flail import chain_spec
 from .head_path import LOOP_TILT, OVER_CLEARANCE, Obstacle, TipPath, plan_head_path, recover, spin_basis, spin_share
 from .params import StrikeParams, Target
+from .phases import phase_frames
 from .request import StrikeRequest, check_request
 from .rig import normalized
 from .strike import Strike, strike_planner
 from .strike_chain import attach_chain, simulate_strikes
-from .trajectory import SHAPES, phase_frames
+from .trajectory import SHAPES
 from .validation import GROUND_Z, Range, check_number
 
 __all__ = ["HEAD_FIRST_CANDIDATES", "NEWTON_STEPS", "plan_head_first_strike"]

@@ -45,6 +45,7 @@ from .limbs import (
     solve_limb_path,
 )
 from .params import StrikeParams, Target, Weapon
+from .phases import phase_frames, phase_seconds
 from .request import StrikeRequest, check_request
 from .rig import (
     Pose,
@@ -67,8 +68,6 @@ from .trajectory import (
     end_point,
     guard_hand,
     hand_trajectory,
-    phase_frames,
-    phase_seconds,
     yaw_vectors,
 )
 

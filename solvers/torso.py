@@ -17,8 +17,8 @@ from scipy.interpolate import CubicHermiteSpline, PchipInterpolator
 
 from .geometry import rot_z
 from .params import StrikeParams
+from .phases import Phases, phase_curve
 from .rig import Rig
-from .trajectory import Phases, phase_curve
 
 TWIST_ROLES: tuple[str, ...] = ("pelvis", "spine_01", "spine_02", "spine_03")
 FOLLOW_HOLD = 0.85  # share of the peak twist still held at the end of the follow-through

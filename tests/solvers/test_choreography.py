@@ -17,9 +17,9 @@ from solvers.footwork_plan import FootworkRequest
 from solvers.head_first import plan_head_first_strike
 from solvers.head_path import plan_head_path
 from solvers.params import StrikeParams, Target, Weapon
+from solvers.phases import phase_frames, phase_seconds
 from solvers.request import StrikeRequest
 from solvers.strike import plan_strike
-from solvers.trajectory import phase_frames, phase_seconds
 
 FIGHTER = fighter_rig()
 STEPPING = {  # target (world) → the decision it gives

@@ -13,7 +13,6 @@ from hypothesis import strategies as st
 from solvers.decision import classify_zone, plan
 from solvers.fighter_rig import fighter_rig
 from solvers.footwork import (
-    PHASE_KEYS,
     PLANT_LEAD_TIME,
     nominal_footwork_time,
     plan_footwork,
@@ -23,6 +22,7 @@ from solvers.footwork_plan import FootworkPlan
 from solvers.geometry import signed_angle
 from solvers.legs import ANKLE_DORSI_COMFORT, leg_geometry, solve_legs
 from solvers.params import StrikeParams, Weapon
+from solvers.phases import PHASE_KEYS
 from solvers.quality.feet import (
     ANKLE_FLEX_RANGE,
     ANKLE_OFF_AXIS_LIMIT,

@@ -12,6 +12,7 @@ from hypothesis import strategies as st
 from solvers.fighter_rig import fighter_rig
 from solvers.geometry import rot_z
 from solvers.params import StrikeParams, Target, Weapon
+from solvers.phases import phase_frames
 from solvers.quality import spine_twist
 from solvers.rig import Rig
 from solvers.strike import plan_strike
@@ -22,7 +23,6 @@ from solvers.torso import (
     twist_curve,
     twist_keys,
 )
-from solvers.trajectory import phase_frames
 
 RIG = fighter_rig()
 PARAMS = StrikeParams()

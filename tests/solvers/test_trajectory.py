@@ -11,6 +11,7 @@ from hypothesis import strategies as st
 
 from solvers.fighter_rig import fighter_rig
 from solvers.params import StrikeParams, Target, Weapon
+from solvers.phases import phase_frames
 from solvers.strike import plan_strike
 from solvers.trajectory import (
     AimTarget,
@@ -25,7 +26,6 @@ from solvers.trajectory import (
     hand_trajectory,
     middle_offset,
     middle_point,
-    phase_frames,
     segment_angle,
     segment_length,
     spline_through,
