@@ -20,6 +20,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from .chain.spec import Capsules, ChainMotion
 from .decision import ARM_USE, Plan, arm_reach, grip_offset, leg_length, plan
 from .footwork import footwork_frames
 from .footwork_plan import LEG_ROLES, Footwork, FootworkRequest, FootworkResult
@@ -44,6 +45,7 @@ from .limbs import (
     solve_limb_path,
 )
 from .params import StrikeParams, Target, Weapon
+from .phases import phase_frames, phase_seconds
 from .request import StrikeRequest, check_request
 from .rig import (
     Pose,
@@ -66,8 +68,6 @@ from .trajectory import (
     end_point,
     guard_hand,
     hand_trajectory,
-    phase_frames,
-    phase_seconds,
     yaw_vectors,
 )
 
@@ -140,8 +140,8 @@ def planted_feet(request: FootworkRequest) -> FootworkResult:
 class Strike:
     """A solved strike: keys for the animated bones plus world paths of the hand and the weapon socket.
 
-    The chain solver fills ``chain``, ``impact_frame``, ``head_speed``, ``miss_m``, ``contact_point``,
-    ``contact_frame`` and ``chain_stretch_max`` with ``dataclasses.replace``
+    The chain solver fills ``chain``, ``body_capsules``, ``impact_frame``, ``head_speed``, ``miss_m``,
+    ``contact_point``, ``contact_frame`` and ``chain_stretch_max`` with ``dataclasses.replace``
     (:func:`solvers.strike_chain.attach_chain`).
     ``aim_point`` is always set: the point E the blow is meant to land on (formula 3.2's height on the target
     capsule's side facing the shoulder, world).
@@ -167,7 +167,8 @@ class Strike:
         0.0  # m between the reached and the planned wrist (the tip, under a tip_path) at the impact
     )
     strike_side: str = "r"
-    chain: object | None = None
+    chain: ChainMotion | None = None
+    body_capsules: Capsules | None = None  # (F, K) world: the wielder's capsules the chain was simulated against
     impact_frame: int | None = None
     head_speed: float | None = None
     miss_m: float | None = None
@@ -186,6 +187,12 @@ class Strike:
     @property
     def decision(self) -> str:
         return self.plan.decision
+
+
+def impact_index(strike: Strike) -> int:
+    """The blow's frame (from the strike's first) as the Bake operator marks it: where the chain's head
+    meets the target (``impact_frame``, set by ``strike_chain.attach_chain``), else the planned impact."""
+    return int(strike.impact_frame if strike.impact_frame is not None else strike.phases["impact"])
 
 
 # --------------------------------------------------------------------------------------------------
@@ -402,7 +409,7 @@ def strike_planner(request: StrikeRequest) -> Callable[[TipPath | None], Strike]
 
     # the wind-up and the recovery as long as the steps need (issue 16); without footwork the feet stay put
     needs = (
-        footwork_frames(srig, the_plan.decision, the_plan.displacement, math.radians(the_plan.turn_yaw), params)
+        footwork_frames(srig, the_plan.decision, the_plan.displacement, math.radians(the_plan.turn_deg), params)
         if footwork is not None
         else (0, 0)
     )
@@ -415,16 +422,16 @@ def strike_planner(request: StrikeRequest) -> Callable[[TipPath | None], Strike]
                 f"plan says {the_plan.decision} by {np.linalg.norm(the_plan.displacement):.2f} m but no footwork "
                 "was given: the feet stay planted and the blow is aimed from where the fighter stands"
             )
-        if the_plan.turn_yaw != 0.0:
+        if the_plan.turn_deg != 0.0:
             warnings.append(
                 f"target is behind ({the_plan.angle:.0f} deg) and no footwork turns the body: the blow is "
                 "struck as if the target were in front, where the body faces"
             )
         planned_body = np.eye(4)
         # the plan's turn still sets where the blow goes (the body would face the target after it)
-        aim_body = _planar_transform(the_plan.turn_yaw, np.zeros(2), centre)
+        aim_body = _planar_transform(the_plan.turn_deg, np.zeros(2), centre)
     else:
-        planned_body = _planar_transform(the_plan.turn_yaw, the_plan.displacement, centre)
+        planned_body = _planar_transform(the_plan.turn_deg, the_plan.displacement, centre)
         aim_body = planned_body
     planned_aim = (base - aim_body[:3, 3]) @ aim_body[:3, :3]
     strike_angle = signed_angle(FORWARD, planned_aim[:2] - centre)

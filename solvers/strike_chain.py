@@ -14,8 +14,9 @@ Definitions
 - **Miss** (``Strike.miss_m``): the distance from the head's *surface* to E at the impact frame,
   ``max(0, |head centre − E| − head_radius)``; 0 when the head touches E.
 - **Impact frame** (``Strike.impact_frame``): the frame :func:`attach_chain` is given, by default the
-  thesis's ``phases['impact']``. ``head_speed`` is the head's speed there; ``contact_point`` and
-  ``contact_frame`` the head's first touch of the target capsule in the strike and follow-through.
+  strike's own (``solvers.strike.impact_index``: the thesis's ``phases['impact']`` until a chain is
+  attached). ``head_speed`` is the head's speed there; ``contact_point`` and ``contact_frame`` the head's
+  first touch of the target capsule in the strike and follow-through.
 """
 
 from __future__ import annotations
@@ -31,7 +32,7 @@ from .chain.spec import Capsules, ChainMotion, ChainSpec
 from .flail import SETTLE_FRAMES, chain_spec, chain_substeps, head_miss
 from .params import Target, Weapon
 from .quality.chain import chain_length_error
-from .strike import Strike
+from .strike import Strike, impact_index
 from .validation import GROUND_Z, check_number
 
 __all__ = ["attach_chain", "simulate_strikes", "strike_capsules"]
@@ -62,8 +63,22 @@ def simulate_strikes(
     """One batched chain run over the first ``frames`` frames of ``strikes`` (all with the same timing);
     ``target`` None leaves the target's capsule out. ``output_frames`` (None: ``frames``) simulates only
     that many: the later frames only shape the handle's motion up to them (``simulate_chain``'s frames)."""
+    bodies = [strike_capsules(s, None, frames, radii) for s in strikes]
+    return _simulate(strikes, bodies, target, spec, frames, ground_z, output_frames)
+
+
+def _simulate(
+    strikes: list[Strike],
+    bodies: list[Capsules],
+    target: Target | None,
+    spec: ChainSpec,
+    frames: int,
+    ground_z: float,
+    output_frames: int | None = None,
+) -> ChainMotion:
+    """:func:`simulate_strikes` on the wielders' capsules ``bodies`` (world, one per strike, ``frames`` long)."""
     anchor = np.stack([s.handle_tip[:frames] for s in strikes])
-    caps = [strike_capsules(s, target, frames, radii) for s in strikes]
+    caps = bodies if target is None else [join_capsules(b, target_capsule(target, frames)) for b in bodies]
     capsules = Capsules(
         a=np.stack([c.a for c in caps]),
         b=np.stack([c.b for c in caps]),
@@ -101,9 +116,10 @@ def attach_chain(
 ) -> Strike:
     """``strike`` with its chain simulated (world) and the blow measured at ``impact_frame``.
 
-    ``impact_frame`` (0 to frame_count − 1) defaults to ``phases['impact']``; ``radii`` overrides body
-    capsule radii (``solvers.body.body_parts``); ``ground_z`` (−1e5 to 1e5 m) is the world ground's
-    height. A strike with no frames (out of reach) comes back unchanged.
+    ``impact_frame`` (0 to frame_count − 1) defaults to ``impact_index(strike)`` (``phases['impact']``
+    unless a chain was attached before); ``radii`` overrides body capsule radii
+    (``solvers.body.body_parts``); ``ground_z`` (−1e5 to 1e5 m) is the world ground's height.
+    A strike with no frames (out of reach) comes back unchanged.
     """
     strike = _check_strike(strike)
     spec = chain_spec(weapon)
@@ -113,11 +129,12 @@ def attach_chain(
     if strike.frame_count == 0:
         return strike
     frames = strike.frame_count
-    impact = strike.phases["impact"] if impact_frame is None else impact_frame
+    impact = impact_index(strike) if impact_frame is None else impact_frame
     if isinstance(impact, bool) or not isinstance(impact, int | np.integer) or not 0 <= impact < frames:
         raise ValueError(f"impact_frame must be a whole number in 0 to {frames - 1}; got {impact_frame!r}")
-    motion = simulate_strikes([strike], target, spec, frames, ground_z, radii)
-    return _measured(strike, _unbatch(motion), spec, int(impact))
+    body = strike_capsules(strike, None, frames, radii)
+    motion = _simulate([strike], [body], target, spec, frames, ground_z)
+    return _measured(strike, _unbatch(motion), body, spec, int(impact))
 
 
 def _unbatch(motion: ChainMotion, c: int = 0) -> ChainMotion:
@@ -136,8 +153,9 @@ def _unbatch(motion: ChainMotion, c: int = 0) -> ChainMotion:
     )
 
 
-def _measured(strike: Strike, motion: ChainMotion, spec: ChainSpec, impact: int) -> Strike:
-    """``strike`` with the chain fields filled from ``motion`` (unbatched, all frames)."""
+def _measured(strike: Strike, motion: ChainMotion, body: Capsules, spec: ChainSpec, impact: int) -> Strike:
+    """``strike`` with the chain fields filled from ``motion`` (unbatched, all frames) and ``body``, the
+    wielder's capsules it was simulated against."""
     head = motion.positions[:, motion.head_index]
     window = slice(strike.phases["strike_start"], strike.phases["follow_end"] + 1)
     touched = np.nonzero(motion.contact[window])[0]
@@ -146,6 +164,7 @@ def _measured(strike: Strike, motion: ChainMotion, spec: ChainSpec, impact: int)
     return replace(
         strike,
         chain=motion,
+        body_capsules=body,
         impact_frame=impact,
         head_speed=float(motion.head_speed[impact]),
         miss_m=float(head_miss(head[impact], strike.aim_point, spec.head_radius)),
