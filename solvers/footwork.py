@@ -71,7 +71,7 @@ import numpy as np
 
 from .decision import DECISIONS
 from .footwork_plan import LEG_ROLES, FootworkPlan, FootworkRequest, FootworkResult, Step
-from .geometry import SIDES, rot_z
+from .geometry import SIDES, heading_angle, rot_z
 from .legs import foot_pose, heel_lift, leg_geometry, solve_legs, toe_rotation
 from .limbs import hip_positions
 from .params import StrikeParams
@@ -216,7 +216,7 @@ def _moves(
         first = lead if kind == "lunge" else 1 - lead
         toward = u if kind == "lunge" else -u  # the feet point along the line to the target
         facing = _rot2(turn_rad) @ np.array([0.0, -1.0])
-        bearing = math.atan2(facing[0] * toward[1] - facing[1] * toward[0], facing @ toward)
+        bearing = float(heading_angle(facing, toward))
         toe = max(-MAX_TOE_OUT, min(MAX_TOE_OUT, bearing))
         if distance <= depth / 2:
             moves.append((first, kind, np.zeros(2), 0.0, 2.0 * distance * u, toe))  # formula 3.6, b = 2D

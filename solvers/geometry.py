@@ -14,6 +14,7 @@ __all__ = [
     "SIDES",
     "UP",
     "angle_about",
+    "heading_angle",
     "rodrigues",
     "rot_x",
     "rot_z",
@@ -49,16 +50,23 @@ def rodrigues(v: np.ndarray, axis: np.ndarray, angle: np.ndarray) -> np.ndarray:
     return v * c + np.cross(axis, v) * s + axis * np.sum(axis * v, axis=-1, keepdims=True) * (1 - c)
 
 
-def signed_angle(forward: np.ndarray, to_target: np.ndarray) -> float:
-    """Formula 3.4 (cos a = a·b / |a||b|) with its sign from the cross product: degrees, left (+X) positive.
+def heading_angle(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Signed angle a → b seen from above (only x and y count), radians, counter-clockwise (left) positive.
 
-    Seen from above: only x and y count. atan2(cross, dot) gives the same magnitude as arccos of 3.4 but
-    is exact near 0 and 180 degrees.
+    atan2(a × b, a · b): the same magnitude as the arccos of formula 3.4, but exact near 0 and π.
     """
-    a = np.asarray(forward, dtype=float)[:2]
-    b = np.asarray(to_target, dtype=float)[:2]
-    cross = a[0] * b[1] - a[1] * b[0]
-    return float(np.degrees(np.arctan2(cross, a @ b)))
+    a = np.asarray(a, dtype=float)
+    b = np.asarray(b, dtype=float)
+    cross = a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0]
+    dot = a[..., 0] * b[..., 0] + a[..., 1] * b[..., 1]
+    return np.arctan2(cross, dot)
+
+
+def signed_angle(forward: np.ndarray, to_target: np.ndarray) -> float | np.ndarray:
+    """Formula 3.4 (cos a = a·b / |a||b|) with its sign from the cross product: degrees, left (+X) positive
+    (:func:`heading_angle` in degrees); a float for two vectors, else an array over the leading dimensions."""
+    angle = np.degrees(heading_angle(forward, to_target))
+    return float(angle) if angle.ndim == 0 else angle
 
 
 def angle_about(a: np.ndarray, b: np.ndarray, axis: np.ndarray) -> np.ndarray:

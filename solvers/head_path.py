@@ -44,6 +44,7 @@ import numpy as np
 from scipy.interpolate import BPoly
 from scipy.optimize import brentq
 
+from .geometry import UP
 from .rig import normalized
 
 __all__ = [
@@ -142,7 +143,7 @@ def spin_basis(
     vertical axis) and ``touch_radius`` (its radius plus the head's), the tilt is then held to what lets
     the head touch the target first at the aim (:func:`first_touch_tilt`)."""
     e1 = normalized(np.asarray(aim, float) - shoulder)
-    up = np.array([0.0, 0.0, 1.0])
+    up = UP
     level = normalized(np.cross(up, e1)) * (1.0 if side == "r" else -1.0)
     down = normalized(-up - (-up @ e1) * e1)
 
@@ -192,7 +193,7 @@ def first_touch_tilt(
     outward = aim - np.asarray(target_axis, float)
     outward[2] = 0.0
     n = normalized(outward)
-    tangent = np.cross(np.array([0.0, 0.0, 1.0]), n)  # the cylinder's horizontal tangent at the aim
+    tangent = np.cross(UP, n)  # the cylinder's horizontal tangent at the aim
     bend = max(-float(n @ rel) / 2.0, 1e-6)  # the circle curving away from the cylinder (−R·n·e1/2)
 
     def dip(a: float) -> float:

@@ -30,6 +30,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.spatial.transform import Rotation
 
+from ..geometry import angle_about
 from ..ik import MIN_BONE, REL_EPS, X_AXIS, any_perpendicular, check_points, cross, dot, norm, unit_or
 
 __all__ = ["IKResult", "ccd", "dls", "fabrik", "jacobian_transpose", "svd_dls"]
@@ -85,13 +86,6 @@ def _positive(name: str, value: float) -> float:
 def _angle_between(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """Unsigned angle in [0, pi]; atan2 form is accurate near 0 and pi, and 0 for a zero vector."""
     return np.arctan2(norm(cross(a, b)), dot(a, b))
-
-
-def _signed_angle(a: np.ndarray, b: np.ndarray, axis: np.ndarray) -> np.ndarray:
-    """Signed angle from ``a`` to ``b`` about unit ``axis`` (both seen projected onto its plane)."""
-    a_p = a - dot(a, axis)[..., None] * axis
-    b_p = b - dot(b, axis)[..., None] * axis
-    return np.arctan2(dot(axis, cross(a_p, b_p)), dot(a_p, b_p))
 
 
 def _matvec(R: np.ndarray, v: np.ndarray) -> np.ndarray:
@@ -440,7 +434,7 @@ def _ccd_limit_correction(
     bone = P[:, i + 1] - P[:, i]
     if axes is not None:
         a = axes[:, i]
-        theta = _signed_angle(parent, bone, a)
+        theta = angle_about(parent, bone, a)
         return Rotation.from_rotvec(a * (_closest_in_range(theta, lo, hi) - theta)[:, None])
     return _ball_correction(parent, bone, lo, hi)
 
@@ -476,9 +470,9 @@ def _ccd_step(
         parent = ref if i == 0 else P[:, i] - P[:, i - 1]
         if axes is not None:
             a = axes[:, i]
-            phi = _signed_angle(e, t, a)
+            phi = angle_about(e, t, a)
             if lo is not None:
-                theta = _signed_angle(parent, P[:, i + 1] - pivot, a)
+                theta = angle_about(parent, P[:, i + 1] - pivot, a)
                 phi = _closest_in_range(_wrap(theta + phi), lo[:, i], hi[:, i]) - theta
             rot = Rotation.from_rotvec(a * phi[:, None])
         else:

@@ -18,6 +18,7 @@ import numpy as np
 
 from ..chain.spec import Capsules, ChainMotion, ChainSpec
 from ..validation import FPS, check_number
+from .kinematics import path_speed
 
 __all__ = [
     "LENGTH_ERROR_MAX",
@@ -109,13 +110,7 @@ def head_speed_profile(motion: ChainMotion | np.ndarray, fps: float | None = Non
             raise ValueError("fps is required when motion is a positions array")
         fps = motion.fps
     fps_f = check_number("fps", fps, FPS)
-    head = _positions(motion, None)[..., -1, :]
-    if head.shape[-2] < 2:
-        speed = np.zeros(head.shape[:-1])
-    else:
-        # quality.kinematics.path_speed's numbers but for the norm's rounding (einsum here: kept, bit for bit)
-        vel = np.gradient(head, 1.0 / fps_f, axis=-2)
-        speed = np.sqrt(np.einsum("...i,...i->...", vel, vel))
+    speed = path_speed(_positions(motion, None)[..., -1, :], fps_f)
     peak_frame = np.argmax(speed, axis=-1)
     peak = np.take_along_axis(speed, peak_frame[..., None], axis=-1)[..., 0]
     return {"speed": speed, "peak": peak, "peak_frame": peak_frame, "suspicious": peak > SUSPICIOUS_HEAD_SPEED}

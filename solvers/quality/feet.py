@@ -14,7 +14,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from ..geometry import SIDES
+from ..geometry import SIDES, UP
 from ..legs import leg_geometry
 from ..rig import Pose, Rig
 from .pose import KNEE_RANGE
@@ -104,7 +104,7 @@ def sole_points(rig: Rig) -> SolePoints:
         if np.linalg.norm(fwd) < 1e-6 or length < 1e-6:
             raise ValueError(f"rig foot '{side}': the ball must lie ahead of the ankle on the ground plane")
         fwd = fwd / np.linalg.norm(fwd)
-        lateral = np.cross(fwd, [0.0, 0.0, 1.0])  # points to the character's right for a foot along −Y
+        lateral = np.cross(fwd, UP)  # points to the character's right for a foot along −Y
         heel = np.array([ankle[0], ankle[1], 0.0]) - HEEL_BACK_SHARE * np.linalg.norm((ball - ankle)[:2]) * fwd
         ball_g = np.array([ball[0], ball[1], 0.0])
         hw, bw = HEEL_HALF_WIDTH_SHARE * length, BALL_HALF_WIDTH_SHARE * length

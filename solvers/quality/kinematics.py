@@ -36,12 +36,17 @@ def path_speed(path: np.ndarray, fps: float) -> np.ndarray:
     return np.linalg.norm(np.gradient(p, 1.0 / fps, axis=-2), axis=-1)
 
 
-def jerk(path: np.ndarray, fps: float) -> np.ndarray:
-    """Third finite difference of a path (F, 3) times fps³: m/s³ per frame (F − 3 rows)."""
+def _third_difference(path: np.ndarray) -> np.ndarray:
+    """The third finite difference of a path (F, 3) over its frames (F − 3 rows, none under 4 frames), m."""
     p = np.asarray(path, float)
     if len(p) < 4:
         return np.zeros((0, p.shape[-1]))
-    return np.diff(p, n=3, axis=0) * fps**3
+    return np.diff(p, n=3, axis=0)
+
+
+def jerk(path: np.ndarray, fps: float) -> np.ndarray:
+    """Third finite difference of a path (F, 3) times fps³: m/s³ per frame (F − 3 rows)."""
+    return _third_difference(path) * fps**3
 
 
 def jerk_series(path: np.ndarray, fps: float) -> np.ndarray:
@@ -52,7 +57,7 @@ def jerk_series(path: np.ndarray, fps: float) -> np.ndarray:
     """
     out = np.full(len(path), np.nan)
     if len(path) >= 4:
-        out[2 : len(path) - 1] = np.linalg.norm(np.diff(path, n=3, axis=0), axis=-1) * fps**3
+        out[2 : len(path) - 1] = np.linalg.norm(_third_difference(path), axis=-1) * fps**3
     return out
 
 

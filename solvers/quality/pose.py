@@ -12,7 +12,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..geometry import SIDES
+from ..geometry import FORWARD, SIDES, signed_angle
 from ..limbs import Limb, limb_from_rig, rotation_angle
 from ..rig import Pose, Rig, normalized
 
@@ -100,15 +100,13 @@ def shoulder_cone(rig: Rig, pose: Pose, side: str) -> np.ndarray:
 def spine_twist(rig: Rig, pose: Pose) -> np.ndarray:
     """Degrees the chest (the top torso bone) is turned about +Z against the root (or the rest pose)."""
     top = max(rig.index(r) for r in ("spine_01", "spine_02", "spine_03") if rig.has_role(r))
-    chest_fwd = pose.rotations[..., top, :, :] @ (rig.rest_rotations[top].T @ np.array([0.0, -1.0, 0.0]))
+    chest_fwd = pose.rotations[..., top, :, :] @ (rig.rest_rotations[top].T @ FORWARD)
     if rig.has_role("root"):
         r = rig.index("root")
-        base_fwd = pose.rotations[..., r, :, :] @ (rig.rest_rotations[r].T @ np.array([0.0, -1.0, 0.0]))
+        base_fwd = pose.rotations[..., r, :, :] @ (rig.rest_rotations[r].T @ FORWARD)
     else:
-        base_fwd = np.broadcast_to([0.0, -1.0, 0.0], chest_fwd.shape)
-    cross = base_fwd[..., 0] * chest_fwd[..., 1] - base_fwd[..., 1] * chest_fwd[..., 0]
-    dot = base_fwd[..., 0] * chest_fwd[..., 0] + base_fwd[..., 1] * chest_fwd[..., 1]
-    return np.degrees(np.arctan2(cross, dot))
+        base_fwd = np.broadcast_to(FORWARD, chest_fwd.shape)
+    return np.asarray(signed_angle(base_fwd, chest_fwd))
 
 
 def pose_violations(
