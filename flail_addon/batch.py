@@ -22,9 +22,9 @@ from pathlib import Path
 import bpy
 
 from ..solvers.batch_file import EXTRA_PARAMETERS, NEW_FIGHTER_OPERATOR, Batch, StrikeSpec
-from ..solvers.fighter_rig import FIGHTER_HEIGHT
 from ..solvers.phases import phase_frames
 from ..solvers.quality.chain import chain_length_error
+from ..solvers.scene.fighter_rig import FIGHTER_HEIGHT
 from ..solvers.validation import same_float32
 from . import bake, ownership
 from .fighter import build_target

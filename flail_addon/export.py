@@ -20,7 +20,7 @@ import bpy
 import numpy as np
 from mathutils import Matrix
 
-from ..solvers import meshes
+from ..solvers.scene import meshes
 from . import keys
 from .ownership import (
     flail_parts,

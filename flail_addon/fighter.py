@@ -11,9 +11,9 @@ import bpy
 import numpy as np
 from mathutils import Matrix, Vector
 
-from ..solvers import meshes, target_shape
-from ..solvers.fighter_rig import FIGHTER_HEIGHT, fighter_body, fighter_bones
 from ..solvers.params import Weapon
+from ..solvers.scene import meshes, target_shape
+from ..solvers.scene.fighter_rig import FIGHTER_HEIGHT, fighter_body, fighter_bones
 from ..solvers.strike import rest_grip
 from . import ownership
 from .ownership import BUILT_SIZES, record_sizes
@@ -60,7 +60,7 @@ def _build_armature(context, collection, prefix: str, height: float) -> bpy.type
 
 
 def _build_body(collection, prefix: str, armature: bpy.types.Object, height: float) -> bpy.types.Object:
-    """The fighter's body mesh (``solvers.fighter_rig.fighter_body``), each part weighted fully to its bone."""
+    """The fighter's body mesh (``solvers.scene.fighter_rig.fighter_body``), each part weighted fully to its bone."""
     body, owners = fighter_body(height)
     obj = _new_object(collection, f"{prefix}_Body", _mesh(f"{prefix}_Body", body), "body")
     for name, start, stop in owners:

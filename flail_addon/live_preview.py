@@ -21,7 +21,7 @@ import bpy
 import gpu
 from gpu_extras.batch import batch_for_shader
 
-from ..solvers.plan_view import PlanView, plan_view
+from ..solvers.scene.plan_view import PlanView, plan_view
 from ..solvers.strike import Strike
 from .bake import SolverInputs, fingerprint, prepare
 from .job import SolveJob

@@ -7,9 +7,9 @@ import traceback
 import bpy
 from bpy.props import FloatProperty
 
-from ..solvers.fighter_rig import FIGHTER_HEIGHT, HEIGHT_RANGE
 from ..solvers.head_first import HEAD_FIRST_CANDIDATES
 from ..solvers.rig import ALL_ROLES
+from ..solvers.scene.fighter_rig import FIGHTER_HEIGHT, HEIGHT_RANGE
 from .armature_operator import ArmatureOperator
 from .bake import bake_strike, clear_strike, enter_object_mode, impact_index, prepare, return_to_mode
 from .fighter import build_fighter

@@ -10,9 +10,9 @@ import bpy
 import numpy as np
 from mathutils import Matrix, Vector
 
-from ..solvers.camera import frame_points
-from ..solvers.meshes import ground_square
-from ..solvers.onion import image_from_pixels, pixels_from_image
+from ..solvers.scene.camera import frame_points
+from ..solvers.scene.meshes import ground_square
+from ..solvers.scene.onion import image_from_pixels, pixels_from_image
 from .ownership import ROLE
 
 ROLE_COLOURS = {

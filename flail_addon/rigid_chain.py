@@ -28,7 +28,7 @@ import bpy
 import numpy as np
 from mathutils import Matrix, Quaternion, Vector
 
-from ..solvers import meshes
+from ..solvers.scene import meshes
 from . import keys, ownership
 from .ownership import INDEX
 

@@ -6,12 +6,12 @@ import functools
 
 import numpy as np
 
-from ..solvers import bone_maps
 from ..solvers.params import Target
 from ..solvers.rig import Rig, rig_from_arrays
 from ..solvers.rigify_controls import Follower, followers, role_tree_rig
+from ..solvers.scene import bone_maps
+from ..solvers.scene.target_shape import target_size
 from ..solvers.strike import check_rig
-from ..solvers.target_shape import target_size
 from .ownership import TARGET_HALF_HEIGHT, TARGET_RADIUS
 
 

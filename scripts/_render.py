@@ -14,7 +14,7 @@ from _bootstrap import UsageError
 from _files import atomic_path
 from flail_strike.flail_addon import export, preview
 from flail_strike.flail_addon.ownership import ROLE, BakedStrike, owned_objects
-from flail_strike.solvers import onion as onion_mod
+from flail_strike.solvers.scene import onion as onion_mod
 
 DEFAULT_RESOLUTION = (960, 540)
 DEFAULT_ONION = 7

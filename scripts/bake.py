@@ -131,8 +131,8 @@ from flail_strike.solvers.batch_file import (  # noqa: E402
     sanitize_name,
     world_position,
 )
-from flail_strike.solvers.bone_maps import CHOICES as BONE_MAPS  # noqa: E402
 from flail_strike.solvers.params import STRIKE_TYPES  # noqa: E402
+from flail_strike.solvers.scene.bone_maps import CHOICES as BONE_MAPS  # noqa: E402
 
 EXPORT_FORMATS = ("glb", "fbx")
 

@@ -27,10 +27,10 @@ import _bootstrap  # noqa: E402
 import numpy as np  # noqa: E402
 import scipy  # noqa: E402
 from flail_strike.solvers.bench.aim_targets import zone_target  # noqa: E402
-from flail_strike.solvers.fighter_rig import fighter_rig  # noqa: E402
 from flail_strike.solvers.head_first import plan_head_first_strike  # noqa: E402
 from flail_strike.solvers.params import StrikeParams, Target, Weapon  # noqa: E402
 from flail_strike.solvers.request import StrikeRequest  # noqa: E402
+from flail_strike.solvers.scene.fighter_rig import fighter_rig  # noqa: E402
 
 
 def parse_args(argv: list[str]) -> argparse.Namespace:

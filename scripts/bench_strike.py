@@ -23,10 +23,10 @@ sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))  # Blender's -P d
 import _bootstrap  # noqa: E402
 import numpy as np  # noqa: E402
 import scipy  # noqa: E402
-from flail_strike.solvers.fighter_rig import fighter_rig  # noqa: E402
 from flail_strike.solvers.frame import transform_rig  # noqa: E402
 from flail_strike.solvers.geometry import rot_z  # noqa: E402
 from flail_strike.solvers.params import StrikeParams, Target, Weapon  # noqa: E402
+from flail_strike.solvers.scene.fighter_rig import fighter_rig  # noqa: E402
 from flail_strike.solvers.strike import plan_strike  # noqa: E402
 
 

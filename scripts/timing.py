@@ -30,11 +30,11 @@ import _bootstrap  # noqa: E402
 import numpy as np  # noqa: E402
 from flail_strike.solvers.chain.simulate import simulate_chain  # noqa: E402
 from flail_strike.solvers.chain.spec import ChainSpec  # noqa: E402
-from flail_strike.solvers.fighter_rig import fighter_rig  # noqa: E402
 from flail_strike.solvers.footwork import strike_footwork  # noqa: E402
 from flail_strike.solvers.geometry import rot_z  # noqa: E402
 from flail_strike.solvers.params import StrikeParams, Target, Weapon  # noqa: E402
 from flail_strike.solvers.quality.chain import chain_length_error  # noqa: E402
+from flail_strike.solvers.scene.fighter_rig import fighter_rig  # noqa: E402
 from flail_strike.solvers.strike import plan_strike  # noqa: E402
 
 

@@ -15,8 +15,8 @@ import tomllib
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 
-from .fighter_rig import FIGHTER_HEIGHT, HEIGHT_RANGE
 from .params import STRIKE_TYPES, FieldSpec, StrikeParams, Target, Weapon, describe_fields
+from .scene.fighter_rig import FIGHTER_HEIGHT, HEIGHT_RANGE
 from .validation import Range, check_count, check_number
 
 DEFAULT_GAP = 10

@@ -7,7 +7,7 @@ its child's head), never along a bone's own axis or tail, which FBX imports set 
 
 Radii come from the rig's proportions, so a child, a giant or an Unreal export in centimetres all get
 fitting capsules: the torso and the head scale with the shoulder width, a limb with its own length.
-The shares are calibrated on the built-in fighter (``fighter_rig.BoneSpec.body_radius``): with them its
+The shares are calibrated on the built-in fighter (``scene.fighter_rig.BoneSpec.body_radius``): with them its
 radii come out within 10 % of the hand-set values. ``radii`` overrides any part, by name or kind.
 
 The target is the opponent's vertical capsule (``params.Target``: base on the ground, ``half_height``,

@@ -15,7 +15,6 @@ from typing import Any, TextIO
 import numpy as np
 
 from ..decision import body_radius, centre_of, derive_radii
-from ..fighter_rig import fighter_rig
 from ..footwork import strike_footwork
 from ..head_first import plan_head_first_strike
 from ..params import STRIKE_TYPES, StrikeParams, Target, Weapon
@@ -30,6 +29,7 @@ from ..quality.report import (
 )
 from ..request import StrikeRequest
 from ..rig import Rig
+from ..scene.fighter_rig import fighter_rig
 from ..strike import Strike
 
 TARGET_HALF_HEIGHT = 0.9  # m: the built-in target's

@@ -13,8 +13,8 @@ import addon_utils
 import bpy
 from mathutils import Matrix, Vector
 
-from solvers import bone_maps
-from solvers.fighter_rig import FIGHTER_ROLES, fighter_bones
+from solvers.scene import bone_maps
+from solvers.scene.fighter_rig import FIGHTER_ROLES, fighter_bones
 
 PREFIX = "mixamorig1:"
 

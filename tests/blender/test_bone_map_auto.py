@@ -16,7 +16,7 @@ import pytest
 bpy = pytest.importorskip("bpy")
 from mathutils import Vector  # noqa: E402
 
-from solvers import bone_maps  # noqa: E402
+from solvers.scene import bone_maps  # noqa: E402
 from tests.blender.ext_tools import MODULE  # noqa: E402
 from tests.blender.rigs import PREFIX, mixamo_rig, select_only  # noqa: E402
 

@@ -142,7 +142,7 @@ PROBE = textwrap.dedent(
     def round_trip():
         import importlib
         rig = importlib.import_module(module + ".solvers.rig")
-        fighter_rig = importlib.import_module(module + ".solvers.fighter_rig")
+        fighter_rig = importlib.import_module(module + ".solvers.scene.fighter_rig")
         r = fighter_rig.fighter_rig()
         q = numpy.random.default_rng(7).normal(size=(6, r.bone_count, 4))
         q /= numpy.linalg.norm(q, axis=-1, keepdims=True)

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from solvers.fighter_rig import fighter_bones
+from solvers.scene.fighter_rig import fighter_bones
 
 bpy = pytest.importorskip("bpy")
 from mathutils import Vector  # noqa: E402
@@ -61,7 +61,7 @@ def test_human_proportions(fighter):
 
 
 def test_rest_pose_matches_the_solver_rig(fighter):
-    from solvers.fighter_rig import fighter_rig
+    from solvers.scene.fighter_rig import fighter_rig
 
     rig = fighter_rig()
     for i, name in enumerate(rig.names):

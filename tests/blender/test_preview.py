@@ -12,7 +12,7 @@ import pytest
 
 bpy = pytest.importorskip("bpy")
 
-from solvers import onion  # noqa: E402
+from solvers.scene import onion  # noqa: E402
 from tests.blender.test_batch_bake import run_probe, run_script  # noqa: E402
 
 pytestmark = pytest.mark.slow  # every test here waits on a bake in a new Blender or a module-wide one

@@ -31,7 +31,7 @@ import pytest
 bpy = pytest.importorskip("bpy")
 from mathutils import Vector  # noqa: E402
 
-from solvers.fighter_rig import FIGHTER_ROLES, fighter_bones  # noqa: E402
+from solvers.scene.fighter_rig import FIGHTER_ROLES, fighter_bones  # noqa: E402
 from tests.blender import rigs  # noqa: E402
 from tests.blender.ext_tools import MODULE  # noqa: E402
 
@@ -162,7 +162,7 @@ STICK_RADIUS = 0.035  # m: the stand-in body's limbs in a still of a rig that ca
 def add_stick_body(armature, strike) -> None:
     """A stand-in body for a rig without a mesh (a still shows meshes only): a capsule along each bone the
     strike keys, weighted to it, deformed by the armature as a skinned mesh would be."""
-    mesh_data = addon("solvers.meshes").MeshData(np.zeros((0, 3)), [])
+    mesh_data = addon("solvers.scene.meshes").MeshData(np.zeros((0, 3)), [])
     owners = []
     root = strike.frame.rig.roles.get("root")
     for name in (n for n in strike.bone_names if n != root):  # the root bone lies on the floor: no limb
@@ -170,7 +170,7 @@ def add_stick_body(armature, strike) -> None:
         bone.use_deform = True  # a Rigify rig's ORG bones deform nothing of their own
         a, b = (np.array(armature.matrix_world @ p) for p in (bone.head_local, bone.tail_local))
         start = len(mesh_data.vertices)
-        mesh_data = mesh_data.merged(addon("solvers.meshes").capsule(a, b, STICK_RADIUS, segments=8, cap_rings=2))
+        mesh_data = mesh_data.merged(addon("solvers.scene.meshes").capsule(a, b, STICK_RADIUS, segments=8, cap_rings=2))
         owners.append((name, start, len(mesh_data.vertices)))
     mesh = bpy.data.meshes.new("StickBody")
     mesh.from_pydata(mesh_data.vertices.tolist(), [], mesh_data.faces)

@@ -18,7 +18,7 @@ from solvers.batch_file import (
     renumber,
     sanitize_name,
 )
-from solvers.fighter_rig import FIGHTER_HEIGHT
+from solvers.scene.fighter_rig import FIGHTER_HEIGHT
 
 ROOT = Path(__file__).resolve().parents[2]
 

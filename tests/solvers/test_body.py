@@ -18,10 +18,10 @@ from solvers.body import (
     target_segment,
 )
 from solvers.chain.spec import Capsules
-from solvers.fighter_rig import FIGHTER_HEIGHT, fighter_bones, fighter_rig
 from solvers.frame import SolveFrame, transform_rig
 from solvers.params import StrikeParams, Target, Weapon
 from solvers.rig import Pose, forward_kinematics, identity_quats
+from solvers.scene.fighter_rig import FIGHTER_HEIGHT, fighter_bones, fighter_rig
 from solvers.strike import plan_strike
 
 FIGHTER = fighter_rig()

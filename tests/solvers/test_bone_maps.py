@@ -12,9 +12,9 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from solvers import bone_maps
-from solvers.fighter_rig import FIGHTER_ROLES, fighter_rig
 from solvers.rig import REQUIRED_ROLES, Rig
+from solvers.scene import bone_maps
+from solvers.scene.fighter_rig import FIGHTER_ROLES, fighter_rig
 from solvers.strike import check_rig
 
 # role → the role it hangs from (a humanoid's skeleton)

@@ -11,7 +11,6 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from solvers.fighter_rig import fighter_rig
 from solvers.footwork import footwork_frames, strike_footwork
 from solvers.footwork_plan import FootworkRequest
 from solvers.head_first import plan_head_first_strike
@@ -19,6 +18,7 @@ from solvers.head_path import plan_head_path
 from solvers.params import StrikeParams, Target, Weapon
 from solvers.phases import phase_frames, phase_seconds
 from solvers.request import StrikeRequest
+from solvers.scene.fighter_rig import fighter_rig
 from solvers.strike import plan_strike
 
 FIGHTER = fighter_rig()

@@ -7,10 +7,10 @@ import numpy as np
 import pytest
 
 from solvers.connected_bones import keys_for_connected
-from solvers.fighter_rig import fighter_rig
 from solvers.footwork import strike_footwork
 from solvers.params import StrikeParams, Target, Weapon
 from solvers.rig import Rig, forward_kinematics
+from solvers.scene.fighter_rig import fighter_rig
 from solvers.strike import plan_strike
 
 FIGHTER = fighter_rig()

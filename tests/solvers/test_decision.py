@@ -23,9 +23,9 @@ from solvers.decision import (
     leg_length,
     plan,
 )
-from solvers.fighter_rig import fighter_rig
 from solvers.geometry import signed_angle
 from solvers.params import StrikeParams, Weapon
+from solvers.scene.fighter_rig import fighter_rig
 from solvers.trajectory import end_point_height
 
 RIG = fighter_rig()

@@ -3,8 +3,8 @@
 import numpy as np
 import pytest
 
-from solvers.fighter_rig import fighter_bones, fighter_rig
 from solvers.rig import REQUIRED_ROLES
+from solvers.scene.fighter_rig import fighter_bones, fighter_rig
 
 
 def test_every_required_role_is_mapped():

@@ -11,7 +11,6 @@ from hypothesis import Phase, given, settings
 from hypothesis import strategies as st
 
 from solvers.decision import classify_zone, plan
-from solvers.fighter_rig import fighter_rig
 from solvers.footwork import (
     PLANT_LEAD_TIME,
     nominal_footwork_time,
@@ -39,6 +38,7 @@ from solvers.rig import (
     local_locations_from_world,
     local_quats_from_world,
 )
+from solvers.scene.fighter_rig import fighter_rig
 
 RIG = fighter_rig()
 WEAPON = Weapon()

@@ -11,7 +11,6 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from solvers.decision import FORWARD
-from solvers.fighter_rig import fighter_rig
 from solvers.footwork import strike_footwork
 from solvers.frame import SolveFrame
 from solvers.head_first import HEAD_FIRST_CANDIDATES, head_centre_aim, plan_head_first_strike
@@ -20,6 +19,7 @@ from solvers.limbs import limb_from_rig, offset_limb, solve_limb
 from solvers.params import StrikeParams, Target, Weapon
 from solvers.request import StrikeRequest
 from solvers.rig import forward_kinematics, local_quats_from_world, normalized
+from solvers.scene.fighter_rig import fighter_rig
 from solvers.strike import plan_strike
 
 FIGHTER = fighter_rig()

@@ -52,7 +52,7 @@ SOLVE = (
     RECORD
     + """
 from solvers.bench.quality_grid import grid, solve
-from solvers.fighter_rig import fighter_rig
+from solvers.scene.fighter_rig import fighter_rig
 from solvers.footwork import strike_footwork
 from solvers.head_first import plan_head_first_strike
 from solvers.params import StrikeParams, Target, Weapon

@@ -10,7 +10,6 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from scipy.spatial.transform import Rotation
 
-from solvers.fighter_rig import fighter_rig
 from solvers.limbs import (
     MAX_FLEXION,
     LimbPose,
@@ -28,6 +27,7 @@ from solvers.limbs import (
 )
 from solvers.quality.pose import rotation_angle
 from solvers.rig import Rig, forward_kinematics, local_quats_from_world, normalized, rest_matrix_from_axes
+from solvers.scene.fighter_rig import fighter_rig
 
 RIG = fighter_rig()
 FORWARD = np.array([0.0, -1.0, 0.0])

@@ -9,7 +9,7 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from solvers.plan_view import plan_view
+from solvers.scene.plan_view import plan_view
 from solvers.strike import impact_index
 
 

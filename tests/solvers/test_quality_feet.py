@@ -12,7 +12,6 @@ from hypothesis.extra import numpy as hnp
 from scipy.spatial import ConvexHull, Delaunay
 from scipy.spatial.transform import Rotation
 
-from solvers.fighter_rig import FIGHTER_HEIGHT, fighter_rig
 from solvers.quality.feet import (
     CONTACT_HEIGHT,
     SEGMENT_MASS_SHARES,
@@ -30,6 +29,7 @@ from solvers.quality.feet import (
     support_distance,
 )
 from solvers.rig import Pose, forward_kinematics, identity_quats
+from solvers.scene.fighter_rig import FIGHTER_HEIGHT, fighter_rig
 
 RIG = fighter_rig()
 B = RIG.bone_count

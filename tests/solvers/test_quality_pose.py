@@ -8,7 +8,6 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from solvers.fighter_rig import fighter_rig
 from solvers.params import StrikeParams, Target, Weapon
 from solvers.quality import (
     JERK_LIMIT,
@@ -24,6 +23,7 @@ from solvers.quality import (
     spine_twist,
 )
 from solvers.rig import Pose, forward_kinematics, identity_quats
+from solvers.scene.fighter_rig import fighter_rig
 from solvers.strike import plan_strike
 
 RIG = fighter_rig()

@@ -18,13 +18,13 @@ from scipy.special import erf
 from solvers.bench import quality_grid
 from solvers.bench.quality_sheets import write_outputs
 from solvers.body import body_parts
-from solvers.fighter_rig import fighter_rig
 from solvers.footwork import strike_footwork
 from solvers.frame import SolveFrame, transform_rig
 from solvers.params import StrikeParams, Target, Weapon
 from solvers.quality import report as qr
 from solvers.quality.kinematics import path_speed
 from solvers.rig import forward_kinematics, identity_quats
+from solvers.scene.fighter_rig import fighter_rig
 from solvers.strike import plan_strike
 from solvers.strike_chain import attach_chain
 

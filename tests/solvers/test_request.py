@@ -7,10 +7,10 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from solvers.fighter_rig import fighter_rig
 from solvers.footwork import strike_footwork
 from solvers.params import StrikeParams, Target, Weapon
 from solvers.request import StrikeRequest
+from solvers.scene.fighter_rig import fighter_rig
 from solvers.strike import plan_strike, strike_planner
 
 FIGHTER = fighter_rig()

@@ -13,13 +13,13 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from scipy.spatial.transform import Rotation
 
-from solvers.fighter_rig import fighter_rig
 from solvers.footwork import strike_footwork
 from solvers.frame import transform_rig
 from solvers.head_first import plan_head_first_strike
 from solvers.params import StrikeParams, Target, Weapon
 from solvers.request import StrikeRequest
 from solvers.rig import Rig
+from solvers.scene.fighter_rig import fighter_rig
 from solvers.strike import plan_strike
 
 FIGHTER = fighter_rig()

@@ -8,7 +8,6 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from scipy.spatial.transform import Rotation
 
-from solvers.fighter_rig import fighter_rig
 from solvers.rig import (
     Rig,
     continuous_hemisphere,
@@ -22,6 +21,7 @@ from solvers.rig import (
     rest_matrix_from_axes,
     rig_from_arrays,
 )
+from solvers.scene.fighter_rig import fighter_rig
 
 RIG = fighter_rig()
 

@@ -10,7 +10,6 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from scipy.spatial.transform import Rotation
 
-from solvers.fighter_rig import fighter_rig
 from solvers.params import StrikeParams, Target
 from solvers.rig import ROLE_PARENTS, Rig
 from solvers.rigify_controls import (
@@ -20,6 +19,7 @@ from solvers.rigify_controls import (
     posed_matrices,
     role_tree_rig,
 )
+from solvers.scene.fighter_rig import fighter_rig
 from solvers.strike import check_rig
 from tests.solvers.test_rest_poses import largest_gap, world_paths
 

@@ -14,13 +14,13 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from scipy.spatial.transform import Rotation
 
-from solvers import bone_maps
-from solvers.fighter_rig import fighter_bones, fighter_rig
 from solvers.footwork_plan import FootworkRequest, FootworkResult
 from solvers.frame import SolveFrame, decompose_world_matrix, transform_rig
 from solvers.params import StrikeParams, Target, Weapon
 from solvers.quality import pose_violations
 from solvers.rig import Rig, forward_kinematics, identity_quats, rest_matrix_from_axes, rig_from_arrays
+from solvers.scene import bone_maps
+from solvers.scene.fighter_rig import fighter_bones, fighter_rig
 from solvers.strike import plan_strike, planted_legs
 
 FIGHTER = fighter_rig()

@@ -14,13 +14,13 @@ from scipy.spatial.transform import Rotation
 
 from solvers.bench.aim_targets import zone_target as bench_zone_target
 from solvers.body import target_segment
-from solvers.fighter_rig import fighter_rig
 from solvers.flail import chain_spec, chain_substeps, head_miss, impact_window_frames
 from solvers.footwork import strike_footwork
 from solvers.head_first import HEAD_FIRST_CANDIDATES, plan_head_first_strike
 from solvers.params import StrikeParams, Target, Weapon
 from solvers.quality.chain import LENGTH_ERROR_MAX, chain_length_error, head_body_penetration
 from solvers.request import StrikeRequest
+from solvers.scene.fighter_rig import fighter_rig
 from solvers.strike import Strike, plan_strike
 from solvers.strike_chain import attach_chain, simulate_strikes, strike_capsules
 

@@ -1,11 +1,11 @@
-"""A target's capsule when the scene does not give it (solvers.target_shape)."""
+"""A target's capsule when the scene does not give it (solvers.scene.target_shape)."""
 
 from __future__ import annotations
 
 import numpy as np
 import pytest
 
-from solvers.target_shape import HALF_HEIGHT, RADIUS, target_mesh, target_size
+from solvers.scene.target_shape import HALF_HEIGHT, RADIUS, target_mesh, target_size
 
 
 def test_given_sizes_win_and_the_rest_come_from_the_mesh_or_the_built_in_target():

@@ -9,12 +9,12 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from solvers.fighter_rig import fighter_rig
 from solvers.geometry import rot_z
 from solvers.params import StrikeParams, Target, Weapon
 from solvers.phases import phase_frames
 from solvers.quality import spine_twist
 from solvers.rig import Rig
+from solvers.scene.fighter_rig import fighter_rig
 from solvers.strike import plan_strike
 from solvers.torso import (
     FOLLOW_HOLD,

@@ -9,9 +9,9 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from solvers.fighter_rig import fighter_rig
 from solvers.params import StrikeParams, Target, Weapon
 from solvers.phases import phase_frames
+from solvers.scene.fighter_rig import fighter_rig
 from solvers.strike import plan_strike
 from solvers.trajectory import (
     AimTarget,

@@ -11,15 +11,15 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from solvers import bone_maps
 from solvers.decision import centre_of
-from solvers.fighter_rig import FIGHTER_ROLES, fighter_rig
 from solvers.footwork import strike_footwork
 from solvers.limbs import HAND_TURN_RATE, arm_turn_bound, rotation_angle, turn_about_line
 from solvers.params import StrikeParams, Target, Weapon
 from solvers.quality import report as qr
 from solvers.quality.pose import bone_turns
 from solvers.rig import Rig, normalized
+from solvers.scene import bone_maps
+from solvers.scene.fighter_rig import FIGHTER_ROLES, fighter_rig
 from solvers.strike import plan_strike
 
 FIGHTER = fighter_rig()

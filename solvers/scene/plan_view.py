@@ -10,7 +10,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .strike import Strike, impact_index
+from ..strike import Strike, impact_index
 
 
 @dataclass(frozen=True)

@@ -9,7 +9,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .rig import normalized
+from ..rig import normalized
 
 
 @dataclass(frozen=True)

@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from .geometry import UP
-from .rig import normalized
+from ..geometry import UP
+from ..rig import normalized
 
 
 def frame_points(

@@ -22,8 +22,8 @@ import re
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, field
 
+from ..rig import ALL_ROLES, OPTIONAL_ROLES, REQUIRED_ROLES
 from .fighter_rig import FIGHTER_ROLES
-from .rig import ALL_ROLES, OPTIONAL_ROLES, REQUIRED_ROLES
 
 FIGHTER: dict[str, str] = dict(FIGHTER_ROLES)
 

@@ -13,9 +13,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .geometry import UP as _UP
+from ..geometry import UP as _UP
+from ..rig import Rig, rest_matrix_from_axes
 from .meshes import MeshData, capsule, sphere
-from .rig import Rig, rest_matrix_from_axes
 
 FIGHTER_HEIGHT = 1.8  # metres, top of the head
 HEIGHT_RANGE = (1.0, 2.5)  # metres: the built-in fighter's proportions hold from a child to a giant
