@@ -28,8 +28,8 @@ import bpy
 import numpy as np
 from mathutils import Matrix, Quaternion, Vector
 
-from ..solvers import meshes
 from ..solvers.params import Weapon
+from ..solvers.scene import meshes
 from . import keys, ownership
 
 CONSTRAINT_ROLE = "chain_constraint"

@@ -12,7 +12,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..geometry import SIDES
+from ..geometry import FORWARD, SIDES, signed_angle
 from ..limbs import Limb, limb_from_rig, rotation_angle
 from ..rig import Pose, Rig, normalized
 
@@ -103,7 +103,7 @@ def spine_twist(rig: Rig, pose: Pose) -> np.ndarray:
     motion on the pelvis, and against the rest pose a whole-body turn behind read as a 180° twist."""
 
     def heading(bone: int) -> np.ndarray:
-        return pose.rotations[..., bone, :, :] @ (rig.rest_rotations[bone].T @ np.array([0.0, -1.0, 0.0]))
+        return pose.rotations[..., bone, :, :] @ (rig.rest_rotations[bone].T @ FORWARD)
 
     top = max(rig.index(r) for r in ("spine_01", "spine_02", "spine_03") if rig.has_role(r))
     chest_fwd = heading(top)
@@ -111,9 +111,7 @@ def spine_twist(rig: Rig, pose: Pose) -> np.ndarray:
         base_fwd = heading(rig.index("root"))
     else:  # the feet are required roles
         base_fwd = heading(rig.index("foot_l")) + heading(rig.index("foot_r"))
-    cross = base_fwd[..., 0] * chest_fwd[..., 1] - base_fwd[..., 1] * chest_fwd[..., 0]
-    dot = base_fwd[..., 0] * chest_fwd[..., 0] + base_fwd[..., 1] * chest_fwd[..., 1]
-    return np.degrees(np.arctan2(cross, dot))
+    return np.asarray(signed_angle(base_fwd, chest_fwd))
 
 
 def pose_violations(
