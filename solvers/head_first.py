@@ -29,6 +29,7 @@ import numpy as np
 
 from .chain.spec import ChainSpec
 from .flail import chain_spec
+from .geometry import UP
 from .head_path import LOOP_TILT, OVER_CLEARANCE, Obstacle, TipPath, plan_head_path, recover, spin_basis, spin_share
 from .params import StrikeParams, Target
 from .phases import phase_frames
@@ -63,7 +64,7 @@ def elbow_sides(spun: np.ndarray, share: np.ndarray) -> np.ndarray:
     guard = np.array(spun, dtype=float)
     guard[2] = min(guard[2], 0.0)
     if float(np.linalg.norm(guard)) < 1e-6:  # the spin's axis straight down: no sideways part to keep
-        guard = np.array([0.0, 0.0, -1.0])
+        guard = -UP
     return normalized(guard + np.asarray(share, float)[:, None] * (np.asarray(spun, float) - guard))
 
 
@@ -124,10 +125,10 @@ class _Spin:
             spin_start=self.spin_start,
         )
         tip = recover(plan.tip, seed.handle_tip[-1], self.shoulder, basis, follow_end)
-        # the elbow points against the spin's axis (down, for a level swing): the thesis's per-blow poles
-        # were made for its hand paths, and under a spin they flipped the overhead's arm
-        spun = -basis[:, 2]
-        return TipPath(tip=tip, elbow_side=elbow_sides(spun, spin_share(len(tip), self.spin_start, impact, follow_end)))
+        # under the spin the elbow points against its axis (down, for a level swing): the thesis's per-blow
+        # poles were made for its hand paths, and under a spin they flipped the overhead's arm
+        share = spin_share(len(tip), self.spin_start, impact, follow_end)
+        return TipPath(tip=tip, elbow_side=elbow_sides(-basis[:, 2], share))
 
 
 def plan_head_first_strike(

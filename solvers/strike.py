@@ -206,6 +206,13 @@ def _check_tip_path(tip_path: object, frames: int) -> np.ndarray:
     tip = np.asarray(tip_path.tip, dtype=float)
     if tip.shape != (frames, 3) or not np.all(np.isfinite(tip)):
         raise ValueError(f"tip_path.tip must be finite with shape ({frames}, 3), one point per frame; got {tip.shape}")
+    if tip_path.elbow_side is not None:
+        side = np.asarray(tip_path.elbow_side, dtype=float)
+        if side.shape not in ((3,), (frames, 3)) or not np.all(np.isfinite(side)):
+            raise ValueError(
+                f"tip_path.elbow_side must be finite with shape (3,) or ({frames}, 3), one direction per frame; "
+                f"got {side.shape}"
+            )
     return tip
 
 

@@ -13,7 +13,7 @@ from hypothesis import strategies as st
 from solvers.decision import FORWARD
 from solvers.footwork import strike_footwork
 from solvers.frame import SolveFrame
-from solvers.head_first import HEAD_FIRST_CANDIDATES, head_centre_aim, plan_head_first_strike
+from solvers.head_first import HEAD_FIRST_CANDIDATES, elbow_sides, head_centre_aim, plan_head_first_strike
 from solvers.head_path import FIRST_TOUCH_DEPTH, TipPath, rod_tip, spin_basis
 from solvers.limbs import limb_from_rig, offset_limb, solve_limb
 from solvers.params import StrikeParams, Target, Weapon
@@ -170,6 +170,25 @@ def test_a_tip_path_of_the_wrong_shape_is_refused_by_name() -> None:
         plan_strike(FIGHTER, WEAPON, Target(), np.eye(4), StrikeParams(), tip_path=TipPath(tip=np.zeros((3, 3))))
     with pytest.raises(ValueError, match="tip_path must be a solvers.head_path.TipPath"):
         plan_strike(FIGHTER, WEAPON, Target(), np.eye(4), StrikeParams(), tip_path=np.zeros((49, 3)))
+    bad_elbow = TipPath(tip=np.zeros((49, 3)), elbow_side=np.zeros((5, 3)))
+    with pytest.raises(ValueError, match=r"tip_path.elbow_side must be finite with shape \(3,\) or \(49, 3\)"):
+        plan_strike(FIGHTER, WEAPON, Target(), np.eye(4), StrikeParams(), tip_path=bad_elbow)
+
+
+@given(
+    st.tuples(*[st.floats(-1.0, 1.0) for _ in range(3)]).filter(lambda v: np.linalg.norm(v) > 0.1),
+    st.floats(0.0, 1.0),
+)
+def test_the_elbow_never_points_up_until_the_spin_holds_the_arm(spun, share) -> None:
+    """elbow_sides: unit directions; the spin's own where it holds the arm (share 1), no upward part
+    where it does not (share 0), and an elbow already pointing down the same at every share."""
+    spun = normalized(np.array(spun))
+    sides = elbow_sides(spun, np.array([0.0, share, 1.0]))
+    assert np.allclose(np.linalg.norm(sides, axis=1), 1.0)
+    assert np.allclose(sides[2], spun)
+    assert sides[0, 2] <= 1e-12
+    if spun[2] <= 0.0:
+        assert np.allclose(sides, spun)
 
 
 # --------------------------------------------------------------------------------------------------
