@@ -10,6 +10,7 @@ from scipy.linalg.lapack import dptsv as _dptsv
 from ..geometry import UP
 from ..validation import FPS, GROUND_Z, Range, check_count, check_number
 from .capsules import CapsuleTrack, FrameCapsules, armed_contacts, head_radii, record_contact
+from .compiled import KERNEL
 from .head import fix_head
 from .kernels import (
     LOOP_CUMSUM_MIN_BATCH,
@@ -195,6 +196,42 @@ def simulate_chain(
     sq0, sq1, sq2 = (sq.reshape(-1, 3)[:, i] for i in range(3))  # flat strided runs, as x_z_flat
     sqa0, sqa1, sqa2 = (sq_a.reshape(-1, 3)[:, i] for i in range(3))
     off_sum_flat = off_sum.reshape(-1)
+    if KERNEL is not None:  # the compiled loop's arguments and buffers (compiled.py), made once
+        dx_save = np.empty_like(x)
+        frame_args = (w, float(seg), float(damp), float(joint_k), np.ascontiguousarray(gh2[:, 0]))
+        frame_args += (floor1.astype(np.float64), floor_max, float(mu))
+        k_all = track.k if track is not None else 1
+        rr_all = frame_caps.rr_all if track is not None else np.zeros((n, 0))
+        work = tuple(np.zeros((n, m)) for m in (3, 3, 3)) + (np.zeros((1, 3)), np.zeros((max(n - 1, 1), 3)))
+        work += (np.zeros((n, c, k_all)), np.zeros((n, c, k_all, 3)), np.zeros((n, c, k_all)))
+        work += (np.zeros((n, c, k_all)), np.zeros((n, 7)))
+        no_caps = (np.zeros((substeps, c, 1, 3)), np.zeros((substeps, c, 1, 3)), np.zeros((substeps, c, 1)))
+        no_armed, no_cols = np.zeros((n, c, 1), dtype=bool), np.zeros(1, dtype=bool)
+        no_vel, no_index = np.zeros((c, 1, 3)), np.zeros(1, dtype=np.int64)
+
+    def _kernel_frame(caps: FrameCapsules | None, armed_k: np.ndarray | None, rr_all: np.ndarray, f: int) -> tuple:
+        """The compiled loop's arguments for frame ``f``: its capsules, contacts and buffers."""
+        out_f = f + 1 - settle
+        if caps is None:
+            cap_args = (False, rr_all[:, :0], *no_caps, no_armed, False, no_cols, False, no_vel, no_vel, no_index)
+            cap_args += (np.zeros(0),)
+        else:
+            target_col = np.isin(ks, track.target_idx)
+            if f >= track.a.shape[0] - 1:
+                va = vb = np.zeros((c, ks.size, 3))
+            else:
+                va, vb = (np.ascontiguousarray(v[f][:, ks] * fps) for v in (track.da, track.db))
+            record = bool(track.target_idx.size) and out_f >= 1
+            has_armed = armed_k is not None
+            cap_args = (
+                True,
+                np.ascontiguousarray(rr_all[:, ks]),
+                *map(np.ascontiguousarray, (caps.a_k, caps.ab, caps.inv_k)),
+            )
+            cap_args += (armed_k if has_armed else no_armed, has_armed, target_col, record, va, vb, ks)
+            cap_args += (np.ascontiguousarray(track.radius[ks]),)
+        return (*cap_args, inv_h, *contact_out, max(out_f, 0), work)
+
     for f in range(f_total - 1):
         out_f = f + 1 - settle
         sub_f = sub[f * substeps : (f + 1) * substeps]
@@ -208,8 +245,15 @@ def simulate_chain(
                 if armed.all():
                     armed = None
                 else:
-                    armed_k = armed[:, :, ks]
-        for s in range(substeps):
+                    armed_k = np.ascontiguousarray(armed[:, :, ks])  # C order: the kernel updates it in place
+        if KERNEL is not None:
+            kernel_args = _kernel_frame(frame_caps if track is not None and ks.size else None, armed_k, rr_all, f)
+        s = 0
+        while s < substeps:
+            if KERNEL is not None:  # the compiled substeps, up to one that takes a rare path (compiled.py)
+                s = KERNEL(s, substeps, x, xp, dx, dx_save, sub_f, *frame_args, f == 0 and settle > 1, *kernel_args)
+                if s == substeps:
+                    break
             copyto(xp, x)
             if damp != 1.0:
                 multiply(dx, damp_full, out=dx)  # exact exponential damping of h v
@@ -289,6 +333,7 @@ def simulate_chain(
                 dx.fill(0.0)  # the first settle frame is quasi-static: it resolves the start's overlaps
             else:
                 subtract(x, xp, out=dx)
+            s += 1
         if armed_k is not None:
             armed[:, :, ks] = armed_k
             armed = None if armed.all() else armed

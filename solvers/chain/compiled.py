@@ -1,0 +1,348 @@
+"""The chain's substep loop compiled with numba: the same IEEE operations, in the same order, as the numpy
+loop of :func:`solvers.chain.simulate.simulate_chain`, so it gives the same bits, some 40 times faster.
+
+Why: the numpy loop costs some 50 numpy calls a substep on 11 particles, bound by numpy's per-call
+overhead (45 µs a substep, 0.49 s of a 0.6 s aimed strike), not by its arithmetic. numba compiles this
+module's loops to machine code without fast-math: no reassociation, no fused multiply-add, ``sqrt`` and
+division correctly rounded, so the bits do not depend on the CPU (``tests/solvers/test_chain_compiled.py``
+compares it with the numpy loop bit for bit, and the floating-point-kernel test covers the rest).
+
+The numpy loop stays the reference. The kernel stops before any substep that takes one of the loop's rare
+paths (a degenerate tridiagonal block, a zero-length link, a particle on a capsule's axis, a vertical
+link on the ground), leaving the state as that substep found it; the numpy loop runs that substep and the
+kernel goes on after it. Without numba (``FLAIL_CHAIN_KERNEL=numpy``, or numba missing) the numpy loop
+runs every substep.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+
+try:
+    import numba
+    from numba.core import caching
+except ImportError:  # the numpy loop runs alone (module docstring)
+    numba = caching = None
+
+__all__ = ["KERNEL"]
+
+TINY = 1e-12  # as kernels.TINY (a leaf of its own, so numba sees a constant)
+ON_AXIS = 1e-9  # m: a particle this close to a capsule's axis has no push-out normal (kernels.safe_normals)
+FLAT = 1e-9  # a link this close to vertical has no heading on the ground (kernels.ground_project)
+
+
+def _run_substeps(
+    s_begin,
+    s_end,
+    x,
+    xp,
+    dx,
+    dx_save,
+    sub_f,
+    w,
+    seg,
+    damp,
+    joint_k,
+    gh2,
+    floor1,
+    floor_max,
+    mu,
+    zero_dx,
+    caps,
+    rr,
+    cap_a,
+    cap_ab,
+    cap_inv,
+    armed,
+    has_armed,
+    target_col,
+    record,
+    cap_va,
+    cap_vb,
+    cap_index,
+    cap_radius,
+    inv_h,
+    contact,
+    contact_point,
+    contact_normal,
+    contact_speed,
+    contact_capsule,
+    row,
+    work,
+):
+    """Substeps ``s_begin`` to ``s_end`` of one frame, in place; returns the substep it stopped before
+    (``s_end`` when it did them all; module docstring). Arrays are particle-major as in the numpy loop:
+    ``x``, ``xp``, ``dx`` (P, C, 3); ``sub_f`` (S, C, 3) the anchor; capsules ``cap_a``, ``cap_ab``
+    (S, C, k, 3), ``cap_inv`` (S, C, k), ``rr`` (N, k), ``armed`` (N, C, k); the contact arrays (C, F, …),
+    this frame's at ``row``."""
+    p_count, c_count = x.shape[0], x.shape[1]
+    n = p_count - 1
+    k_count = rr.shape[1]
+    d = work[0]  # (n, 3) unit link directions
+    ln = work[1][:, 0]
+    diag = work[2][:, 0]
+    off = work[2][:, 1]
+    lam = work[2][:, 2]
+    acc = work[3][0]
+    for s in range(s_begin, s_end):
+        for c in range(c_count):
+            for i in range(p_count):
+                for j in range(3):
+                    xp[i, c, j] = x[i, c, j]
+                    dx_save[i, c, j] = dx[i, c, j]
+        for c in range(c_count):
+            # predict: damping, the joints' friction, gravity
+            if damp != 1.0:
+                for i in range(p_count):
+                    for j in range(3):
+                        dx[i, c, j] = dx[i, c, j] * damp
+            if joint_k != 0.0:
+                for i in range(n - 1):
+                    for j in range(3):
+                        b = ((dx[i, c, j] - dx[i + 1, c, j]) + dx[i + 2, c, j]) - dx[i + 1, c, j]
+                        work[4][i, j] = b * joint_k
+                for i in range(n - 1):
+                    for j in range(3):
+                        dx[i + 1, c, j] = dx[i + 1, c, j] + work[4][i, j]
+            for i in range(p_count):
+                for j in range(3):
+                    dx[i, c, j] = dx[i, c, j] + gh2[i, j]
+                    x[i, c, j] = x[i, c, j] + dx[i, c, j]
+            for j in range(3):
+                x[0, c, j] = sub_f[s, c, j]
+            # one zero-compliance XPBD iteration, solved directly (LAPACK dptsv's own recurrence)
+            for i in range(n):
+                for j in range(3):
+                    d[i, j] = x[i + 1, c, j] - x[i, c, j]
+                q = (d[i, 0] * d[i, 0] + d[i, 1] * d[i, 1]) + d[i, 2] * d[i, 2]
+                q = math.sqrt(q)
+                lam[i] = seg - q
+                ln[i] = max(q, TINY)
+            for i in range(n):
+                for j in range(3):
+                    d[i, j] = d[i, j] / ln[i]
+            for i in range(n):
+                diag[i] = w[i] + w[i + 1]
+            for i in range(n - 1):
+                off[i] = ((d[i, 0] * d[i + 1, 0] + d[i, 1] * d[i + 1, 1]) + d[i, 2] * d[i + 1, 2]) * (-w[i + 1])
+            for i in range(n - 1):  # dpttrf
+                if diag[i] <= 0.0:
+                    return _bail(s, x, xp, dx, dx_save)
+                ei = off[i]
+                off[i] = ei / diag[i]
+                diag[i + 1] = diag[i + 1] - off[i] * ei
+            if diag[n - 1] <= 0.0:
+                return _bail(s, x, xp, dx, dx_save)
+            for i in range(1, n):  # dptts2
+                lam[i] = lam[i] - lam[i - 1] * off[i - 1]
+            lam[n - 1] = lam[n - 1] / diag[n - 1]
+            for i in range(n - 2, -1, -1):
+                lam[i] = lam[i] / diag[i] - lam[i + 1] * off[i]
+            for i in range(n):
+                for j in range(3):
+                    g = d[i, j] * lam[i]
+                    g_next = d[i + 1, j] * lam[i + 1] if i + 1 < n else 0.0
+                    x[i + 1, c, j] = x[i + 1, c, j] + (g - g_next) * w[i + 1]
+            # the ground: push-out with Coulomb friction
+            low = False
+            for i in range(n):
+                if x[i + 1, c, 2] < floor_max:
+                    low = True
+            if low:
+                for i in range(n):
+                    pen = max(floor1[i] - x[i + 1, c, 2], 0.0)
+                    if mu > 0.0:
+                        dx0 = x[i + 1, c, 0] - xp[i + 1, c, 0]
+                        dx1 = x[i + 1, c, 1] - xp[i + 1, c, 1]
+                        dl = math.sqrt(dx0 * dx0 + dx1 * dx1)
+                        frac = min(1.0, mu * pen / max(dl, TINY))
+                        x[i + 1, c, 0] = x[i + 1, c, 0] - dx0 * frac
+                        x[i + 1, c, 1] = x[i + 1, c, 1] - dx1 * frac
+                    x[i + 1, c, 2] = x[i + 1, c, 2] + pen
+        # the capsules: push-out, and the head's first touch of a target
+        if caps:
+            cpen, cd, ct, cdist = work[5], work[6], work[7], work[8]
+            touching = False
+            for i in range(n):
+                for c in range(c_count):
+                    for k in range(k_count):
+                        ap0 = x[i + 1, c, 0] - cap_a[s, c, k, 0]
+                        ap1 = x[i + 1, c, 1] - cap_a[s, c, k, 1]
+                        ap2 = x[i + 1, c, 2] - cap_a[s, c, k, 2]
+                        ab0, ab1, ab2 = cap_ab[s, c, k, 0], cap_ab[s, c, k, 1], cap_ab[s, c, k, 2]
+                        t = ((ap0 * ab0 + ap1 * ab1) + ap2 * ab2) * cap_inv[s, c, k]
+                        t = min(max(t, 0.0), 1.0)
+                        d0, d1, d2 = ap0 - t * ab0, ap1 - t * ab1, ap2 - t * ab2
+                        dist = math.sqrt((d0 * d0 + d1 * d1) + d2 * d2)
+                        pen = rr[i, k] - dist
+                        if has_armed:
+                            if pen <= 0.0:
+                                armed[i, c, k] = True
+                            if not armed[i, c, k]:
+                                pen = -1.0
+                        cpen[i, c, k] = pen
+                        ct[i, c, k] = t
+                        cdist[i, c, k] = dist
+                        cd[i, c, k, 0], cd[i, c, k, 1], cd[i, c, k, 2] = d0, d1, d2
+                        if pen > 0.0:
+                            touching = True
+            if touching:
+                for i in range(n):
+                    for c in range(c_count):
+                        for k in range(k_count):
+                            if cdist[i, c, k] <= ON_AXIS:
+                                return _bail(s, x, xp, dx, dx_save)
+                if record:
+                    for c in range(c_count):
+                        if contact[c, row]:
+                            continue
+                        best, col = 0.0, -1
+                        for k in range(k_count):
+                            if target_col[k] and (col < 0 or cpen[n - 1, c, k] > best):
+                                best, col = cpen[n - 1, c, k], k
+                        if col < 0 or best <= 0.0:
+                            continue
+                        scale = max(cdist[n - 1, c, col], TINY)
+                        t = ct[n - 1, c, col]
+                        dot = 0.0
+                        for j in range(3):
+                            nh = cd[n - 1, c, col, j] / scale
+                            va = cap_va[c, col, j]
+                            vrel = (x[n, c, j] - xp[n, c, j]) * inv_h - (va + t * (cap_vb[c, col, j] - va))
+                            contact_point[c, row, j] = (x[n, c, j] - cd[n - 1, c, col, j]) + cap_radius[col] * nh
+                            contact_normal[c, row, j] = nh
+                            dot = dot + vrel * nh if j else vrel * nh
+                        contact[c, row] = True
+                        contact_speed[c, row] = max(0.0, -dot)
+                        contact_capsule[c, row] = cap_index[col]
+                for i in range(n):
+                    for c in range(c_count):
+                        for j in range(3):
+                            for k in range(k_count):
+                                pen = cpen[i, c, k]
+                                v = (pen if pen > 0.0 else 0.0) * (cd[i, c, k, j] / max(cdist[i, c, k], TINY))
+                                acc[j] = acc[j] + v if k else v
+                            x[i + 1, c, j] = x[i + 1, c, j] + acc[j]
+        for c in range(c_count):
+            # exact inextensibility: each link keeps its direction and gets its length, from the anchor out
+            for i in range(n):
+                for j in range(3):
+                    d[i, j] = x[i + 1, c, j] - x[i, c, j]
+                q = math.sqrt((d[i, 0] * d[i, 0] + d[i, 1] * d[i, 1]) + d[i, 2] * d[i, 2])
+                if not q > TINY:
+                    return _bail(s, x, xp, dx, dx_save)
+                ln[i] = q
+            for i in range(n):
+                for j in range(3):
+                    v = d[i, j] / ln[i]
+                    d[i, j] = d[i - 1, j] + v if i else v
+            for i in range(n):
+                for j in range(3):
+                    x[i + 1, c, j] = d[i, j] * seg + x[0, c, j]
+            low = False
+            for i in range(n):
+                if x[i + 1, c, 2] < floor_max:
+                    low = True
+            if low and not _ground_project(x, c, n, seg, floor1, work[9]):
+                return _bail(s, x, xp, dx, dx_save)
+        for c in range(c_count):
+            for i in range(p_count):
+                for j in range(3):
+                    dx[i, c, j] = 0.0 if zero_dx else x[i, c, j] - xp[i, c, j]
+    return s_end
+
+
+def _bail(s, x, xp, dx, dx_save):
+    """Put the state back as substep ``s`` found it and stop there (the numpy loop takes it over)."""
+    for i in range(x.shape[0]):
+        for c in range(x.shape[1]):
+            for j in range(3):
+                x[i, c, j] = xp[i, c, j]
+                dx[i, c, j] = dx_save[i, c, j]
+    return s
+
+
+def _ground_project(x, c, n, seg, floor1, work):
+    """kernels.ground_project for character ``c``, with its operations in its order; False (nothing
+    changed) for a vertical link, whose heading the numpy loop decides."""
+    below = False
+    for i in range(n):
+        if x[i + 1, c, 2] < floor1[i]:
+            below = True
+    if not below:
+        return True
+    u = work[:, 0:3]
+    s_cum = work[:, 3]
+    z = work[:, 4]
+    dz = work[:, 5]
+    hl = work[:, 6]
+    for i in range(n):
+        for j in range(3):
+            u[i, j] = (x[i + 1, c, j] - x[i, c, j]) / seg
+        hl[i] = math.sqrt(u[i, 0] * u[i, 0] + u[i, 1] * u[i, 1])
+        if hl[i] <= FLAT:
+            return False
+    z0 = x[0, c, 2]
+    for i in range(n):
+        v = u[i, 2] * seg
+        s_cum[i] = s_cum[i - 1] + v if i else v
+    for i in range(n):
+        v = floor1[i] - s_cum[i]
+        z[i] = max(z[i - 1], v) if i else v
+    for i in range(n):
+        z[i] = max(z[i], z0) + s_cum[i]
+    for i in range(n - 1, -1, -1):
+        v = z[i] - (z[i - 1] if i else z0)
+        dz[i] = min(max(v, -seg), seg)
+    sx = 0.0
+    sy = 0.0
+    sz = 0.0
+    x0, y0 = x[0, c, 0], x[0, c, 1]
+    for i in range(n):
+        scale = math.sqrt(max(seg * seg - dz[i] * dz[i], 0.0)) / max(hl[i], TINY)
+        vx, vy = u[i, 0] * scale, u[i, 1] * scale
+        sx = sx + vx if i else vx
+        sy = sy + vy if i else vy
+        sz = sz + dz[i] if i else dz[i]
+        x[i + 1, c, 0] = x0 + sx
+        x[i + 1, c, 1] = y0 + sy
+        x[i + 1, c, 2] = z0 + sz
+    return True
+
+
+def _named_cache(py_func):
+    """numba's on-disk cache of ``py_func``, kept apart for each name this module is imported under. Why:
+    numba keys its cache by the source file, and a kernel cached under one name (``flail_strike.solvers``
+    in the scripts) fails to load under another (``solvers`` in the tests): it re-imports the module by
+    the name it was cached under. The cache lives beside the source, else in the user's cache folder."""
+
+    def named(locator):
+        class Named(locator):
+            def get_disambiguator(self):
+                return f"{super().get_disambiguator()}-{py_func.__module__}"
+
+        return Named
+
+    class Impl(caching.CompileResultCacheImpl):
+        _locator_classes = [named(caching.InTreeCacheLocator), named(caching.UserWideCacheLocator)]
+
+    class Cache(caching.FunctionCache):
+        _impl_class = Impl
+
+    return Cache(py_func)
+
+
+def _kernel():
+    """The compiled kernel, or None where the numpy loop must run alone."""
+    if numba is None or os.environ.get("FLAIL_CHAIN_KERNEL", "compiled") == "numpy":
+        return None
+    jit = numba.njit(nogil=True, error_model="numpy")
+    global _bail, _ground_project
+    _bail, _ground_project = jit(_bail), jit(_ground_project)
+    kernel = jit(_run_substeps)
+    kernel._cache = _named_cache(_run_substeps)  # as njit(cache=True), under this module's name
+    return kernel
+
+
+KERNEL = _kernel()  # None: the numpy loop runs every substep
