@@ -680,6 +680,7 @@ def test_substeps_whose_capsule_test_is_skipped_change_no_bit(scene, monkeypatch
     """A substep skips the particle-capsule test when no particle can have reached a capsule since the
     last one (capsules.FrameCapsules.clear): the same motion, to the last bit, as testing every substep."""
     anchor, caps = _contact_scenes()[scene]
+    monkeypatch.setattr(simulate_mod, "KERNEL", None)  # the skip is the numpy loop's (the kernel tests all)
     frame_caps = capsules_mod.FrameCapsules
     counts = {"skipped": 0, "pushed": 0}
     clear, touching = frame_caps.clear, frame_caps.touching
