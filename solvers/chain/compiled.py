@@ -25,7 +25,7 @@ try:
 except ImportError:  # the numpy loop runs alone (module docstring)
     numba = caching = None
 
-__all__ = ["KERNEL"]
+__all__ = ["HEAD_NEEDS_FIX", "KERNEL", "REACHABLE"]
 
 TINY = 1e-12  # as kernels.TINY (a leaf of its own, so numba sees a constant)
 ON_AXIS = 1e-9  # m: a particle this close to a capsule's axis has no push-out normal (kernels.safe_normals)
@@ -49,18 +49,18 @@ def _run_substeps(
     floor_max,
     mu,
     zero_dx,
-    caps,
+    ks,
     rr,
     cap_a,
     cap_ab,
     cap_inv,
     armed,
     has_armed,
-    target_col,
+    is_target,
     record,
-    cap_va,
-    cap_vb,
-    cap_index,
+    cap_da,
+    cap_db,
+    fps,
     cap_radius,
     inv_h,
     contact,
@@ -73,12 +73,14 @@ def _run_substeps(
 ):
     """Substeps ``s_begin`` to ``s_end`` of one frame, in place; returns the substep it stopped before
     (``s_end`` when it did them all; module docstring). Arrays are particle-major as in the numpy loop:
-    ``x``, ``xp``, ``dx`` (P, C, 3); ``sub_f`` (S, C, 3) the anchor; capsules ``cap_a``, ``cap_ab``
-    (S, C, k, 3), ``cap_inv`` (S, C, k), ``rr`` (N, k), ``armed`` (N, C, k); the contact arrays (C, F, …),
+    ``x``, ``xp``, ``dx`` (P, C, 3); ``sub_f`` (S, C, 3) the anchor; all K capsules over the substeps
+    (``CapsuleTrack.interval``: ``cap_a``, ``cap_ab`` (S, C, K, 3), ``cap_inv`` (S, C, K)), of which the
+    chain can reach ``ks`` (k,) this frame; ``rr`` (N, K) particle plus capsule radii; ``armed`` (N, C, k);
+    ``cap_da``, ``cap_db`` (C, K, 3) the capsules' ends' moves over the frame; the contact arrays (C, F, …),
     this frame's at ``row``."""
     p_count, c_count = x.shape[0], x.shape[1]
     n = p_count - 1
-    k_count = rr.shape[1]
+    k_count = ks.shape[0]
     d = work[0]  # (n, 3) unit link directions
     ln = work[1][:, 0]
     diag = work[2][:, 0]
@@ -161,21 +163,22 @@ def _run_substeps(
                         x[i + 1, c, 1] = x[i + 1, c, 1] - dx1 * frac
                     x[i + 1, c, 2] = x[i + 1, c, 2] + pen
         # the capsules: push-out, and the head's first touch of a target
-        if caps:
+        if k_count:
             cpen, cd, ct, cdist = work[5], work[6], work[7], work[8]
             touching = False
             for i in range(n):
                 for c in range(c_count):
                     for k in range(k_count):
-                        ap0 = x[i + 1, c, 0] - cap_a[s, c, k, 0]
-                        ap1 = x[i + 1, c, 1] - cap_a[s, c, k, 1]
-                        ap2 = x[i + 1, c, 2] - cap_a[s, c, k, 2]
-                        ab0, ab1, ab2 = cap_ab[s, c, k, 0], cap_ab[s, c, k, 1], cap_ab[s, c, k, 2]
-                        t = ((ap0 * ab0 + ap1 * ab1) + ap2 * ab2) * cap_inv[s, c, k]
+                        kk = ks[k]
+                        ap0 = x[i + 1, c, 0] - cap_a[s, c, kk, 0]
+                        ap1 = x[i + 1, c, 1] - cap_a[s, c, kk, 1]
+                        ap2 = x[i + 1, c, 2] - cap_a[s, c, kk, 2]
+                        ab0, ab1, ab2 = cap_ab[s, c, kk, 0], cap_ab[s, c, kk, 1], cap_ab[s, c, kk, 2]
+                        t = ((ap0 * ab0 + ap1 * ab1) + ap2 * ab2) * cap_inv[s, c, kk]
                         t = min(max(t, 0.0), 1.0)
                         d0, d1, d2 = ap0 - t * ab0, ap1 - t * ab1, ap2 - t * ab2
                         dist = math.sqrt((d0 * d0 + d1 * d1) + d2 * d2)
-                        pen = rr[i, k] - dist
+                        pen = rr[i, kk] - dist
                         if has_armed:
                             if pen <= 0.0:
                                 armed[i, c, k] = True
@@ -199,23 +202,24 @@ def _run_substeps(
                             continue
                         best, col = 0.0, -1
                         for k in range(k_count):
-                            if target_col[k] and (col < 0 or cpen[n - 1, c, k] > best):
+                            if is_target[ks[k]] and (col < 0 or cpen[n - 1, c, k] > best):
                                 best, col = cpen[n - 1, c, k], k
                         if col < 0 or best <= 0.0:
                             continue
                         scale = max(cdist[n - 1, c, col], TINY)
                         t = ct[n - 1, c, col]
+                        kk = ks[col]
                         dot = 0.0
-                        for j in range(3):
+                        for j in range(3):  # CapsuleTrack.point_velocity's arithmetic, then record_contact's
                             nh = cd[n - 1, c, col, j] / scale
-                            va = cap_va[c, col, j]
-                            vrel = (x[n, c, j] - xp[n, c, j]) * inv_h - (va + t * (cap_vb[c, col, j] - va))
-                            contact_point[c, row, j] = (x[n, c, j] - cd[n - 1, c, col, j]) + cap_radius[col] * nh
+                            va = cap_da[c, kk, j] * fps
+                            vrel = (x[n, c, j] - xp[n, c, j]) * inv_h - (va + t * (cap_db[c, kk, j] * fps - va))
+                            contact_point[c, row, j] = (x[n, c, j] - cd[n - 1, c, col, j]) + cap_radius[kk] * nh
                             contact_normal[c, row, j] = nh
                             dot = dot + vrel * nh if j else vrel * nh
                         contact[c, row] = True
                         contact_speed[c, row] = max(0.0, -dot)
-                        contact_capsule[c, row] = cap_index[col]
+                        contact_capsule[c, row] = kk
                 for i in range(n):
                     for c in range(c_count):
                         for j in range(3):
@@ -251,6 +255,48 @@ def _run_substeps(
                 for j in range(3):
                     dx[i, c, j] = 0.0 if zero_dx else x[i, c, j] - xp[i, c, j]
     return s_end
+
+
+def _reachable(sub_f, cap_a, cap_ab, cap_inv, reach, out):
+    """``CapsuleTrack.within``'s test with its arithmetic: ``out`` (K,) set where the anchor ``sub_f``
+    (S, C, 3) comes within ``reach`` (K,) of capsule k's axis at some substep of the frame."""
+    for k in range(out.shape[0]):
+        out[k] = False
+        for s in range(sub_f.shape[0]):
+            for c in range(sub_f.shape[1]):
+                if _distance(sub_f, s, c, cap_a, cap_ab, cap_inv, s, k) <= reach[k]:
+                    out[k] = True
+    return out
+
+
+def _head_needs_fix(x, floor_head, head_radius, cap_a, cap_ab, cap_inv, radius, armed, has_armed):
+    """Whether ``head.fix_head`` would move some character's head at the end of a frame (it does nothing
+    otherwise): below ``floor_head``, or inside a capsule whose contact with the head acts (``cap_…`` the
+    capsules over the frame's substeps, (S, C, K, …), the last at its end; ``armed`` (N, C, K) when
+    ``has_armed``)."""
+    n, last = x.shape[0] - 1, cap_a.shape[0] - 1
+    for c in range(x.shape[1]):
+        if x[n, c, 2] < floor_head:
+            return True
+        for k in range(radius.shape[0]):
+            if has_armed and not armed[n - 1, c, k]:
+                continue
+            dist = _distance(x, n, c, cap_a, cap_ab, cap_inv, last, k)
+            if (radius[k] + head_radius) - dist > 0.0:
+                return True
+    return False
+
+
+def _distance(points, s, c, cap_a, cap_ab, cap_inv, cs, k):
+    """kernels.segment_closest's distance of ``points[s, c]`` to capsule k's axis at substep ``cs``."""
+    ap0 = points[s, c, 0] - cap_a[cs, c, k, 0]
+    ap1 = points[s, c, 1] - cap_a[cs, c, k, 1]
+    ap2 = points[s, c, 2] - cap_a[cs, c, k, 2]
+    ab0, ab1, ab2 = cap_ab[cs, c, k, 0], cap_ab[cs, c, k, 1], cap_ab[cs, c, k, 2]
+    t = ((ap0 * ab0 + ap1 * ab1) + ap2 * ab2) * cap_inv[cs, c, k]
+    t = min(max(t, 0.0), 1.0)
+    d0, d1, d2 = ap0 - t * ab0, ap1 - t * ab1, ap2 - t * ab2
+    return math.sqrt((d0 * d0 + d1 * d1) + d2 * d2)
 
 
 def _bail(s, x, xp, dx, dx_save):
@@ -338,11 +384,14 @@ def _kernel():
     if numba is None or os.environ.get("FLAIL_CHAIN_KERNEL", "compiled") == "numpy":
         return None
     jit = numba.njit(nogil=True, error_model="numpy")
-    global _bail, _ground_project
-    _bail, _ground_project = jit(_bail), jit(_ground_project)
-    kernel = jit(_run_substeps)
-    kernel._cache = _named_cache(_run_substeps)  # as njit(cache=True), under this module's name
-    return kernel
+    global _bail, _ground_project, _distance
+    _bail, _ground_project, _distance = jit(_bail), jit(_ground_project), jit(_distance)
+    kernels = []
+    for function in (_run_substeps, _reachable, _head_needs_fix):
+        kernel = jit(function)
+        kernel._cache = _named_cache(function)  # as njit(cache=True), under this module's name
+        kernels.append(kernel)
+    return tuple(kernels)
 
 
-KERNEL = _kernel()  # None: the numpy loop runs every substep
+KERNEL, REACHABLE, HEAD_NEEDS_FIX = _kernel() or (None, None, None)  # None: the numpy loop runs alone

@@ -10,7 +10,7 @@ from scipy.linalg.lapack import dptsv as _dptsv
 from ..geometry import UP
 from ..validation import FPS, GROUND_Z, Range, check_count, check_number
 from .capsules import CapsuleTrack, FrameCapsules, armed_contacts, head_radii, record_contact
-from .compiled import KERNEL
+from .compiled import HEAD_NEEDS_FIX, KERNEL, REACHABLE
 from .head import fix_head
 from .kernels import (
     LOOP_CUMSUM_MIN_BATCH,
@@ -103,6 +103,7 @@ def simulate_chain(
         anc = np.concatenate([np.repeat(anc[:, :1], settle, axis=1), anc], axis=1)
     f_total = settle + f_out  # the frames simulated, settling included (the anchor may have more)
 
+    kernel = KERNEL  # the compiled substeps (compiled.py), or None: the numpy loop alone
     h = 1.0 / (fps * substeps)
     inv_h = 1.0 / h
     w = 1.0 / spec.particle_masses()  # anchor: 0
@@ -196,64 +197,73 @@ def simulate_chain(
     sq0, sq1, sq2 = (sq.reshape(-1, 3)[:, i] for i in range(3))  # flat strided runs, as x_z_flat
     sqa0, sqa1, sqa2 = (sq_a.reshape(-1, 3)[:, i] for i in range(3))
     off_sum_flat = off_sum.reshape(-1)
-    if KERNEL is not None:  # the compiled loop's arguments and buffers (compiled.py), made once
+    if kernel is not None:  # the compiled loop's arguments and buffers (compiled.py), made once
         dx_save = np.empty_like(x)
         frame_args = (w, float(seg), float(damp), float(joint_k), np.ascontiguousarray(gh2[:, 0]))
         frame_args += (floor1.astype(np.float64), floor_max, float(mu))
         k_all = track.k if track is not None else 1
-        rr_all = frame_caps.rr_all if track is not None else np.zeros((n, 0))
         work = tuple(np.zeros((n, m)) for m in (3, 3, 3)) + (np.zeros((1, 3)), np.zeros((max(n - 1, 1), 3)))
         work += (np.zeros((n, c, k_all)), np.zeros((n, c, k_all, 3)), np.zeros((n, c, k_all)))
         work += (np.zeros((n, c, k_all)), np.zeros((n, 7)))
-        no_caps = (np.zeros((substeps, c, 1, 3)), np.zeros((substeps, c, 1, 3)), np.zeros((substeps, c, 1)))
-        no_armed, no_cols = np.zeros((n, c, 1), dtype=bool), np.zeros(1, dtype=bool)
-        no_vel, no_index = np.zeros((c, 1, 3)), np.zeros(1, dtype=np.int64)
-
-    def _kernel_frame(caps: FrameCapsules | None, armed_k: np.ndarray | None, rr_all: np.ndarray, f: int) -> tuple:
-        """The compiled loop's arguments for frame ``f``: its capsules, contacts and buffers."""
-        out_f = f + 1 - settle
-        if caps is None:
-            cap_args = (False, rr_all[:, :0], *no_caps, no_armed, False, no_cols, False, no_vel, no_vel, no_index)
-            cap_args += (np.zeros(0),)
+        no_armed = np.zeros((n, c, 1), dtype=bool)
+        if track is None:
+            no_caps = (np.zeros((substeps, c, 1, 3)), np.zeros((substeps, c, 1, 3)), np.zeros((substeps, c, 1)))
+            cap_args = (np.zeros(0, dtype=np.int64), np.zeros((n, 1)), *no_caps, no_armed, False)
+            cap_args += (np.zeros(1, dtype=bool), False, np.zeros((c, 1, 3)), np.zeros((c, 1, 3)), fps, np.zeros(1))
         else:
-            target_col = np.isin(ks, track.target_idx)
-            if f >= track.a.shape[0] - 1:
-                va = vb = np.zeros((c, ks.size, 3))
-            else:
-                va, vb = (np.ascontiguousarray(v[f][:, ks] * fps) for v in (track.da, track.db))
-            record = bool(track.target_idx.size) and out_f >= 1
-            has_armed = armed_k is not None
-            cap_args = (
-                True,
-                np.ascontiguousarray(rr_all[:, ks]),
-                *map(np.ascontiguousarray, (caps.a_k, caps.ab, caps.inv_k)),
-            )
-            cap_args += (armed_k if has_armed else no_armed, has_armed, target_col, record, va, vb, ks)
-            cap_args += (np.ascontiguousarray(track.radius[ks]),)
-        return (*cap_args, inv_h, *contact_out, max(out_f, 0), work)
+            rr_all = np.ascontiguousarray(frame_caps.rr_all)
+            is_target = np.zeros(track.k, dtype=bool)
+            is_target[track.target_idx] = True
+            reachable = np.empty(track.k, dtype=bool)
+            radius_all = np.ascontiguousarray(track.radius, dtype=np.float64)
 
     for f in range(f_total - 1):
         out_f = f + 1 - settle
         sub_f = sub[f * substeps : (f + 1) * substeps]
         armed_k = None
+        loaded = kernel is None  # the numpy loop's capsule buffers hold this frame (loaded only if it runs)
         if track is not None:  # the capsules the chain can reach this frame (the others push nothing)
             interval = track.interval(f, substeps)
-            ks = track.within(sub_f, interval, reach)
-            frame_caps.load(interval, ks, track.travel(f, ks))
+            if kernel is None:
+                ks = track.within(sub_f, interval, reach)
+                frame_caps.load(interval, ks, track.travel(f, ks))
+            else:
+                ks = np.flatnonzero(REACHABLE(sub_f, *interval, reach, reachable))
             if armed is not None:  # far from a capsule a particle is free of it, as it would be tested
                 armed[:, :, np.setdiff1d(np.arange(track.k), ks)] = True
                 if armed.all():
                     armed = None
                 else:
                     armed_k = np.ascontiguousarray(armed[:, :, ks])  # C order: the kernel updates it in place
-        if KERNEL is not None:
-            kernel_args = _kernel_frame(frame_caps if track is not None and ks.size else None, armed_k, rr_all, f)
+            if kernel is not None:
+                record = bool(track.target_idx.size) and out_f >= 1
+                cap_args = (ks, rr_all, *interval, no_armed if armed_k is None else armed_k, armed_k is not None)
+                cap_args += (is_target, record, track.da[f], track.db[f], float(fps), radius_all)
         s = 0
         while s < substeps:
-            if KERNEL is not None:  # the compiled substeps, up to one that takes a rare path (compiled.py)
-                s = KERNEL(s, substeps, x, xp, dx, dx_save, sub_f, *frame_args, f == 0 and settle > 1, *kernel_args)
+            if kernel is not None:  # the compiled substeps, up to one that takes a rare path (compiled.py)
+                zero_dx = f == 0 and settle > 1
+                s = kernel(
+                    s,
+                    substeps,
+                    x,
+                    xp,
+                    dx,
+                    dx_save,
+                    sub_f,
+                    *frame_args,
+                    zero_dx,
+                    *cap_args,
+                    inv_h,
+                    *contact_out,
+                    max(out_f, 0),
+                    work,
+                )
                 if s == substeps:
                     break
+                if not loaded and track is not None:
+                    frame_caps.load(interval, ks, track.travel(f, ks))
+                    loaded = True
             copyto(xp, x)
             if damp != 1.0:
                 multiply(dx, damp_full, out=dx)  # exact exponential damping of h v
@@ -339,8 +349,22 @@ def simulate_chain(
             armed = None if armed.all() else armed
         if out_f >= 0:
             if track is not None or x[-1, :, 2].min() < floor_head:
-                cap_now = tuple(arr[-1] for arr in interval) if track is not None else None  # track.at(f, 1.0)
-                fix_head(x, seg, spec.head_radius, floor, track, cap_now, head_radii(track, armed))
+                # the compiled test of fix_head's own: it moves no head that is free and above the ground
+                if (
+                    track is None
+                    or kernel is None
+                    or HEAD_NEEDS_FIX(
+                        x,
+                        floor_head,
+                        spec.head_radius,
+                        *interval,
+                        radius_all,
+                        no_armed if armed is None else armed,
+                        armed is not None,
+                    )
+                ):
+                    cap_now = tuple(arr[-1] for arr in interval) if track is not None else None  # track.at(f, 1.0)
+                    fix_head(x, seg, spec.head_radius, floor, track, cap_now, head_radii(track, armed))
             pos_out[:, out_f] = x.transpose(1, 0, 2)
             np.multiply(dx.transpose(1, 0, 2), inv_h, out=vel_out[:, out_f])
 
