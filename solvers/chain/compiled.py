@@ -25,9 +25,11 @@ try:
 except ImportError:  # the numpy loop runs alone (module docstring)
     numba = caching = None
 
+from .capsules import MARGIN_SLACK
+from .kernels import TINY
+
 __all__ = ["HEAD_NEEDS_FIX", "KERNEL", "REACHABLE"]
 
-TINY = 1e-12  # as kernels.TINY (a leaf of its own, so numba sees a constant)
 ON_AXIS = 1e-9  # m: a particle this close to a capsule's axis has no push-out normal (kernels.safe_normals)
 FLAT = 1e-9  # a link this close to vertical has no heading on the ground (kernels.ground_project)
 
@@ -87,6 +89,15 @@ def _run_substeps(
     off = work[2][:, 1]
     lam = work[2][:, 2]
     acc = work[3][0]
+    x_test, margin = work[10], work[11][:, :, 0]
+    tested_at = -1  # the substep whose capsule test set the clearances (capsules.FrameCapsules.clear)
+    travel = 0.0  # the farthest any reachable capsule's end moves over the frame (CapsuleTrack.travel)
+    for c in range(c_count):
+        for k in range(k_count):
+            for ends in (cap_da, cap_db):
+                e0, e1, e2 = ends[c, ks[k], 0], ends[c, ks[k], 1], ends[c, ks[k], 2]
+                travel = max(travel, (e0 * e0 + e1 * e1) + e2 * e2)
+    travel = math.sqrt(travel) / s_end  # per substep (s_end is the frame's substep count)
     for s in range(s_begin, s_end):
         for c in range(c_count):
             for i in range(p_count):
@@ -163,7 +174,7 @@ def _run_substeps(
                         x[i + 1, c, 1] = x[i + 1, c, 1] - dx1 * frac
                     x[i + 1, c, 2] = x[i + 1, c, 2] + pen
         # the capsules: push-out, and the head's first touch of a target
-        if k_count:
+        if k_count and (has_armed or tested_at < 0 or not _still_clear(x, x_test, margin, (s - tested_at) * travel)):
             cpen, cd, ct, cdist = work[5], work[6], work[7], work[8]
             touching = False
             for i in range(n):
@@ -190,6 +201,15 @@ def _run_substeps(
                         cd[i, c, k, 0], cd[i, c, k, 1], cd[i, c, k, 2] = d0, d1, d2
                         if pen > 0.0:
                             touching = True
+            for i in range(n):  # each particle's clearance, kept for _still_clear
+                for c in range(c_count):
+                    deepest = rr[i, ks[0]] - cdist[i, c, 0]
+                    for k in range(1, k_count):
+                        deepest = max(deepest, rr[i, ks[k]] - cdist[i, c, k])
+                    margin[i, c] = -deepest - MARGIN_SLACK
+                    for j in range(3):
+                        x_test[i, c, j] = x[i + 1, c, j]
+            tested_at = s
             if touching:
                 for i in range(n):
                     for c in range(c_count):
@@ -299,6 +319,21 @@ def _distance(points, s, c, cap_a, cap_ab, cap_inv, cs, k):
     return math.sqrt((d0 * d0 + d1 * d1) + d2 * d2)
 
 
+def _still_clear(x, x_test, margin, travelled):
+    """``capsules.FrameCapsules.clear`` with its arithmetic: whether every particle has moved, since the
+    last capsule test, by less than its clearance then less what the capsules have moved since
+    (``travelled``), so that a test now would find no overlap."""
+    for i in range(margin.shape[0]):
+        for c in range(margin.shape[1]):
+            allowed = max(margin[i, c] - travelled, 0.0)
+            d0 = x[i + 1, c, 0] - x_test[i, c, 0]
+            d1 = x[i + 1, c, 1] - x_test[i, c, 1]
+            d2 = x[i + 1, c, 2] - x_test[i, c, 2]
+            if not ((d0 * d0 + d1 * d1) + d2 * d2) < allowed * allowed:
+                return False
+    return True
+
+
 def _bail(s, x, xp, dx, dx_save):
     """Put the state back as substep ``s`` found it and stop there (the numpy loop takes it over)."""
     for i in range(x.shape[0]):
@@ -384,8 +419,8 @@ def _kernel():
     if numba is None or os.environ.get("FLAIL_CHAIN_KERNEL", "compiled") == "numpy":
         return None
     jit = numba.njit(nogil=True, error_model="numpy")
-    global _bail, _ground_project, _distance
-    _bail, _ground_project, _distance = jit(_bail), jit(_ground_project), jit(_distance)
+    global _bail, _ground_project, _distance, _still_clear
+    _bail, _ground_project, _distance, _still_clear = map(jit, (_bail, _ground_project, _distance, _still_clear))
     kernels = []
     for function in (_run_substeps, _reachable, _head_needs_fix):
         kernel = jit(function)

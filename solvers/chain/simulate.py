@@ -204,7 +204,7 @@ def simulate_chain(
         k_all = track.k if track is not None else 1
         work = tuple(np.zeros((n, m)) for m in (3, 3, 3)) + (np.zeros((1, 3)), np.zeros((max(n - 1, 1), 3)))
         work += (np.zeros((n, c, k_all)), np.zeros((n, c, k_all, 3)), np.zeros((n, c, k_all)))
-        work += (np.zeros((n, c, k_all)), np.zeros((n, 7)))
+        work += (np.zeros((n, c, k_all)), np.zeros((n, 7)), np.zeros((n, c, 3)), np.zeros((n, c, 1)))
         no_armed = np.zeros((n, c, 1), dtype=bool)
         if track is None:
             no_caps = (np.zeros((substeps, c, 1, 3)), np.zeros((substeps, c, 1, 3)), np.zeros((substeps, c, 1)))
