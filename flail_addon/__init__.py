@@ -2,9 +2,9 @@
 
 from __future__ import annotations
 
-from . import chain_operators, live_preview, operators, properties, ui
+from . import chain_operators, live_preview, operators, properties, ui, warm_up
 
-_modules = (properties, live_preview, operators, chain_operators, ui)
+_modules = (warm_up, properties, live_preview, operators, chain_operators, ui)
 
 
 def register() -> None:

@@ -39,6 +39,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from functools import cache
 
 import numpy as np
 from scipy.interpolate import BPoly
@@ -251,8 +252,7 @@ def plan_head_path(
     # the tip leans with the head's acceleration, so the tip's speed follows the head's jerk: every curve
     # of the head starts with no jerk or snap either (degree 9 there), or the hand would set off at 6 m/s
     rest = [0.0] * (START_ORDER + 1)
-    ease = BPoly.from_derivatives([0.0, ti], [[0.0, *rest[1:]], [1.0, *rest[1:]]])(np.minimum(t, ti))[:, None]
-    centre = shoulder[0] + (shoulder[impact] - shoulder[0]) * ease
+    centre = shoulder[0] + (shoulder[impact] - shoulder[0]) * _centre_ease(frames, fps, impact)
 
     start = np.asarray(hanging, float) - shoulder[0]
     r0, r_e = float(np.linalg.norm(start)), float(np.linalg.norm(np.asarray(aim, float) - shoulder[impact]))
@@ -293,6 +293,18 @@ def plan_head_path(
     head_frames = np.concatenate([head[:n][every], np.repeat(head[n - 1 : n], frames - impact - 1, axis=0)])
     speed_frames = np.concatenate([speed[every], np.zeros(frames - impact - 1)])
     return HeadPlan(head=head_frames, tip=tip[every], speed=speed_frames, turn=turn)
+
+
+@cache
+def _centre_ease(frames: int, fps: float, impact: int) -> np.ndarray:
+    """(samples, 1) the spin centre's ease from the frame-0 shoulder to the impact's: the same for every
+    candidate of a strike, so it is made once (a read-only array)."""
+    t = np.arange((frames - 1) * SUBSAMPLES + 1) * (1.0 / (fps * SUBSAMPLES))  # plan_head_path's clock
+    ti = impact / fps
+    rest = [0.0] * START_ORDER
+    ease = BPoly.from_derivatives([0.0, ti], [[0.0, *rest], [1.0, *rest]])(np.minimum(t, ti))[:, None]
+    ease.flags.writeable = False
+    return ease
 
 
 def recover(
@@ -361,24 +373,30 @@ def _over_obstacle(
     )
     if not np.any(weight > 0.0):
         return np.zeros_like(lift)
-    # the lift each sample needs to put the head's centre over the top, on a grid of lifts (toward up)
     sign = math.copysign(1.0, rise)
-    extra = np.linspace(0.0, MAX_OVER_LIFT, 121)
-    lifted = lift[:, None] + sign * extra[None, :]
-    flat = np.cos(angle)[:, None] * e1 + np.sin(angle)[:, None] * e2  # (N, 3)
-    height = centre[:, 2:3] + radius[:, None] * (np.cos(lifted) * flat[:, None, 2] + np.sin(lifted) * k[2])
-    above = height - obstacle.top  # (N, lifts)
-    # ...as far as the unlifted head would pass into the target's footprint (elsewhere it passes short of it)
-    head = centre + radius[:, None] * _spin_way(angle, lift, basis)
+    # only the samples the tilt weighs, where the unlifted head would pass into the target's footprint (elsewhere
+    # it passes short of it), can need a lift: the others weigh 0 in the amount, so they are not computed
+    weighed = np.flatnonzero(weight > 0.0)
+    head = centre[weighed] + radius[weighed, None] * _spin_way(angle[weighed], lift[weighed], basis)
     off = np.linalg.norm((head - np.asarray(obstacle.axis, float))[:, :2], axis=1) - obstacle.touch_radius
-    needed = np.full(len(lift), MAX_OVER_LIFT)
+    inside = weighed[off < 0.0]
+    if not inside.size:
+        return sign * 0.0 * weight
+    # the lift each of them needs to put the head's centre over the top, on a grid of lifts (toward up)
+    extra = np.linspace(0.0, MAX_OVER_LIFT, 121)
+    lifted = lift[inside, None] + sign * extra[None, :]
+    flat = np.cos(angle[inside])[:, None] * e1 + np.sin(angle[inside])[:, None] * e2  # (n, 3)
+    height = centre[inside, 2:3] + radius[inside, None] * (np.cos(lifted) * flat[:, None, 2] + np.sin(lifted) * k[2])
+    above = height - obstacle.top  # (n, lifts)
+    rows = np.arange(inside.size)
+    needed = np.full(inside.size, MAX_OVER_LIFT)
     first = np.argmax(above >= 0.0, axis=1)
-    reached = above[np.arange(len(lift)), first] >= 0.0
+    reached = above[rows, first] >= 0.0
     prev = np.maximum(first - 1, 0)
-    a0, a1 = above[np.arange(len(lift)), prev], above[np.arange(len(lift)), first]
+    a0, a1 = above[rows, prev], above[rows, first]
     frac = np.where(first > 0, -a0 / np.where(a1 > a0, a1 - a0, 1.0), 0.0)
     needed[reached] = (extra[prev] + frac * (extra[1] - extra[0]))[reached]
-    amount = float(np.max(needed * weight * _ease(-off / OVER_DEEP)))
+    amount = float(np.max(needed * weight[inside] * _ease(-off[off < 0.0] / OVER_DEEP)))
     return sign * amount * weight
 
 

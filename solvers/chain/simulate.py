@@ -28,7 +28,7 @@ from .kernels import (
 )
 from .spec import Capsules, ChainMotion, ChainSpec
 
-__all__ = ["CAPSULE_REACH_SLACK", "simulate_chain"]
+__all__ = ["CAPSULE_REACH_SLACK", "simulate_chain", "warm_up"]
 
 SUBSTEPS = Range(1, 1000, integer=True)  # per frame
 SETTLE_FRAMES = Range(0, 100_000, integer=True)
@@ -389,3 +389,17 @@ def simulate_chain(
         substeps=substeps,
         batched=batched,
     )
+
+
+def warm_up() -> bool:
+    """Compile the chain's kernels (or load them from numba's cache) with a short run that takes every one
+    of them, so that the first strike does not wait for it (some 10 s on a first run after an install).
+    False where there is no kernel (the numpy loop needs none)."""
+    if KERNEL is None:
+        return False
+    anchor = np.array([[0.0, 0.0, 1.0], [0.05, 0.0, 1.0], [0.1, 0.0, 1.0]])
+    caps = Capsules(
+        a=np.zeros((3, 1, 3)), b=np.tile([0.0, 0.0, 1.5], (3, 1, 1)), radius=np.array([0.1]), is_target=np.array([True])
+    )
+    simulate_chain(anchor, ChainSpec(link_count=2), 30.0, substeps=2, capsules=caps)
+    return True

@@ -9,9 +9,10 @@ from hypothesis import strategies as st
 
 from solvers.chain import compiled
 from solvers.chain import simulate as simulate_mod
-from solvers.chain.simulate import simulate_chain
+from solvers.chain.simulate import simulate_chain, warm_up
 from solvers.chain.spec import Capsules, ChainSpec
 from tests.solvers.test_chain import FPS, SPEC, anchor_paths, capsules_static, circle, figure_eight
+from tests.solvers.test_strike_chain import aimed
 
 FIELDS = ("positions", "velocities", "head_speed", "contact", "contact_point", "contact_normal", "contact_speed")
 FIELDS += ("contact_capsule",)
@@ -126,3 +127,15 @@ def test_property_compiled_loop_gives_the_numpy_loops_bits(path, seed, substeps,
     spec = ChainSpec(link_count=int(rng.integers(2, 16)), joint_damping=200.0 if joint else 0.0)
     reference, fast, _ = both_loops(path, spec, FPS, substeps=substeps, capsules=caps)
     assert_same_bits(reference, fast)
+
+
+@needs_kernel
+def test_warm_up_compiles_the_signatures_a_strike_then_uses():
+    # the add-on warms the kernels up in the background at register: a strike after it compiles nothing new
+    assert warm_up()
+    kernels = (compiled.KERNEL, compiled.REACHABLE, compiled.HEAD_NEEDS_FIX)
+    counts = [len(kernel.signatures) for kernel in kernels]
+    assert all(counts)
+    strike, _ = aimed("side-step-back")  # body and target capsules, the ground, a target behind the anchor
+    assert strike.chain is not None
+    assert [len(kernel.signatures) for kernel in kernels] == counts
