@@ -1,10 +1,11 @@
 """The same strike on any CPU: aimed blows solved under other floating-point kernels agree with the default.
 
-Each run is a subprocess (the kernels are chosen when numpy and OpenBLAS load): OpenBLAS forced to its
-Prescott kernels, and numpy with its SIMD loops from AVX up switched off. The blows: cases from the
-reduced quality grid (``solvers.bench.quality_grid``, among them the step back that landed differently on
-AMD and Intel under the search planner before issue 14), and a blow in place, an overhead, a lunge and a
-close step back.
+Each run is a subprocess (the kernels are chosen when numpy, OpenBLAS and numba load): OpenBLAS forced to
+its Prescott kernels, numpy with its SIMD loops from AVX up switched off, the chain's compiled substeps
+built for a generic x86-64 CPU (no AVX), and the numpy loop in their place; the last two give the same bits.
+The blows: cases from the reduced quality grid (``solvers.bench.quality_grid``, among them the step
+back that landed differently on AMD and Intel under the search planner before issue 14), and a blow in
+place, an overhead, a lunge and a close step back.
 """
 
 from __future__ import annotations
@@ -26,12 +27,19 @@ CASES = ("in_place/front+0/chest/side_swing", "in_place/right-50/head/side_swing
 KERNELS = {
     "openblas-prescott": {"OPENBLAS_CORETYPE": "Prescott"},
     "numpy-no-simd": {"NPY_DISABLE_CPU_FEATURES": "AVX512F AVX512CD AVX512_SKX AVX2 FMA3 F16C AVX"},
+    # the chain's compiled substeps built for a CPU without AVX, and the numpy loop in their place
+    "numba-generic-cpu": {"NUMBA_CPU_NAME": "generic"},
+    "numpy-chain-loop": {"FLAIL_CHAIN_KERNEL": "numpy"},
 }
+EXACT = {"numba-generic-cpu", "numpy-chain-loop"}  # the same IEEE operations in the same order: the same bits
 
 RECORD = """
 import json, sys
 import numpy as np
+import numba
+from solvers.chain import compiled
 out = {"avx2": bool(np.core._multiarray_umath.__cpu_features__.get("AVX2")), "cases": {}}
+out["compiled"], out["numba_cpu"] = compiled.KERNEL is not None, numba.config.CPU_NAME
 def record(name, strike):
     out["cases"][name] = {
         "decision": strike.plan.decision,
@@ -71,7 +79,8 @@ print(json.dumps(out))
 
 @cache
 def solved(kernel: str) -> dict:
-    env = {k: v for k, v in os.environ.items() if k not in ("OPENBLAS_CORETYPE", "NPY_DISABLE_CPU_FEATURES")}
+    switches = {name for switch in KERNELS.values() for name in switch}
+    env = {k: v for k, v in os.environ.items() if k not in switches}
     env.update(KERNELS.get(kernel, {}))
     env["PYTHONPATH"] = str(ROOT)
     run = subprocess.run(
@@ -91,12 +100,16 @@ def assert_same_blows(base: dict, other: dict, kernel: str) -> None:
     (unit quaternions and metres): the body's and the chain's, over every frame."""
     if kernel == "numpy-no-simd":
         assert not other["avx2"]  # the switch took: numpy runs without its AVX2 loops
+    assert base["compiled"] and other["compiled"] == (kernel != "numpy-chain-loop")  # the switches took
+    assert (other["numba_cpu"] == "generic") == (kernel == "numba-generic-cpu")
     for name, a in base["cases"].items():
         b = other["cases"][name]
         assert (a["decision"], a["impact"]) == (b["decision"], b["impact"]), name
         assert np.linalg.norm(np.subtract(a["head"], b["head"])) <= 1e-3, name  # m
         for key in ("quats", "locations", "chain"):
-            np.testing.assert_allclose(a[key], b[key], rtol=0, atol=1e-4, err_msg=f"{name}: {key}")
+            np.testing.assert_allclose(
+                a[key], b[key], rtol=0, atol=0 if kernel in EXACT else 1e-4, err_msg=f"{name}: {key}"
+            )
 
 
 @pytest.mark.parametrize("kernel", sorted(KERNELS))
