@@ -93,6 +93,10 @@ class _Spin:
         # a wind-up lengthened for the feet (issue 16) spins the head only over the thesis's own wind-up
         # and strike, so the blow is as fast as without steps
         self.spin_start = seed.phases["impact"] - phase_frames(params).impact
+        # a lunge's body travels during the spin (its last step lands at the blow): the spin's centre follows
+        # the shoulder to the spin's start first (head_path._spin_centre); a step back or a turn has stepped
+        # by then, and one ease over the whole wind-up kept its arm and chain smoother (grid: 9 more failures)
+        self.centre_via = self.spin_start if seed.plan.decision == "lunge" else 0
 
     def tip_path(self, aim: np.ndarray) -> TipPath:
         """The tip that carries the head to ``aim`` at the impact, then back to the stance."""
@@ -123,6 +127,7 @@ class _Spin:
             self.obstacle,
             math.radians(SHAPES[params.strike_type].follow_turn),
             spin_start=self.spin_start,
+            centre_via=self.centre_via,
         )
         tip = recover(plan.tip, seed.handle_tip[-1], self.shoulder, basis, follow_end)
         # under the spin the elbow points against its axis (down, for a level swing): the thesis's per-blow

@@ -229,6 +229,7 @@ def plan_head_path(
     obstacle: Obstacle | None = None,
     follow_turn: float = math.pi,
     spin_start: int = 0,
+    centre_via: int = 0,
 ) -> HeadPlan:
     """The head spun from ``hanging`` (3,), at rest until frame ``spin_start``, to ``aim`` (3,) at frame
     ``impact``.
@@ -240,6 +241,8 @@ def plan_head_path(
     ``obstacle`` (the target), an earlier round of the spin that would pass through it is lifted over it
     (:func:`_over_obstacle`). A wind-up that waits for the feet (issue 16) starts the spin late, so that it
     lasts as long and strikes as fast as without steps; until then the head hangs, carried by the shoulder.
+    With ``centre_via`` (a frame before the impact) the centre eases first to that frame's shoulder, then
+    on to the impact's (:func:`_spin_centre`).
     """
     shoulder = np.asarray(shoulder, float)
     frames = len(shoulder)
@@ -252,7 +255,7 @@ def plan_head_path(
     # the tip leans with the head's acceleration, so the tip's speed follows the head's jerk: every curve
     # of the head starts with no jerk or snap either (degree 9 there), or the hand would set off at 6 m/s
     rest = [0.0] * (START_ORDER + 1)
-    centre = shoulder[0] + (shoulder[impact] - shoulder[0]) * _centre_ease(frames, fps, impact)
+    centre = _spin_centre(shoulder, fps, impact, min(max(centre_via, 0), impact - 1))
 
     start = np.asarray(hanging, float) - shoulder[0]
     r0, r_e = float(np.linalg.norm(start)), float(np.linalg.norm(np.asarray(aim, float) - shoulder[impact]))
@@ -293,6 +296,26 @@ def plan_head_path(
     head_frames = np.concatenate([head[:n][every], np.repeat(head[n - 1 : n], frames - impact - 1, axis=0)])
     speed_frames = np.concatenate([speed[every], np.zeros(frames - impact - 1)])
     return HeadPlan(head=head_frames, tip=tip[every], speed=speed_frames, turn=turn)
+
+
+def _spin_centre(shoulder: np.ndarray, fps: float, impact: int, via: int) -> np.ndarray:
+    """(samples, 3) the spin's centre: the frame-0 shoulder eased to the impact's; with ``via`` > 0, eased
+    to frame ``via``'s shoulder first and from there to the impact's. Why: a lunge's last step lands at the
+    blow, so its body travels during the spin; one ease from frame 0 ran up to 47 cm ahead of the shoulder
+    mid-spin, past the arm's reach, and the arm could not carry the planned tip (misses of 6-26 cm)."""
+    if via <= 0:
+        return shoulder[0] + (shoulder[impact] - shoulder[0]) * _centre_ease(len(shoulder), fps, impact)
+    t = np.arange((len(shoulder) - 1) * SUBSAMPLES + 1) * (1.0 / (fps * SUBSAMPLES))  # plan_head_path's clock
+    tv, ti = via / fps, impact / fps
+    first = _unit_ease(np.clip(t / tv, 0.0, 1.0))[:, None]
+    second = _unit_ease(np.clip((t - tv) / (ti - tv), 0.0, 1.0))[:, None]
+    return shoulder[0] + (shoulder[via] - shoulder[0]) * first + (shoulder[impact] - shoulder[via]) * second
+
+
+def _unit_ease(u: np.ndarray) -> np.ndarray:
+    """The centre's ease over [0, 1]: from rest to rest with no jerk or snap at either end (degree 9)."""
+    rest = [0.0] * START_ORDER
+    return BPoly.from_derivatives([0.0, 1.0], [[0.0, *rest], [1.0, *rest]])(u)
 
 
 @cache

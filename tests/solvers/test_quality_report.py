@@ -388,10 +388,7 @@ REDUCED = quality_grid.grid(reduced=True)
 # Cases that fail a threshold because of the solver, not the metric: reported with their numbers, not hidden
 # by a looser threshold. Keyed by band/zone/height/type; not strict, so a solver fix shows as XPASS rather than
 # breaking the suite.
-KNOWN_FAILURES: dict[str, str] = {
-    "lunge/behind+180/hip/overhead": "miss_distance 6.2 cm: after a turn behind and a lunge the simulated head "
-    "lands 6 cm off its plan, and the fixed Newton steps on the aim point do not close it (issue 14)",
-}
+KNOWN_FAILURES: dict[str, str] = {}  # case name prefix -> why it fails (none since the lunge's spin centre)
 
 
 @pytest.fixture(scope="module")
