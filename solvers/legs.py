@@ -142,28 +142,37 @@ def heel_lift(
     raises the ankle toward a hip that is ahead or high: the pushing leg of the thesis's pairing
     (section 3.6), whose ankle bends against the knee within a limit, without a CCD iteration. In the
     air (max MAX_SWING_PITCH) the same turn points the toes. A fixed count of bisections is vectorised
-    over frames and gives the same bits for the same inputs; where even the max cannot help it is
-    returned (the leg then reaches as far as it can).
+    over frames and gives the same bits for the same inputs, each frame's its own (so the frames that
+    min_roll already serves skip it); where even the max cannot help it is returned (the leg then reaches
+    as far as it can).
     """
-    hip = np.asarray(hip, float)
-    ball_joint = np.asarray(ball_joint, float)
     yaw = np.asarray(yaw, float)
+    hip = np.broadcast_to(np.asarray(hip, float), (*yaw.shape, 3))
+    ball_joint = np.broadcast_to(np.asarray(ball_joint, float), (*yaw.shape, 3))
     top = np.where(np.broadcast_to(np.asarray(grounded, bool), yaw.shape), MAX_HEEL_ROLL, MAX_SWING_PITCH)
     floor = np.minimum(np.broadcast_to(np.asarray(min_roll, float), yaw.shape), top)
+    roll = floor.copy()
+    lifting = ~_heel_ok(geom, hip, ball_joint, yaw, floor)
+    if lifting.any():  # each frame bisects on its own, so only the frames the floor fails need to
+        hip, ball_joint, yaw = hip[lifting], ball_joint[lifting], yaw[lifting]
+        lo, hi = floor[lifting], top[lifting]
+        for _ in range(_BISECTIONS):
+            mid = 0.5 * (lo + hi)
+            good = _heel_ok(geom, hip, ball_joint, yaw, mid)
+            hi = np.where(good, mid, hi)
+            lo = np.where(good, lo, mid)
+        roll[lifting] = hi
+    return roll
 
-    def ok(roll: np.ndarray) -> np.ndarray:
-        ankle, _ = foot_pose(geom, ball_joint, yaw, roll)
-        leg = solve_knee(geom, hip, ankle, yaw)
-        dorsi = -ankle_flexion(geom, leg, ball_joint)
-        return (leg.target_error <= REACH_SLACK) & (dorsi <= ANKLE_DORSI_COMFORT)
 
-    lo, hi = floor.copy(), top.copy()
-    for _ in range(_BISECTIONS):
-        mid = 0.5 * (lo + hi)
-        good = ok(mid)
-        hi = np.where(good, mid, hi)
-        lo = np.where(good, lo, mid)
-    return np.where(ok(floor), floor, hi)
+def _heel_ok(
+    geom: LegGeometry, hip: np.ndarray, ball_joint: np.ndarray, yaw: np.ndarray, roll: np.ndarray
+) -> np.ndarray:
+    """Whether a heel roll lets the leg reach its ankle without the ankle bending past ANKLE_DORSI_COMFORT."""
+    ankle, _ = foot_pose(geom, ball_joint, yaw, roll)
+    leg = solve_knee(geom, hip, ankle, yaw)
+    dorsi = -ankle_flexion(geom, leg, ball_joint)
+    return (leg.target_error <= REACH_SLACK) & (dorsi <= ANKLE_DORSI_COMFORT)
 
 
 def toe_rotation(geom: LegGeometry, yaw: np.ndarray, roll: np.ndarray, lift: np.ndarray | float = 0.0) -> np.ndarray:

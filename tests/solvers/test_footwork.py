@@ -19,7 +19,7 @@ from solvers.footwork import (
 )
 from solvers.footwork_plan import FootworkPlan
 from solvers.geometry import signed_angle
-from solvers.legs import ANKLE_DORSI_COMFORT, leg_geometry, solve_legs
+from solvers.legs import ANKLE_DORSI_COMFORT, heel_lift, leg_geometry, solve_legs
 from solvers.params import StrikeParams, Weapon
 from solvers.phases import PHASE_KEYS
 from solvers.quality.feet import (
@@ -387,6 +387,25 @@ def test_same_inputs_give_bit_identical_outputs() -> None:
     legs_a = solve_legs(RIG, a.pelvis_rotation, a.pelvis_position, a)
     legs_b = solve_legs(RIG, b.pelvis_rotation, b.pelvis_position, b)
     assert all(np.array_equal(legs_a[k], legs_b[k]) for k in legs_a)
+
+
+def test_heel_lift_gives_each_frame_the_bits_it_gets_alone() -> None:
+    """heel_lift bisects only the frames whose lowest roll fails: that relies on no frame's bits depending
+    on the others, in a batch of frames that lift, frames that do not, and frames beyond reach."""
+    rng = np.random.default_rng(7)
+    geom = leg_geometry(RIG, "l")
+    frames = 40
+    hip = geom.hip + rng.normal(0.0, 0.08, (frames, 3)) - [0.0, 0.0, 0.03]
+    ball = geom.ball_joint + rng.normal(0.0, 0.08, (frames, 3)) * [1.0, 1.0, 0.2]
+    yaw, floor = rng.normal(0.0, 0.4, frames), np.abs(rng.normal(0.0, 0.2, frames))
+    planted = rng.random(frames) < 0.7
+    batch = heel_lift(geom, hip, ball, yaw, floor, planted)
+    alone = [
+        heel_lift(geom, hip[f : f + 1], ball[f : f + 1], yaw[f : f + 1], floor[f : f + 1], planted[f : f + 1])
+        for f in range(frames)
+    ]
+    np.testing.assert_array_equal(batch, np.concatenate(alone))
+    assert 0 < np.count_nonzero(batch > floor) < frames  # both kinds of frame are in the batch
 
 
 # --------------------------------------------------------------------------------------------------
