@@ -14,7 +14,10 @@ __all__ = [
     "SIDES",
     "UP",
     "angle_about",
+    "cross",
+    "dot",
     "heading_angle",
+    "norm",
     "rodrigues",
     "rot_x",
     "rot_z",
@@ -25,6 +28,26 @@ __all__ = [
 UP = np.array([0.0, 0.0, 1.0])
 FORWARD = np.array([0.0, -1.0, 0.0])
 SIDES: tuple[str, ...] = ("l", "r")  # index 0 = left, 1 = right in every per-side array ((F, 2, ...) feet)
+
+
+def dot(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Written out, not einsum: einsum's rounding varies with the batch size (a 1-item batch differs),
+    and the solvers promise per-item results independent of what else is in the batch."""
+    return a[..., 0] * b[..., 0] + a[..., 1] * b[..., 1] + a[..., 2] * b[..., 2]
+
+
+def norm(v: np.ndarray) -> np.ndarray:
+    """``|v|`` over the last axis (3): the bits of np.linalg.norm(v, axis=-1), which sums the squares in
+    this order, without its wrapper's cost."""
+    return np.sqrt(dot(v, v))
+
+
+def cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """``a x b`` over the last axis, the bits of np.cross (the same products and differences); its axis
+    handling costs ~5x the arithmetic on small arrays."""
+    a0, a1, a2 = a[..., 0], a[..., 1], a[..., 2]
+    b0, b1, b2 = b[..., 0], b[..., 1], b[..., 2]
+    return np.stack([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0], axis=-1)
 
 
 def rot_z(angle: np.ndarray) -> np.ndarray:
@@ -47,7 +70,7 @@ def rodrigues(v: np.ndarray, axis: np.ndarray, angle: np.ndarray) -> np.ndarray:
     """Vectors ``v`` (…, 3) turned about unit ``axis`` (…, 3) by ``angle`` (…) radians (Rodrigues' formula)."""
     c = np.cos(angle)[..., None]
     s = np.sin(angle)[..., None]
-    return v * c + np.cross(axis, v) * s + axis * np.sum(axis * v, axis=-1, keepdims=True) * (1 - c)
+    return v * c + cross(axis, v) * s + axis * np.sum(axis * v, axis=-1, keepdims=True) * (1 - c)
 
 
 def heading_angle(a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -73,7 +96,7 @@ def angle_about(a: np.ndarray, b: np.ndarray, axis: np.ndarray) -> np.ndarray:
     """Signed angle a → b about unit ``axis`` (both projected onto its plane), radians."""
     a_p = a - np.sum(a * axis, -1, keepdims=True) * axis
     b_p = b - np.sum(b * axis, -1, keepdims=True) * axis
-    return np.arctan2(np.sum(axis * np.cross(a_p, b_p), -1), np.sum(a_p * b_p, -1))
+    return np.arctan2(np.sum(axis * cross(a_p, b_p), -1), np.sum(a_p * b_p, -1))
 
 
 def segment_distance(p: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:

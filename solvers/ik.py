@@ -1,5 +1,6 @@
 """TwoBoneIK for the strike rig's arms and legs (thesis section 3.6), and the vector helpers it shares with
-the benchmark's reference solvers (``solvers.bench.ik_reference``: FABRIK, CCD, the Jacobian family).
+the benchmark's reference solvers (``solvers.bench.ik_reference``: FABRIK, CCD, the Jacobian family; dot,
+norm and cross live in :mod:`solvers.geometry`, which every solver shares).
 
 Conventions, shared with those solvers:
 
@@ -14,6 +15,8 @@ from __future__ import annotations
 from collections.abc import Callable
 
 import numpy as np
+
+from .geometry import cross, dot, norm
 
 __all__ = [
     "MIN_BONE",
@@ -44,23 +47,6 @@ def check_points(name: str, value: object) -> np.ndarray:
     if not np.all(np.isfinite(arr)):
         raise ValueError(f"{name} must be finite (no NaN or inf)")
     return arr
-
-
-def dot(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Written out, not einsum: einsum's rounding varies with the batch size (a 1-item batch differs),
-    and the solvers promise per-item results independent of what else is in the batch."""
-    return a[..., 0] * b[..., 0] + a[..., 1] * b[..., 1] + a[..., 2] * b[..., 2]
-
-
-def norm(v: np.ndarray) -> np.ndarray:
-    return np.sqrt(dot(v, v))
-
-
-def cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """``a x b`` over the last axis; np.cross's axis handling costs ~5x the arithmetic on small arrays."""
-    a0, a1, a2 = a[..., 0], a[..., 1], a[..., 2]
-    b0, b1, b2 = b[..., 0], b[..., 1], b[..., 2]
-    return np.stack([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0], axis=-1)
 
 
 def unit_or(v: np.ndarray, fallback: np.ndarray | Callable[[], np.ndarray], scale: np.ndarray | float) -> np.ndarray:
@@ -133,8 +119,7 @@ def two_bone_ik(
     def perpendicular_part(v: np.ndarray) -> np.ndarray:
         return v - dot(v, u)[..., None] * u
 
-    w = any_perpendicular(u)
-    w = unit_or(perpendicular_part(mid - root), w, scale)
+    w = unit_or(perpendicular_part(mid - root), lambda: any_perpendicular(u), scale)
     w = unit_or(perpendicular_part(pole - root), w, np.maximum(norm(pole - root), scale))
 
     new_end = root + reach[..., None] * u

@@ -17,7 +17,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from .geometry import angle_about
+from .geometry import angle_about, cross, norm
 from .ik import two_bone_ik
 from .rig import Rig, normalized
 
@@ -35,26 +35,26 @@ def axis_angle_matrix(axis: np.ndarray, angle: np.ndarray) -> np.ndarray:
     k = np.broadcast_to(axis, (*shape, 3))
     c = np.cos(angle)[..., None, None]
     s = np.sin(angle)[..., None, None]
-    cross = np.zeros((*shape, 3, 3))
-    cross[..., 0, 1], cross[..., 0, 2] = -k[..., 2], k[..., 1]
-    cross[..., 1, 0], cross[..., 1, 2] = k[..., 2], -k[..., 0]
-    cross[..., 2, 0], cross[..., 2, 1] = -k[..., 1], k[..., 0]
+    skew = np.zeros((*shape, 3, 3))
+    skew[..., 0, 1], skew[..., 0, 2] = -k[..., 2], k[..., 1]
+    skew[..., 1, 0], skew[..., 1, 2] = k[..., 2], -k[..., 0]
+    skew[..., 2, 0], skew[..., 2, 1] = -k[..., 1], k[..., 0]
     outer = k[..., :, None] * k[..., None, :]
-    return c * np.eye(3) + s * cross + (1.0 - c) * outer
+    return c * np.eye(3) + s * skew + (1.0 - c) * outer
 
 
 def any_perpendicular(v: np.ndarray) -> np.ndarray:
     """A deterministic unit vector ⟂ unit ``v`` (…, 3): v × the axis of v's smallest component."""
     v = np.asarray(v, float)
     axis = np.eye(3)[np.argmin(np.abs(v), axis=-1)]
-    return normalized(np.cross(v, axis))
+    return normalized(cross(v, axis))
 
 
 def frame_from_two(primary: np.ndarray, secondary: np.ndarray) -> np.ndarray:
     """Orthonormal frames (…, 3, 3), columns: primary, secondary ⟂ primary, their cross product."""
     p = normalized(primary)
     q = normalized(secondary - np.sum(secondary * p, axis=-1, keepdims=True) * p)
-    return np.stack([p, q, np.cross(p, q)], axis=-1)
+    return np.stack([p, q, cross(p, q)], axis=-1)
 
 
 @dataclass(frozen=True)
@@ -185,21 +185,23 @@ def limb_rotations(limb: Limb, root: np.ndarray, mid: np.ndarray, end: np.ndarra
     cos_eps = math.sqrt(max(1.0 - limb.carry_sin**2, 0.0))
     c = np.sum(y1 * y2, axis=-1)
     # cos θ = c / cos ε and cos ε·sin θ = sqrt(|y1 × y2|² − sin² ε): atan2 keeps θ exact near straight
-    cross2 = np.sum(np.cross(y1, y2) ** 2, axis=-1)
+    cross2 = np.sum(cross(y1, y2) ** 2, axis=-1)
     flexion = np.arctan2(np.sqrt(np.maximum(cross2 - limb.carry_sin**2, 0.0)), c)
     # the lower segment at θ in the upper bone's frame, and its part off the upper segment
     s = limb.segment_local
     a = limb.hinge_local
-    b = np.cross(a, s)
+    b = cross(a, s)
     v_perp = cos_eps * np.sin(flexion)[..., None] * b + limb.carry_sin * a
-    v_perp = np.where(np.linalg.norm(v_perp, axis=-1, keepdims=True) > 1e-12, v_perp, b)
+    v_perp = np.where(norm(v_perp)[..., None] > 1e-12, v_perp, b)
     # the same in the world: the new lower segment's part off the new upper segment
     w_perp = y2 - c[..., None] * y1
     toward_pole = pole - root
     away = -(toward_pole - np.sum(toward_pole * y1, axis=-1, keepdims=True) * y1)
-    straight = np.linalg.norm(w_perp, axis=-1, keepdims=True) < 1e-9
+    straight = norm(w_perp)[..., None] < 1e-9
     w_perp = np.where(straight, away, w_perp)
-    w_perp = np.where(np.linalg.norm(w_perp, axis=-1, keepdims=True) > 1e-12, w_perp, any_perpendicular(y1))
+    plane = norm(w_perp)[..., None] > 1e-12
+    if not plane.all():  # segments along one line and the pole on it too: any plane
+        w_perp = np.where(plane, w_perp, any_perpendicular(y1))
     local = frame_from_two(np.broadcast_to(s, v_perp.shape), v_perp)
     world = frame_from_two(y1, w_perp)
     upper = world @ np.swapaxes(local, -1, -2)
@@ -265,14 +267,14 @@ def _solve_along(
     limb: Limb, root: np.ndarray, target: np.ndarray, direction: np.ndarray, pole: np.ndarray, lo: float, hi: float
 ) -> LimbPose:
     """The IK with the end on the ray root + t·``direction``, t clamped to the reach [lo, hi]."""
-    dist = np.linalg.norm(target - root, axis=-1, keepdims=True)
+    dist = norm(target - root)[..., None]
     reach = np.clip(dist, lo, hi)
     goal = root + direction * reach
     mid_guess = root + limb.rest_mid_offset
     end_guess = mid_guess + limb.rest_end_offset
     mid, end = two_bone_ik(root, mid_guess, end_guess, goal, pole)
     pose = limb_rotations(limb, root, mid, end, pole)
-    error = np.linalg.norm(end - target, axis=-1)
+    error = norm(end - target)
     return LimbPose(pose.mid, pose.end, pose.upper_rotation, pose.lower_rotation, pose.flexion, error)
 
 

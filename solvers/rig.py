@@ -15,6 +15,8 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.spatial.transform import Rotation
 
+from .geometry import cross, norm
+
 # Roles the strike needs; a rig maps each to one of its bone names.
 REQUIRED_ROLES: tuple[str, ...] = (
     "pelvis",
@@ -67,8 +69,13 @@ def _finite(name: str, value: np.ndarray) -> None:
 def normalized(v: np.ndarray, axis: int = -1, fallback: np.ndarray | None = None) -> np.ndarray:
     """Unit vectors along ``axis``; zero vectors become ``fallback`` (default +Z) instead of NaN."""
     v = np.asarray(v, dtype=float)
-    n = np.linalg.norm(v, axis=axis, keepdims=True)
+    if v.shape[-1] == 3 and axis in (-1, v.ndim - 1):
+        n = norm(v)[..., None]  # np.linalg.norm's bits, at a fraction of its cost
+    else:
+        n = np.linalg.norm(v, axis=axis, keepdims=True)
     safe = n > 1e-12
+    if safe.all():
+        return v / n  # nothing to fall back on: the same quotients as below
     out = np.where(safe, v / np.where(safe, n, 1.0), 0.0)
     if fallback is None:
         fallback = np.array([0.0, 0.0, 1.0])
@@ -81,7 +88,7 @@ def rest_matrix_from_axes(head: np.ndarray, tail: np.ndarray, z_hint: np.ndarray
     hint = np.asarray(z_hint, dtype=float)
     z = hint - np.sum(hint * y, axis=-1, keepdims=True) * y
     z = normalized(z)
-    x = np.cross(y, z)
+    x = cross(y, z)
     return np.stack([x, y, z], axis=-1)
 
 
