@@ -200,48 +200,74 @@ class Pose:
     tails: np.ndarray  # (..., B, 3)
 
 
-def forward_kinematics(rig: Rig, local_quats: np.ndarray, local_locations: np.ndarray | None = None) -> Pose:
+def forward_kinematics(
+    rig: Rig,
+    local_quats: np.ndarray,
+    local_locations: np.ndarray | None = None,
+    *,
+    base: Pose | None = None,
+    bones: Sequence[int] | None = None,
+) -> Pose:
     """Pose bones from local rotations (…, B, 4; w, x, y, z) and optional local locations (…, B, 3).
 
     Blender's rule: pose = parent_pose @ inv(parent_rest) @ rest @ basis, with the basis location
-    expressed in the bone's rest frame.
+    expressed in the bone's rest frame. With ``base`` (a pose of the same frames) only ``bones`` (a
+    :func:`subtree`) are posed anew and the others keep base's: each bone's arithmetic is its own, so
+    where base came from the same keys this is the full pass's pose, bit for bit.
     """
     q = np.asarray(local_quats, dtype=float)
     if q.shape[-2:] != (rig.bone_count, 4):
         raise ValueError(f"local_quats must have shape (..., {rig.bone_count}, 4); got {q.shape}")
     lead = q.shape[:-2]
-    basis = Rotation.from_quat(q.reshape(-1, 4)[:, [1, 2, 3, 0]]).as_matrix().reshape(*lead, rig.bone_count, 3, 3)
     loc = np.zeros((*lead, rig.bone_count, 3)) if local_locations is None else np.asarray(local_locations, float)
     rel_rot, rel_off = rig.parent_relative_rest()
-    rots = np.empty((*lead, rig.bone_count, 3, 3))
-    heads = np.empty((*lead, rig.bone_count, 3))
-    for i, p in enumerate(rig.parents):
+    bones = list(range(rig.bone_count) if base is None else bones)
+    if base is None:
+        rots = np.empty((*lead, rig.bone_count, 3, 3))
+        heads = np.empty((*lead, rig.bone_count, 3))
+    else:
+        rots, heads = base.rotations.copy(), base.heads.copy()
+    basis = Rotation.from_quat(q[..., bones, :].reshape(-1, 4)[:, [1, 2, 3, 0]]).as_matrix()
+    basis = basis.reshape(*lead, len(bones), 3, 3)
+    for k, i in enumerate(bones):
+        p = rig.parents[i]
         local_rest = rel_rot[i]
         offset = rel_off[i] + np.einsum("ij,...j->...i", local_rest, loc[..., i, :])
         if p < 0:
-            rots[..., i, :, :] = local_rest @ basis[..., i, :, :]
+            rots[..., i, :, :] = local_rest @ basis[..., k, :, :]
             heads[..., i, :] = offset
         else:
             parent_rot = rots[..., p, :, :]
-            rots[..., i, :, :] = parent_rot @ local_rest @ basis[..., i, :, :]
+            rots[..., i, :, :] = parent_rot @ local_rest @ basis[..., k, :, :]
             heads[..., i, :] = heads[..., p, :] + np.einsum("...ij,...j->...i", parent_rot, offset)
     tails = heads + rots[..., :, :, 1] * rig.lengths[:, None]
     return Pose(rotations=rots, heads=heads, tails=tails)
 
 
-def local_quats_from_world(rig: Rig, world_rotations: np.ndarray) -> np.ndarray:
-    """Invert forward kinematics for rotations: armature-space rotations (…, B, 3, 3) → local quats."""
+def local_quats_from_world(
+    rig: Rig, world_rotations: np.ndarray, *, base: np.ndarray | None = None, bones: Sequence[int] | None = None
+) -> np.ndarray:
+    """Invert forward kinematics for rotations: armature-space rotations (…, B, 3, 3) → local quats.
+
+    With ``base`` (quats of the same frames) only ``bones`` (a :func:`subtree`) are converted anew."""
     world = np.asarray(world_rotations, dtype=float)
     rel_rot, _ = rig.parent_relative_rest()
-    basis = np.empty_like(world)
-    for i, p in enumerate(rig.parents):
-        parent = np.eye(3) if p < 0 else world[..., p, :, :]
-        basis[..., i, :, :] = rel_rot[i].T @ np.swapaxes(parent, -1, -2) @ world[..., i, :, :]
+    bones = list(range(rig.bone_count) if base is None else bones)
     lead = world.shape[:-3]
+    basis = np.empty((*lead, len(bones), 3, 3))
+    for k, i in enumerate(bones):
+        p = rig.parents[i]
+        parent = np.eye(3) if p < 0 else world[..., p, :, :]
+        basis[..., k, :, :] = rel_rot[i].T @ np.swapaxes(parent, -1, -2) @ world[..., i, :, :]
     xyzw = Rotation.from_matrix(basis.reshape(-1, 3, 3)).as_quat()
     wxyz = xyzw[:, [3, 0, 1, 2]]
     wxyz = np.where(wxyz[:, :1] < 0, -wxyz, wxyz)  # one hemisphere, so keys interpolate the short way
-    return wxyz.reshape(*lead, rig.bone_count, 4)
+    wxyz = wxyz.reshape(*lead, len(bones), 4)
+    if base is None:
+        return wxyz
+    out = np.array(base, dtype=float)
+    out[..., bones, :] = wxyz
+    return out
 
 
 def identity_quats(*lead: int, bones: int) -> np.ndarray:
@@ -332,6 +358,15 @@ def continuous_hemisphere(quats: np.ndarray, axis: int = 0) -> np.ndarray:
     steps = np.where(dots < 0, -1.0, 1.0)
     signs = np.concatenate([first, first * np.cumprod(steps, axis=0)], axis=0)
     return np.moveaxis(q * signs, 0, axis)
+
+
+def subtree(rig: Rig, bone: int) -> list[int]:
+    """``bone`` and every bone below it, parents first: all that moves when ``bone`` turns."""
+    bones = [bone]
+    for i in range(bone + 1, rig.bone_count):  # parents come before children
+        if rig.parents[i] in bones:
+            bones.append(i)
+    return bones
 
 
 def is_ancestor(rig: Rig, ancestor: int, bone: int) -> bool:

@@ -15,7 +15,7 @@ armature-unit locations) and world-space paths for the chain solver. Its inputs 
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -57,6 +57,7 @@ from .rig import (
     local_locations_from_world,
     local_quats_from_world,
     normalized,
+    subtree,
 )
 from .torso import TWIST_ROLES, look_curve, torso_world_rotations, twist_curve
 from .trajectory import (
@@ -246,20 +247,94 @@ def check_rig(rig: Rig) -> None:
 # posing helpers
 
 
-def _world_pass(
-    rig: Rig, frames: int, explicit: Mapping[int, np.ndarray], located: Mapping[int, np.ndarray]
-) -> tuple[np.ndarray, np.ndarray]:
-    """World rotations and heads (F, B, …): explicit bones as given, the others following their parents."""
+def _world_rotations(
+    rig: Rig,
+    frames: int,
+    explicit: Mapping[int, np.ndarray],
+    base: np.ndarray | None = None,
+    bones: Sequence[int] | None = None,
+) -> np.ndarray:
+    """World rotations (F, B, 3, 3): explicit bones as given, the others following their parents; with
+    ``base`` (F, B, 3, 3) only ``bones`` (a subtree) anew, the others kept."""
     rel_rot, _ = rig.parent_relative_rest()
-    world = np.empty((frames, rig.bone_count, 3, 3))
-    for i, p in enumerate(rig.parents):
+    world = np.empty((frames, rig.bone_count, 3, 3)) if base is None else base.copy()
+    for i in range(rig.bone_count) if base is None else bones:
+        p = rig.parents[i]
         if i in explicit:
             world[:, i] = explicit[i]
         elif p < 0:
             world[:, i] = rig.rest_rotations[i]
         else:
             world[:, i] = world[:, p] @ rel_rot[i]
+    return world
+
+
+def _world_pass(
+    rig: Rig, frames: int, explicit: Mapping[int, np.ndarray], located: Mapping[int, np.ndarray]
+) -> tuple[np.ndarray, np.ndarray]:
+    """World rotations and heads (F, B, …): explicit bones as given, the others following their parents."""
+    world = _world_rotations(rig, frames, explicit)
     return world, heads_from_world(rig, world, located)
+
+
+@dataclass(frozen=True)
+class _Keying:
+    """A strike's keys and their pose in the solve frame, for all bones but the striking arm's subtree,
+    which every candidate of the head-first planner poses anew (:meth:`with_arm`); the rest is the same
+    for all of them, so it is converted once. Each bone's arithmetic is its own: the bits are a full pass's."""
+
+    rig: Rig
+    arm: list[int]  # the striking arm's subtree
+    animated: list[int]  # the keyed bones
+    world: np.ndarray  # (F, B, 3, 3) solve-frame world rotations
+    quats: np.ndarray  # (F, B, 4) local rotation keys
+    locations: np.ndarray  # (F, B, 3) local location keys: the located bones' (root, pelvis), else 0
+    pose: Pose  # forward kinematics of the keys
+
+    def with_arm(self, rotations: Mapping[int, np.ndarray]) -> tuple[np.ndarray, Pose]:
+        """Local quats (F, B, 4) and their pose with the arm's explicit bones at ``rotations`` (solve frame)."""
+        frames = len(self.world)
+        world = _world_rotations(self.rig, frames, rotations, base=self.world, bones=self.arm)
+        quats = local_quats_from_world(self.rig, world, base=self.quats, bones=self.arm)
+        return quats, forward_kinematics(self.rig, quats, self.locations, base=self.pose, bones=self.arm)
+
+
+def _keying(
+    rig: Rig,
+    rb: np.ndarray,
+    tb: np.ndarray,
+    explicit: Mapping[int, np.ndarray],
+    pelvis_head: np.ndarray,
+    leg_rotations: Mapping[str, np.ndarray],
+    arm_upper: int,
+) -> _Keying:
+    """Everything but the striking arm into the solve frame: the body transform (rb, tb) carries the upper
+    body (``explicit``, body frame) and the pelvis, the footwork's legs are given."""
+    frames = len(rb)
+    solve_explicit = {i: rb @ rot for i, rot in explicit.items()}
+    located = {rig.index("pelvis"): np.einsum("fij,fj->fi", rb, pelvis_head) + tb}
+    if rig.has_role("root"):
+        root = rig.index("root")
+        solve_explicit[root] = rb @ rig.rest_rotations[root]
+        located[root] = rb @ rig.heads[root] + tb
+    for role, rot in leg_rotations.items():
+        if role not in LEG_ROLES:
+            raise ValueError(f"footwork: leg_rotations has role '{role}'; allowed: {', '.join(LEG_ROLES)}")
+        rot = np.asarray(rot, float)
+        if rot.shape != (frames, 3, 3) or not np.all(np.isfinite(rot)):
+            raise ValueError(f"footwork: leg_rotations['{role}'] must be finite with shape ({frames}, 3, 3)")
+        solve_explicit[rig.index(role)] = rot
+    world, heads = _world_pass(rig, frames, solve_explicit, located)
+    quats = local_quats_from_world(rig, world)
+    locations = np.zeros((frames, rig.bone_count, 3))
+    all_locations = local_locations_from_world(rig, world, heads)
+    for i in located:
+        locations[:, i] = all_locations[:, i]
+    arm = subtree(rig, arm_upper)
+    # the arm's explicit bones are roles: keyed whichever rotations they get
+    animated = sorted({rig.index(role) for role in rig.roles if not role.startswith("weapon_")} | set(solve_explicit))
+    pose = forward_kinematics(rig, quats, locations)
+    return _Keying(rig, arm, animated, world, quats, locations, pose)
 
 
 def _handle_axis_local(rig: Rig, side: str) -> np.ndarray:
@@ -534,11 +609,18 @@ def strike_planner(request: StrikeRequest) -> Callable[[TipPath | None], Strike]
     guard_arm = solve_limb_path(
         off_arm, heads[:, off_upper], guard, off_pole, max_turn=arm_turn, parent_rotation=off_parent
     )
-    body_explicit, body_warnings, body_world, body_heads = explicit, warnings, world, heads
+    explicit[off_arm.upper] = guard_arm.upper_rotation
+    explicit[off_arm.lower] = guard_arm.lower_rotation
+    explicit[off_arm.end] = guard_arm.lower_rotation @ off_arm.end_relative
+    keying = _keying(srig, rb, tb, explicit, pelvis_head, result.leg_rotations, arm.upper)
+    names = tuple(srig.names[i] for i in keying.animated)
+    location_keys = frame.location_keys(keying.locations[:, keying.animated])
+    body_warnings = warnings
 
     def finish(tip_path: TipPath | None = None) -> Strike:
         """The strike with the striking arm on ``tip_path`` (None: the thesis's hand plan)."""
-        explicit, warnings, world, heads = dict(body_explicit), list(body_warnings), body_world, body_heads
+        warnings = list(body_warnings)
+        arm_rotations: dict[int, np.ndarray] = {}  # the striking arm's, body frame
         planned_tip = None if tip_path is None else _check_tip_path(tip_path, frames)
         if tip_path is not None:
             # the head-first planner's handle tip, reached exactly by an arm whose wrist holds still
@@ -562,9 +644,9 @@ def strike_planner(request: StrikeRequest) -> Callable[[TipPath | None], Strike]
                 max_turn=arm_turn,
                 parent_rotation=world[:, srig.parents[arm.upper]],
             )
-            explicit[arm.upper] = strike_arm.upper_rotation
-            explicit[arm.lower] = strike_arm.lower_rotation
-            explicit[arm.end] = strike_arm.lower_rotation @ arm.end_relative @ bend
+            arm_rotations[arm.upper] = strike_arm.upper_rotation
+            arm_rotations[arm.lower] = strike_arm.lower_rotation
+            arm_rotations[arm.end] = strike_arm.lower_rotation @ arm.end_relative @ bend
         else:
             strike_arm = solve_limb_path(
                 arm,
@@ -575,10 +657,10 @@ def strike_planner(request: StrikeRequest) -> Callable[[TipPath | None], Strike]
                 max_turn=arm_turn,
                 parent_rotation=world[:, srig.parents[arm.upper]],
             )
-            explicit[arm.upper] = strike_arm.upper_rotation
-            explicit[arm.lower] = strike_arm.lower_rotation
+            arm_rotations[arm.upper] = strike_arm.upper_rotation
+            arm_rotations[arm.lower] = strike_arm.lower_rotation
             # the hand: the forearm rolls and the wrist bends the handle toward its planned direction
-            explicit[arm.end] = aim_end(
+            arm_rotations[arm.end] = aim_end(
                 arm,
                 strike_arm.lower_rotation,
                 arm_setup.handle_axis_local,
@@ -587,43 +669,12 @@ def strike_planner(request: StrikeRequest) -> Callable[[TipPath | None], Strike]
                 HAND_TWIST_LIMIT,
                 arm_turn_bound(params.fps, HAND_TURN_RATE),
             )
-            explicit[arm.end] = limit_rotation_rate(
-                explicit[arm.end], traj.phases.follow_end, RECOVERY_TURN_RATE / params.fps
+            arm_rotations[arm.end] = limit_rotation_rate(
+                arm_rotations[arm.end], traj.phases.follow_end, RECOVERY_TURN_RATE / params.fps
             )
-        explicit[off_arm.upper] = guard_arm.upper_rotation
-        explicit[off_arm.lower] = guard_arm.lower_rotation
-        explicit[off_arm.end] = guard_arm.lower_rotation @ off_arm.end_relative
-        world, heads = _world_pass(srig, frames, explicit, located)
-
-        # everything into the solve frame: the body transform carries the upper body, the legs are given
-        solve_explicit = {i: rb @ rot for i, rot in explicit.items()}
-        solve_located = {pelvis: np.einsum("fij,fj->fi", rb, heads[:, pelvis]) + tb}
-        if srig.has_role("root"):
-            root = srig.index("root")
-            solve_explicit[root] = rb @ srig.rest_rotations[root]
-            solve_located[root] = rb @ srig.heads[root] + tb
-        for role, rot in result.leg_rotations.items():
-            if role not in LEG_ROLES:
-                raise ValueError(f"footwork: leg_rotations has role '{role}'; allowed: {', '.join(LEG_ROLES)}")
-            rot = np.asarray(rot, float)
-            if rot.shape != (frames, 3, 3) or not np.all(np.isfinite(rot)):
-                raise ValueError(f"footwork: leg_rotations['{role}'] must be finite with shape ({frames}, 3, 3)")
-            solve_explicit[srig.index(role)] = rot
-        world_s, heads_s = _world_pass(srig, frames, solve_explicit, solve_located)
-
-        quats = local_quats_from_world(srig, world_s)
-        locations = np.zeros((frames, srig.bone_count, 3))
-        all_locations = local_locations_from_world(srig, world_s, heads_s)
-        for i in solve_located:
-            locations[:, i] = all_locations[:, i]
-        pose = forward_kinematics(srig, quats, locations)
-
-        animated = sorted(
-            {srig.index(role) for role in srig.roles if not role.startswith("weapon_")} | set(solve_explicit)
-        )
-        names = tuple(srig.names[i] for i in animated)
-        local_quats = continuous_hemisphere(quats[:, animated])
-        local_locations = frame.location_keys(locations[:, animated])
+        # into the solve frame, where the body transform carries the upper body
+        quats, pose = keying.with_arm({i: rb @ rot for i, rot in arm_rotations.items()})
+        local_quats = continuous_hemisphere(quats[:, keying.animated])
 
         # world outputs
         hand = srig.index(f"hand_{side}")
@@ -648,7 +699,7 @@ def strike_planner(request: StrikeRequest) -> Callable[[TipPath | None], Strike]
         return Strike(
             bone_names=names,
             local_quats=local_quats,
-            local_locations=local_locations,
+            local_locations=location_keys.copy(),
             fps=float(params.fps),
             frame_count=frames,
             phases=phases.as_dict(),

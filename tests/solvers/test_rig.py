@@ -20,6 +20,7 @@ from solvers.rig import (
     normalized,
     rest_matrix_from_axes,
     rig_from_arrays,
+    subtree,
 )
 from solvers.scene.fighter_rig import fighter_rig
 
@@ -70,6 +71,25 @@ def test_heads_from_world_without_locations_matches_fk() -> None:
     q = _random_quats(3, 2, RIG.bone_count)
     pose = forward_kinematics(RIG, q)
     np.testing.assert_allclose(heads_from_world(RIG, pose.rotations), pose.heads, atol=1e-12)
+
+
+@pytest.mark.parametrize("role", ["upperarm_r", "spine_03", "thigh_l", "root"])
+def test_a_subtree_posed_over_a_base_gets_the_full_pass_bits(role: str) -> None:
+    """The head-first planner's candidates share all but the striking arm: posing only its subtree over the
+    shared rest must give what posing everything gives, bit for bit."""
+    bones = subtree(RIG, RIG.index(role))
+    assert all(is_ancestor(RIG, bones[0], i) for i in bones[1:]) and len(bones) == len(set(bones))
+    base_quats, quats = _random_quats(3, 6, RIG.bone_count), _random_quats(4, 6, RIG.bone_count)
+    rest = [i for i in range(RIG.bone_count) if i not in bones]
+    quats[:, rest] = base_quats[:, rest]  # only the subtree's keys differ from the base's
+    locations = np.random.default_rng(5).normal(size=(6, RIG.bone_count, 3))
+    full = forward_kinematics(RIG, quats, locations)
+    part = forward_kinematics(RIG, quats, locations, base=forward_kinematics(RIG, base_quats, locations), bones=bones)
+    for a, b in ((full.rotations, part.rotations), (full.heads, part.heads), (full.tails, part.tails)):
+        np.testing.assert_array_equal(a.view(np.uint64), b.view(np.uint64))
+    base = local_quats_from_world(RIG, forward_kinematics(RIG, base_quats).rotations)
+    again = local_quats_from_world(RIG, full.rotations, base=base, bones=bones)
+    np.testing.assert_array_equal(local_quats_from_world(RIG, full.rotations).view(np.uint64), again.view(np.uint64))
 
 
 def test_rest_matrix_from_axes_points_y_along_bone_and_z_to_hint() -> None:
