@@ -296,6 +296,7 @@ HAND_TURN_RATE = ARM_TURN_RATE  # rad/s the hand may turn against the forearm wh
 ARM_TURN_STEP = math.radians(88.0)  # rad a frame, at any fps: the report's bone_turn_step limit (90°, where
 #   Blender's shorter-arc interpolation between keys stops showing the motion asked for) less 2°; below 25.6 fps
 #   it binds before ARM_TURN_RATE does
+TURN_TEST_MARGIN = 1e-9  # limit_side_turn tests each frame exactly unless it is this far within the bound
 
 
 def arm_turn_bound(fps: float, rate: float = ARM_TURN_RATE) -> float:
@@ -415,7 +416,16 @@ def limit_side_turn(
     axis = normalized(pose.end - root, fallback=normalized(mid - root))
     parent = np.broadcast_to(np.eye(3) if parent_rotation is None else parent_rotation, upper.shape)
     least = 1.0 + 2.0 * math.cos(max_turn)  # 1 + 2·cos(turn) must reach this
+    # on the pole's own side 1 + 2·cos(turn) = a + r·cos ψ* = tr(after·beforeᵀ): where that trace, for all
+    # frames at once, clears the bound by TURN_TEST_MARGIN (far more than the two roundings differ, ~1e-15),
+    # the frame's own test below would pass, so it is skipped, unless the frame before was turned
+    relative = np.swapaxes(parent, -1, -2) @ upper
+    clear = np.einsum("fij,fij->f", relative[1:], relative[:-1]) >= least + TURN_TEST_MARGIN
+    turned = False
     for f in range(1, len(upper)):
+        if clear[f - 1] and not turned:
+            continue
+        turned = False
         # in the parent's frame: Pᵀ·Rot(axis, ψ)·U = Rot(Pᵀ·axis, ψ)·Pᵀ·U
         before, after = parent[f - 1].T @ upper[f - 1], parent[f].T @ upper[f]
         along, reach, best = turn_about_line(before, after, parent[f].T @ axis[f])
@@ -430,6 +440,7 @@ def limit_side_turn(
         turn = Rotation.from_rotvec(math.remainder(psi, 2.0 * math.pi) * axis[f]).as_matrix()
         upper[f], lower[f] = turn @ upper[f], turn @ lower[f]
         mid[f] = root[f] + turn @ (mid[f] - root[f])
+        turned = True
     return replace(pose, mid=mid, upper_rotation=upper, lower_rotation=lower)
 
 

@@ -10,6 +10,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from scipy.spatial.transform import Rotation
 
+from solvers import limbs
 from solvers.limbs import (
     MAX_FLEXION,
     LimbPose,
@@ -355,6 +356,26 @@ def test_an_elbow_whose_pole_crosses_the_arm_turns_no_faster_than_the_limit(
     np.testing.assert_allclose(np.swapaxes(held.upper_rotation, -1, -2) @ held.lower_rotation, hinge, atol=1e-12)
     first = int(np.argmax(free_turns > limit)) if np.any(free_turns > limit) else len(free_turns)
     np.testing.assert_array_equal(held.upper_rotation[: first + 1], free.upper_rotation[: first + 1])
+
+
+@settings(max_examples=30, deadline=None)
+@given(miss=st.floats(0.001, 0.1), step=st.floats(0.005, 0.06), phase=st.floats(0.0, 1.0), limit=st.floats(5.0, 60.0))
+def test_frames_clearly_within_the_turn_limit_skip_only_a_test_they_would_pass(
+    miss: float, step: float, phase: float, limit: float
+) -> None:
+    """limit_side_turn tests exactly only the frames whose summed trace does not clear the bound by
+    TURN_TEST_MARGIN: testing every frame exactly (an infinite margin) gives the same bits."""
+    root, target, pole = _pole_past_the_shoulder(miss, step, phase)
+    free = solve_limb_path(ARM, root, target, pole)
+    spin = Rotation.from_rotvec(np.outer(np.arange(len(target)), [0.0, 0.1, 0.3])).as_matrix()
+    for parent in (None, spin):
+        fast = limit_side_turn(free, root, math.radians(limit), parent_rotation=parent)
+        with pytest.MonkeyPatch.context() as patch:
+            patch.setattr(limbs, "TURN_TEST_MARGIN", math.inf)
+            exact = limit_side_turn(free, root, math.radians(limit), parent_rotation=parent)
+        for a, b in ((fast.mid, exact.mid), (fast.upper_rotation, exact.upper_rotation)):
+            np.testing.assert_array_equal(a.view(np.uint64), b.view(np.uint64))
+        np.testing.assert_array_equal(fast.lower_rotation.view(np.uint64), exact.lower_rotation.view(np.uint64))
 
 
 def test_without_a_limit_the_crossing_pole_flips_the_arm_and_with_one_it_does_not() -> None:
