@@ -307,7 +307,7 @@ def arm_turn_bound(fps: float, rate: float = ARM_TURN_RATE) -> float:
 
 def turn_toward(a: np.ndarray, b: np.ndarray, share: float) -> np.ndarray:
     """Unit vector ``a`` (3,) turned ``share`` (0..1) of the way toward unit ``b`` on the great circle."""
-    axis = np.cross(a, b)
+    axis = cross(a, b)
     sin = float(np.linalg.norm(axis))
     angle = math.atan2(sin, float(a @ b))
     if sin < 1e-12:  # parallel (nothing to do) or opposite (any great circle: a fixed one)
@@ -316,7 +316,7 @@ def turn_toward(a: np.ndarray, b: np.ndarray, share: float) -> np.ndarray:
         axis, sin = any_perpendicular(a), 1.0
     k = axis / sin
     phi = share * angle
-    return a * math.cos(phi) + np.cross(k, a) * math.sin(phi)
+    return a * math.cos(phi) + cross(k, a) * math.sin(phi)
 
 
 def reach_directions(offset: np.ndarray, lo: float, fallback: np.ndarray) -> np.ndarray:
@@ -332,7 +332,7 @@ def reach_directions(offset: np.ndarray, lo: float, fallback: np.ndarray) -> np.
     target's own direction by depth r/lo (fully at the surface, where this meets the outside exactly).
     """
     offset = np.asarray(offset, float)
-    r = np.linalg.norm(offset, axis=-1)
+    r = norm(offset)
     direction = normalized(offset, fallback=fallback)
     inside = np.flatnonzero(r < lo)
     if offset.ndim != 2 or not inside.size:
@@ -365,8 +365,8 @@ def elbow_poles(root: np.ndarray, direction: np.ndarray, pole: np.ndarray, lengt
     to_pole = pole - root
     along = np.sum(to_pole * direction, axis=-1, keepdims=True)
     perp = to_pole - along * direction
-    sine = np.linalg.norm(perp, axis=-1) / np.maximum(np.linalg.norm(to_pole, axis=-1), 1e-12)
-    wanted = normalized(perp, fallback=any_perpendicular(direction))
+    sine = norm(perp) / np.maximum(norm(to_pole), 1e-12)
+    wanted = normalized(perp, fallback=lambda: any_perpendicular(direction))
     side = wanted[0]
     for f in range(1, len(pole)):
         if sine[f] >= POLE_FADE:

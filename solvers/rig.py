@@ -9,7 +9,7 @@ Quaternions are stored scalar-first (w, x, y, z), as Blender keys them.
 
 from __future__ import annotations
 
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -66,8 +66,12 @@ def _finite(name: str, value: np.ndarray) -> None:
         raise ValueError(f"{name} must be finite (no NaN or inf); allowed range: any finite number")
 
 
-def normalized(v: np.ndarray, axis: int = -1, fallback: np.ndarray | None = None) -> np.ndarray:
-    """Unit vectors along ``axis``; zero vectors become ``fallback`` (default +Z) instead of NaN."""
+def normalized(
+    v: np.ndarray, axis: int = -1, fallback: np.ndarray | Callable[[], np.ndarray] | None = None
+) -> np.ndarray:
+    """Unit vectors along ``axis``; zero vectors become ``fallback`` (default +Z) instead of NaN.
+
+    A callable ``fallback`` is only evaluated when some vector needs it."""
     v = np.asarray(v, dtype=float)
     if v.shape[-1] == 3 and axis in (-1, v.ndim - 1):
         n = norm(v)[..., None]  # np.linalg.norm's bits, at a fraction of its cost
@@ -79,6 +83,8 @@ def normalized(v: np.ndarray, axis: int = -1, fallback: np.ndarray | None = None
     out = np.where(safe, v / np.where(safe, n, 1.0), 0.0)
     if fallback is None:
         fallback = np.array([0.0, 0.0, 1.0])
+    elif callable(fallback):
+        fallback = fallback()
     return np.where(safe, out, np.broadcast_to(fallback, v.shape))
 
 
@@ -161,7 +167,13 @@ class Rig:
 
     @property
     def lengths(self) -> np.ndarray:
-        return np.linalg.norm(self.tails - self.heads, axis=1)
+        """Bone lengths (B,), head to tail (cached, read-only: the rig is frozen)."""
+        cached = self.__dict__.get("_lengths")
+        if cached is None:
+            cached = np.linalg.norm(self.tails - self.heads, axis=1)
+            cached.flags.writeable = False
+            object.__setattr__(self, "_lengths", cached)
+        return cached
 
     def index(self, role_or_name: str) -> int:
         """Bone index of a role (if mapped) or of a bone name."""

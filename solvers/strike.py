@@ -616,6 +616,15 @@ def strike_planner(request: StrikeRequest) -> Callable[[TipPath | None], Strike]
     names = tuple(srig.names[i] for i in keying.animated)
     location_keys = frame.location_keys(keying.locations[:, keying.animated])
     body_warnings = warnings
+    tip_arms: dict[float, tuple[np.ndarray, Limb]] = {}  # wrist bend → (its rotation, the arm reaching the tip)
+
+    def tip_arm(wrist_bend: float) -> tuple[np.ndarray, Limb]:
+        """The wrist's bend and the virtual arm whose end is the handle's tip: the same for every candidate
+        of one bend, so made once."""
+        if wrist_bend not in tip_arms:
+            bend = _wrist_bend(srig, side, wrist_bend)
+            tip_arms[wrist_bend] = bend, offset_limb(arm, srig, _tip_local(srig, side, weapon.handle_length, bend))
+        return tip_arms[wrist_bend]
 
     def finish(tip_path: TipPath | None = None) -> Strike:
         """The strike with the striking arm on ``tip_path`` (None: the thesis's hand plan)."""
@@ -624,9 +633,7 @@ def strike_planner(request: StrikeRequest) -> Callable[[TipPath | None], Strike]
         planned_tip = None if tip_path is None else _check_tip_path(tip_path, frames)
         if tip_path is not None:
             # the head-first planner's handle tip, reached exactly by an arm whose wrist holds still
-            bend = _wrist_bend(srig, side, tip_path.wrist_bend)
-            tip_local = _tip_local(srig, side, weapon.handle_length, bend)
-            virtual = offset_limb(arm, srig, tip_local)
+            bend, virtual = tip_arm(float(tip_path.wrist_bend))
             shift = virtual.rest_flexion - arm.rest_flexion
             tip_body = np.einsum("fji,fj->fi", rb, frame.to_solve(planned_tip) - tb)
             poles = traj.poles

@@ -35,3 +35,17 @@ def test_normalized_is_the_quotient_by_numpys_norm(v: np.ndarray) -> None:
     safe = n > 1e-12
     expected = np.where(safe, v / np.where(safe, n, 1.0), [0.0, 0.0, 1.0])
     np.testing.assert_array_equal(bits(normalized(v)), bits(expected))
+
+
+def test_a_callable_fallback_is_made_only_when_a_vector_needs_it() -> None:
+    made = []
+
+    def fallback() -> np.ndarray:
+        made.append(1)
+        return np.array([1.0, 0.0, 0.0])
+
+    v = np.array([[3.0, 4.0, 0.0], [0.0, 0.0, 0.0]])
+    np.testing.assert_array_equal(normalized(v[:1], fallback=fallback), [[0.6, 0.8, 0.0]])
+    assert not made
+    np.testing.assert_array_equal(normalized(v, fallback=fallback), normalized(v, fallback=np.array([1.0, 0.0, 0.0])))
+    assert made == [1]
