@@ -52,18 +52,23 @@ def cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
 
 def rot_z(angle: np.ndarray) -> np.ndarray:
     """Rotations (…, 3, 3) about +Z by ``angle`` (radians, counter-clockwise seen from above)."""
-    a = np.asarray(angle, dtype=float)
-    c, s = np.cos(a), np.sin(a)
-    z, o = np.zeros_like(a), np.ones_like(a)
-    return np.stack([np.stack([c, -s, z], -1), np.stack([s, c, z], -1), np.stack([z, z, o], -1)], -2)
+    return _axis_rotation(angle, 0, 1)
 
 
 def rot_x(angle: np.ndarray) -> np.ndarray:
     """Rotations (…, 3, 3) about +X (the character's left at rest): + lifts the heel about the ball."""
+    return _axis_rotation(angle, 1, 2)
+
+
+def _axis_rotation(angle: np.ndarray, i: int, j: int) -> np.ndarray:
+    """Rotations (…, 3, 3) by ``angle`` turning axis i toward j, the third (3 − i − j) fixed; filled in place,
+    as np.stack costs more than the arithmetic."""
     a = np.asarray(angle, dtype=float)
     c, s = np.cos(a), np.sin(a)
-    z, o = np.zeros_like(a), np.ones_like(a)
-    return np.stack([np.stack([o, z, z], -1), np.stack([z, c, -s], -1), np.stack([z, s, c], -1)], -2)
+    m = np.zeros((*a.shape, 3, 3))
+    m[..., 3 - i - j, 3 - i - j] = 1.0
+    m[..., i, i], m[..., i, j], m[..., j, i], m[..., j, j] = c, -s, s, c
+    return m
 
 
 def rodrigues(v: np.ndarray, axis: np.ndarray, angle: np.ndarray) -> np.ndarray:

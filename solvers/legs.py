@@ -76,9 +76,14 @@ class LegGeometry:
 
 
 def leg_geometry(rig: Rig, side: str) -> LegGeometry:
-    """Rest data of leg ``side`` ('l' or 'r') of a solve-frame rig."""
+    """Rest data of leg ``side`` ('l' or 'r') of a solve-frame rig, measured once per rig (Rig.derived)."""
     if side not in SIDES:
         raise ValueError(f"side must be 'l' or 'r'; got {side!r}")
+    return rig.derived(("leg", side), lambda: _measure_leg(rig, side))
+
+
+def _measure_leg(rig: Rig, side: str) -> LegGeometry:
+    """:func:`leg_geometry`'s measuring."""
     limb = limb_from_rig(rig, f"thigh_{side}", f"calf_{side}", f"foot_{side}", -FORWARD)
     foot, ball = rig.index(f"foot_{side}"), rig.index(f"ball_{side}")
     hip, knee, ankle = (rig.heads[i] for i in (limb.upper, limb.lower, limb.end))

@@ -96,7 +96,15 @@ def limb_from_rig(rig: Rig, upper_role: str, lower_role: str, end_role: str, ben
 
     A rest limb bent by more than STRAIGHT_REST toward the hint's side takes its hinge from that bend
     (exactly planar); otherwise (straight, or bent against the anatomy) the hint sets the hinge plane.
+    Measured once per rig and arguments (Rig.derived).
     """
+    hint = np.asarray(bend_hint, float)
+    key = ("limb", upper_role, lower_role, end_role, hint.tobytes())
+    return rig.derived(key, lambda: _measure_limb(rig, upper_role, lower_role, end_role, hint))
+
+
+def _measure_limb(rig: Rig, upper_role: str, lower_role: str, end_role: str, hint: np.ndarray) -> Limb:
+    """:func:`limb_from_rig`'s measuring."""
     iu, il, ie = rig.index(upper_role), rig.index(lower_role), rig.index(end_role)
     r0, m0, e0 = rig.heads[iu], rig.heads[il], rig.heads[ie]
     s1, s2 = m0 - r0, e0 - m0
@@ -106,7 +114,6 @@ def limb_from_rig(rig: Rig, upper_role: str, lower_role: str, end_role: str, ben
             f"rig: the {upper_role}→{lower_role}→{end_role} joints coincide; allowed range: segments >= 1e-6 m"
         )
     y1 = s1 / l1
-    hint = np.asarray(bend_hint, float)
     hint_perp = hint - (hint @ y1) * y1
     if np.linalg.norm(hint_perp) < 1e-9:
         hint_perp = np.cross(y1, [1.0, 0.0, 0.0]) if abs(y1[0]) < 0.9 else np.cross(y1, [0.0, 1.0, 0.0])

@@ -9,8 +9,9 @@ Quaternions are stored scalar-first (w, x, y, z), as Blender keys them.
 
 from __future__ import annotations
 
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Callable, Hashable, Mapping, Sequence
 from dataclasses import dataclass, field
+from typing import TypeVar
 
 import numpy as np
 from scipy.spatial.transform import Rotation
@@ -58,6 +59,7 @@ ROLE_PARENTS: dict[str, tuple[str, ...]] = {
     },
 }
 
+T = TypeVar("T")
 MIN_BONE_LENGTH = 1e-5  # metres; shorter bones have no defined direction
 
 
@@ -185,6 +187,14 @@ class Rig:
 
     def has_role(self, role: str) -> bool:
         return role in self.roles
+
+    def derived(self, key: Hashable, make: Callable[[], T]) -> T:
+        """What ``make()`` derives from this rig's rest pose (a limb's measures, say), made once per ``key``:
+        the rig is frozen, and a strike asks for the same ones many times."""
+        cache = self.__dict__.setdefault("_derived", {})
+        if key not in cache:
+            cache[key] = make()
+        return cache[key]
 
     def parent_relative_rest(self) -> tuple[np.ndarray, np.ndarray]:
         """Each bone's rest rotation and head offset relative to its parent's rest frame (cached, read-only)."""
