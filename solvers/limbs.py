@@ -29,13 +29,12 @@ IMPACT_MAX_FLEXION = math.radians(100.0)  # the striking elbow bends at most thi
 
 def axis_angle_matrix(axis: np.ndarray, angle: np.ndarray) -> np.ndarray:
     """Rotation matrices (…, 3, 3) about unit ``axis`` (…, 3 or 3,) by ``angle`` (…) radians (Rodrigues)."""
-    axis = np.asarray(axis, float)
+    k = np.asarray(axis, float)
     angle = np.asarray(angle, float)
-    shape = np.broadcast_shapes(axis.shape[:-1], angle.shape)
-    k = np.broadcast_to(axis, (*shape, 3))
     c = np.cos(angle)[..., None, None]
     s = np.sin(angle)[..., None, None]
-    skew = np.zeros((*shape, 3, 3))
+    # the axis's own terms, broadcast against the angles' at the end (one axis: one 3×3 each)
+    skew = np.zeros((*k.shape[:-1], 3, 3))
     skew[..., 0, 1], skew[..., 0, 2] = -k[..., 2], k[..., 1]
     skew[..., 1, 0], skew[..., 1, 2] = k[..., 2], -k[..., 0]
     skew[..., 2, 0], skew[..., 2, 1] = -k[..., 1], k[..., 0]
