@@ -17,7 +17,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from .geometry import angle_about
+from .geometry import angle_about, cross, norm
 from .ik import two_bone_ik
 from .rig import Rig, normalized
 
@@ -29,32 +29,31 @@ IMPACT_MAX_FLEXION = math.radians(100.0)  # the striking elbow bends at most thi
 
 def axis_angle_matrix(axis: np.ndarray, angle: np.ndarray) -> np.ndarray:
     """Rotation matrices (…, 3, 3) about unit ``axis`` (…, 3 or 3,) by ``angle`` (…) radians (Rodrigues)."""
-    axis = np.asarray(axis, float)
+    k = np.asarray(axis, float)
     angle = np.asarray(angle, float)
-    shape = np.broadcast_shapes(axis.shape[:-1], angle.shape)
-    k = np.broadcast_to(axis, (*shape, 3))
     c = np.cos(angle)[..., None, None]
     s = np.sin(angle)[..., None, None]
-    cross = np.zeros((*shape, 3, 3))
-    cross[..., 0, 1], cross[..., 0, 2] = -k[..., 2], k[..., 1]
-    cross[..., 1, 0], cross[..., 1, 2] = k[..., 2], -k[..., 0]
-    cross[..., 2, 0], cross[..., 2, 1] = -k[..., 1], k[..., 0]
+    # the axis's own terms, broadcast against the angles' at the end (one axis: one 3×3 each)
+    skew = np.zeros((*k.shape[:-1], 3, 3))
+    skew[..., 0, 1], skew[..., 0, 2] = -k[..., 2], k[..., 1]
+    skew[..., 1, 0], skew[..., 1, 2] = k[..., 2], -k[..., 0]
+    skew[..., 2, 0], skew[..., 2, 1] = -k[..., 1], k[..., 0]
     outer = k[..., :, None] * k[..., None, :]
-    return c * np.eye(3) + s * cross + (1.0 - c) * outer
+    return c * np.eye(3) + s * skew + (1.0 - c) * outer
 
 
 def any_perpendicular(v: np.ndarray) -> np.ndarray:
     """A deterministic unit vector ⟂ unit ``v`` (…, 3): v × the axis of v's smallest component."""
     v = np.asarray(v, float)
     axis = np.eye(3)[np.argmin(np.abs(v), axis=-1)]
-    return normalized(np.cross(v, axis))
+    return normalized(cross(v, axis))
 
 
 def frame_from_two(primary: np.ndarray, secondary: np.ndarray) -> np.ndarray:
     """Orthonormal frames (…, 3, 3), columns: primary, secondary ⟂ primary, their cross product."""
     p = normalized(primary)
     q = normalized(secondary - np.sum(secondary * p, axis=-1, keepdims=True) * p)
-    return np.stack([p, q, np.cross(p, q)], axis=-1)
+    return np.stack([p, q, cross(p, q)], axis=-1)
 
 
 @dataclass(frozen=True)
@@ -96,7 +95,15 @@ def limb_from_rig(rig: Rig, upper_role: str, lower_role: str, end_role: str, ben
 
     A rest limb bent by more than STRAIGHT_REST toward the hint's side takes its hinge from that bend
     (exactly planar); otherwise (straight, or bent against the anatomy) the hint sets the hinge plane.
+    Measured once per rig and arguments (Rig.derived).
     """
+    hint = np.asarray(bend_hint, float)
+    key = ("limb", upper_role, lower_role, end_role, hint.tobytes())
+    return rig.derived(key, lambda: _measure_limb(rig, upper_role, lower_role, end_role, hint))
+
+
+def _measure_limb(rig: Rig, upper_role: str, lower_role: str, end_role: str, hint: np.ndarray) -> Limb:
+    """:func:`limb_from_rig`'s measuring."""
     iu, il, ie = rig.index(upper_role), rig.index(lower_role), rig.index(end_role)
     r0, m0, e0 = rig.heads[iu], rig.heads[il], rig.heads[ie]
     s1, s2 = m0 - r0, e0 - m0
@@ -106,7 +113,6 @@ def limb_from_rig(rig: Rig, upper_role: str, lower_role: str, end_role: str, ben
             f"rig: the {upper_role}→{lower_role}→{end_role} joints coincide; allowed range: segments >= 1e-6 m"
         )
     y1 = s1 / l1
-    hint = np.asarray(bend_hint, float)
     hint_perp = hint - (hint @ y1) * y1
     if np.linalg.norm(hint_perp) < 1e-9:
         hint_perp = np.cross(y1, [1.0, 0.0, 0.0]) if abs(y1[0]) < 0.9 else np.cross(y1, [0.0, 1.0, 0.0])
@@ -185,21 +191,23 @@ def limb_rotations(limb: Limb, root: np.ndarray, mid: np.ndarray, end: np.ndarra
     cos_eps = math.sqrt(max(1.0 - limb.carry_sin**2, 0.0))
     c = np.sum(y1 * y2, axis=-1)
     # cos θ = c / cos ε and cos ε·sin θ = sqrt(|y1 × y2|² − sin² ε): atan2 keeps θ exact near straight
-    cross2 = np.sum(np.cross(y1, y2) ** 2, axis=-1)
+    cross2 = np.sum(cross(y1, y2) ** 2, axis=-1)
     flexion = np.arctan2(np.sqrt(np.maximum(cross2 - limb.carry_sin**2, 0.0)), c)
     # the lower segment at θ in the upper bone's frame, and its part off the upper segment
     s = limb.segment_local
     a = limb.hinge_local
-    b = np.cross(a, s)
+    b = cross(a, s)
     v_perp = cos_eps * np.sin(flexion)[..., None] * b + limb.carry_sin * a
-    v_perp = np.where(np.linalg.norm(v_perp, axis=-1, keepdims=True) > 1e-12, v_perp, b)
+    v_perp = np.where(norm(v_perp)[..., None] > 1e-12, v_perp, b)
     # the same in the world: the new lower segment's part off the new upper segment
     w_perp = y2 - c[..., None] * y1
     toward_pole = pole - root
     away = -(toward_pole - np.sum(toward_pole * y1, axis=-1, keepdims=True) * y1)
-    straight = np.linalg.norm(w_perp, axis=-1, keepdims=True) < 1e-9
+    straight = norm(w_perp)[..., None] < 1e-9
     w_perp = np.where(straight, away, w_perp)
-    w_perp = np.where(np.linalg.norm(w_perp, axis=-1, keepdims=True) > 1e-12, w_perp, any_perpendicular(y1))
+    plane = norm(w_perp)[..., None] > 1e-12
+    if not plane.all():  # segments along one line and the pole on it too: any plane
+        w_perp = np.where(plane, w_perp, any_perpendicular(y1))
     local = frame_from_two(np.broadcast_to(s, v_perp.shape), v_perp)
     world = frame_from_two(y1, w_perp)
     upper = world @ np.swapaxes(local, -1, -2)
@@ -265,14 +273,14 @@ def _solve_along(
     limb: Limb, root: np.ndarray, target: np.ndarray, direction: np.ndarray, pole: np.ndarray, lo: float, hi: float
 ) -> LimbPose:
     """The IK with the end on the ray root + t·``direction``, t clamped to the reach [lo, hi]."""
-    dist = np.linalg.norm(target - root, axis=-1, keepdims=True)
+    dist = norm(target - root)[..., None]
     reach = np.clip(dist, lo, hi)
     goal = root + direction * reach
     mid_guess = root + limb.rest_mid_offset
     end_guess = mid_guess + limb.rest_end_offset
     mid, end = two_bone_ik(root, mid_guess, end_guess, goal, pole)
     pose = limb_rotations(limb, root, mid, end, pole)
-    error = np.linalg.norm(end - target, axis=-1)
+    error = norm(end - target)
     return LimbPose(pose.mid, pose.end, pose.upper_rotation, pose.lower_rotation, pose.flexion, error)
 
 
@@ -294,6 +302,7 @@ HAND_TURN_RATE = ARM_TURN_RATE  # rad/s the hand may turn against the forearm wh
 ARM_TURN_STEP = math.radians(88.0)  # rad a frame, at any fps: the report's bone_turn_step limit (90°, where
 #   Blender's shorter-arc interpolation between keys stops showing the motion asked for) less 2°; below 25.6 fps
 #   it binds before ARM_TURN_RATE does
+TURN_TEST_MARGIN = 1e-9  # limit_side_turn tests each frame exactly unless it is this far within the bound
 
 
 def arm_turn_bound(fps: float, rate: float = ARM_TURN_RATE) -> float:
@@ -304,7 +313,7 @@ def arm_turn_bound(fps: float, rate: float = ARM_TURN_RATE) -> float:
 
 def turn_toward(a: np.ndarray, b: np.ndarray, share: float) -> np.ndarray:
     """Unit vector ``a`` (3,) turned ``share`` (0..1) of the way toward unit ``b`` on the great circle."""
-    axis = np.cross(a, b)
+    axis = cross(a, b)
     sin = float(np.linalg.norm(axis))
     angle = math.atan2(sin, float(a @ b))
     if sin < 1e-12:  # parallel (nothing to do) or opposite (any great circle: a fixed one)
@@ -313,7 +322,7 @@ def turn_toward(a: np.ndarray, b: np.ndarray, share: float) -> np.ndarray:
         axis, sin = any_perpendicular(a), 1.0
     k = axis / sin
     phi = share * angle
-    return a * math.cos(phi) + np.cross(k, a) * math.sin(phi)
+    return a * math.cos(phi) + cross(k, a) * math.sin(phi)
 
 
 def reach_directions(offset: np.ndarray, lo: float, fallback: np.ndarray) -> np.ndarray:
@@ -329,7 +338,7 @@ def reach_directions(offset: np.ndarray, lo: float, fallback: np.ndarray) -> np.
     target's own direction by depth r/lo (fully at the surface, where this meets the outside exactly).
     """
     offset = np.asarray(offset, float)
-    r = np.linalg.norm(offset, axis=-1)
+    r = norm(offset)
     direction = normalized(offset, fallback=fallback)
     inside = np.flatnonzero(r < lo)
     if offset.ndim != 2 or not inside.size:
@@ -362,8 +371,8 @@ def elbow_poles(root: np.ndarray, direction: np.ndarray, pole: np.ndarray, lengt
     to_pole = pole - root
     along = np.sum(to_pole * direction, axis=-1, keepdims=True)
     perp = to_pole - along * direction
-    sine = np.linalg.norm(perp, axis=-1) / np.maximum(np.linalg.norm(to_pole, axis=-1), 1e-12)
-    wanted = normalized(perp, fallback=any_perpendicular(direction))
+    sine = norm(perp) / np.maximum(norm(to_pole), 1e-12)
+    wanted = normalized(perp, fallback=lambda: any_perpendicular(direction))
     side = wanted[0]
     for f in range(1, len(pole)):
         if sine[f] >= POLE_FADE:
@@ -413,7 +422,16 @@ def limit_side_turn(
     axis = normalized(pose.end - root, fallback=normalized(mid - root))
     parent = np.broadcast_to(np.eye(3) if parent_rotation is None else parent_rotation, upper.shape)
     least = 1.0 + 2.0 * math.cos(max_turn)  # 1 + 2·cos(turn) must reach this
+    # on the pole's own side 1 + 2·cos(turn) = a + r·cos ψ* = tr(after·beforeᵀ): where that trace, for all
+    # frames at once, clears the bound by TURN_TEST_MARGIN (far more than the two roundings differ, ~1e-15),
+    # the frame's own test below would pass, so it is skipped, unless the frame before was turned
+    relative = np.swapaxes(parent, -1, -2) @ upper
+    clear = np.einsum("fij,fij->f", relative[1:], relative[:-1]) >= least + TURN_TEST_MARGIN
+    turned = False
     for f in range(1, len(upper)):
+        if clear[f - 1] and not turned:
+            continue
+        turned = False
         # in the parent's frame: Pᵀ·Rot(axis, ψ)·U = Rot(Pᵀ·axis, ψ)·Pᵀ·U
         before, after = parent[f - 1].T @ upper[f - 1], parent[f].T @ upper[f]
         along, reach, best = turn_about_line(before, after, parent[f].T @ axis[f])
@@ -428,6 +446,7 @@ def limit_side_turn(
         turn = Rotation.from_rotvec(math.remainder(psi, 2.0 * math.pi) * axis[f]).as_matrix()
         upper[f], lower[f] = turn @ upper[f], turn @ lower[f]
         mid[f] = root[f] + turn @ (mid[f] - root[f])
+        turned = True
     return replace(pose, mid=mid, upper_rotation=upper, lower_rotation=lower)
 
 

@@ -9,11 +9,14 @@ Quaternions are stored scalar-first (w, x, y, z), as Blender keys them.
 
 from __future__ import annotations
 
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Hashable, Mapping, Sequence
 from dataclasses import dataclass, field
+from typing import TypeVar
 
 import numpy as np
 from scipy.spatial.transform import Rotation
+
+from .geometry import cross, norm
 
 # Roles the strike needs; a rig maps each to one of its bone names.
 REQUIRED_ROLES: tuple[str, ...] = (
@@ -56,6 +59,7 @@ ROLE_PARENTS: dict[str, tuple[str, ...]] = {
     },
 }
 
+T = TypeVar("T")
 MIN_BONE_LENGTH = 1e-5  # metres; shorter bones have no defined direction
 
 
@@ -64,14 +68,25 @@ def _finite(name: str, value: np.ndarray) -> None:
         raise ValueError(f"{name} must be finite (no NaN or inf); allowed range: any finite number")
 
 
-def normalized(v: np.ndarray, axis: int = -1, fallback: np.ndarray | None = None) -> np.ndarray:
-    """Unit vectors along ``axis``; zero vectors become ``fallback`` (default +Z) instead of NaN."""
+def normalized(
+    v: np.ndarray, axis: int = -1, fallback: np.ndarray | Callable[[], np.ndarray] | None = None
+) -> np.ndarray:
+    """Unit vectors along ``axis``; zero vectors become ``fallback`` (default +Z) instead of NaN.
+
+    A callable ``fallback`` is only evaluated when some vector needs it."""
     v = np.asarray(v, dtype=float)
-    n = np.linalg.norm(v, axis=axis, keepdims=True)
+    if v.shape[-1] == 3 and axis in (-1, v.ndim - 1):
+        n = norm(v)[..., None]  # np.linalg.norm's bits, at a fraction of its cost
+    else:
+        n = np.linalg.norm(v, axis=axis, keepdims=True)
     safe = n > 1e-12
+    if safe.all():
+        return v / n  # nothing to fall back on: the same quotients as below
     out = np.where(safe, v / np.where(safe, n, 1.0), 0.0)
     if fallback is None:
         fallback = np.array([0.0, 0.0, 1.0])
+    elif callable(fallback):
+        fallback = fallback()
     return np.where(safe, out, np.broadcast_to(fallback, v.shape))
 
 
@@ -81,7 +96,7 @@ def rest_matrix_from_axes(head: np.ndarray, tail: np.ndarray, z_hint: np.ndarray
     hint = np.asarray(z_hint, dtype=float)
     z = hint - np.sum(hint * y, axis=-1, keepdims=True) * y
     z = normalized(z)
-    x = np.cross(y, z)
+    x = cross(y, z)
     return np.stack([x, y, z], axis=-1)
 
 
@@ -154,7 +169,13 @@ class Rig:
 
     @property
     def lengths(self) -> np.ndarray:
-        return np.linalg.norm(self.tails - self.heads, axis=1)
+        """Bone lengths (B,), head to tail (cached, read-only: the rig is frozen)."""
+        cached = self.__dict__.get("_lengths")
+        if cached is None:
+            cached = np.linalg.norm(self.tails - self.heads, axis=1)
+            cached.flags.writeable = False
+            object.__setattr__(self, "_lengths", cached)
+        return cached
 
     def index(self, role_or_name: str) -> int:
         """Bone index of a role (if mapped) or of a bone name."""
@@ -166,6 +187,14 @@ class Rig:
 
     def has_role(self, role: str) -> bool:
         return role in self.roles
+
+    def derived(self, key: Hashable, make: Callable[[], T]) -> T:
+        """What ``make()`` derives from this rig's rest pose (a limb's measures, say), made once per ``key``:
+        the rig is frozen, and a strike asks for the same ones many times."""
+        cache = self.__dict__.setdefault("_derived", {})
+        if key not in cache:
+            cache[key] = make()
+        return cache[key]
 
     def parent_relative_rest(self) -> tuple[np.ndarray, np.ndarray]:
         """Each bone's rest rotation and head offset relative to its parent's rest frame (cached, read-only)."""
@@ -193,48 +222,74 @@ class Pose:
     tails: np.ndarray  # (..., B, 3)
 
 
-def forward_kinematics(rig: Rig, local_quats: np.ndarray, local_locations: np.ndarray | None = None) -> Pose:
+def forward_kinematics(
+    rig: Rig,
+    local_quats: np.ndarray,
+    local_locations: np.ndarray | None = None,
+    *,
+    base: Pose | None = None,
+    bones: Sequence[int] | None = None,
+) -> Pose:
     """Pose bones from local rotations (…, B, 4; w, x, y, z) and optional local locations (…, B, 3).
 
     Blender's rule: pose = parent_pose @ inv(parent_rest) @ rest @ basis, with the basis location
-    expressed in the bone's rest frame.
+    expressed in the bone's rest frame. With ``base`` (a pose of the same frames) only ``bones`` (a
+    :func:`subtree`) are posed anew and the others keep base's: each bone's arithmetic is its own, so
+    where base came from the same keys this is the full pass's pose, bit for bit.
     """
     q = np.asarray(local_quats, dtype=float)
     if q.shape[-2:] != (rig.bone_count, 4):
         raise ValueError(f"local_quats must have shape (..., {rig.bone_count}, 4); got {q.shape}")
     lead = q.shape[:-2]
-    basis = Rotation.from_quat(q.reshape(-1, 4)[:, [1, 2, 3, 0]]).as_matrix().reshape(*lead, rig.bone_count, 3, 3)
     loc = np.zeros((*lead, rig.bone_count, 3)) if local_locations is None else np.asarray(local_locations, float)
     rel_rot, rel_off = rig.parent_relative_rest()
-    rots = np.empty((*lead, rig.bone_count, 3, 3))
-    heads = np.empty((*lead, rig.bone_count, 3))
-    for i, p in enumerate(rig.parents):
+    bones = list(range(rig.bone_count) if base is None else bones)
+    if base is None:
+        rots = np.empty((*lead, rig.bone_count, 3, 3))
+        heads = np.empty((*lead, rig.bone_count, 3))
+    else:
+        rots, heads = base.rotations.copy(), base.heads.copy()
+    basis = Rotation.from_quat(q[..., bones, :].reshape(-1, 4)[:, [1, 2, 3, 0]]).as_matrix()
+    basis = basis.reshape(*lead, len(bones), 3, 3)
+    for k, i in enumerate(bones):
+        p = rig.parents[i]
         local_rest = rel_rot[i]
         offset = rel_off[i] + np.einsum("ij,...j->...i", local_rest, loc[..., i, :])
         if p < 0:
-            rots[..., i, :, :] = local_rest @ basis[..., i, :, :]
+            rots[..., i, :, :] = local_rest @ basis[..., k, :, :]
             heads[..., i, :] = offset
         else:
             parent_rot = rots[..., p, :, :]
-            rots[..., i, :, :] = parent_rot @ local_rest @ basis[..., i, :, :]
+            rots[..., i, :, :] = parent_rot @ local_rest @ basis[..., k, :, :]
             heads[..., i, :] = heads[..., p, :] + np.einsum("...ij,...j->...i", parent_rot, offset)
     tails = heads + rots[..., :, :, 1] * rig.lengths[:, None]
     return Pose(rotations=rots, heads=heads, tails=tails)
 
 
-def local_quats_from_world(rig: Rig, world_rotations: np.ndarray) -> np.ndarray:
-    """Invert forward kinematics for rotations: armature-space rotations (…, B, 3, 3) → local quats."""
+def local_quats_from_world(
+    rig: Rig, world_rotations: np.ndarray, *, base: np.ndarray | None = None, bones: Sequence[int] | None = None
+) -> np.ndarray:
+    """Invert forward kinematics for rotations: armature-space rotations (…, B, 3, 3) → local quats.
+
+    With ``base`` (quats of the same frames) only ``bones`` (a :func:`subtree`) are converted anew."""
     world = np.asarray(world_rotations, dtype=float)
     rel_rot, _ = rig.parent_relative_rest()
-    basis = np.empty_like(world)
-    for i, p in enumerate(rig.parents):
-        parent = np.eye(3) if p < 0 else world[..., p, :, :]
-        basis[..., i, :, :] = rel_rot[i].T @ np.swapaxes(parent, -1, -2) @ world[..., i, :, :]
+    bones = list(range(rig.bone_count) if base is None else bones)
     lead = world.shape[:-3]
+    basis = np.empty((*lead, len(bones), 3, 3))
+    for k, i in enumerate(bones):
+        p = rig.parents[i]
+        parent = np.eye(3) if p < 0 else world[..., p, :, :]
+        basis[..., k, :, :] = rel_rot[i].T @ np.swapaxes(parent, -1, -2) @ world[..., i, :, :]
     xyzw = Rotation.from_matrix(basis.reshape(-1, 3, 3)).as_quat()
     wxyz = xyzw[:, [3, 0, 1, 2]]
     wxyz = np.where(wxyz[:, :1] < 0, -wxyz, wxyz)  # one hemisphere, so keys interpolate the short way
-    return wxyz.reshape(*lead, rig.bone_count, 4)
+    wxyz = wxyz.reshape(*lead, len(bones), 4)
+    if base is None:
+        return wxyz
+    out = np.array(base, dtype=float)
+    out[..., bones, :] = wxyz
+    return out
 
 
 def identity_quats(*lead: int, bones: int) -> np.ndarray:
@@ -325,6 +380,15 @@ def continuous_hemisphere(quats: np.ndarray, axis: int = 0) -> np.ndarray:
     steps = np.where(dots < 0, -1.0, 1.0)
     signs = np.concatenate([first, first * np.cumprod(steps, axis=0)], axis=0)
     return np.moveaxis(q * signs, 0, axis)
+
+
+def subtree(rig: Rig, bone: int) -> list[int]:
+    """``bone`` and every bone below it, parents first: all that moves when ``bone`` turns."""
+    bones = [bone]
+    for i in range(bone + 1, rig.bone_count):  # parents come before children
+        if rig.parents[i] in bones:
+            bones.append(i)
+    return bones
 
 
 def is_ancestor(rig: Rig, ancestor: int, bone: int) -> bool:
