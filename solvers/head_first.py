@@ -95,7 +95,7 @@ class _Spin:
         self.spin_start = seed.phases["impact"] - phase_frames(params).impact
         # a lunge's body travels during the spin (its last step lands at the blow): the spin's centre follows
         # the shoulder to the spin's start first (head_path._spin_centre); a step back or a turn has stepped
-        # by then, and one ease over the whole wind-up kept its arm and chain smoother (grid: 9 more failures)
+        # by then, and one ease over the whole wind-up kept its arm and chain smoother (docs/design.md)
         self.centre_via = self.spin_start if seed.plan.decision == "lunge" else 0
 
     def tip_path(self, aim: np.ndarray) -> TipPath:

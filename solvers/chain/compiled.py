@@ -28,7 +28,7 @@ except ImportError:  # the numpy loop runs alone (module docstring)
 from .capsules import MARGIN_SLACK
 from .kernels import TINY
 
-__all__ = ["HEAD_NEEDS_FIX", "KERNEL", "REACHABLE"]
+__all__ = ["HEAD_NEEDS_FIX", "INTERVAL", "KERNEL", "REACHABLE"]
 
 ON_AXIS = 1e-9  # m: a particle this close to a capsule's axis has no push-out normal (kernels.safe_normals)
 FLAT = 1e-9  # a link this close to vertical has no heading on the ground (kernels.ground_project)
@@ -277,6 +277,20 @@ def _run_substeps(
     return s_end
 
 
+def _interval(a_f, da_f, b_f, db_f, u, out_a, out_ab, out_inv):
+    """``CapsuleTrack.interval`` with its arithmetic, into ``out_…`` (S, C, K, …): the capsules' ends
+    ``a_f``, ``b_f`` (C, K, 3) moved by ``u`` (S,) of ``da_f``, ``db_f`` over the frame."""
+    for s in range(u.shape[0]):
+        for c in range(a_f.shape[0]):
+            for k in range(a_f.shape[1]):
+                for j in range(3):
+                    a = a_f[c, k, j] + u[s] * da_f[c, k, j]
+                    out_a[s, c, k, j] = a
+                    out_ab[s, c, k, j] = (b_f[c, k, j] + u[s] * db_f[c, k, j]) - a
+                ab0, ab1, ab2 = out_ab[s, c, k, 0], out_ab[s, c, k, 1], out_ab[s, c, k, 2]
+                out_inv[s, c, k] = 1.0 / max((ab0 * ab0 + ab1 * ab1) + ab2 * ab2, TINY)
+
+
 def _reachable(sub_f, cap_a, cap_ab, cap_inv, reach, out):
     """``CapsuleTrack.within``'s test with its arithmetic: ``out`` (K,) set where the anchor ``sub_f``
     (S, C, 3) comes within ``reach`` (K,) of capsule k's axis at some substep of the frame."""
@@ -422,11 +436,11 @@ def _kernel():
     global _bail, _ground_project, _distance, _still_clear
     _bail, _ground_project, _distance, _still_clear = map(jit, (_bail, _ground_project, _distance, _still_clear))
     kernels = []
-    for function in (_run_substeps, _reachable, _head_needs_fix):
+    for function in (_run_substeps, _reachable, _head_needs_fix, _interval):
         kernel = jit(function)
         kernel._cache = _named_cache(function)  # as njit(cache=True), under this module's name
         kernels.append(kernel)
     return tuple(kernels)
 
 
-KERNEL, REACHABLE, HEAD_NEEDS_FIX = _kernel() or (None, None, None)  # None: the numpy loop runs alone
+KERNEL, REACHABLE, HEAD_NEEDS_FIX, INTERVAL = _kernel() or (None,) * 4  # None: the numpy loop runs alone

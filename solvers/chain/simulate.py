@@ -10,7 +10,7 @@ from scipy.linalg.lapack import dptsv as _dptsv
 from ..geometry import UP
 from ..validation import FPS, GROUND_Z, Range, check_count, check_number
 from .capsules import CapsuleTrack, FrameCapsules, armed_contacts, head_radii, record_contact
-from .compiled import HEAD_NEEDS_FIX, KERNEL, REACHABLE
+from .compiled import HEAD_NEEDS_FIX, INTERVAL, KERNEL, REACHABLE
 from .head import fix_head
 from .kernels import (
     LOOP_CUMSUM_MIN_BATCH,
@@ -216,6 +216,9 @@ def simulate_chain(
             is_target[track.target_idx] = True
             reachable = np.empty(track.k, dtype=bool)
             radius_all = np.ascontiguousarray(track.radius, dtype=np.float64)
+            u = np.arange(1, substeps + 1) / substeps  # CapsuleTrack.interval's substep fractions
+            interval = (np.empty((substeps, c, track.k, 3)), np.empty((substeps, c, track.k, 3)))
+            interval += (np.empty((substeps, c, track.k)),)
 
     for f in range(f_total - 1):
         out_f = f + 1 - settle
@@ -223,7 +226,10 @@ def simulate_chain(
         armed_k = None
         loaded = kernel is None  # the numpy loop's capsule buffers hold this frame (loaded only if it runs)
         if track is not None:  # the capsules the chain can reach this frame (the others push nothing)
-            interval = track.interval(f, substeps)
+            if kernel is None:
+                interval = track.interval(f, substeps)
+            else:  # the same arithmetic, compiled, into the run's buffers
+                INTERVAL(track.a[f], track.da[f], track.b[f], track.db[f], u, *interval)
             if kernel is None:
                 ks = track.within(sub_f, interval, reach)
                 frame_caps.load(interval, ks, track.travel(f, ks))
