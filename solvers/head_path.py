@@ -254,7 +254,6 @@ def plan_head_path(
     e1, e2, k = basis.T
     # the tip leans with the head's acceleration, so the tip's speed follows the head's jerk: every curve
     # of the head starts with no jerk or snap either (degree 9 there), or the hand would set off at 6 m/s
-    rest = [0.0] * (START_ORDER + 1)
     centre = _spin_centre(shoulder, fps, impact, min(max(centre_via, 0), impact - 1))
 
     start = np.asarray(hanging, float) - shoulder[0]
@@ -267,22 +266,15 @@ def plan_head_path(
     rate = END_RATE * turn / spin_time
     # each coordinate C² in time, at rest at the start to START_ORDER (the hanging chain), the turn at its
     # impact rate with no acceleration at the blow
-    phi = BPoly.from_derivatives([0.0, spin_time], [[-turn, *rest[1:]], [0.0, rate, 0.0]])
-    lift = BPoly.from_derivatives(
-        [0.0, LIFT_SHARE * spin_time, spin_time], [[lift0, *rest[1:]], [0.0, 0.0, 0.0], [0.0, 0.0, 0.0]]
-    )
-    # the reach too is reached by then, while the head is slow: spun fast at a short radius the taut chain
-    # would pull the tip inside the arm's shortest reach (close targets), or whip past the body
-    radius = BPoly.from_derivatives(
-        [0.0, LIFT_SHARE * spin_time, spin_time], [[r0, *rest[1:]], [r_e, 0.0, 0.0], [r_e, 0.0, 0.0]]
-    )
+    # (each curve is linear in its end values: a sum of unit curves made once per strike, _spin_curves)
     blow = t <= ti + 0.5 * dt
     # the spin is carried on at its impact rate for a few samples past the blow, so that the head's
     # acceleration (and so the tip) at the impact comes from central differences
     on = t <= ti + 4.5 * dt
     before = np.clip(t[on] - ts, 0.0, spin_time)
-    up, r = lift(before), radius(before)
-    angle = np.where(t[on] > ti, rate * (t[on] - ti), phi(before))
+    unit = _spin_curves(frames, fps, impact, ts, spin_time)
+    up, r = lift0 * unit.lift, r0 * unit.lift + r_e * unit.reach
+    angle = np.where(t[on] > ti, rate * (t[on] - ti), rate * unit.rate - turn * unit.turn)
     if obstacle is not None:
         up = up + _over_obstacle(before / spin_time, centre[on], r, angle, up, basis, obstacle)
     head = centre[on] + r[:, None] * _spin_way(angle, up, basis)
@@ -316,6 +308,41 @@ def _unit_ease(u: np.ndarray) -> np.ndarray:
     """The centre's ease over [0, 1]: from rest to rest with no jerk or snap at either end (degree 9)."""
     rest = [0.0] * START_ORDER
     return BPoly.from_derivatives([0.0, 1.0], [[0.0, *rest], [1.0, *rest]])(u)
+
+
+@dataclass(frozen=True)
+class _UnitCurves:
+    """The spin's curves for unit end values at the spin's clock (plan_head_path's ``before``), each C² and
+    at rest at its start to START_ORDER: ``turn`` from 1 to 0 and ``rate`` from 0 to a unit rate at the
+    blow, with no acceleration there; ``lift`` from 1 to rest at LIFT_SHARE of the spin (the head risen into
+    its plane) and ``reach`` from 0 to 1 there (the blow's radius reached while the head is slow: spun fast
+    at a short radius the taut chain would pull the tip inside the arm's shortest reach, or whip past the
+    body), both held after it."""
+
+    turn: np.ndarray
+    rate: np.ndarray
+    lift: np.ndarray
+    reach: np.ndarray
+
+
+@cache
+def _spin_curves(frames: int, fps: float, impact: int, ts: float, spin_time: float) -> _UnitCurves:
+    """A strike's unit spin curves, made once for all its candidates: only the end values (the turn, its
+    rate, the start's lift and reach, the blow's reach) differ between them, and BPoly is slow to build."""
+    dt = 1.0 / (fps * SUBSAMPLES)
+    t = np.arange((frames - 1) * SUBSAMPLES + 1) * dt  # plan_head_path's clock
+    before = np.clip(t[t <= impact / fps + 4.5 * dt] - ts, 0.0, spin_time)
+    rest = [0.0] * START_ORDER
+    ends, knots = [0.0, spin_time], [0.0, LIFT_SHARE * spin_time, spin_time]
+    curves = _UnitCurves(
+        turn=BPoly.from_derivatives(ends, [[1.0, *rest], [0.0, 0.0, 0.0]])(before),
+        rate=BPoly.from_derivatives(ends, [[0.0, *rest], [0.0, 1.0, 0.0]])(before),
+        lift=BPoly.from_derivatives(knots, [[1.0, *rest], [0.0, 0.0, 0.0], [0.0, 0.0, 0.0]])(before),
+        reach=BPoly.from_derivatives(knots, [[0.0, *rest], [1.0, 0.0, 0.0], [1.0, 0.0, 0.0]])(before),
+    )
+    for values in (curves.turn, curves.rate, curves.lift, curves.reach):
+        values.flags.writeable = False
+    return curves
 
 
 @cache
@@ -445,6 +472,14 @@ def _spin_way(angle: np.ndarray, up: np.ndarray, basis: np.ndarray) -> np.ndarra
     return np.cos(up)[:, None] * (np.cos(angle)[:, None] * e1 + np.sin(angle)[:, None] * e2) + np.sin(up)[:, None] * k
 
 
+# the quintics on [0, 1] from a unit value, rate or acceleration at 0 (and rest at 1), and to a unit value at 1
+_STOP_CURVES = tuple(
+    BPoly.from_derivatives([0.0, 1.0], ends)
+    for ends in ([[1.0, 0.0, 0.0], [0.0] * 3], [[0.0, 1.0, 0.0], [0.0] * 3], [[0.0, 0.0, 1.0], [0.0] * 3])
+    + ([[0.0] * 3, [1.0, 0.0, 0.0]],)
+)
+
+
 def _slowing(
     tip: np.ndarray,
     dt: float,
@@ -466,9 +501,11 @@ def _slowing(
     accel = (coords[:, 2] - 2.0 * coords[:, 1] + coords[:, 0]) / dt**2
     span = min(span, 2.0 * follow_turn / max(abs(float(rate[0])), 1e-9))  # a C² stop turns about rate·span/2
     rest = value + 0.5 * rate * span + accel * span**2 / 10.0
-    curves = [
-        BPoly.from_derivatives([0.0, span], [[v, r, a], [e, 0.0, 0.0]])
+    # each coordinate the quintic from (value, rate, accel) to (rest, 0, 0) over the span: a sum of the unit
+    # quintics on [0, 1], the rate and acceleration scaled to that clock
+    h0, h1, h2, h3 = (curve(np.minimum(after, span) / span) for curve in _STOP_CURVES)
+    angle, up, reach = (
+        v * h0 + (r * span) * h1 + (a * span * span) * h2 + e * h3
         for v, r, a, e in zip(value, rate, accel, rest, strict=True)
-    ]
-    angle, up, reach = (c(np.minimum(after, span)) for c in curves)
+    )
     return centre + reach[:, None] * _spin_way(angle, up, basis)
