@@ -2,7 +2,9 @@
 
 Measured in one run on this machine (medians over repeats, with min and max):
 1. the procedural solve (decision, trajectory, torso, IK, footwork, chain) for 1, 36 and 1000
-   characters: the pose solve per character, the chain batched over all of them;
+   characters: the pose solve per character, the chain batched over all of them; and the aimed solve the
+   Bake operator runs (``plan_head_first_strike``: the head planned first, 9 candidates, the chain of
+   each simulated), character after character (1000 of them solved once, without repeats);
 2. the native Blender path on the same rig and frame range: an IK constraint with a pole on the arm
    driven along the same hand path, evaluated frame by frame, baked with Bake Action
    (``nla.bake``), and the flail as a rigid-body chain at Blender's default quality and at 100 × 100,
@@ -32,8 +34,10 @@ from flail_strike.solvers.chain.simulate import simulate_chain  # noqa: E402
 from flail_strike.solvers.chain.spec import ChainSpec  # noqa: E402
 from flail_strike.solvers.footwork import strike_footwork  # noqa: E402
 from flail_strike.solvers.geometry import rot_z  # noqa: E402
+from flail_strike.solvers.head_first import plan_head_first_strike  # noqa: E402
 from flail_strike.solvers.params import StrikeParams, Target, Weapon  # noqa: E402
 from flail_strike.solvers.quality.chain import chain_length_error  # noqa: E402
+from flail_strike.solvers.request import StrikeRequest  # noqa: E402
 from flail_strike.solvers.scene.fighter_rig import fighter_rig  # noqa: E402
 from flail_strike.solvers.strike import plan_strike  # noqa: E402
 
@@ -54,9 +58,10 @@ def parse_args(argv: list[str]) -> argparse.Namespace:
     return args
 
 
-def timed(fn, repeats: int) -> dict:
-    """Median, min and max wall time of ``fn()`` in seconds, after one warm-up call."""
-    fn()
+def timed(fn, repeats: int, warm_up: bool = True) -> dict:
+    """Median, min and max wall time of ``fn()`` in seconds, after one warm-up call (unless not)."""
+    if warm_up:
+        fn()
     times = []
     for _ in range(repeats):
         start = time.perf_counter()
@@ -126,8 +131,14 @@ def solver_figures(counts: list[int], repeats: int) -> dict:
         def simulate(anchors=anchors, spec=spec, fps=fps):
             return simulate_chain(anchors, spec, fps)
 
+        def solve_aimed(cases=cases):
+            return [plan_head_first_strike(StrikeRequest(*c, footwork=strike_footwork)) for c in cases]
+
         pose_t = timed(solve_poses, reps)
         chain_t = timed(simulate, reps)
+        # the aimed solve costs some 0.1 s a character: a thousand are solved once, after the smaller counts
+        aimed_t = timed(solve_aimed, reps) if count < 100 else timed(solve_aimed, 1, warm_up=False)
+        aimed_frames = plan_head_first_strike(StrikeRequest(*cases[0], footwork=strike_footwork)).frame_count
         motion = simulate()
         stretch = chain_length_error(motion.positions, spec)["max_per_link"]
         total = {k: pose_t[k] + chain_t[k] for k in ("median", "min", "max")} | {"repeats": reps}
@@ -138,6 +149,8 @@ def solver_figures(counts: list[int], repeats: int) -> dict:
             "chain_ms_per_frame": per_frame_ms(chain_t, frames),
             "total_ms_per_frame": per_frame_ms(total, frames),
             "chain_stretch_max": float(np.max(stretch)),
+            "aimed_ms_per_frame": per_frame_ms(aimed_t, aimed_frames),
+            "aimed_ms_per_character": {k: (v * 1000.0 / count if k != "repeats" else v) for k, v in aimed_t.items()},
         }
         print(f"timing: solver, {count} characters done", file=sys.stderr)
     return results
@@ -281,6 +294,11 @@ def table(figures: dict) -> str:
         rows.append(
             f"| of which chain ({count}), ms/frame, stretch {s['chain_stretch_max']:.1e} | {c['median']:.3f} | "
             f"{c['min']:.3f} | {c['max']:.3f} |"
+        )
+        a = s["aimed_ms_per_frame"]
+        rows.append(
+            f"| aimed solve (head first), {count} characters, ms/frame of all of them | {a['median']:.3f} | "
+            f"{a['min']:.3f} | {a['max']:.3f} |"
         )
     b = figures.get("blender")
     if b:
