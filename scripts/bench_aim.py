@@ -4,11 +4,13 @@ Times one aimed strike (median, min, max over repeats after a warm-up), then aim
 shares of the striking zone (0 at the too-close radius, 1 at the striking distance), angles off the
 fighter's front (left positive) and heights (target half height, and k of formula 3.2) — and prints a
 table: the miss (head surface to the target point at the impact frame), the evaluations used, the
-impact frame against the hand's, the head's speed there and the time; then the miss's median and max.
+impact frame against the hand's, the head's speed there, the time, and how far the head at the impact
+moves when the target moves 1 mm along x or along y (the larger; issue 14 asks at most 3 mm); then the
+miss's median and max and how many targets are that smooth.
 
     python scripts/bench_aim.py [--kinds side_swing overhead] [--shares 0.1 0.5 0.9] [--angles 0 55 -50]
                                 [--heights 0.9:-0.889 0.9:0.111 0.9: 0.9:1.667] [--repeats 5]
-                                [--fps 30] [--json out.json]
+                                [--fps 30] [--no-smooth] [--json out.json]
     blender -b -P scripts/bench_aim.py -- [same arguments]
 """
 
@@ -20,6 +22,7 @@ import platform
 import statistics
 import sys
 import time
+from dataclasses import replace
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))  # Blender's -P does not put scripts/ there
@@ -31,6 +34,9 @@ from flail_strike.solvers.head_first import plan_head_first_strike  # noqa: E402
 from flail_strike.solvers.params import StrikeParams, Target, Weapon  # noqa: E402
 from flail_strike.solvers.request import StrikeRequest  # noqa: E402
 from flail_strike.solvers.scene.fighter_rig import fighter_rig  # noqa: E402
+
+SMOOTH_MOVE = 0.001  # m the target is moved along x and along y to measure how smoothly the head follows
+SMOOTH_LIMIT = 3.0  # the head may move at most this many times as far (issue 14)
 
 
 def parse_args(argv: list[str]) -> argparse.Namespace:
@@ -47,6 +53,7 @@ def parse_args(argv: list[str]) -> argparse.Namespace:
     p.add_argument("--repeats", type=int, default=5, help="repeats of the timed strike")
     p.add_argument("--tolerance", type=float, default=0.05, help="m")
     p.add_argument("--fps", type=float, default=30.0)
+    p.add_argument("--no-smooth", action="store_true", help="skip the 1 mm moves of each target (a third of the time)")
     p.add_argument("--json", metavar="FILE", help="write the results as JSON")
     return p.parse_args(argv)
 
@@ -60,6 +67,19 @@ def main(argv: list[str]) -> dict:
         t0 = time.perf_counter()
         strike = plan_head_first_strike(StrikeRequest(rig, weapon, target, world, params), tolerance=args.tolerance)
         return strike, time.perf_counter() - t0
+
+    def moved_per_mm(strike, params: StrikeParams, target: Target) -> float | None:
+        """How far the head at the impact moves, per metre the target moves (the larger of x and y)."""
+        if strike.chain is None:
+            return None
+        head = strike.chain.positions[strike.impact_frame, -1]
+        moves = []
+        for axis in (0, 1):
+            position = list(target.position)
+            position[axis] += SMOOTH_MOVE
+            moved, _ = aim(params, replace(target, position=tuple(position)))
+            moves.append(float(np.linalg.norm(moved.chain.positions[moved.impact_frame, -1] - head)) / SMOOTH_MOVE)
+        return max(moves)
 
     # one aimed strike, timed
     params = StrikeParams(fps=args.fps)
@@ -75,7 +95,7 @@ def main(argv: list[str]) -> dict:
 
     rows = []
     header = f"{'blow':10s} {'share':>5s} {'angle':>6s} {'h':>4s} {'k':>5s} {'decision':9s} {'miss cm':>7s} "
-    header += f"{'evals':>5s} {'frame':>5s} {'hand':>4s} {'speed':>6s} {'time s':>6s}"
+    header += f"{'evals':>5s} {'frame':>5s} {'hand':>4s} {'speed':>6s} {'time s':>6s} {'mm/mm':>6s}"
     print(header)
     print("-" * len(header))
     for kind in args.kinds:
@@ -100,6 +120,7 @@ def main(argv: list[str]) -> dict:
                         hand_impact_frame=strike.hand_impact_frame,
                         head_speed=strike.head_speed,
                         time_s=dt,
+                        moved_per_mm=None if args.no_smooth else moved_per_mm(strike, params, target),
                     )
                     rows.append(row)
                     if strike.miss_m is None:
@@ -108,7 +129,8 @@ def main(argv: list[str]) -> dict:
                     print(
                         f"{kind:10s} {share:5.2f} {angle:6.0f} {half:4.1f} {params.k:5.2f} {row['decision']:9s} "
                         f"{strike.miss_m * 100:7.2f} {strike.aim_evaluations:5d} {strike.impact_frame:5d} "
-                        f"{strike.hand_impact_frame:4d} {strike.head_speed:6.1f} {dt:6.2f}"
+                        f"{strike.hand_impact_frame:4d} {strike.head_speed:6.1f} {dt:6.3f}"
+                        + ("" if row["moved_per_mm"] is None else f" {row['moved_per_mm']:6.1f}")
                     )
     misses = [r["miss_m"] for r in rows if r["miss_m"] is not None]
     summary = {
@@ -118,12 +140,23 @@ def main(argv: list[str]) -> dict:
         "miss_max_m": max(misses) if misses else None,
         "evaluations_median": statistics.median(r["evaluations"] for r in rows),
         "time_median_s": statistics.median(r["time_s"] for r in rows),
+        "time_max_s": max(r["time_s"] for r in rows),
     }
+    moved = [r["moved_per_mm"] for r in rows if r["moved_per_mm"] is not None]
+    if moved:
+        summary["moved_per_mm_median"] = statistics.median(moved)
+        summary["smooth"] = sum(m <= SMOOTH_LIMIT for m in moved)
     if misses:
         print(
             f"grid: {summary['within_tolerance']}/{summary['strikes']} within {args.tolerance * 100:.0f} cm; miss "
             f"median {summary['miss_median_m'] * 100:.2f} cm, max {summary['miss_max_m'] * 100:.2f} cm; evaluations "
-            f"median {summary['evaluations_median']:.0f}; time median {summary['time_median_s']:.2f} s"
+            f"median {summary['evaluations_median']:.0f}; time median {summary['time_median_s'] * 1000:.0f} ms, max "
+            f"{summary['time_max_s'] * 1000:.0f} ms"
+        )
+    if moved:
+        print(
+            f"smooth: {summary['smooth']}/{len(moved)} targets move the head at most {SMOOTH_LIMIT:g} mm per mm the "
+            f"target moves (median {summary['moved_per_mm_median']:.2f} mm per mm)"
         )
     result = {
         "single": single,
