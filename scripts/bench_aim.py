@@ -69,7 +69,8 @@ def main(argv: list[str]) -> dict:
         return strike, time.perf_counter() - t0
 
     def moved_per_mm(strike, params: StrikeParams, target: Target) -> float | None:
-        """How far the head at the impact moves, per metre the target moves (the larger of x and y)."""
+        """How far the head at the impact moves per mm the target moves (the larger of x and y); None for
+        a strike without a chain (out of reach) or whose moved target is out of reach."""
         if strike.chain is None:
             return None
         head = strike.chain.positions[strike.impact_frame, -1]
@@ -78,6 +79,8 @@ def main(argv: list[str]) -> dict:
             position = list(target.position)
             position[axis] += SMOOTH_MOVE
             moved, _ = aim(params, replace(target, position=tuple(position)))
+            if moved.chain is None:
+                return None
             moves.append(float(np.linalg.norm(moved.chain.positions[moved.impact_frame, -1] - head)) / SMOOTH_MOVE)
         return max(moves)
 

@@ -30,7 +30,7 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parent))  # Blender's -P does not put scripts/ there
 import _bootstrap  # noqa: E402
 import numpy as np  # noqa: E402
-from flail_strike.solvers.chain.simulate import simulate_chain  # noqa: E402
+from flail_strike.solvers.chain.simulate import simulate_chain, warm_up  # noqa: E402
 from flail_strike.solvers.chain.spec import ChainSpec  # noqa: E402
 from flail_strike.solvers.footwork import strike_footwork  # noqa: E402
 from flail_strike.solvers.geometry import rot_z  # noqa: E402
@@ -107,6 +107,7 @@ def solver_cases(count: int):
 
 
 def solver_figures(counts: list[int], repeats: int) -> dict:
+    warm_up()  # the chain's compiled kernels, before any timing (the 1000-character row has no warm-up call)
     results = {}
     for count in counts:
         cases = solver_cases(count)

@@ -39,7 +39,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from functools import cache
+from functools import lru_cache
 
 import numpy as np
 from scipy.interpolate import BPoly
@@ -246,8 +246,7 @@ def plan_head_path(
     """
     shoulder = np.asarray(shoulder, float)
     frames = len(shoulder)
-    dt = 1.0 / (fps * SUBSAMPLES)
-    t = np.arange((frames - 1) * SUBSAMPLES + 1) * dt
+    t, dt = _clock(frames, fps)
     ti, tf = impact / fps, follow_end / fps
     ts = min(max(spin_start, 0), impact - 1) / fps
     spin_time = ti - ts  # the spin's own clock runs from ts: tau = t - ts
@@ -297,17 +296,22 @@ def _spin_centre(shoulder: np.ndarray, fps: float, impact: int, via: int) -> np.
     mid-spin, past the arm's reach, and the arm could not carry the planned tip (misses of 6-26 cm)."""
     if via <= 0:
         return shoulder[0] + (shoulder[impact] - shoulder[0]) * _centre_ease(len(shoulder), fps, impact)
-    t = np.arange((len(shoulder) - 1) * SUBSAMPLES + 1) * (1.0 / (fps * SUBSAMPLES))  # plan_head_path's clock
+    t, _ = _clock(len(shoulder), fps)
     tv, ti = via / fps, impact / fps
-    first = _unit_ease(np.clip(t / tv, 0.0, 1.0))[:, None]
-    second = _unit_ease(np.clip((t - tv) / (ti - tv), 0.0, 1.0))[:, None]
+    first = _UNIT_EASE(np.clip(t / tv, 0.0, 1.0))[:, None]
+    second = _UNIT_EASE(np.clip((t - tv) / (ti - tv), 0.0, 1.0))[:, None]
     return shoulder[0] + (shoulder[via] - shoulder[0]) * first + (shoulder[impact] - shoulder[via]) * second
 
 
-def _unit_ease(u: np.ndarray) -> np.ndarray:
-    """The centre's ease over [0, 1]: from rest to rest with no jerk or snap at either end (degree 9)."""
-    rest = [0.0] * START_ORDER
-    return BPoly.from_derivatives([0.0, 1.0], [[0.0, *rest], [1.0, *rest]])(u)
+def _clock(frames: int, fps: float) -> tuple[np.ndarray, float]:
+    """The head plan's sample times (SUBSAMPLES a frame, from frame 0 to the last) and their step, s."""
+    dt = 1.0 / (fps * SUBSAMPLES)
+    return np.arange((frames - 1) * SUBSAMPLES + 1) * dt, dt
+
+
+_AT_REST = [0.0] * START_ORDER  # the first to START_ORDER-th derivatives of a curve that starts at rest
+_UNIT_EASE = BPoly.from_derivatives([0.0, 1.0], [[0.0, *_AT_REST], [1.0, *_AT_REST]])  # 0 to 1 over [0, 1],
+#   at rest at both ends to START_ORDER (degree 9): the spin centre's ease
 
 
 @dataclass(frozen=True)
@@ -325,34 +329,31 @@ class _UnitCurves:
     reach: np.ndarray
 
 
-@cache
+@lru_cache(maxsize=32)
 def _spin_curves(frames: int, fps: float, impact: int, ts: float, spin_time: float) -> _UnitCurves:
     """A strike's unit spin curves, made once for all its candidates: only the end values (the turn, its
     rate, the start's lift and reach, the blow's reach) differ between them, and BPoly is slow to build."""
-    dt = 1.0 / (fps * SUBSAMPLES)
-    t = np.arange((frames - 1) * SUBSAMPLES + 1) * dt  # plan_head_path's clock
-    before = np.clip(t[t <= impact / fps + 4.5 * dt] - ts, 0.0, spin_time)
-    rest = [0.0] * START_ORDER
+    t, dt = _clock(frames, fps)
+    before = np.clip(t[t <= impact / fps + 4.5 * dt] - ts, 0.0, spin_time)  # as plan_head_path's
     ends, knots = [0.0, spin_time], [0.0, LIFT_SHARE * spin_time, spin_time]
     curves = _UnitCurves(
-        turn=BPoly.from_derivatives(ends, [[1.0, *rest], [0.0, 0.0, 0.0]])(before),
-        rate=BPoly.from_derivatives(ends, [[0.0, *rest], [0.0, 1.0, 0.0]])(before),
-        lift=BPoly.from_derivatives(knots, [[1.0, *rest], [0.0, 0.0, 0.0], [0.0, 0.0, 0.0]])(before),
-        reach=BPoly.from_derivatives(knots, [[0.0, *rest], [1.0, 0.0, 0.0], [1.0, 0.0, 0.0]])(before),
+        turn=BPoly.from_derivatives(ends, [[1.0, *_AT_REST], [0.0, 0.0, 0.0]])(before),
+        rate=BPoly.from_derivatives(ends, [[0.0, *_AT_REST], [0.0, 1.0, 0.0]])(before),
+        lift=BPoly.from_derivatives(knots, [[1.0, *_AT_REST], [0.0, 0.0, 0.0], [0.0, 0.0, 0.0]])(before),
+        reach=BPoly.from_derivatives(knots, [[0.0, *_AT_REST], [1.0, 0.0, 0.0], [1.0, 0.0, 0.0]])(before),
     )
     for values in (curves.turn, curves.rate, curves.lift, curves.reach):
         values.flags.writeable = False
     return curves
 
 
-@cache
+@lru_cache(maxsize=32)
 def _centre_ease(frames: int, fps: float, impact: int) -> np.ndarray:
     """(samples, 1) the spin centre's ease from the frame-0 shoulder to the impact's: the same for every
     candidate of a strike, so it is made once (a read-only array)."""
-    t = np.arange((frames - 1) * SUBSAMPLES + 1) * (1.0 / (fps * SUBSAMPLES))  # plan_head_path's clock
+    t, _ = _clock(frames, fps)
     ti = impact / fps
-    rest = [0.0] * START_ORDER
-    ease = BPoly.from_derivatives([0.0, ti], [[0.0, *rest], [1.0, *rest]])(np.minimum(t, ti))[:, None]
+    ease = BPoly.from_derivatives([0.0, ti], [[0.0, *_AT_REST], [1.0, *_AT_REST]])(np.minimum(t, ti))[:, None]
     ease.flags.writeable = False
     return ease
 
@@ -431,7 +432,7 @@ def _over_obstacle(
     off = np.linalg.norm((head - np.asarray(obstacle.axis, float))[:, :2], axis=1) - obstacle.touch_radius
     inside = weighed[off < 0.0]
     if not inside.size:
-        return sign * 0.0 * weight
+        return sign * 0.0 * weight  # as the amount 0 below gives it, signed zeros and all
     # the lift each of them needs to put the head's centre over the top, on a grid of lifts (toward up)
     extra = np.linspace(0.0, MAX_OVER_LIFT, 121)
     lifted = lift[inside, None] + sign * extra[None, :]

@@ -24,8 +24,9 @@ class CapsuleTrack:
             a = np.concatenate([np.repeat(a[:, :1], settle, axis=1), a], axis=1)
             b = np.concatenate([np.repeat(b[:, :1], settle, axis=1), b], axis=1)
         shape = (c,) + a.shape[1:]
-        self.a = np.ascontiguousarray(np.broadcast_to(a, shape).transpose(1, 0, 2, 3))
-        self.b = np.ascontiguousarray(np.broadcast_to(b, shape).transpose(1, 0, 2, 3))
+        # copies (never read-only views), so the compiled kernels always see arrays of one type
+        self.a = np.array(np.broadcast_to(a, shape).transpose(1, 0, 2, 3), order="C")
+        self.b = np.array(np.broadcast_to(b, shape).transpose(1, 0, 2, 3), order="C")
         self.da = np.diff(self.a, axis=0)
         self.db = np.diff(self.b, axis=0)
         self.radius = caps.radius

@@ -22,16 +22,17 @@ import os
 try:
     import numba
     from numba.core import caching
-except ImportError:  # the numpy loop runs alone (module docstring)
+except (ImportError, OSError):  # no numba, or its LLVM library does not load: the numpy loop runs alone
     numba = caching = None
 
 from .capsules import MARGIN_SLACK
-from .kernels import TINY
+from .kernels import FLAT, ON_AXIS, TINY
 
 __all__ = ["HEAD_NEEDS_FIX", "INTERVAL", "KERNEL", "REACHABLE"]
 
-ON_AXIS = 1e-9  # m: a particle this close to a capsule's axis has no push-out normal (kernels.safe_normals)
-FLAT = 1e-9  # a link this close to vertical has no heading on the ground (kernels.ground_project)
+# numba compiles these constants of other modules into the kernels, and its cache checks only this file: the
+# cache's key includes them, so a changed value compiles anew
+_CONSTANTS = repr((TINY, ON_AXIS, FLAT, MARGIN_SLACK))
 
 
 def _run_substeps(
@@ -415,7 +416,7 @@ def _named_cache(py_func):
     def named(locator):
         class Named(locator):
             def get_disambiguator(self):
-                return f"{super().get_disambiguator()}-{py_func.__module__}"
+                return f"{super().get_disambiguator()}-{py_func.__module__}-{_CONSTANTS}"
 
         return Named
 
@@ -428,11 +429,13 @@ def _named_cache(py_func):
     return Cache(py_func)
 
 
-def _kernel():
-    """The compiled kernel, or None where the numpy loop must run alone."""
+def _kernels():
+    """The compiled kernels (the substeps, the reachable capsules, the head's fix test, the capsules over a
+    frame), or None where the numpy loop must run alone."""
     if numba is None or os.environ.get("FLAIL_CHAIN_KERNEL", "compiled") == "numpy":
         return None
     jit = numba.njit(nogil=True, error_model="numpy")
+    # the helpers the kernels call are module globals, so numba compiles them in: rebound to their dispatchers
     global _bail, _ground_project, _distance, _still_clear
     _bail, _ground_project, _distance, _still_clear = map(jit, (_bail, _ground_project, _distance, _still_clear))
     kernels = []
@@ -443,4 +446,4 @@ def _kernel():
     return tuple(kernels)
 
 
-KERNEL, REACHABLE, HEAD_NEEDS_FIX, INTERVAL = _kernel() or (None,) * 4  # None: the numpy loop runs alone
+KERNEL, REACHABLE, HEAD_NEEDS_FIX, INTERVAL = _kernels() or (None,) * 4  # None: the numpy loop runs alone

@@ -18,6 +18,8 @@ except ImportError:
     from numpy.core.umath import clip as _clip
 
 TINY = 1e-12  # m; a segment shorter than this has no defined direction
+ON_AXIS = 1e-9  # m: a point this close to a capsule's axis has no push-out normal (safe_normals)
+FLAT = 1e-9  # a link this close to vertical has no heading on the ground (ground_project)
 LOOP_CUMSUM_MIN_BATCH = 48  # from this many characters a loop of adds beats np.cumsum(axis=0)
 
 
@@ -154,7 +156,7 @@ def ground_project(x: np.ndarray, seg: float, floor: np.ndarray) -> None:
     hl = np.sqrt(u[..., 0] ** 2 + u[..., 1] ** 2)
     scale = np.sqrt(np.maximum(seg * seg - dz * dz, 0.0)) / np.maximum(hl, TINY)
     dxy = u[..., :2] * scale[..., None]
-    flat = hl <= 1e-9  # a vertical link has no heading: lay it along +X
+    flat = hl <= FLAT  # a vertical link has no heading: lay it along +X
     if flat.any():
         dxy[..., 0] = np.where(flat, np.sqrt(np.maximum(seg * seg - dz * dz, 0.0)), dxy[..., 0])
         dxy[..., 1] = np.where(flat, 0.0, dxy[..., 1])
@@ -213,7 +215,7 @@ def safe_normals(d: np.ndarray, dist: np.ndarray, fallback: Callable[[], np.ndar
     ``fallback()`` (the way back to where it came from), else a fixed perpendicular of the axis, else
     +Z: always defined and deterministic."""
     n = d / np.maximum(dist, TINY)[..., None]
-    bad = dist <= 1e-9
+    bad = dist <= ON_AXIS
     if bad.any():
         fb = np.broadcast_to(fallback(), d.shape)
         fl = np.sqrt(dot(fb, fb))

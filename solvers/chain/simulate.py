@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import warnings
 
 import numpy as np
 from scipy.linalg.lapack import dptsv as _dptsv
@@ -215,7 +216,7 @@ def simulate_chain(
             is_target = np.zeros(track.k, dtype=bool)
             is_target[track.target_idx] = True
             reachable = np.empty(track.k, dtype=bool)
-            radius_all = np.ascontiguousarray(track.radius, dtype=np.float64)
+            radius_all = np.array(track.radius, dtype=np.float64)  # writable, as the capsule-free run's zeros
             u = np.arange(1, substeps + 1) / substeps  # CapsuleTrack.interval's substep fractions
             interval = (np.empty((substeps, c, track.k, 3)), np.empty((substeps, c, track.k, 3)))
             interval += (np.empty((substeps, c, track.k)),)
@@ -400,12 +401,19 @@ def simulate_chain(
 def warm_up() -> bool:
     """Compile the chain's kernels (or load them from numba's cache) with a short run that takes every one
     of them, so that the first strike does not wait for it (some 10 s on a first run after an install).
-    False where there is no kernel (the numpy loop needs none)."""
+    False where there is no kernel (the numpy loop needs none). A kernel that fails to compile is dropped,
+    with a warning, and the numpy loop runs every substep from then on: the same results, slower."""
+    global KERNEL
     if KERNEL is None:
         return False
     anchor = np.array([[0.0, 0.0, 1.0], [0.05, 0.0, 1.0], [0.1, 0.0, 1.0]])
     caps = Capsules(
         a=np.zeros((3, 1, 3)), b=np.tile([0.0, 0.0, 1.5], (3, 1, 1)), radius=np.array([0.1]), is_target=np.array([True])
     )
-    simulate_chain(anchor, ChainSpec(link_count=2), 30.0, substeps=2, capsules=caps)
+    try:
+        simulate_chain(anchor, ChainSpec(link_count=2), 30.0, substeps=2, capsules=caps)
+    except Exception as error:  # numba's errors have no common base; any of them leaves the numpy loop
+        warnings.warn(f"the chain's compiled kernel failed ({error}); the numpy loop runs instead", stacklevel=2)
+        KERNEL = None
+        return False
     return True

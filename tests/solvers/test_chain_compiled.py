@@ -125,7 +125,13 @@ def test_property_compiled_loop_gives_the_numpy_loops_bits(path, seed, substeps,
             is_target=rng.random(k) < 0.5,
         )
     spec = ChainSpec(link_count=int(rng.integers(2, 16)), joint_damping=200.0 if joint else 0.0)
-    reference, fast, _ = both_loops(path, spec, FPS, substeps=substeps, capsules=caps)
+    # a batch of the path and shifted copies, settled or not, all frames or the first ones
+    characters = int(rng.integers(1, 4))
+    anchors = np.stack([path + rng.normal(scale=0.05, size=3) * (c > 0) for c in range(characters)])
+    kwargs = {"substeps": substeps, "capsules": caps, "settle_frames": int(rng.choice([0, 2]))}
+    if path.shape[0] > 2 and rng.random() < 0.5:
+        kwargs["frames"] = int(rng.integers(1, path.shape[0]))
+    reference, fast, _ = both_loops(anchors if characters > 1 else path, spec, FPS, **kwargs)
     assert_same_bits(reference, fast)
 
 
@@ -133,9 +139,10 @@ def test_property_compiled_loop_gives_the_numpy_loops_bits(path, seed, substeps,
 def test_warm_up_compiles_the_signatures_a_strike_then_uses():
     # the add-on warms the kernels up in the background at register: a strike after it compiles nothing new
     assert warm_up()
-    kernels = (compiled.KERNEL, compiled.REACHABLE, compiled.HEAD_NEEDS_FIX)
+    kernels = (compiled.KERNEL, compiled.REACHABLE, compiled.HEAD_NEEDS_FIX, compiled.INTERVAL)
     counts = [len(kernel.signatures) for kernel in kernels]
     assert all(counts)
     strike, _ = aimed("side-step-back")  # body and target capsules, the ground, a target behind the anchor
     assert strike.chain is not None
+    simulate_chain(circle(4.0, 10), SPEC, FPS)  # and a run without capsules
     assert [len(kernel.signatures) for kernel in kernels] == counts
