@@ -40,7 +40,7 @@ def _group(item: pytest.Item) -> str:
 def pytest_collection_modifyitems(config, items):
     """Work units for ``./dev test`` (``--dist loadgroup --no-loadscope-reorder``): a test file is one unit
     (its Blender session and module fixtures stay on one worker) unless its tests name an ``xdist_group``
-    (test_aim.py gives each searched blow its own). Units holding a ``slow`` test go first, so the long ones
+    (test_strike_chain.py gives each aimed blow its own). Units holding a ``slow`` test go first, so the long ones
     run while the short ones are left to fill both workers up to the end, instead of one long unit
     starting last."""
     for item in items:
