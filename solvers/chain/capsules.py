@@ -9,6 +9,11 @@ from .kernels import TINY, ClosestWork, count_nonzero, dot, segment_closest, sum
 from .spec import Capsules
 
 
+def substep_fractions(substeps: int) -> np.ndarray:
+    """(substeps,) how far into a frame each substep ends: 1/S, 2/S, …, 1."""
+    return np.arange(1, substeps + 1) / substeps
+
+
 class CapsuleTrack:
     """Capsules as (F, C, K, 3), interpolated linearly inside each frame."""
 
@@ -30,7 +35,8 @@ class CapsuleTrack:
         self.da = np.diff(self.a, axis=0)
         self.db = np.diff(self.b, axis=0)
         self.radius = caps.radius
-        self.target_idx = np.nonzero(caps.is_target)[0]
+        self.is_target = np.array(caps.is_target)  # (K,) bool, writable (the compiled kernels take it)
+        self.target_idx = np.nonzero(self.is_target)[0]
         self.k = caps.count
         self._u: np.ndarray | None = None  # interval's substep fractions, and within's buffers, made once
         self._work: ClosestWork | None = None
@@ -50,7 +56,7 @@ class CapsuleTrack:
         ``frame`` -> ``frame`` + 1 (a frame before the last): the arithmetic of :meth:`at`, done once per
         frame for all substeps (the last is ``at(frame, 1.0)``)."""
         if self._u is None or self._u.shape[0] != substeps:
-            self._u = (np.arange(1, substeps + 1) / substeps)[:, None, None, None]
+            self._u = substep_fractions(substeps)[:, None, None, None]
             self._work = ClosestWork((substeps,) + self.a.shape[1:])
         a = self.a[frame] + self._u * self.da[frame]
         ab = self.b[frame] + self._u * self.db[frame] - a
@@ -208,9 +214,7 @@ def armed_contacts(
     a, ab, inv = cap_now
     _, _, dist = segment_closest(x[:, :, None, :], a, ab, inv)
     inside = dist < track.radius[None, None, :] + radii[:, None, None]
-    is_target = np.zeros(track.k, dtype=bool)
-    is_target[track.target_idx] = True
-    stuck = inside[0] & is_target[None, :]  # (C, K): the anchor starts inside this target
+    stuck = inside[0] & track.is_target[None, :]  # (C, K): the anchor starts inside this target
     return ~(inside[1:] & stuck[None])
 
 

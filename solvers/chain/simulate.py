@@ -10,7 +10,7 @@ from scipy.linalg.lapack import dptsv as _dptsv
 
 from ..geometry import UP
 from ..validation import FPS, GROUND_Z, Range, check_count, check_number
-from .capsules import CapsuleTrack, FrameCapsules, armed_contacts, head_radii, record_contact
+from .capsules import CapsuleTrack, FrameCapsules, armed_contacts, head_radii, record_contact, substep_fractions
 from .compiled import HEAD_NEEDS_FIX, INTERVAL, KERNEL, REACHABLE
 from .head import fix_head
 from .kernels import (
@@ -213,11 +213,9 @@ def simulate_chain(
             cap_args += (np.zeros(1, dtype=bool), False, np.zeros((c, 1, 3)), np.zeros((c, 1, 3)), fps, np.zeros(1))
         else:
             rr_all = np.ascontiguousarray(frame_caps.rr_all)
-            is_target = np.zeros(track.k, dtype=bool)
-            is_target[track.target_idx] = True
             reachable = np.empty(track.k, dtype=bool)
             radius_all = np.array(track.radius, dtype=np.float64)  # writable, as the capsule-free run's zeros
-            u = np.arange(1, substeps + 1) / substeps  # CapsuleTrack.interval's substep fractions
+            u = substep_fractions(substeps)
             interval = (np.empty((substeps, c, track.k, 3)), np.empty((substeps, c, track.k, 3)))
             interval += (np.empty((substeps, c, track.k)),)
 
@@ -229,12 +227,10 @@ def simulate_chain(
         if track is not None:  # the capsules the chain can reach this frame (the others push nothing)
             if kernel is None:
                 interval = track.interval(f, substeps)
-            else:  # the same arithmetic, compiled, into the run's buffers
-                INTERVAL(track.a[f], track.da[f], track.b[f], track.db[f], u, *interval)
-            if kernel is None:
                 ks = track.within(sub_f, interval, reach)
                 frame_caps.load(interval, ks, track.travel(f, ks))
-            else:
+            else:  # the same arithmetic, compiled, into the run's buffers
+                INTERVAL(track.a[f], track.da[f], track.b[f], track.db[f], u, *interval)
                 ks = np.flatnonzero(REACHABLE(sub_f, *interval, reach, reachable))
             if armed is not None:  # far from a capsule a particle is free of it, as it would be tested
                 armed[:, :, np.setdiff1d(np.arange(track.k), ks)] = True
@@ -245,7 +241,7 @@ def simulate_chain(
             if kernel is not None:
                 record = bool(track.target_idx.size) and out_f >= 1
                 cap_args = (ks, rr_all, *interval, no_armed if armed_k is None else armed_k, armed_k is not None)
-                cap_args += (is_target, record, track.da[f], track.db[f], float(fps), radius_all)
+                cap_args += (track.is_target, record, track.da[f], track.db[f], float(fps), radius_all)
         s = 0
         while s < substeps:
             if kernel is not None:  # the compiled substeps, up to one that takes a rare path (compiled.py)
