@@ -6,6 +6,9 @@ from __future__ import annotations
 
 import contextlib
 import math
+import os
+import subprocess
+import sys
 from collections.abc import Iterator
 from pathlib import Path
 
@@ -100,6 +103,31 @@ def export_selected(armature, path: Path) -> None:
     assert result == {"FINISHED"} and path.exists(), path
 
 
+MIXAMO_FILES = {"mixamo_gltf": "mixamo.glb", "mixamo_fbx": "mixamo.fbx", "mixamo_fbx_cm": "mixamo_cm.fbx"}
+
+
+def write_mixamo_files(folder: Path) -> None:
+    """The Mixamo skeleton through Blender's glTF and FBX exporters, and through FBX from centimetres."""
+    bpy.ops.wm.read_homefile(use_empty=True)
+    armature = mixamo_rig()
+    export_selected(armature, folder / MIXAMO_FILES["mixamo_gltf"])
+    export_selected(armature, folder / MIXAMO_FILES["mixamo_fbx"])
+    store_y_up_in_centimetres(armature)
+    export_selected(armature, folder / MIXAMO_FILES["mixamo_fbx_cm"])
+
+
+def mixamo_files_from_another_session(folder: Path) -> dict[str, Path]:
+    """:func:`write_mixamo_files` run by a Blender session of its own, as a user's files come from elsewhere.
+
+    It also keeps the exports out of a test worker that has run hundreds of tests: Blender 4.2's glTF
+    exporter crashed there twice in some twenty runs, in its ``window.scene`` assignment, and never in a
+    fresh session."""
+    root = Path(__file__).resolve().parents[2]
+    main = "import bpy, runpy; runpy.run_module('tests.blender.rigs', run_name='__main__')"  # bpy: addon_utils
+    subprocess.run([sys.executable, "-c", main, str(folder)], cwd=root, check=True)
+    return {name: folder / file for name, file in MIXAMO_FILES.items()}
+
+
 def import_armature(path: Path) -> bpy.types.Object:
     """The armature Blender's own importer makes of ``path`` (.glb or .fbx), with its default settings."""
     before = set(bpy.data.objects)
@@ -139,3 +167,9 @@ def generated_rigify_rig() -> bpy.types.Object:
     bpy.data.objects.remove(metarig)
     bpy.ops.object.mode_set(mode="OBJECT")
     return generated
+
+
+if __name__ == "__main__":
+    write_mixamo_files(Path(sys.argv[1]))
+    sys.stdout.flush()
+    os._exit(0)  # past Blender 4.2's crash at exit after a glTF export (scripts/_bootstrap.py, exit_with)

@@ -208,18 +208,9 @@ def exported_hand_length() -> float:
 
 
 @pytest.fixture(scope="module")
-def mixamo_files(installed_addon, tmp_path_factory) -> dict[str, Path]:
+def mixamo_files(tmp_path_factory) -> dict[str, Path]:
     """The Mixamo skeleton written by Blender's glTF and FBX exporters, and by FBX from centimetres."""
-    folder = tmp_path_factory.mktemp("mixamo")
-    bpy.ops.wm.read_homefile(use_empty=True)
-    armature = rigs.mixamo_rig()
-    files = {"mixamo_gltf": folder / "mixamo.glb", "mixamo_fbx": folder / "mixamo.fbx"}
-    for path in files.values():
-        rigs.export_selected(armature, path)
-    rigs.store_y_up_in_centimetres(armature)
-    files["mixamo_fbx_cm"] = folder / "mixamo_cm.fbx"
-    rigs.export_selected(armature, files["mixamo_fbx_cm"])
-    return files
+    return rigs.mixamo_files_from_another_session(tmp_path_factory.mktemp("mixamo"))
 
 
 @pytest.fixture(scope="module", params=RIGS)
