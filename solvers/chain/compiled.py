@@ -10,8 +10,9 @@ compares it with the numpy loop bit for bit, and the floating-point-kernel test 
 The numpy loop stays the reference. The kernel stops before any substep that takes one of the loop's rare
 paths (a degenerate tridiagonal block, a zero-length link, a particle on a capsule's axis, a vertical
 link on the ground), leaving the state as that substep found it; the numpy loop runs that substep and the
-kernel goes on after it. Without numba (``FLAIL_CHAIN_KERNEL=numpy``, or numba missing) the numpy loop
-runs every substep.
+kernel goes on after it. While no contact is armed, ``_run_frames`` runs whole frames (the capsules,
+the substeps, the frame's output) and hands a frame back only where the numpy loop must finish it.
+Without numba (``FLAIL_CHAIN_KERNEL=numpy``, or numba missing) the numpy loop runs every substep.
 """
 
 from __future__ import annotations
@@ -28,7 +29,7 @@ except (ImportError, OSError):  # no numba, or its LLVM library does not load: t
 from .capsules import MARGIN_SLACK
 from .kernels import FLAT, ON_AXIS, TINY
 
-__all__ = ["HEAD_NEEDS_FIX", "INTERVAL", "KERNEL", "REACHABLE"]
+__all__ = ["FRAMES", "HEAD_NEEDS_FIX", "INTERVAL", "KERNEL", "REACHABLE"]
 
 # numba compiles these constants of other modules into the kernels, and its cache checks only this file: the
 # cache's key includes them, so a changed value compiles anew
@@ -278,6 +279,137 @@ def _run_substeps(
     return s_end
 
 
+def _run_frames(
+    f_begin,
+    f_end,
+    settle,
+    x,
+    xp,
+    dx,
+    dx_save,
+    sub,
+    w,
+    seg,
+    damp,
+    joint_k,
+    gh2,
+    floor1,
+    floor_max,
+    mu,
+    has_caps,
+    track_a,
+    track_da,
+    track_b,
+    track_db,
+    u,
+    cap_a,
+    cap_ab,
+    cap_inv,
+    reach,
+    reachable,
+    ks_buf,
+    rr,
+    no_armed,
+    is_target,
+    has_target,
+    fps,
+    cap_radius,
+    floor_head,
+    head_radius,
+    inv_h,
+    contact,
+    contact_point,
+    contact_normal,
+    contact_speed,
+    contact_capsule,
+    pos_out,
+    vel_out,
+    stopped,
+    work,
+):
+    """Frames ``f_begin`` to ``f_end`` (exclusive) of ``simulate_chain``'s loop with no contact armed: each
+    frame's capsules (:func:`_interval`, :func:`_reachable`), its substeps, its output. Returns the frame it
+    stopped in (``f_end`` when it did them all) and puts the substep it stopped before in ``stopped`` (1,):
+    a substep that takes a rare path, or all of them when ``fix_head`` has a head to move, the numpy loop's
+    part. That frame's capsules are then in ``cap_…`` and ``reachable``.
+    ``sub`` (F·S, C, 3) the anchor's substeps; ``track_…`` (F, C, K, 3) ``CapsuleTrack``'s arrays, unused
+    without ``has_caps``; ``pos_out``, ``vel_out`` (C, F_out, P, 3); the rest as :func:`_run_substeps`."""
+    substeps = cap_a.shape[0]
+    for f in range(f_begin, f_end):
+        out_f = f + 1 - settle
+        sub_f = sub[f * substeps : (f + 1) * substeps]
+        k_count = 0
+        if has_caps:
+            _interval(track_a[f], track_da[f], track_b[f], track_db[f], u, cap_a, cap_ab, cap_inv)
+            _reachable(sub_f, cap_a, cap_ab, cap_inv, reach, reachable)
+            for k in range(reachable.shape[0]):
+                if reachable[k]:
+                    ks_buf[k_count] = k
+                    k_count += 1
+        row = f if has_caps else 0  # the capsule-free run's stand-in track has one frame
+        da_f, db_f = track_da[row], track_db[row]
+        zero_dx = f == 0 and settle > 1
+        record = has_target and out_f >= 1
+        out_row = max(out_f, 0)
+        done = _run_substeps(
+            0,
+            substeps,
+            x,
+            xp,
+            dx,
+            dx_save,
+            sub_f,
+            w,
+            seg,
+            damp,
+            joint_k,
+            gh2,
+            floor1,
+            floor_max,
+            mu,
+            zero_dx,
+            ks_buf[:k_count],
+            rr,
+            cap_a,
+            cap_ab,
+            cap_inv,
+            no_armed,
+            False,
+            is_target,
+            record,
+            da_f,
+            db_f,
+            fps,
+            cap_radius,
+            inv_h,
+            contact,
+            contact_point,
+            contact_normal,
+            contact_speed,
+            contact_capsule,
+            out_row,
+            work,
+        )
+        stopped[0] = done
+        if done < substeps:
+            return f
+        if out_f < 0:
+            continue
+        if has_caps:
+            if _head_needs_fix(x, floor_head, head_radius, cap_a, cap_ab, cap_inv, cap_radius, no_armed, False):
+                return f
+        else:
+            for c in range(x.shape[1]):
+                if x[x.shape[0] - 1, c, 2] < floor_head:
+                    return f
+        for c in range(x.shape[1]):
+            for i in range(x.shape[0]):
+                for j in range(3):
+                    pos_out[c, out_f, i, j] = x[i, c, j]
+                    vel_out[c, out_f, i, j] = dx[i, c, j] * inv_h
+    return f_end
+
+
 def _interval(a_f, da_f, b_f, db_f, u, out_a, out_ab, out_inv):
     """``CapsuleTrack.interval`` with its arithmetic, into ``out_…`` (S, C, K, …): the capsules' ends
     ``a_f``, ``b_f`` (C, K, 3) moved by ``u`` (S,) of ``da_f``, ``db_f`` over the frame."""
@@ -436,14 +568,16 @@ def _kernels():
         return None
     jit = numba.njit(nogil=True, error_model="numpy")
     # the helpers the kernels call are module globals, so numba compiles them in: rebound to their dispatchers
-    global _bail, _ground_project, _distance, _still_clear
+    global _bail, _ground_project, _distance, _still_clear, _run_substeps, _reachable, _head_needs_fix, _interval
     _bail, _ground_project, _distance, _still_clear = map(jit, (_bail, _ground_project, _distance, _still_clear))
     kernels = []
-    for function in (_run_substeps, _reachable, _head_needs_fix, _interval):
+    for function in (_run_substeps, _reachable, _head_needs_fix, _interval, _run_frames):
         kernel = jit(function)
         kernel._cache = _named_cache(function)  # as njit(cache=True), under this module's name
         kernels.append(kernel)
+    _run_substeps, _reachable, _head_needs_fix, _interval, _ = kernels  # _run_frames calls the compiled ones
     return tuple(kernels)
 
 
-KERNEL, REACHABLE, HEAD_NEEDS_FIX, INTERVAL = _kernels() or (None,) * 4  # None: the numpy loop runs alone
+# None: the numpy loop runs alone
+KERNEL, REACHABLE, HEAD_NEEDS_FIX, INTERVAL, FRAMES = _kernels() or (None,) * 5

@@ -11,7 +11,7 @@ from scipy.linalg.lapack import dptsv as _dptsv
 from ..geometry import UP
 from ..validation import FPS, GROUND_Z, Range, check_count, check_number
 from .capsules import CapsuleTrack, FrameCapsules, armed_contacts, head_radii, record_contact, substep_fractions
-from .compiled import HEAD_NEEDS_FIX, INTERVAL, KERNEL, REACHABLE
+from .compiled import FRAMES, HEAD_NEEDS_FIX, INTERVAL, KERNEL, REACHABLE
 from .head import fix_head
 from .kernels import (
     LOOP_CUMSUM_MIN_BATCH,
@@ -218,8 +218,29 @@ def simulate_chain(
             u = substep_fractions(substeps)
             interval = (np.empty((substeps, c, track.k, 3)), np.empty((substeps, c, track.k, 3)))
             interval += (np.empty((substeps, c, track.k)),)
+        # the whole frames, compiled, while no contact is armed (the kernel tests swap KERNEL alone for None)
+        frames_kernel = FRAMES if kernel is KERNEL else None
+        stopped = np.zeros(1, dtype=np.int64)
+        if track is None:
+            no_track = np.zeros((1, c, 1, 3))
+            frames_caps = (False, no_track, no_track, no_track, no_track, np.zeros(substeps), *no_caps[:3])
+            frames_caps += (np.zeros(1), np.zeros(1, dtype=bool), np.zeros(1, dtype=np.int64), cap_args[1])
+            frames_caps += (no_armed, cap_args[7], False, float(fps), np.zeros(1))
+        else:
+            frames_caps = (True, track.a, track.da, track.b, track.db, u, *interval, reach, reachable)
+            frames_caps += (np.zeros(track.k, dtype=np.int64), rr_all, no_armed, track.is_target)
+            frames_caps += (bool(track.target_idx.size), float(fps), radius_all)
+        frames_tail = (float(floor_head), float(spec.head_radius), inv_h, *contact_out, pos_out, vel_out, stopped, work)
 
-    for f in range(f_total - 1):
+    f = -1
+    while f < f_total - 2:
+        f += 1
+        s = 0
+        if kernel is not None and frames_kernel is not None and armed is None:
+            f = frames_kernel(f, f_total - 1, settle, x, xp, dx, dx_save, sub, *frame_args, *frames_caps, *frames_tail)
+            if f == f_total - 1:
+                break
+            s = int(stopped[0])  # the numpy loop's part of frame f, from substep s (all done: fix_head)
         out_f = f + 1 - settle
         sub_f = sub[f * substeps : (f + 1) * substeps]
         armed_k = None
@@ -242,7 +263,6 @@ def simulate_chain(
                 record = bool(track.target_idx.size) and out_f >= 1
                 cap_args = (ks, rr_all, *interval, no_armed if armed_k is None else armed_k, armed_k is not None)
                 cap_args += (track.is_target, record, track.da[f], track.db[f], float(fps), radius_all)
-        s = 0
         while s < substeps:
             if kernel is not None:  # the compiled substeps, up to one that takes a rare path (compiled.py)
                 zero_dx = f == 0 and settle > 1
@@ -406,8 +426,9 @@ def warm_up() -> bool:
     caps = Capsules(
         a=np.zeros((3, 1, 3)), b=np.tile([0.0, 0.0, 1.5], (3, 1, 1)), radius=np.array([0.1]), is_target=np.array([True])
     )
-    try:
+    try:  # the anchor starts in the target: the frames with an armed contact, then the whole frames compiled
         simulate_chain(anchor, ChainSpec(link_count=2), 30.0, substeps=2, capsules=caps)
+        simulate_chain(anchor, ChainSpec(link_count=2), 30.0, substeps=2)
     except Exception as error:  # numba's errors have no common base; any of them leaves the numpy loop
         warnings.warn(f"the chain's compiled kernel failed ({error}); the numpy loop runs instead", stacklevel=2)
         KERNEL = None

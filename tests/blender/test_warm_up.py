@@ -20,5 +20,5 @@ def test_the_warm_up_thread_compiles_the_kernels_and_unregister_waits_for_it(ins
     thread = warm_up.start()
     warm_up.unregister()  # as disabling the add-on does: it returns once the thread is done
     assert not thread.is_alive() and warm_up._thread is None
-    kernels = (compiled.KERNEL, compiled.REACHABLE, compiled.HEAD_NEEDS_FIX, compiled.INTERVAL)
+    kernels = (compiled.KERNEL, compiled.REACHABLE, compiled.HEAD_NEEDS_FIX, compiled.INTERVAL, compiled.FRAMES)
     assert all(kernel.signatures for kernel in kernels)

@@ -139,7 +139,7 @@ def test_property_compiled_loop_gives_the_numpy_loops_bits(path, seed, substeps,
 def test_warm_up_compiles_the_signatures_a_strike_then_uses():
     # the add-on warms the kernels up in the background at register: a strike after it compiles nothing new
     assert warm_up()
-    kernels = (compiled.KERNEL, compiled.REACHABLE, compiled.HEAD_NEEDS_FIX, compiled.INTERVAL)
+    kernels = (compiled.KERNEL, compiled.REACHABLE, compiled.HEAD_NEEDS_FIX, compiled.INTERVAL, compiled.FRAMES)
     counts = [len(kernel.signatures) for kernel in kernels]
     assert all(counts)
     strike, _ = aimed("side-step-back")  # body and target capsules, the ground, a target behind the anchor
