@@ -8,10 +8,11 @@
    thesis's body with an arm that carries the planned tip (``strike_planner``: the body solved once,
    the arm per candidate).
 4. The chain is simulated forward; it lands the head a few centimetres from the plan (the rod is only a
-   reading of a chain of links with mass). Newton's method on the planned aim point closes the gap: a
-   finite-difference Jacobian from one batched run of 4 candidates, then ``NEWTON_STEPS`` single steps.
-   The step count is fixed, so the result is a continuous function of the inputs: there is no search,
-   no valley to choose, nothing a rounding bit can tip.
+   reading of a chain of links with mass). Newton's method on the planned aim point closes the gap in
+   ``NEWTON_STEPS`` steps of one candidate each. Its Jacobian starts as the identity, the plan's own
+   answer (the planned head goes where the aim goes), and Broyden's update learns the chain's from the
+   steps taken. The step count is fixed, so the result is a continuous function of the inputs: there is
+   no search, no valley to choose, nothing a rounding bit can tip.
 
 The keyed chain is the forward-simulated one; the planned head is the aim, never keys pasted onto it.
 This is the Bake operator's planner. It replaced a search over the thesis's hand path (up to 320
@@ -42,16 +43,15 @@ from .validation import GROUND_Z, Range, check_number
 
 __all__ = ["HEAD_FIRST_CANDIDATES", "NEWTON_STEPS", "plan_head_first_strike"]
 
-PROBE = 0.01  # m: the finite-difference step of the aim point for Newton's Jacobian
-NEWTON_STEPS = 5  # Newton steps on the aim point after the Jacobian, each one chain run (bench grid: 5 steps
-#   with Broyden's update leave 13 of 72 free-flight heads over 2 cm off; 3 plain steps left 21)
+NEWTON_STEPS = 5  # Newton steps on the aim point, each one chain run (bench grid: 12 of 72 heads over 2 cm off
+#   after 5 steps, 12 after 4 and 14 after 6: the far-off ones are close targets whose free flight is chaotic)
 MAX_STEP = 0.1  # m: the most one Newton step moves the aim point (a trust region for a poor Jacobian)
 JACOBIAN_RCOND = 1e-3  # singular values below this share of the largest are ignored: a direction the head
 #   cannot be moved in (pressed on the ground, say) is left alone rather than pushed without end
 SECANT_MIN_STEP = 0.002  # m: Broyden's update is skipped after a shorter step (a secant that short measures
 #   the chain's rounding, not its slope: from 0.1 mm off, such updates threw the aim 5 mm away)
 TOLERANCE = Range(0.001, 1.0, "m")  # the miss beyond which the strike warns
-HEAD_FIRST_CANDIDATES = 4 + NEWTON_STEPS  # candidate strikes one aimed strike simulates
+HEAD_FIRST_CANDIDATES = 1 + NEWTON_STEPS  # candidate strikes one aimed strike simulates
 
 
 def elbow_sides(spun: np.ndarray, share: np.ndarray) -> np.ndarray:
@@ -188,10 +188,12 @@ def plan_head_first_strike(
         return motion.positions[:, impact, motion.head_index] - aim
 
     offset = np.zeros(3)
-    probes = [planned(o) for o in [offset] + [PROBE * axis for axis in np.eye(3)]]
-    errors = errors_of(probes)
-    jacobian = (errors[1:] - errors[0]).T / PROBE
-    best, error = probes[0], errors[0]
+    best = planned(offset)
+    (error,) = errors_of([best])
+    # the identity, not finite differences: probes 1 cm apart measured the chaos of a close target's free
+    # flight as much as its slope (bench grid: 13 heads over 2 cm off, 15 moving over 3 mm per mm of target,
+    # against 12 and 9 from the identity), and cost three more candidates
+    jacobian = np.eye(3)
     for n in range(NEWTON_STEPS):
         step = -np.linalg.lstsq(jacobian, error, rcond=JACOBIAN_RCOND)[0]
         step = step * min(1.0, MAX_STEP / max(float(np.linalg.norm(step)), 1e-12))
@@ -201,7 +203,7 @@ def plan_head_first_strike(
             break  # only correct a Jacobian that no later step uses
         (error,) = errors_of([best])
         # Broyden's update: the Jacobian corrected along the step just taken (a secant), the rest kept, so
-        # a map that bends away from the first differences is followed without another batch of probes
+        # the chain's own response is learnt where the steps go, without probing it
         if float(np.linalg.norm(step)) >= SECANT_MIN_STEP:
             jacobian = jacobian + np.outer(error - previous - jacobian @ step, step) / float(step @ step)
     aimed = attach_chain(best, weapon, target, impact_frame=impact, radii=radii, ground_z=ground_z)

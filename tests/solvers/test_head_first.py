@@ -239,7 +239,7 @@ def test_the_same_inputs_give_the_same_strike_and_progress_hears_every_batch(str
     base = struck["front"]
     assert np.array_equal(again.local_quats, base.local_quats)
     assert np.array_equal(again.chain.positions, base.chain.positions)
-    assert heard == [(4 + n, HEAD_FIRST_CANDIDATES) for n in range(HEAD_FIRST_CANDIDATES - 3)]
+    assert heard == [(1 + n, HEAD_FIRST_CANDIDATES) for n in range(HEAD_FIRST_CANDIDATES)]
 
 
 def test_the_head_is_aimed_a_head_radius_out_of_the_target() -> None:
