@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..geometry import cross
 from .kernels import TINY, dot
 from .spec import ChainMotion
 
@@ -47,15 +48,15 @@ def link_frames(motion: ChainMotion | np.ndarray) -> tuple[np.ndarray, np.ndarra
     rot = np.empty(y.shape + (3,))
     xa, xb = perpendicular(np.broadcast_to(ex, y[:, 0].shape), y[:, 0]), perpendicular(ey, y[:, 0])
     xr = unit(np.where((dot(xa, xa) > 1e-6)[..., None], xa, xb))
-    rot[:, 0, ..., 0], rot[:, 0, ..., 1], rot[:, 0, ..., 2] = xr, y[:, 0], np.cross(xr, y[:, 0])
+    rot[:, 0, ..., 0], rot[:, 0, ..., 1], rot[:, 0, ..., 2] = xr, y[:, 0], cross(xr, y[:, 0])
     for i in range(1, f):  # transport over time, vectorised over characters and links
         yp, yn = y[:, i - 1], y[:, i]
-        ax = np.cross(yp, yn)
+        ax = cross(yp, yn)
         cth = dot(yp, yn)
         scale = dot(ax, xr) / np.maximum(1.0 + cth, 1e-9)
-        xt = xr * cth[..., None] + np.cross(ax, xr) + ax * scale[..., None]
+        xt = xr * cth[..., None] + cross(ax, xr) + ax * scale[..., None]
         xt = perpendicular(np.where((1.0 + cth <= 1e-9)[..., None], xr, xt), yn)  # 180 deg: keep the axis
         fallback = np.where((np.abs(yn[..., :1]) < 0.9), perpendicular(ex, yn), perpendicular(ey, yn))
         xr = unit(np.where((dot(xt, xt) > 1e-18)[..., None], xt, fallback))
-        rot[:, i, ..., 0], rot[:, i, ..., 1], rot[:, i, ..., 2] = xr, yn, np.cross(xr, yn)
+        rot[:, i, ..., 0], rot[:, i, ..., 1], rot[:, i, ..., 2] = xr, yn, cross(xr, yn)
     return mid.reshape(lead + (f, p - 1, 3)), rot.reshape(lead + (f, p - 1, 3, 3))
