@@ -4,9 +4,10 @@ Times one aimed strike (median, min, max over repeats after a warm-up), then aim
 shares of the striking zone (0 at the too-close radius, 1 at the striking distance), angles off the
 fighter's front (left positive) and heights (target half height, and k of formula 3.2) — and prints a
 table: the miss (head surface to the target point at the impact frame), the evaluations used, the
-impact frame against the hand's, the head's speed there, the time, and how far the head at the impact
-moves when the target moves 1 mm along x or along y (the larger; issue 14 asks at most 3 mm); then the
-miss's median and max and how many targets are that smooth.
+impact frame against the hand's, the head's speed there and its speed into the target as it first touches
+it ("into": along the surface's normal), the time, and how far the head at the impact moves when the
+target moves 1 mm along x or along y (the larger; issue 14 asks at most 3 mm); then the miss's median and
+max, the speed into the target's, and how many targets are that smooth.
 
     python scripts/bench_aim.py [--kinds side_swing overhead] [--shares 0.1 0.5 0.9] [--angles 0 55 -50]
                                 [--heights 0.9:-0.889 0.9:0.111 0.9: 0.9:1.667] [--repeats 5]
@@ -32,6 +33,7 @@ import scipy  # noqa: E402
 from flail_strike.solvers.bench.aim_targets import zone_target  # noqa: E402
 from flail_strike.solvers.head_first import plan_head_first_strike  # noqa: E402
 from flail_strike.solvers.params import StrikeParams, Target, Weapon  # noqa: E402
+from flail_strike.solvers.quality.report import IMPACT_SPEED_MIN  # noqa: E402
 from flail_strike.solvers.request import StrikeRequest  # noqa: E402
 from flail_strike.solvers.scene.fighter_rig import fighter_rig  # noqa: E402
 
@@ -98,7 +100,7 @@ def main(argv: list[str]) -> dict:
 
     rows = []
     header = f"{'blow':10s} {'share':>5s} {'angle':>6s} {'h':>4s} {'k':>5s} {'decision':9s} {'miss cm':>7s} "
-    header += f"{'evals':>5s} {'frame':>5s} {'hand':>4s} {'speed':>6s} {'time s':>6s} {'mm/mm':>6s}"
+    header += f"{'evals':>5s} {'frame':>5s} {'hand':>4s} {'speed':>6s} {'into':>5s} {'time s':>6s} {'mm/mm':>6s}"
     print(header)
     print("-" * len(header))
     for kind in args.kinds:
@@ -122,6 +124,7 @@ def main(argv: list[str]) -> dict:
                         impact_frame=strike.impact_frame,
                         hand_impact_frame=strike.hand_impact_frame,
                         head_speed=strike.head_speed,
+                        speed_into_target=strike.speed_into_target,
                         time_s=dt,
                         moved_per_mm=None if args.no_smooth else moved_per_mm(strike, params, target),
                     )
@@ -132,8 +135,8 @@ def main(argv: list[str]) -> dict:
                     print(
                         f"{kind:10s} {share:5.2f} {angle:6.0f} {half:4.1f} {params.k:5.2f} {row['decision']:9s} "
                         f"{strike.miss_m * 100:7.2f} {strike.aim_evaluations:5d} {strike.impact_frame:5d} "
-                        f"{strike.hand_impact_frame:4d} {strike.head_speed:6.1f} {dt:6.3f}"
-                        + ("" if row["moved_per_mm"] is None else f" {row['moved_per_mm']:6.1f}")
+                        f"{strike.hand_impact_frame:4d} {strike.head_speed:6.1f} {strike.speed_into_target:5.1f} "
+                        f"{dt:6.3f}" + ("" if row["moved_per_mm"] is None else f" {row['moved_per_mm']:6.1f}")
                     )
     misses = [r["miss_m"] for r in rows if r["miss_m"] is not None]
     summary = {
@@ -144,6 +147,8 @@ def main(argv: list[str]) -> dict:
         "evaluations_median": statistics.median(r["evaluations"] for r in rows),
         "time_median_s": statistics.median(r["time_s"] for r in rows),
         "time_max_s": max(r["time_s"] for r in rows),
+        "speed_into_target_median": statistics.median(r["speed_into_target"] for r in rows),
+        "speed_into_target_at_least_min": sum(r["speed_into_target"] >= IMPACT_SPEED_MIN for r in rows),
     }
     moved = [r["moved_per_mm"] for r in rows if r["moved_per_mm"] is not None]
     if moved:
@@ -155,6 +160,12 @@ def main(argv: list[str]) -> dict:
             f"median {summary['miss_median_m'] * 100:.2f} cm, max {summary['miss_max_m'] * 100:.2f} cm; evaluations "
             f"median {summary['evaluations_median']:.0f}; time median {summary['time_median_s'] * 1000:.0f} ms, max "
             f"{summary['time_max_s'] * 1000:.0f} ms"
+        )
+    if rows:
+        print(
+            f"into the target: median {summary['speed_into_target_median']:.1f} m/s as the head first touches it, "
+            f"{summary['speed_into_target_at_least_min']}/{len(rows)} at {IMPACT_SPEED_MIN:g} m/s or more (the rest "
+            "brush its surface)"
         )
     if moved:
         print(

@@ -189,6 +189,15 @@ class Strike:
     def decision(self) -> str:
         return self.plan.decision
 
+    @property
+    def speed_into_target(self) -> float:
+        """m/s the head moves into the target (along the surface's inward normal) as it first touches it in
+        the blow (``contact_frame``); 0 without a touch. The head's speed (``head_speed``) can be high while
+        it only brushes the surface: this part is what lands."""
+        if self.chain is None or self.contact_frame is None:
+            return 0.0
+        return float(self.chain.contact_speed[self.contact_frame])
+
 
 def impact_index(strike: Strike) -> int:
     """The blow's frame (from the strike's first) as the Bake operator marks it: where the chain's head

@@ -19,6 +19,7 @@ from ..footwork import strike_footwork
 from ..head_first import plan_head_first_strike
 from ..params import STRIKE_TYPES, StrikeParams, Target, Weapon
 from ..quality.report import (
+    IMPACT_SPEED_MIN,
     METRICS,
     MotionSample,
     MotionSeries,
@@ -207,12 +208,16 @@ def summary(results: list[CaseResult]) -> dict[str, Any]:
         for m in r.report.metrics if r.report else ():
             if m.name not in worst or m.ratio > worst[m.name]["ratio"]:
                 worst[m.name] = {"case": r.case.name, "value": m.value, "threshold": m.threshold, "ratio": m.ratio}
+    into = [r.strike.speed_into_target for r in results if r.struck and r.strike is not None]
     return {
         "cases": len(results),
         "passed": sum(r.passed for r in results),
         "struck": sum(r.struck for r in results),
         "failed": [r.case.name for r in results if not r.passed],
         "worst_per_metric": worst,
+        # not a metric yet: nearly every blow brushes the target rather than striking into it (docs/design.md)
+        "speed_into_target_median": float(np.median(into)) if into else None,
+        "speed_into_target_at_least_min": sum(v >= IMPACT_SPEED_MIN for v in into),
     }
 
 
@@ -252,6 +257,15 @@ def as_markdown(results: list[CaseResult]) -> str:
         f"{s['passed']} of {s['cases']} cases pass ({s['struck']} struck; out-of-reach cases pass when the "
         "decision says so). A value in **bold** fails its threshold.",
         "",
+    ]
+    if s["speed_into_target_median"] is not None:
+        lines += [
+            f"The head's speed into the target as it first touches it (`Strike.speed_into_target`, not a metric "
+            f"yet): median {s['speed_into_target_median']:.1f} m/s, {s['speed_into_target_at_least_min']} of "
+            f"{s['struck']} struck cases at {IMPACT_SPEED_MIN:g} m/s or more.",
+            "",
+        ]
+    lines += [
         "## Thresholds and the worst case per metric",
         "",
         "| metric | threshold | unit | what | worst value | ratio | case |",

@@ -4,6 +4,7 @@ batched and shortened runs the aim relies on, and bad input."""
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 from functools import cache
 
 import numpy as np
@@ -108,6 +109,18 @@ def test_contact_with_the_target_is_reported_in_world() -> None:
     t = np.clip((p - a) @ (b - a) / ((b - a) @ (b - a)), 0.0, 1.0)
     assert np.linalg.norm(p - (a + t * (b - a))) == pytest.approx(r, abs=1e-6)  # on the capsule's surface
     assert np.linalg.norm(p - strike.aim_point) < 0.5
+
+
+@on_case("over-far-left")
+def test_the_speed_into_the_target_is_the_normal_part_of_the_head_s_first_touch() -> None:
+    strike, _ = aimed("over-far-left")
+    assert strike.contact_frame is not None
+    f = strike.contact_frame
+    into = strike.speed_into_target
+    assert into == strike.chain.contact_speed[f]
+    # the part of the head's velocity along the normal: never more than its speed (the target stands still)
+    assert 0.0 <= into <= 1.2 * strike.chain.head_speed[max(f - 1, 0) : f + 2].max()
+    assert replace(strike, contact_frame=None).speed_into_target == 0.0  # no touch, nothing lands
 
 
 @settings(max_examples=6, deadline=None)
