@@ -5,9 +5,9 @@ shares of the striking zone (0 at the too-close radius, 1 at the striking distan
 fighter's front (left positive) and heights (target half height, and k of formula 3.2) — and prints a
 table: the miss (head surface to the target point at the impact frame), the evaluations used, the
 impact frame against the hand's, the head's speed there and its speed into the target as it first touches
-it ("into": along the surface's normal), the time, and how far the head at the impact moves when the
-target moves 1 mm along x or along y (the larger; issue 14 asks at most 3 mm); then the miss's median and
-max, the speed into the target's, and how many targets are that smooth.
+it ("into": along the surface's normal; "-" where it does not touch it), the time, and how far the head at
+the impact moves when the target moves 1 mm along x or along y (the larger; issue 14 asks at most 3 mm);
+then the miss's median and max, the speed into the target's, and how many targets are that smooth.
 
     python scripts/bench_aim.py [--kinds side_swing overhead] [--shares 0.1 0.5 0.9] [--angles 0 55 -50]
                                 [--heights 0.9:-0.889 0.9:0.111 0.9: 0.9:1.667] [--repeats 5]
@@ -135,8 +135,10 @@ def main(argv: list[str]) -> dict:
                     print(
                         f"{kind:10s} {share:5.2f} {angle:6.0f} {half:4.1f} {params.k:5.2f} {row['decision']:9s} "
                         f"{strike.miss_m * 100:7.2f} {strike.aim_evaluations:5d} {strike.impact_frame:5d} "
-                        f"{strike.hand_impact_frame:4d} {strike.head_speed:6.1f} {strike.speed_into_target:5.1f} "
-                        f"{dt:6.3f}" + ("" if row["moved_per_mm"] is None else f" {row['moved_per_mm']:6.1f}")
+                        f"{strike.hand_impact_frame:4d} {strike.head_speed:6.1f} "
+                        + ("    -" if strike.speed_into_target is None else f"{strike.speed_into_target:5.1f}")
+                        + f" {dt:6.3f}"
+                        + ("" if row["moved_per_mm"] is None else f" {row['moved_per_mm']:6.1f}")
                     )
     misses = [r["miss_m"] for r in rows if r["miss_m"] is not None]
     summary = {
@@ -147,9 +149,11 @@ def main(argv: list[str]) -> dict:
         "evaluations_median": statistics.median(r["evaluations"] for r in rows),
         "time_median_s": statistics.median(r["time_s"] for r in rows),
         "time_max_s": max(r["time_s"] for r in rows),
-        "speed_into_target_median": statistics.median(r["speed_into_target"] for r in rows),
-        "speed_into_target_at_least_min": sum(r["speed_into_target"] >= IMPACT_SPEED_MIN for r in rows),
     }
+    into = [r["speed_into_target"] for r in rows if r.get("speed_into_target") is not None]  # the touching blows
+    summary["touching_the_target"] = len(into)
+    summary["speed_into_target_median"] = statistics.median(into) if into else None
+    summary["speed_into_target_at_least_min"] = sum(v >= IMPACT_SPEED_MIN for v in into)
     moved = [r["moved_per_mm"] for r in rows if r["moved_per_mm"] is not None]
     if moved:
         summary["moved_per_mm_median"] = statistics.median(moved)
@@ -161,11 +165,12 @@ def main(argv: list[str]) -> dict:
             f"median {summary['evaluations_median']:.0f}; time median {summary['time_median_s'] * 1000:.0f} ms, max "
             f"{summary['time_max_s'] * 1000:.0f} ms"
         )
-    if rows:
+    if into:
         print(
-            f"into the target: median {summary['speed_into_target_median']:.1f} m/s as the head first touches it, "
-            f"{summary['speed_into_target_at_least_min']}/{len(rows)} at {IMPACT_SPEED_MIN:g} m/s or more (the rest "
-            "brush its surface)"
+            f"into the target: {len(into)}/{len(misses)} heads touch it in the blow, at a median of "
+            f"{summary['speed_into_target_median']:.1f} m/s along its normal; "
+            f"{summary['speed_into_target_at_least_min']} at {IMPACT_SPEED_MIN:g} m/s or more (the others brush its "
+            "surface, or pass it within a hair)"
         )
     if moved:
         print(

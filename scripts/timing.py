@@ -3,7 +3,7 @@
 Measured in one run on this machine (medians over repeats, with min and max):
 1. the procedural solve (decision, trajectory, torso, IK, footwork, chain) for 1, 36 and 1000
    characters: the pose solve per character, the chain batched over all of them; and the aimed solve the
-   Bake operator runs (``plan_head_first_strike``: the head planned first, 9 candidates, the chain of
+   Bake operator runs (``plan_head_first_strike``: the head planned first, 6 candidates, the chain of
    each simulated), character after character (1000 of them solved once, without repeats);
 2. the native Blender path on the same rig and frame range: an IK constraint with a pole on the arm
    driven along the same hand path, evaluated frame by frame, baked with Bake Action

@@ -151,7 +151,7 @@ def plan_head_first_strike(
     None: the feet stay put); ``radii`` overrides body capsule radii (``solvers.body.body_parts``); ``ground_z``
     (−1e5 to 1e5 m) is the world ground's height. ``tolerance`` (0.001 to 1 m) only decides whether a
     miss is reported in ``warnings``; ``progress`` hears (candidates simulated, HEAD_FIRST_CANDIDATES)
-    after each batch. The impact frame is the thesis's (``phases['impact']``). An out-of-reach target gives
+    after each chain run. The impact frame is the thesis's (``phases['impact']``). An out-of-reach target gives
     ``plan_strike``'s empty Strike.
     """
     request = check_request(request)

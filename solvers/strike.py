@@ -190,12 +190,12 @@ class Strike:
         return self.plan.decision
 
     @property
-    def speed_into_target(self) -> float:
+    def speed_into_target(self) -> float | None:
         """m/s the head moves into the target (along the surface's inward normal) as it first touches it in
-        the blow (``contact_frame``); 0 without a touch. The head's speed (``head_speed``) can be high while
-        it only brushes the surface: this part is what lands."""
+        the blow (``contact_frame``); None where it does not touch it. The head's speed (``head_speed``) can
+        be high while it only brushes the surface: this part is what lands."""
         if self.chain is None or self.contact_frame is None:
-            return 0.0
+            return None
         return float(self.chain.contact_speed[self.contact_frame])
 
 

@@ -209,6 +209,7 @@ def summary(results: list[CaseResult]) -> dict[str, Any]:
             if m.name not in worst or m.ratio > worst[m.name]["ratio"]:
                 worst[m.name] = {"case": r.case.name, "value": m.value, "threshold": m.threshold, "ratio": m.ratio}
     into = [r.strike.speed_into_target for r in results if r.struck and r.strike is not None]
+    into = [v for v in into if v is not None]  # the blows whose head touches the target
     return {
         "cases": len(results),
         "passed": sum(r.passed for r in results),
@@ -216,6 +217,7 @@ def summary(results: list[CaseResult]) -> dict[str, Any]:
         "failed": [r.case.name for r in results if not r.passed],
         "worst_per_metric": worst,
         # not a metric yet: nearly every blow brushes the target rather than striking into it (docs/design.md)
+        "touching_the_target": len(into),
         "speed_into_target_median": float(np.median(into)) if into else None,
         "speed_into_target_at_least_min": sum(v >= IMPACT_SPEED_MIN for v in into),
     }
@@ -261,8 +263,9 @@ def as_markdown(results: list[CaseResult]) -> str:
     if s["speed_into_target_median"] is not None:
         lines += [
             f"The head's speed into the target as it first touches it (`Strike.speed_into_target`, not a metric "
-            f"yet): median {s['speed_into_target_median']:.1f} m/s, {s['speed_into_target_at_least_min']} of "
-            f"{s['struck']} struck cases at {IMPACT_SPEED_MIN:g} m/s or more.",
+            f"yet): {s['touching_the_target']} of {s['struck']} struck cases touch it in the blow, at a median of "
+            f"{s['speed_into_target_median']:.1f} m/s; {s['speed_into_target_at_least_min']} at "
+            f"{IMPACT_SPEED_MIN:g} m/s or more.",
             "",
         ]
     lines += [

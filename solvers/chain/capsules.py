@@ -78,6 +78,16 @@ class CapsuleTrack:
         _, _, dist = segment_closest(anchors[:, :, None, :], *interval, self._work)
         return np.nonzero((dist <= reach).any(axis=(0, 1)))[0]
 
+    def holding(
+        self, anchors: np.ndarray, interval: tuple[np.ndarray, np.ndarray, np.ndarray], anchor_radius: float
+    ) -> np.ndarray:
+        """(C, K): the targets that the anchor (S, C, 3), its radius ``anchor_radius`` included, is inside at
+        some substep of ``interval`` (:meth:`interval`). While it is, the chain passes through that target:
+        :func:`armed_contacts`' reason, at any frame (a step back's recovery carries the handle's tip back
+        into a close opponent)."""
+        _, _, dist = segment_closest(anchors[:, :, None, :], *interval, self._work)
+        return (dist < self.radius + anchor_radius).any(axis=0) & self.is_target
+
     def point_velocity(self, frame: int, t: np.ndarray, fps: float) -> np.ndarray:
         """Velocity (C, K, 3) of the axis points at parameter t (C, K) during the interval ``frame``."""
         if frame >= self.a.shape[0] - 1:

@@ -60,6 +60,7 @@ def _run_substeps(
     cap_inv,
     armed,
     has_armed,
+    held,
     is_target,
     record,
     cap_da,
@@ -79,7 +80,8 @@ def _run_substeps(
     (``s_end`` when it did them all; module docstring). Arrays are particle-major as in the numpy loop:
     ``x``, ``xp``, ``dx`` (P, C, 3); ``sub_f`` (S, C, 3) the anchor; all K capsules over the substeps
     (``CapsuleTrack.interval``: ``cap_a``, ``cap_ab`` (S, C, K, 3), ``cap_inv`` (S, C, K)), of which the
-    chain can reach ``ks`` (k,) this frame; ``rr`` (N, K) particle plus capsule radii; ``armed`` (N, C, k);
+    chain can reach ``ks`` (k,) this frame; ``rr`` (N, K) particle plus capsule radii; ``armed`` (N, C, k),
+    and ``held`` (C, k) where the anchor is inside a target, whose contacts then do not arm;
     ``cap_da``, ``cap_db`` (C, K, 3) the capsules' ends' moves over the frame; the contact arrays (C, F, …),
     this frame's at ``row``."""
     p_count, c_count = x.shape[0], x.shape[1]
@@ -193,7 +195,7 @@ def _run_substeps(
                         dist = math.sqrt((d0 * d0 + d1 * d1) + d2 * d2)
                         pen = rr[i, kk] - dist
                         if has_armed:
-                            if pen <= 0.0:
+                            if pen <= 0.0 and not held[c, k]:
                                 armed[i, c, k] = True
                             if not armed[i, c, k]:
                                 pen = -1.0
@@ -310,12 +312,14 @@ def _run_frames(
     ks_buf,
     rr,
     no_armed,
+    no_held,
     is_target,
     has_target,
     fps,
     cap_radius,
     floor_head,
     head_radius,
+    anchor_radius,
     inv_h,
     contact,
     contact_point,
@@ -331,7 +335,8 @@ def _run_frames(
     frame's capsules (:func:`_interval`, :func:`_reachable`), its substeps, its output. Returns the frame it
     stopped in (``f_end`` when it did them all) and puts the substep it stopped before in ``stopped`` (1,):
     a substep that takes a rare path, or all of them when ``fix_head`` has a head to move, the numpy loop's
-    part. That frame's capsules are then in ``cap_…`` and ``reachable``.
+    part; 0 for a frame whose anchor, ``anchor_radius`` included, is inside a target at some substep (the
+    numpy loop's ``CapsuleTrack.holding``). That frame's capsules are then in ``cap_…`` and ``reachable``.
     ``sub`` (F·S, C, 3) the anchor's substeps; ``track_…`` (F, C, K, 3) ``CapsuleTrack``'s arrays, unused
     without ``has_caps``; ``pos_out``, ``vel_out`` (C, F_out, P, 3); the rest as :func:`_run_substeps`."""
     substeps = cap_a.shape[0]
@@ -346,6 +351,14 @@ def _run_frames(
                 if reachable[k]:
                     ks_buf[k_count] = k
                     k_count += 1
+        if has_target:
+            for c in range(sub_f.shape[1]):
+                for k in range(reachable.shape[0]):
+                    if is_target[k]:
+                        for s in range(substeps):
+                            if _distance(sub_f, s, c, cap_a, cap_ab, cap_inv, s, k) < cap_radius[k] + anchor_radius:
+                                stopped[0] = 0
+                                return f
         row = f if has_caps else 0  # the capsule-free run's stand-in track has one frame
         da_f, db_f = track_da[row], track_db[row]
         zero_dx = f == 0 and settle > 1
@@ -375,6 +388,7 @@ def _run_frames(
             cap_inv,
             no_armed,
             False,
+            no_held,
             is_target,
             record,
             da_f,
@@ -563,7 +577,7 @@ def _named_cache(py_func):
 
 def _kernels():
     """The compiled kernels (the substeps, the reachable capsules, the head's fix test, the capsules over a
-    frame), or None where the numpy loop must run alone."""
+    frame, the whole frames), or None where the numpy loop must run alone."""
     if numba is None or os.environ.get("FLAIL_CHAIN_KERNEL", "compiled") == "numpy":
         return None
     jit = numba.njit(nogil=True, error_model="numpy")

@@ -109,6 +109,7 @@ def simulate_chain(
     inv_h = 1.0 / h
     w = 1.0 / spec.particle_masses()  # anchor: 0
     radii = spec.particle_radii()
+    anchor_radius = float(radii[0])
     floor = reachable_floors(ground_z + radii, seg)
     floor1 = floor[1:]
     floor_max = float(floor1.max())
@@ -206,11 +207,12 @@ def simulate_chain(
         work = tuple(np.zeros((n, m)) for m in (3, 3, 3)) + (np.zeros((1, 3)), np.zeros((max(n - 1, 1), 3)))
         work += (np.zeros((n, c, k_all)), np.zeros((n, c, k_all, 3)), np.zeros((n, c, k_all)))
         work += (np.zeros((n, c, k_all)), np.zeros((n, 7)), np.zeros((n, c, 3)), np.zeros((n, c, 1)))
-        no_armed = np.zeros((n, c, 1), dtype=bool)
-        if track is None:
+        no_armed, no_held = np.zeros((n, c, 1), dtype=bool), np.zeros((c, 1), dtype=bool)
+        if track is None:  # stand-ins of the capsule arrays' types: a capsule-free run compiles nothing new
             no_caps = (np.zeros((substeps, c, 1, 3)), np.zeros((substeps, c, 1, 3)), np.zeros((substeps, c, 1)))
-            cap_args = (np.zeros(0, dtype=np.int64), np.zeros((n, 1)), *no_caps, no_armed, False)
-            cap_args += (np.zeros(1, dtype=bool), False, np.zeros((c, 1, 3)), np.zeros((c, 1, 3)), fps, np.zeros(1))
+            no_rr, no_target = np.zeros((n, 1)), np.zeros(1, dtype=bool)
+            cap_args = (np.zeros(0, dtype=np.int64), no_rr, *no_caps, no_armed, False, no_held)
+            cap_args += (no_target, False, np.zeros((c, 1, 3)), np.zeros((c, 1, 3)), fps, np.zeros(1))
         else:
             rr_all = np.ascontiguousarray(frame_caps.rr_all)
             reachable = np.empty(track.k, dtype=bool)
@@ -218,32 +220,32 @@ def simulate_chain(
             u = substep_fractions(substeps)
             interval = (np.empty((substeps, c, track.k, 3)), np.empty((substeps, c, track.k, 3)))
             interval += (np.empty((substeps, c, track.k)),)
-        # the whole frames, compiled, while no contact is armed (the kernel tests swap KERNEL alone for None)
-        frames_kernel = FRAMES if kernel is KERNEL else None
+        # the whole frames, compiled, while no contact is armed (they run where the substeps' kernel does)
         stopped = np.zeros(1, dtype=np.int64)
         if track is None:
             no_track = np.zeros((1, c, 1, 3))
             frames_caps = (False, no_track, no_track, no_track, no_track, np.zeros(substeps), *no_caps[:3])
-            frames_caps += (np.zeros(1), np.zeros(1, dtype=bool), np.zeros(1, dtype=np.int64), cap_args[1])
-            frames_caps += (no_armed, cap_args[7], False, float(fps), np.zeros(1))
+            frames_caps += (np.zeros(1), np.zeros(1, dtype=bool), np.zeros(1, dtype=np.int64), no_rr)
+            frames_caps += (no_armed, no_held, no_target, False, float(fps), np.zeros(1))
         else:
             frames_caps = (True, track.a, track.da, track.b, track.db, u, *interval, reach, reachable)
-            frames_caps += (np.zeros(track.k, dtype=np.int64), rr_all, no_armed, track.is_target)
+            frames_caps += (np.zeros(track.k, dtype=np.int64), rr_all, no_armed, no_held, track.is_target)
             frames_caps += (bool(track.target_idx.size), float(fps), radius_all)
-        frames_tail = (float(floor_head), float(spec.head_radius), inv_h, *contact_out, pos_out, vel_out, stopped, work)
+        frames_tail = (float(floor_head), float(spec.head_radius), anchor_radius, inv_h, *contact_out, pos_out, vel_out)
+        frames_tail += (stopped, work)
 
     f = -1
     while f < f_total - 2:
         f += 1
         s = 0
-        if kernel is not None and frames_kernel is not None and armed is None:
-            f = frames_kernel(f, f_total - 1, settle, x, xp, dx, dx_save, sub, *frame_args, *frames_caps, *frames_tail)
+        if kernel is not None and armed is None:
+            f = FRAMES(f, f_total - 1, settle, x, xp, dx, dx_save, sub, *frame_args, *frames_caps, *frames_tail)
             if f == f_total - 1:
                 break
             s = int(stopped[0])  # the numpy loop's part of frame f, from substep s (all done: fix_head)
         out_f = f + 1 - settle
         sub_f = sub[f * substeps : (f + 1) * substeps]
-        armed_k = None
+        armed_k = held_k = None
         loaded = kernel is None  # the numpy loop's capsule buffers hold this frame (loaded only if it runs)
         if track is not None:  # the capsules the chain can reach this frame (the others push nothing)
             if kernel is None:
@@ -253,6 +255,12 @@ def simulate_chain(
             else:  # the same arithmetic, compiled, into the run's buffers
                 INTERVAL(track.a[f], track.da[f], track.b[f], track.db[f], u, *interval)
                 ks = np.flatnonzero(REACHABLE(sub_f, *interval, reach, reachable))
+            if track.target_idx.size:  # an anchor inside a target: the chain passes through it meanwhile
+                held = track.holding(sub_f, interval, anchor_radius)
+                if held.any():
+                    armed = np.ones((n, c, track.k), dtype=bool) if armed is None else armed
+                    armed[:, held] = False
+                    held_k = np.ascontiguousarray(held[:, ks])
             if armed is not None:  # far from a capsule a particle is free of it, as it would be tested
                 armed[:, :, np.setdiff1d(np.arange(track.k), ks)] = True
                 if armed.all():
@@ -262,6 +270,9 @@ def simulate_chain(
             if kernel is not None:
                 record = bool(track.target_idx.size) and out_f >= 1
                 cap_args = (ks, rr_all, *interval, no_armed if armed_k is None else armed_k, armed_k is not None)
+                if armed_k is not None and held_k is None:  # armed contacts, no anchor inside: none held
+                    held_k = np.zeros((c, ks.size), dtype=bool)
+                cap_args += (no_held if armed_k is None else held_k,)
                 cap_args += (track.is_target, record, track.da[f], track.db[f], float(fps), radius_all)
         while s < substeps:
             if kernel is not None:  # the compiled substeps, up to one that takes a rare path (compiled.py)
@@ -333,7 +344,7 @@ def simulate_chain(
                 cpen = frame_caps.overlaps(s)
                 if armed_k is not None:  # a particle that started inside a target is free of it till it leaves
                     cpen = frame_caps.pairs_found()[3]
-                    armed_k |= cpen <= 0.0
+                    armed_k |= cpen <= 0.0 if held_k is None else (cpen <= 0.0) & ~held_k[None]
                     cpen = np.where(armed_k, cpen, -1.0).reshape(-1)
                 if frame_caps.touching(cpen):
                     tt, dd, dist, _ = frame_caps.pairs_found()
@@ -426,7 +437,9 @@ def warm_up() -> bool:
     caps = Capsules(
         a=np.zeros((3, 1, 3)), b=np.tile([0.0, 0.0, 1.5], (3, 1, 1)), radius=np.array([0.1]), is_target=np.array([True])
     )
-    try:  # the anchor starts in the target: the frames with an armed contact, then the whole frames compiled
+    # the anchor starts in the target, so every frame has an armed contact (the substeps' kernels); the run
+    # without capsules compiles the whole frames' kernel, for both (its stand-ins have the capsules' types)
+    try:
         simulate_chain(anchor, ChainSpec(link_count=2), 30.0, substeps=2, capsules=caps)
         simulate_chain(anchor, ChainSpec(link_count=2), 30.0, substeps=2)
     except Exception as error:  # numba's errors have no common base; any of them leaves the numpy loop

@@ -124,7 +124,10 @@ def mixamo_files_from_another_session(folder: Path) -> dict[str, Path]:
     fresh session."""
     root = Path(__file__).resolve().parents[2]
     main = "import bpy, runpy; runpy.run_module('tests.blender.rigs', run_name='__main__')"  # bpy: addon_utils
-    subprocess.run([sys.executable, "-c", main, str(folder)], cwd=root, check=True)
+    env = dict(os.environ, BLENDER_USER_RESOURCES=str(folder / "home"))  # its own, as a user's other session
+    command = [sys.executable, "-c", main, str(folder)]
+    run = subprocess.run(command, cwd=root, env=env, capture_output=True, text=True, timeout=300)
+    assert run.returncode == 0, f"writing the Mixamo files failed ({run.returncode}):\n{run.stderr[-3000:]}"
     return {name: folder / file for name, file in MIXAMO_FILES.items()}
 
 
@@ -172,4 +175,5 @@ def generated_rigify_rig() -> bpy.types.Object:
 if __name__ == "__main__":
     write_mixamo_files(Path(sys.argv[1]))
     sys.stdout.flush()
+    sys.stderr.flush()
     os._exit(0)  # past Blender 4.2's crash at exit after a glTF export (scripts/_bootstrap.py, exit_with)

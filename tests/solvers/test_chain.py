@@ -623,6 +623,27 @@ def test_a_chain_that_starts_inside_a_target_is_not_thrown_out() -> None:
     np.testing.assert_allclose(motion.positions[-1, -1], [0.0, 0.0, 1.2 - SPEC.chain_length], atol=1e-3)
 
 
+def anchor_walking_into_a_target(frames: int = 90) -> np.ndarray:
+    """A handle's tip walking slowly (0.6 m/s at most) 0.2 m into a target and out again, turning round it a
+    little: a close step back's recovery returns the handle into the opponent so."""
+    t = np.arange(frames) / FPS
+    bump = np.sin(np.pi * t / t[-1])
+    distance, turn = 0.6 - 0.5 * bump, 0.5 * bump
+    return np.stack([distance * np.cos(turn), distance * np.sin(turn), np.full(frames, 1.5)], axis=1)
+
+
+def test_a_chain_whose_anchor_walks_into_a_target_hangs_calm_through_it() -> None:
+    """While the anchor is inside a target the chain passes through the target, at any frame, not only
+    the first: pushed out of a capsule its anchor is inside, it shook at 8-10 m/s (velocities 25 m/s)."""
+    anchor = anchor_walking_into_a_target()
+    caps = _still_capsule(len(anchor), [[0.0, 0.0, 0.0]], [[0.0, 0.0, 1.8]], 0.3, target=True)
+    motion = simulate_chain(anchor, SPEC, FPS, capsules=caps)
+    head = motion.positions[:, -1]
+    assert (np.linalg.norm(np.gradient(head, axis=0), axis=1) * FPS).max() < 2.0
+    assert motion.head_speed.max() < 2.0
+    assert_lengths_ok(motion.positions, SPEC)
+
+
 def test_the_target_acts_once_the_chain_has_left_it() -> None:
     """The same target still stops a chain that starts outside it: the head swung into it is reported."""
     frames = 40

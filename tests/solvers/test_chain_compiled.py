@@ -2,6 +2,13 @@
 
 from __future__ import annotations
 
+import os
+import shutil
+import subprocess
+import sys
+import textwrap
+from pathlib import Path
+
 import numpy as np
 import pytest
 from hypothesis import given, settings
@@ -11,7 +18,15 @@ from solvers.chain import compiled
 from solvers.chain import simulate as simulate_mod
 from solvers.chain.simulate import simulate_chain, warm_up
 from solvers.chain.spec import Capsules, ChainSpec
-from tests.solvers.test_chain import FPS, SPEC, anchor_paths, capsules_static, circle, figure_eight
+from tests.solvers.test_chain import (
+    FPS,
+    SPEC,
+    anchor_paths,
+    anchor_walking_into_a_target,
+    capsules_static,
+    circle,
+    figure_eight,
+)
 from tests.solvers.test_strike_chain import aimed
 
 FIELDS = ("positions", "velocities", "head_speed", "contact", "contact_point", "contact_normal", "contact_speed")
@@ -85,12 +100,20 @@ def batched_mixed_case() -> tuple:
     return (anchors, SPEC, FPS), {"capsules": caps, "settle_frames": 2}
 
 
+def anchor_into_target_case() -> tuple:
+    """The anchor walks into a target and out: the frames it is inside go to the numpy loop's part."""
+    anchor = anchor_walking_into_a_target()
+    caps = capsules_static(len(anchor), [[0.0, 0.0, 0.0]], [[0.0, 0.0, 1.8]], [0.3], is_target=np.array([True]))
+    return (anchor, SPEC, FPS), {"capsules": caps}
+
+
 CASES = {
     "whip": lambda: ((figure_eight(9.0, 60), ChainSpec(link_count=10, joint_damping=200.0), FPS), {"substeps": 64}),
     "low swing on the ground": lambda: ((circle(6.0, 60, radius=0.4, z=0.3, vertical=True), SPEC, FPS), {}),
     "on a capsule's axis": on_axis_case,
     "vertical links on the ground": vertical_on_ground_case,
     "armed target": armed_target_case,
+    "anchor walking into a target": anchor_into_target_case,
     "batched, mixed contacts, settled": batched_mixed_case,
 }
 RARE = {"on a capsule's axis", "vertical links on the ground"}
@@ -106,6 +129,33 @@ def test_compiled_loop_gives_the_numpy_loops_bits(name):
         assert handed, "the kernel never handed a substep to the numpy loop"
     if name == "armed target":
         assert fast.contact.any()
+
+
+ROOT = Path(__file__).resolve().parents[2]
+BOUNDS_RUN = textwrap.dedent(
+    """
+    import sys
+    sys.path[:0] = [sys.argv[1], sys.argv[2]]  # the fresh copy of solvers first, then the repository's tests
+    from tests.solvers import test_chain_compiled as t
+    for name, case in t.CASES.items():
+        args, kwargs = case()
+        reference, fast, _ = t.both_loops(*args, **kwargs)
+        t.assert_same_bits(reference, fast)
+    print("bounds ok")
+    """
+)
+
+
+@needs_kernel
+@pytest.mark.slow
+def test_the_kernels_index_only_inside_their_arrays(tmp_path):
+    """numba checks no index unless asked: every scene again with NUMBA_BOUNDSCHECK=1, on a fresh copy of the
+    solvers (numba's cache ignores the switch, so a cached kernel would run unchecked)."""
+    shutil.copytree(ROOT / "solvers", tmp_path / "solvers", ignore=shutil.ignore_patterns("__pycache__"))
+    env = {**os.environ, "NUMBA_BOUNDSCHECK": "1"}
+    command = [sys.executable, "-c", BOUNDS_RUN, str(tmp_path), str(ROOT)]
+    run = subprocess.run(command, env=env, capture_output=True, text=True, timeout=600)
+    assert run.returncode == 0 and "bounds ok" in run.stdout, run.stderr[-3000:]
 
 
 @needs_kernel
@@ -128,7 +178,7 @@ def test_property_compiled_loop_gives_the_numpy_loops_bits(path, seed, substeps,
     # a batch of the path and shifted copies, settled or not, all frames or the first ones
     characters = int(rng.integers(1, 4))
     anchors = np.stack([path + rng.normal(scale=0.05, size=3) * (c > 0) for c in range(characters)])
-    kwargs = {"substeps": substeps, "capsules": caps, "settle_frames": int(rng.choice([0, 2]))}
+    kwargs = {"substeps": substeps, "capsules": caps, "settle_frames": int(rng.integers(0, 4))}
     if path.shape[0] > 2 and rng.random() < 0.5:
         kwargs["frames"] = int(rng.integers(1, path.shape[0]))
     reference, fast, _ = both_loops(anchors if characters > 1 else path, spec, FPS, **kwargs)

@@ -120,7 +120,7 @@ def test_the_speed_into_the_target_is_the_normal_part_of_the_head_s_first_touch(
     assert into == strike.chain.contact_speed[f]
     # the part of the head's velocity along the normal: never more than its speed (the target stands still)
     assert 0.0 <= into <= 1.2 * strike.chain.head_speed[max(f - 1, 0) : f + 2].max()
-    assert replace(strike, contact_frame=None).speed_into_target == 0.0  # no touch, nothing lands
+    assert replace(strike, contact_frame=None).speed_into_target is None  # no touch: nothing to measure
 
 
 @settings(max_examples=6, deadline=None)
