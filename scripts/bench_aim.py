@@ -1,6 +1,7 @@
 """Benchmark head-aimed blows: ``solvers.head_first.plan_head_first_strike`` on the built-in fighter.
 
-Times one aimed strike (median, min, max over repeats after a warm-up), then aims at a grid of targets —
+Times one aimed strike (median, min, max over repeats after a warm-up) against Blender's Bake Action of an
+IK-constraint rig over the same frames, measured in the same run; then aims at a grid of targets —
 shares of the striking zone (0 at the too-close radius, 1 at the striking distance), angles off the
 fighter's front (left positive) and heights (target half height, and k of formula 3.2) — and prints a
 table: the miss (head surface to the target point at the impact frame), the evaluations used, the
@@ -11,7 +12,7 @@ then the miss's median and max, the speed into the target's, and how many target
 
     python scripts/bench_aim.py [--kinds side_swing overhead] [--shares 0.1 0.5 0.9] [--angles 0 55 -50]
                                 [--heights 0.9:-0.889 0.9:0.111 0.9: 0.9:1.667] [--repeats 5]
-                                [--fps 30] [--no-smooth] [--json out.json]
+                                [--fps 30] [--no-smooth] [--no-blender] [--json out.json]
     blender -b -P scripts/bench_aim.py -- [same arguments]
 """
 
@@ -56,6 +57,7 @@ def parse_args(argv: list[str]) -> argparse.Namespace:
     p.add_argument("--tolerance", type=float, default=0.05, help="m")
     p.add_argument("--fps", type=float, default=30.0)
     p.add_argument("--no-smooth", action="store_true", help="skip the 1 mm moves of each target (a third of the time)")
+    p.add_argument("--no-blender", action="store_true", help="skip Blender's Bake Action of the same frames (no bpy)")
     p.add_argument("--json", metavar="FILE", help="write the results as JSON")
     return p.parse_args(argv)
 
@@ -94,9 +96,25 @@ def main(argv: list[str]) -> dict:
     single = {"median_s": statistics.median(times), "min_s": min(times), "max_s": max(times), "repeats": len(times)}
     print(f"numpy {np.__version__}, scipy {scipy.__version__}, Python {platform.python_version()}; {args.fps:g} fps")
     print(
-        f"one aimed strike (side swing, middle of the zone, front): median {single['median_s']:.2f} s, "
-        f"min {single['min_s']:.2f} s, max {single['max_s']:.2f} s over {single['repeats']}"
+        f"one aimed strike (side swing, middle of the zone, front): median {single['median_s'] * 1000:.0f} ms, "
+        f"min {single['min_s'] * 1000:.0f} ms, max {single['max_s'] * 1000:.0f} ms over {single['repeats']}"
     )
+    if not args.no_blender:  # the issue's yardstick: Blender's own Bake Action of the same frames, this run
+        from flail_strike.flail_addon.native_rig import native_ik_bake  # bpy: only for this figure
+
+        _bootstrap.register_addon()
+        strike, _ = aim(params, target)
+        native = native_ik_bake(strike, max(1, args.repeats))
+        single["bake_action_s"] = native["bake_action_ms"]["median"] / 1000.0
+        single["over_bake_action"] = single["median_s"] / single["bake_action_s"]
+        single["native_hand_off_path_m"] = native["hand_off_path_m"]
+        print(
+            f"Blender's Bake Action of an IK-constraint rig over the same {native['frames']} frames (its wrist off "
+            f"the strike's by {native['hand_off_path_m']['median'] * 100:.1f} cm median, "
+            f"{native['hand_off_path_m']['max'] * 100:.1f} cm at most: no footwork, a spine that hardly turns): median "
+            f"{native['bake_action_ms']['median']:.0f} ms; the aimed strike takes "
+            f"{single['over_bake_action']:.2f}x that"
+        )
 
     rows = []
     header = f"{'blow':10s} {'share':>5s} {'angle':>6s} {'h':>4s} {'k':>5s} {'decision':9s} {'miss cm':>7s} "

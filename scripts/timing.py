@@ -22,7 +22,6 @@ import argparse
 import json
 import os
 import platform
-import statistics
 import sys
 import time
 from pathlib import Path
@@ -30,6 +29,7 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parent))  # Blender's -P does not put scripts/ there
 import _bootstrap  # noqa: E402
 import numpy as np  # noqa: E402
+from flail_strike.solvers.bench.clock import per_frame_ms, timed  # noqa: E402
 from flail_strike.solvers.chain.simulate import simulate_chain, warm_up  # noqa: E402
 from flail_strike.solvers.chain.spec import ChainSpec  # noqa: E402
 from flail_strike.solvers.footwork import strike_footwork  # noqa: E402
@@ -56,22 +56,6 @@ def parse_args(argv: list[str]) -> argparse.Namespace:
     if args.repeats < 1 or any(c < 1 for c in args.characters):
         p.error("--repeats and --characters must be at least 1")
     return args
-
-
-def timed(fn, repeats: int, warm_up: bool = True) -> dict:
-    """Median, min and max wall time of ``fn()`` in seconds, after one warm-up call (unless not)."""
-    if warm_up:
-        fn()
-    times = []
-    for _ in range(repeats):
-        start = time.perf_counter()
-        fn()
-        times.append(time.perf_counter() - start)
-    return {"median": statistics.median(times), "min": min(times), "max": max(times), "repeats": repeats}
-
-
-def per_frame_ms(t: dict, frames: int) -> dict:
-    return {k: (v * 1000.0 / frames if k != "repeats" else v) for k, v in t.items()}
 
 
 def machine() -> dict:
@@ -160,64 +144,18 @@ def solver_figures(counts: list[int], repeats: int) -> dict:
 # ---------------------------------------------------------------------------------------------- blender
 
 
-def fresh_fighter(bpy):
-    bpy.ops.wm.read_homefile(use_empty=True)
-    assert bpy.ops.flail.add_fighter() == {"FINISHED"}
-    return bpy.context.view_layer.objects.active
+def fresh_fighter():
+    """``native_rig.fresh_fighter``, imported here: bpy is needed only for the Blender figures."""
+    from flail_strike.flail_addon.native_rig import fresh_fighter as fresh
 
-
-def native_path(bpy, strike, repeats: int) -> dict:
-    """The user's way: IK with a pole on the arm, following the same hand path, then Bake Action."""
-    from flail_strike.flail_addon import keys  # bpy: only for the Blender figures (see --no-blender)
-
-    armature = fresh_fighter(bpy)
-    scene = bpy.context.scene
-    frames = strike.frame_count
-    scene.frame_start, scene.frame_end = 1, frames
-    goal = bpy.data.objects.new("IKGoal", None)
-    pole = bpy.data.objects.new("IKPole", None)
-    for obj in (goal, pole):
-        scene.collection.objects.link(obj)
-    pole.location = (-0.5, 0.6, 1.0)
-    frame_numbers = np.arange(1, frames + 1, dtype=float)
-    action = keys.assign_new_action(goal, "IKGoalPath")
-    keys.write_channels(
-        action, goal, keys.object_channels(frame_numbers, strike.hand_path, np.tile([1.0, 0, 0, 0], (frames, 1)))
-    )
-    ik = armature.pose.bones["lowerarm_r"].constraints.new("IK")
-    ik.target, ik.pole_target, ik.chain_count, ik.pole_angle = goal, pole, 2, -1.5708
-    for name in ("spine_01", "spine_02", "spine_03"):
-        track = armature.pose.bones[name].constraints.new("DAMPED_TRACK")
-        track.target, track.track_axis, track.influence = goal, "TRACK_Y", 0.1
-
-    def evaluate():
-        for f in range(1, frames + 1):
-            scene.frame_set(f)
-
-    evaluation = timed(evaluate, repeats)
-    for obj in bpy.context.view_layer.objects:
-        obj.select_set(obj == armature)
-    bpy.context.view_layer.objects.active = armature
-
-    def bake_action():
-        bpy.ops.nla.bake(frame_start=1, frame_end=frames, only_selected=False, visual_keying=True, bake_types={"POSE"})
-
-    bake = timed(bake_action, repeats)
-    bones = len(armature.pose.bones)
-    return {
-        "frames": frames,
-        "bones": bones,
-        "evaluate_ms_per_frame": per_frame_ms(evaluation, frames),
-        "bake_action_ms": {k: v * 1000 for k, v in bake.items() if k != "repeats"},
-        "bake_action_ms_per_frame": per_frame_ms(bake, frames),
-    }
+    return fresh()
 
 
 def bare_key_write(bpy, bones: int, frames: int, repeats: int) -> dict:
     """The floor for any bake: writing as many keys (quaternion + location per bone) with foreach_set."""
     from flail_strike.flail_addon import keys  # bpy: only for the Blender figures (see --no-blender)
 
-    armature = fresh_fighter(bpy)
+    armature = fresh_fighter()
     names = [b.name for b in armature.pose.bones][:bones]
     frame_numbers = np.arange(1, frames + 1, dtype=float)
     quats = np.tile([1.0, 0.0, 0.0, 0.0], (frames, len(names), 1))
@@ -235,7 +173,7 @@ def our_bake(bpy, repeats: int) -> dict:
     from flail_strike.flail_addon.bake import SOLVED  # bpy: only for the Blender figures
     from flail_strike.flail_addon.ownership import read_record
 
-    armature = fresh_fighter(bpy)
+    armature = fresh_fighter()
 
     def bake():
         SOLVED.clear()  # every repeat solves: the same inputs would otherwise take the strike solved before
@@ -255,7 +193,7 @@ def rigid_chain(bpy, frames: int, quality: str) -> dict:
     from flail_strike.flail_addon import rigid_chain as rigid  # bpy: only for the Blender figures
     from flail_strike.flail_addon.ownership import read_record
 
-    armature = fresh_fighter(bpy)
+    armature = fresh_fighter()
     assert bpy.ops.flail.bake_strike() == {"FINISHED"}
     start = int(read_record(armature.animation_data.action).frame_start)
     end = start + frames - 1
@@ -276,7 +214,9 @@ def blender_figures(repeats: int, strike) -> dict:
 
     _bootstrap.register_addon()
     out = {"blender": bpy.app.version_string}
-    out["native_ik_bake"] = native_path(bpy, strike, repeats)
+    from flail_strike.flail_addon.native_rig import native_ik_bake  # bpy: only for the Blender figures
+
+    out["native_ik_bake"] = native_ik_bake(strike, repeats)
     out["bare_key_write"] = bare_key_write(bpy, out["native_ik_bake"]["bones"], strike.frame_count, repeats)
     out["our_bake"] = our_bake(bpy, repeats)
     print("timing: Blender bakes done", file=sys.stderr)

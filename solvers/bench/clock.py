@@ -1,0 +1,28 @@
+"""Wall-clock timing for the benchmarks: medians of repeats on a noisy machine (scripts/timing.py,
+scripts/bench_aim.py)."""
+
+from __future__ import annotations
+
+import statistics
+import time
+from collections.abc import Callable
+
+__all__ = ["per_frame_ms", "timed"]
+
+
+def timed(fn: Callable[[], object], repeats: int, warm_up: bool = True) -> dict:
+    """Median, min and max wall time of ``fn()`` in seconds over ``repeats`` calls, after one warm-up call
+    (unless not), and the repeats."""
+    if warm_up:
+        fn()
+    times = []
+    for _ in range(repeats):
+        start = time.perf_counter()
+        fn()
+        times.append(time.perf_counter() - start)
+    return {"median": statistics.median(times), "min": min(times), "max": max(times), "repeats": repeats}
+
+
+def per_frame_ms(t: dict, frames: int) -> dict:
+    """:func:`timed`'s figures in milliseconds per frame of ``frames``."""
+    return {k: (v * 1000.0 / frames if k != "repeats" else v) for k, v in t.items()}
