@@ -50,6 +50,11 @@ def native_ik_bake(strike: Strike, repeats: int) -> dict:
             scene.frame_set(f)
 
     evaluation = timed(evaluate, repeats)
+    hand = armature.pose.bones["hand_r"]
+    off = []  # how closely the rig follows: its wrist against the hand path, before any bake (each bake keys the
+    for f in range(1, frames + 1):  # constrained pose, and the next one's constraints act on top of those keys)
+        scene.frame_set(f)
+        off.append(float(np.linalg.norm(np.array(armature.matrix_world @ hand.head) - strike.hand_path[f - 1])))
     for obj in bpy.context.view_layer.objects:
         obj.select_set(obj == armature)
     bpy.context.view_layer.objects.active = armature
@@ -58,11 +63,6 @@ def native_ik_bake(strike: Strike, repeats: int) -> dict:
         bpy.ops.nla.bake(frame_start=1, frame_end=frames, only_selected=False, visual_keying=True, bake_types={"POSE"})
 
     bake = timed(bake_action, repeats)
-    hand = armature.pose.bones["hand_r"]
-    off = []  # the fairness check: the rig's wrist on the strike's hand path, where a two-bone IK reaches it
-    for f in range(1, frames + 1):
-        scene.frame_set(f)
-        off.append(float(np.linalg.norm(np.array(armature.matrix_world @ hand.head) - strike.hand_path[f - 1])))
     return {
         "frames": frames,
         "bones": len(armature.pose.bones),
