@@ -129,12 +129,14 @@ def test_no_import_cycle() -> None:
 
 
 def _unshipped() -> list[str]:
-    """The packages of solvers/ and flail_addon/ that blender_manifest.toml leaves out of the zip."""
+    """The packages and modules of solvers/ and flail_addon/ that blender_manifest.toml leaves out of the zip
+    (a folder pattern, or a file's)."""
     manifest = tomllib.loads((ROOT / "blender_manifest.toml").read_text(encoding="utf-8"))
     out = []
     for pattern in manifest["build"]["paths_exclude_pattern"]:
-        name = pattern.strip("/").replace("/", ".")
-        if pattern.startswith("/") and pattern.endswith("/") and name in MODULES:
+        path = pattern.strip("/")
+        name = (path.removesuffix(".py") if path.endswith(".py") else path).replace("/", ".")
+        if pattern.startswith("/") and (pattern.endswith("/") or pattern.endswith(".py")) and name in MODULES:
             out.append(name)
     return out
 
@@ -142,6 +144,7 @@ def _unshipped() -> list[str]:
 def test_no_shipped_module_imports_one_the_zip_leaves_out() -> None:
     unshipped = _unshipped()
     assert "solvers.bench" in unshipped  # the benchmarks' reference solvers and grids
+    assert "flail_addon.native_rig" in unshipped  # the benchmarks' Blender-side yardstick
 
     def left_out(module: str) -> bool:
         return any(module == u or module.startswith(u + ".") for u in unshipped)
