@@ -102,9 +102,9 @@ def main(argv: list[str]) -> dict:
     if not args.no_blender:  # the yardstick: Blender's own Bake Action of the same frames, this run
         from flail_strike.flail_addon.native_rig import native_ik_bake  # bpy: only for this figure
 
-        _bootstrap.register_addon()
         strike, _ = aim(params, target)
-        native = native_ik_bake(strike, max(1, args.repeats))
+        with _bootstrap.addon_registered():  # unregistered after: Blender 4.2 crashes at exit with it registered
+            native = native_ik_bake(strike, max(1, args.repeats))
         single["bake_action_s"] = native["bake_action_ms"]["median"] / 1000.0
         single["over_bake_action"] = single["median_s"] / single["bake_action_s"]
         single["native_hand_off_path_m"] = native["hand_off_path_m"]
@@ -211,3 +211,4 @@ def main(argv: list[str]) -> dict:
 
 if __name__ == "__main__":
     main(_bootstrap.script_args())
+    _bootstrap.exit_with(0)  # past Blender 4.2's crash at exit once its exporters' modules were imported
