@@ -75,7 +75,7 @@ def stock_python() -> Path:
         proc = _run([sys.executable, "-m", "venv", "--without-pip", STOCK_VENV], 120)
         assert proc.returncode == 0, proc.stdout + proc.stderr
         install = [sys.executable, "-m", "pip", "--python", python, "install", "--disable-pip-version-check"]
-        options = ["--only-binary=:all:", "--timeout", "60", "--retries", "2"]
+        options = ["--only-binary=:all:", "--timeout", "60", "--retries", "2", "--resume-retries", "20"]
         proc = _run([*install, *options, f"bpy=={BPY_VERSION}", f"numpy=={NUMPY_VERSION}"], 900)
         _skip_if_offline(proc, f"install bpy {BPY_VERSION}")
         assert proc.returncode == 0, proc.stdout + proc.stderr
