@@ -267,11 +267,11 @@ def simulate_chain(
                     armed = None
                 else:
                     armed_k = np.ascontiguousarray(armed[:, :, ks])  # C order: the kernel updates it in place
+                    if held_k is None:  # armed contacts, no anchor inside: none held
+                        held_k = np.zeros((c, ks.size), dtype=bool)
             if kernel is not None:
                 record = bool(track.target_idx.size) and out_f >= 1
                 cap_args = (ks, rr_all, *interval, no_armed if armed_k is None else armed_k, armed_k is not None)
-                if armed_k is not None and held_k is None:  # armed contacts, no anchor inside: none held
-                    held_k = np.zeros((c, ks.size), dtype=bool)
                 cap_args += (no_held if armed_k is None else held_k,)
                 cap_args += (track.is_target, record, track.da[f], track.db[f], float(fps), radius_all)
         while s < substeps:
@@ -342,9 +342,9 @@ def simulate_chain(
             # capsules: push-out, and the head's contacts with targets
             if track is not None and ks.size and (armed_k is not None or not frame_caps.clear(s)):
                 cpen = frame_caps.overlaps(s)
-                if armed_k is not None:  # a particle that started inside a target is free of it till it leaves
-                    cpen = frame_caps.pairs_found()[3]
-                    armed_k |= cpen <= 0.0 if held_k is None else (cpen <= 0.0) & ~held_k[None]
+                if armed_k is not None:  # a particle is free of a target it started in till it leaves, and of
+                    cpen = frame_caps.pairs_found()[3]  # one the anchor is inside (held) all the while
+                    armed_k |= (cpen <= 0.0) & ~held_k[None]
                     cpen = np.where(armed_k, cpen, -1.0).reshape(-1)
                 if frame_caps.touching(cpen):
                     tt, dd, dist, _ = frame_caps.pairs_found()
