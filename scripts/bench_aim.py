@@ -32,6 +32,7 @@ import _bootstrap  # noqa: E402
 import numpy as np  # noqa: E402
 import scipy  # noqa: E402
 from flail_strike.solvers.bench.aim_targets import zone_target  # noqa: E402
+from flail_strike.solvers.chain.simulate import warm_up  # noqa: E402
 from flail_strike.solvers.head_first import plan_head_first_strike  # noqa: E402
 from flail_strike.solvers.params import StrikeParams, Target, Weapon  # noqa: E402
 from flail_strike.solvers.quality.report import IMPACT_SPEED_MIN  # noqa: E402
@@ -64,6 +65,7 @@ def parse_args(argv: list[str]) -> argparse.Namespace:
 
 def main(argv: list[str]) -> dict:
     args = parse_args(argv)
+    warm_up()  # every chain kernel compiled before any timing (a first close target took 0.3 s compiling one)
     rig, weapon = fighter_rig(), Weapon()
     world = np.eye(4)
 

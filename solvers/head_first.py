@@ -3,7 +3,9 @@
 1. The thesis's strike (``plan_strike``) gives the body: the decision, the footwork, the torso, the timing.
    Its hand path is not used; its striking shoulder, stance and recovery are.
 2. ``solvers.head_path`` spins the head from hanging at rest to the target point at the impact and
-   inverts the chain into the handle's tip path.
+   inverts the chain into the handle's tip path. The target point E is formula 3.2's height on the target's
+   side, turned toward the side the head comes from (``head_path.approach_point``), so the head strikes
+   into the target rather than along it.
 3. ``plan_strike(tip_path=…)`` puts the tip there with the arm (the wrist held), so the keys are the
    thesis's body with an arm that carries the planned tip (``strike_planner``: the body solved once,
    the arm per candidate).
@@ -31,7 +33,18 @@ import numpy as np
 from .chain.spec import ChainSpec
 from .flail import chain_spec
 from .geometry import UP
-from .head_path import LOOP_TILT, OVER_CLEARANCE, Obstacle, TipPath, plan_head_path, recover, spin_basis, spin_share
+from .head_path import (
+    APPROACH_TURN,
+    LOOP_TILT,
+    OVER_CLEARANCE,
+    Obstacle,
+    TipPath,
+    approach_point,
+    plan_head_path,
+    recover,
+    spin_basis,
+    spin_share,
+)
 from .params import StrikeParams, Target
 from .phases import phase_frames
 from .request import StrikeRequest, check_request
@@ -70,7 +83,7 @@ def elbow_sides(spun: np.ndarray, share: np.ndarray) -> np.ndarray:
 
 def head_centre_aim(aim_point: np.ndarray, target: Target, head_radius: float) -> np.ndarray:
     """Where the head's centre goes so that its surface touches E: one head radius out of the target,
-    level (E is on the capsule's side facing the shoulder, at formula 3.2's height)."""
+    level (E is on the capsule's side, at formula 3.2's height)."""
     out = np.asarray(aim_point, float) - np.asarray(target.position, float)
     out[2] = 0.0
     return np.asarray(aim_point, float) + head_radius * out / max(float(np.linalg.norm(out)), 1e-9)
@@ -98,21 +111,25 @@ class _Spin:
         # by then, and one ease over the whole wind-up kept its arm and chain smoother (docs/design.md)
         self.centre_via = self.spin_start if seed.plan.decision == "lunge" else 0
 
-    def tip_path(self, aim: np.ndarray) -> TipPath:
-        """The tip that carries the head to ``aim`` at the impact, then back to the stance."""
-        seed, params, spec = self.seed, self.params, self.spec
-        impact, follow_end = seed.phases["impact"], seed.phases["follow_end"]
-        tilt = math.radians(SHAPES[params.strike_type].tilt)
-        basis = spin_basis(
-            self.shoulder[impact],
+    def basis(self, aim: np.ndarray) -> np.ndarray:
+        """The spin's basis (3, 3) for a head aimed at ``aim`` (head_path.spin_basis)."""
+        params = self.params
+        return spin_basis(
+            self.shoulder[self.seed.phases["impact"]],
             aim,
             params.strike_side,
-            tilt,
+            math.radians(SHAPES[params.strike_type].tilt),
             LOOP_TILT[params.strike_type],
             self.body_axis,
             self.target_axis,
             self.touch_radius,
         )
+
+    def tip_path(self, aim: np.ndarray) -> TipPath:
+        """The tip that carries the head to ``aim`` at the impact, then back to the stance."""
+        seed, params, spec = self.seed, self.params, self.spec
+        impact, follow_end = seed.phases["impact"], seed.phases["follow_end"]
+        basis = self.basis(aim)
         plan = plan_head_path(
             self.shoulder,
             self.hanging,
@@ -164,8 +181,13 @@ def plan_head_first_strike(
         return seed
     spec = chain_spec(weapon)
     impact = seed.phases["impact"]
-    aim = head_centre_aim(seed.aim_point, target, spec.head_radius)
     spin = _Spin(seed, params, spec, target)
+    # E on the side the head comes from (head_path.APPROACH_TURN): the travel is the plan's at E facing the
+    # shoulder, known before any chain run, so every candidate aims at the same point
+    facing = head_centre_aim(seed.aim_point, target, spec.head_radius)
+    travel = spin.basis(facing)[:, 1]
+    e_point = approach_point(seed.aim_point, spin.target_axis, travel, APPROACH_TURN[params.strike_type])
+    aim = head_centre_aim(e_point, target, spec.head_radius)
     done = 0
 
     def planned(offset: np.ndarray) -> Strike:
@@ -206,6 +228,7 @@ def plan_head_first_strike(
         # the chain's own response is learnt where the steps go, without probing it
         if float(np.linalg.norm(step)) >= SECANT_MIN_STEP:
             jacobian = jacobian + np.outer(error - previous - jacobian @ step, step) / float(step @ step)
+    best = replace(best, aim_point=e_point)  # the miss is measured from the E the head was aimed at
     aimed = attach_chain(best, weapon, target, impact_frame=impact, radii=radii, ground_z=ground_z)
     if NEWTON_STEPS:
         simulated(1)  # the last Newton step's candidate

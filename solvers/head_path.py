@@ -19,6 +19,9 @@ whole wind-up and strike, the head needs at most 15–35 g, and the tip turns at
   thesis's construction plane tilted by the blow's ``tilt``), down the front for an overhead.
 - The overhead's vertical loop is tilted about shoulder→E by ``LOOP_TILT`` so it passes beside the
   legs, not through them.
+- A side swing's E is turned about the target's axis toward the side the head comes from
+  (``APPROACH_TURN``, :func:`approach_point`): at the point facing the shoulder a circle about the
+  shoulder only grazes the target, so the head arrived moving along its surface.
 - The turn is the way round from the hanging head to E in the blow's sense, once more round when that
   is shorter than ``MIN_TURN``, so the head has the swing it needs to gather speed.
 - The turn rate at the impact is ``END_RATE`` times the mean rate: the speed rises to the blow and peaks
@@ -49,12 +52,14 @@ from .geometry import UP
 from .rig import normalized
 
 __all__ = [
+    "APPROACH_TURN",
     "FIRST_TOUCH_DEPTH",
     "SUBSAMPLES",
     "WRIST_BEND",
     "HeadPlan",
     "Obstacle",
     "TipPath",
+    "approach_point",
     "first_touch_tilt",
     "plan_head_path",
     "recover",
@@ -74,12 +79,20 @@ LIFT_SHARE = 0.75  # share of the time to the impact by which the head has risen
 #   gone out to the blow's radius (at 0.55 the rise ended while the head was slow, and its stop threw the wrist
 #   to its peak speed 0.3-0.7 s before the blow: 27 grid cases failed hand_peak_timing, 8 at 0.75)
 LOOP_TILT = {"side_swing": 0.0, "overhead": math.radians(35.0)}  # the loop's plane turned about shoulder→E
+APPROACH_TURN = {"side_swing": math.radians(20.0), "overhead": 0.0}  # how far E turns about the target's axis
+#   toward the side the head comes from, for a level travel: the head then enters the target at about 24° to
+#   its surface, 0.4 of its speed along the normal (full grid: median 1.7 → 4.7 m/s into the target; 30° gave
+#   14 hand_jerk failures from the lifted earlier rounds). An overhead's travel is mostly down a vertical
+#   target's side; turned 20°, close low targets flipped the way its head came round (misses of 10-20 cm on 14
+#   grid cases), so it keeps E facing the shoulder
 FIRST_TOUCH_DEPTH = 0.005  # m: how far the planned head may dip into the target's cylinder before the aim
 #   (a head arriving on a circle from above a low target otherwise cuts through the target above E)
 OVER_CLEARANCE = 0.05  # m: how far above the target's top the head passes on an earlier round of the spin
 OVER_START = 0.55  # share of the time to the impact over which the tilt sets in (the start hangs at rest)
-OVER_DEEP = 0.3  # m: the lift is sized by how deep the unlifted head would pass into the target, in full
-#   from this deep (a graze gets almost none: sizing it in full from a touch made the lift jump with the aim)
+OVER_DEEP = 0.02  # m: the lift is sized by how deep the unlifted head would pass into the target, in full
+#   from this deep. The lift needed is the least that takes the head over the top *or* out of the target's
+#   side (a lifted head also comes in toward the centre), which is 0 at a touch: so a full lift from a
+#   shallow dip no longer jumps with the aim (sized to clear the top alone, it did, and 0.3 m was needed)
 MAX_OVER_LIFT = math.radians(60.0)  # the most the spin's lift is raised to carry the head over the target
 WRIST_BEND = math.radians(35.0)  # the wrist cocks the handle this far toward the forearm's line, and holds
 #   (the handle across the fist alone reaches 0.79 m from the shoulder; cocked, 0.9 m: a spin's reach)
@@ -405,8 +418,8 @@ def _over_obstacle(
     ``A·(1 + cos(φ − bearing))/2``, spread over the whole round so the chain follows (a bump only where the
     head crosses the target needs 40 g, and the chain flew off). The tilt sets in while the head rises
     into the plane and is gone by the last quarter turn before the blow (quintic eases, so the path stays
-    C²). A is the largest lift any sample needs to put the head's centre over the target's ``top``,
-    weighted by the tilt's share there: continuous in the target's place. ``elapsed`` is the time as a
+    C²). A is the largest lift any sample needs to put the head's centre over the target's ``top`` or out
+    of its side, weighted by the tilt's share there: continuous in the target's place. ``elapsed`` is the time as a
     share of the time to the impact."""
     e1, e2, k = basis.T
     rise = float(k[2])
@@ -433,12 +446,17 @@ def _over_obstacle(
     inside = weighed[off < 0.0]
     if not inside.size:
         return sign * 0.0 * weight  # as the amount 0 below gives it, signed zeros and all
-    # the lift each of them needs to put the head's centre over the top, on a grid of lifts (toward up)
+    # the lift each of them needs to put the head's centre over the top or out of the side, on a grid of
+    # lifts (toward up)
     extra = np.linspace(0.0, MAX_OVER_LIFT, 121)
     lifted = lift[inside, None] + sign * extra[None, :]
     flat = np.cos(angle[inside])[:, None] * e1 + np.sin(angle[inside])[:, None] * e2  # (n, 3)
-    height = centre[inside, 2:3] + radius[inside, None] * (np.cos(lifted) * flat[:, None, 2] + np.sin(lifted) * k[2])
-    above = height - obstacle.top  # (n, lifts)
+    lifted_head = centre[inside, None, :] + radius[inside, None, None] * (
+        np.cos(lifted)[..., None] * flat[:, None, :] + np.sin(lifted)[..., None] * k
+    )  # (n, lifts, 3)
+    over = lifted_head[..., 2] - obstacle.top
+    beside = np.linalg.norm((lifted_head - np.asarray(obstacle.axis, float))[..., :2], axis=-1) - obstacle.touch_radius
+    above = np.maximum(over, beside)  # (n, lifts): ≥ 0 where the lifted head clears the target
     rows = np.arange(inside.size)
     needed = np.full(inside.size, MAX_OVER_LIFT)
     first = np.argmax(above >= 0.0, axis=1)
@@ -449,6 +467,21 @@ def _over_obstacle(
     needed[reached] = (extra[prev] + frac * (extra[1] - extra[0]))[reached]
     amount = float(np.max(needed * weight[inside] * _ease(-off[off < 0.0] / OVER_DEEP)))
     return sign * amount * weight
+
+
+def approach_point(point: np.ndarray, axis: np.ndarray, travel: np.ndarray, turn: float) -> np.ndarray:
+    """``point`` (3,) on a vertical target turned about its ``axis`` (a point on it) toward the side a head
+    moving along ``travel`` (3,) comes from, by ``turn`` rad times the travel's share along the surface's level
+    tangent there. Why: a head passing the point nearest the shoulder on a circle about the shoulder moves
+    along the surface; turned upstream, the same circle crosses into the target there. The share makes the
+    turn continuous in the travel (a travel straight down turns nothing)."""
+    axis = np.asarray(axis, float)
+    out = np.asarray(point, float) - axis
+    level = np.array([out[0], out[1], 0.0])
+    tangent = np.cross(UP, normalized(level))  # the positive turn's way about the axis
+    angle = -turn * float(tangent @ normalized(np.asarray(travel, float)))
+    c, s = math.cos(angle), math.sin(angle)
+    return axis + np.array([c * out[0] - s * out[1], s * out[0] + c * out[1], out[2]])
 
 
 def _ease(x: np.ndarray) -> np.ndarray:

@@ -14,6 +14,7 @@ __all__ = [
     "HAND_PEAK_WINDOW",
     "HEAD_PEAK_WINDOW",
     "JERK_LIMIT",
+    "arrival_speed",
     "jerk",
     "jerk_series",
     "jerk_stats",
@@ -34,6 +35,17 @@ def path_speed(path: np.ndarray, fps: float) -> np.ndarray:
     if p.shape[-2] < 2:
         return np.zeros(p.shape[:-1])
     return np.linalg.norm(np.gradient(p, 1.0 / fps, axis=-2), axis=-1)
+
+
+def arrival_speed(path: np.ndarray, fps: float) -> np.ndarray:
+    """Speed (…, F) at which paths (…, F, 3) arrive at each frame from the one before, m/s (frame 0: as
+    frame 1). Why not central differences for an impact: a head that stops on the target at the impact
+    frame would be measured at half the speed it struck with."""
+    p = np.asarray(path, float)
+    if p.shape[-2] < 2:
+        return np.zeros(p.shape[:-1])
+    step = np.linalg.norm(np.diff(p, axis=-2), axis=-1) * fps
+    return np.concatenate([step[..., :1], step], axis=-1)
 
 
 def _third_difference(path: np.ndarray) -> np.ndarray:

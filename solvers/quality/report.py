@@ -48,7 +48,7 @@ from .feet import (
     foot_slide,
     sole_positions,
 )
-from .kinematics import HAND_PEAK_WINDOW, HEAD_PEAK_WINDOW, JERK_LIMIT, jerk_series, path_speed
+from .kinematics import HAND_PEAK_WINDOW, HEAD_PEAK_WINDOW, JERK_LIMIT, arrival_speed, jerk_series, path_speed
 from .pose import (
     ELBOW_RANGE,
     KNEE_RANGE,
@@ -168,7 +168,7 @@ METRICS: tuple[MetricSpec, ...] = (
     MetricSpec("hand_peak_timing", "s", HAND_PEAK_WINDOW, "|time of the hand's peak speed − impact|"),
     MetricSpec("head_speed", "m/s", SUSPICIOUS_HEAD_SPEED, "peak speed of the flail head"),
     MetricSpec("head_peak_timing", "s", HEAD_PEAK_WINDOW, "|time of the head's peak speed − impact|"),
-    MetricSpec("impact_speed", "m/s", IMPACT_SPEED_MIN, "the flail head's speed at the impact", at_least=True),
+    MetricSpec("impact_speed", "m/s", IMPACT_SPEED_MIN, "the flail head's speed arriving at the impact", at_least=True),
     MetricSpec("chain_length_error", "-", LENGTH_ERROR_MAX, "a link or the chain stretched (relative)"),
     MetricSpec("miss_distance", "m", MISS_LIMIT, "head surface to the aimed point E at the impact"),
 )  # the table's rows, in order
@@ -549,6 +549,7 @@ def motion_series(sample: MotionSample) -> MotionSeries:
     else:
         chain = frame.to_solve(sample.chain)
         out["head_speed"] = path_speed(chain[:, -1], fps)
+        out["head_arrival_speed"] = arrival_speed(chain[:, -1], fps)
         spec = sample.chain_spec
         if spec is None:
             for name in ("head_in_body", "chain_in_body", "chain_length_error"):
@@ -621,7 +622,7 @@ def report_from_series(ms: MotionSeries) -> QualityReport:
         if "head_peak_timing" in skipped:  # the head never moves: a still clip, no blow to measure
             skipped["impact_speed"] = skipped["head_peak_timing"]
         else:
-            found["impact_speed"] = (float(s["head_speed"][impact]), impact)
+            found["impact_speed"] = (float(s["head_arrival_speed"][impact]), impact)
     metrics = tuple(
         Metric(
             spec.name, float(found[spec.name][0]), spec.threshold, spec.unit, found[spec.name][1],

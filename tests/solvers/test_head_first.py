@@ -10,13 +10,15 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from solvers.bench.quality_grid import grid, solve
 from solvers.decision import FORWARD
 from solvers.footwork import strike_footwork
 from solvers.frame import SolveFrame
 from solvers.head_first import HEAD_FIRST_CANDIDATES, elbow_sides, head_centre_aim, plan_head_first_strike
-from solvers.head_path import FIRST_TOUCH_DEPTH, TipPath, rod_tip, spin_basis
+from solvers.head_path import APPROACH_TURN, FIRST_TOUCH_DEPTH, TipPath, approach_point, rod_tip, spin_basis
 from solvers.limbs import limb_from_rig, offset_limb, solve_limb
 from solvers.params import StrikeParams, Target, Weapon
+from solvers.quality.report import IMPACT_SPEED_MIN
 from solvers.request import StrikeRequest
 from solvers.rig import forward_kinematics, local_quats_from_world, normalized
 from solvers.scene.fighter_rig import fighter_rig
@@ -109,6 +111,42 @@ def test_the_planned_head_first_touches_the_target_at_the_aim(
     reach = float(np.linalg.norm(aim - shoulder))
     path = shoulder + reach * (np.cos(before)[:, None] * e1 + np.sin(before)[:, None] * e2)
     assert touch_radius - np.linalg.norm((path - axis)[:, :2], axis=1).min() <= 2.0 * FIRST_TOUCH_DEPTH
+
+
+@settings(max_examples=60, deadline=None)
+@given(
+    bearing=st.floats(-math.pi, math.pi),
+    radius=st.floats(0.1, 0.6),
+    height=st.floats(0.0, 2.0),
+    along=st.floats(-1.0, 1.0),
+    up=st.floats(-1.0, 1.0),
+    turn=st.floats(0.0, 0.6),
+)
+def test_the_approach_point_turns_e_round_the_target_toward_where_the_head_comes_from(
+    bearing, radius, height, along, up, turn
+) -> None:
+    axis = np.array([0.3, -1.4, 0.0])
+    out = np.array([math.cos(bearing), math.sin(bearing), 0.0])
+    tangent = np.cross([0.0, 0.0, 1.0], out)
+    point = axis + radius * out + [0.0, 0.0, height]
+    travel = along * tangent + up * np.array([0.0, 0.0, 1.0]) - 0.05 * out  # level along the side, or up/down
+    turned = approach_point(point, axis, travel, turn)
+    # on the same ring of the target, at most ``turn`` round it
+    assert turned[2] == pytest.approx(height, abs=1e-12)
+    assert np.linalg.norm((turned - axis)[:2]) == pytest.approx(radius, rel=1e-12)
+    assert np.linalg.norm(turned - point) <= turn * radius + 1e-12
+    # upstream, by the travel's share along the side: there the same travel goes into the target, its inward
+    # part grown from 0.05 by the turned normal's component against the travel
+    normal = normalized(np.array([*(turned - axis)[:2], 0.0]))
+    share = along / np.linalg.norm(travel)
+    inward = -(travel @ normal)
+    assert inward > 0.0
+    assert inward == pytest.approx(0.05 * math.cos(turn * share) + along * math.sin(turn * share), abs=1e-12)
+
+
+def test_a_travel_straight_down_leaves_e_where_it_is() -> None:
+    axis, point = np.array([0.0, -1.5, 0.0]), np.array([0.0, -1.2, 0.9])
+    assert np.allclose(approach_point(point, axis, np.array([0.0, 0.0, -1.0]), APPROACH_TURN["side_swing"]), point)
 
 
 @pytest.mark.parametrize("tilt", [10.0, 80.0, 115.0])
@@ -207,6 +245,26 @@ def test_the_head_lands_on_the_target_point_at_speed(struck, name: str) -> None:
     hanging = s.chain.positions[0]
     assert np.abs(hanging[-1, :2] - hanging[0, :2]).max() < 0.005 and np.all(np.diff(hanging[:, 2]) < 0)
     assert np.abs(hanging[:, :2] - hanging[0, :2]).max() < 0.025
+
+
+@pytest.mark.parametrize("name", list(CASES))
+def test_a_side_swing_strikes_into_the_target_not_along_it(struck, name: str) -> None:
+    """E on the side the head comes from: its first touch is the blow, at a punch's speed along the normal
+    (E facing the shoulder: 1-3 m/s, the head brushing the surface at 20 m/s)."""
+    s = struck[name]
+    assert s.contact_frame == s.impact_frame
+    assert s.speed_into_target >= IMPACT_SPEED_MIN
+
+
+@pytest.mark.parametrize("name", ["in_place/behind+135/chest/side_swing/1.18m", "step_back/behind+135/chest/side"])
+def test_an_earlier_round_that_would_graze_the_target_is_lifted_clear_of_it(name: str) -> None:
+    """With E turned upstream the spin's circle crosses the target, so its round before the blow passes a few
+    centimetres inside it; lifted only by how far it would have to rise over the top, the chain touched the
+    target there 6 frames early and the head was thrown 9-31 cm off E."""
+    case = next(c for c in grid() if c.name.startswith(name))
+    s = solve(FIGHTER, WEAPON, case.target, case.params)
+    assert s.contact_frame == s.impact_frame
+    assert s.miss_m <= 0.02 and s.speed_into_target >= IMPACT_SPEED_MIN
 
 
 def test_moving_the_target_a_millimetre_moves_the_blow_by_at_most_three(struck) -> None:

@@ -295,6 +295,17 @@ def test_the_head_must_strike_at_least_as_fast_as_a_punch(speed: float, passes: 
     assert f"| impact_speed | {speed:.4g} | ≥ 8 | m/s |" in report.table()
 
 
+def test_a_head_stopped_by_the_target_is_measured_at_the_speed_it_arrived_with() -> None:
+    frames, impact, speed = 12, 6, 12.0
+    chain = hanging_chain(frames)
+    travel = np.zeros((frames, 3))
+    travel[:, 0] = speed * np.minimum(np.arange(frames), impact) / FPS  # the head stops dead at the impact
+    chain[:, -1] += travel
+    report = qr.motion_report(sample(frames, chain=chain, impact=impact))
+    assert report["impact_speed"].value == pytest.approx(speed, rel=1e-9)
+    assert path_speed(chain[:, -1], FPS)[impact] == pytest.approx(speed / 2, rel=1e-9)  # what it used to read
+
+
 def test_the_head_inside_the_chest_reports_its_depth() -> None:
     chest = RIG.index("spine_02")
     centre = 0.5 * (RIG.heads[chest] + RIG.tails[chest])  # on the capsule's axis
