@@ -32,10 +32,10 @@ import _bootstrap  # noqa: E402
 import numpy as np  # noqa: E402
 import scipy  # noqa: E402
 from flail_strike.solvers.bench.aim_targets import zone_target  # noqa: E402
+from flail_strike.solvers.bench.into_target import into_target_summary, into_target_text  # noqa: E402
 from flail_strike.solvers.chain.simulate import warm_up  # noqa: E402
 from flail_strike.solvers.head_first import plan_head_first_strike  # noqa: E402
 from flail_strike.solvers.params import StrikeParams, Target, Weapon  # noqa: E402
-from flail_strike.solvers.quality.report import IMPACT_SPEED_MIN  # noqa: E402
 from flail_strike.solvers.request import StrikeRequest  # noqa: E402
 from flail_strike.solvers.scene.fighter_rig import fighter_rig  # noqa: E402
 
@@ -170,10 +170,8 @@ def main(argv: list[str]) -> dict:
         "time_median_s": statistics.median(r["time_s"] for r in rows),
         "time_max_s": max(r["time_s"] for r in rows),
     }
-    into = [r["speed_into_target"] for r in rows if r.get("speed_into_target") is not None]  # the touching blows
-    summary["touching_the_target"] = len(into)
-    summary["speed_into_target_median"] = statistics.median(into) if into else None
-    summary["speed_into_target_at_least_min"] = sum(v >= IMPACT_SPEED_MIN for v in into)
+    struck = [r for r in rows if r["miss_m"] is not None]
+    summary["into_target"] = into_target_summary([r["speed_into_target"] for r in struck], [r["kind"] for r in struck])
     moved = [r["moved_per_mm"] for r in rows if r["moved_per_mm"] is not None]
     if moved:
         summary["moved_per_mm_median"] = statistics.median(moved)
@@ -185,13 +183,8 @@ def main(argv: list[str]) -> dict:
             f"median {summary['evaluations_median']:.0f}; time median {summary['time_median_s'] * 1000:.0f} ms, max "
             f"{summary['time_max_s'] * 1000:.0f} ms"
         )
-    if into:
-        print(
-            f"into the target: {len(into)}/{len(misses)} heads touch it in the blow, at a median of "
-            f"{summary['speed_into_target_median']:.1f} m/s along its normal; "
-            f"{summary['speed_into_target_at_least_min']} at {IMPACT_SPEED_MIN:g} m/s or more (the others brush its "
-            "surface, or pass it within a hair)"
-        )
+    if struck:
+        print(f"into the target, as the head first touches it in the blow: {into_target_text(summary['into_target'])}")
     if moved:
         print(
             f"smooth: {summary['smooth']}/{len(moved)} targets move the head at most {SMOOTH_LIMIT:g} mm per mm the "

@@ -4,8 +4,8 @@
    Its hand path is not used; its striking shoulder, stance and recovery are.
 2. ``solvers.head_path`` spins the head from hanging at rest to the target point at the impact and
    inverts the chain into the handle's tip path. The target point E is formula 3.2's height on the target's
-   side, turned toward the side the head comes from (``head_path.approach_point``), so the head strikes
-   into the target rather than along it.
+   side facing the shoulder; a side swing's is turned toward the side the head comes from
+   (``head_path.approach_point``), so its head strikes into the target rather than along it.
 3. ``plan_strike(tip_path=…)`` puts the tip there with the arm (the wrist held), so the keys are the
    thesis's body with an arm that carries the planned tip (``strike_planner``: the body solved once,
    the arm per candidate).

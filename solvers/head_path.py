@@ -89,10 +89,13 @@ FIRST_TOUCH_DEPTH = 0.005  # m: how far the planned head may dip into the target
 #   (a head arriving on a circle from above a low target otherwise cuts through the target above E)
 OVER_CLEARANCE = 0.05  # m: how far above the target's top the head passes on an earlier round of the spin
 OVER_START = 0.55  # share of the time to the impact over which the tilt sets in (the start hangs at rest)
-OVER_DEEP = 0.02  # m: the lift is sized by how deep the unlifted head would pass into the target, in full
-#   from this deep. The lift needed is the least that takes the head over the top *or* out of the target's
-#   side (a lifted head also comes in toward the centre), which is 0 at a touch: so a full lift from a
-#   shallow dip no longer jumps with the aim (sized to clear the top alone, it did, and 0.3 m was needed)
+OVER_DEEP = 0.3  # m: the lift over the top is sized by how deep the unlifted head would pass into the target,
+#   in full from this deep (a graze gets almost none: sizing it in full from a touch made the lift jump with
+#   the aim)
+OVER_SIDE_DEEP = 0.02  # m: the same for the lift that takes the head out of the target's side (a lifted head
+#   also comes in toward the spin's centre). That lift is 0 at a touch, so it may be full from a shallow dip:
+#   E on the approach side makes the round before the blow pass 1-5 cm inside the target, and with the top's
+#   0.3 m that round was hardly lifted and the chain touched the target 6 frames early
 MAX_OVER_LIFT = math.radians(60.0)  # the most the spin's lift is raised to carry the head over the target
 WRIST_BEND = math.radians(35.0)  # the wrist cocks the handle this far toward the forearm's line, and holds
 #   (the handle across the fist alone reaches 0.79 m from the shoulder; cocked, 0.9 m: a spin's reach)
@@ -456,17 +459,29 @@ def _over_obstacle(
     )  # (n, lifts, 3)
     over = lifted_head[..., 2] - obstacle.top
     beside = np.linalg.norm((lifted_head - np.asarray(obstacle.axis, float))[..., :2], axis=-1) - obstacle.touch_radius
-    above = np.maximum(over, beside)  # (n, lifts): ≥ 0 where the lifted head clears the target
     rows = np.arange(inside.size)
-    needed = np.full(inside.size, MAX_OVER_LIFT)
-    first = np.argmax(above >= 0.0, axis=1)
-    reached = above[rows, first] >= 0.0
-    prev = np.maximum(first - 1, 0)
-    a0, a1 = above[rows, prev], above[rows, first]
-    frac = np.where(first > 0, -a0 / np.where(a1 > a0, a1 - a0, 1.0), 0.0)
-    needed[reached] = (extra[prev] + frac * (extra[1] - extra[0]))[reached]
-    amount = float(np.max(needed * weight[inside] * _ease(-off[off < 0.0] / OVER_DEEP)))
+    depth = -off[off < 0.0]
+    over_lift = _first_clear(over, extra) * _ease(depth / OVER_DEEP)
+    # out of the side: only up to the lift that takes the head farthest out (a tilted spin may first carry it
+    # further in), and faded in by how far out that is, so the side's lift grows from nothing where lifting
+    # barely clears (a full lift from the first lift that clears at all jumped 0 → 60° over 3 cm of aim)
+    farthest = np.argmax(beside, axis=1)
+    side_lift = _first_clear(np.where(extra[None, :] <= extra[farthest][:, None], beside, -np.inf), extra)
+    side_share = np.clip(beside[rows, farthest] / OVER_CLEARANCE, 0.0, 1.0) * _ease(depth / OVER_SIDE_DEEP)
+    amount = float(np.max(weight[inside] * np.maximum(over_lift, side_lift * side_share)))
     return sign * amount * weight
+
+
+def _first_clear(clearance: np.ndarray, lifts: np.ndarray) -> np.ndarray:
+    """(n,) the least of ``lifts`` (L,) at which each row of ``clearance`` (n, L) reaches 0, interpolated
+    between grid lifts; MAX_OVER_LIFT where none does."""
+    rows = np.arange(clearance.shape[0])
+    first = np.argmax(clearance >= 0.0, axis=1)
+    reached = clearance[rows, first] >= 0.0
+    prev = np.maximum(first - 1, 0)
+    a0, a1 = clearance[rows, prev], clearance[rows, first]
+    frac = np.where(first > 0, -a0 / np.where(a1 > a0, a1 - a0, 1.0), 0.0)
+    return np.where(reached, lifts[prev] + frac * (lifts[1] - lifts[0]), MAX_OVER_LIFT)
 
 
 def approach_point(point: np.ndarray, axis: np.ndarray, travel: np.ndarray, turn: float) -> np.ndarray:
@@ -480,6 +495,8 @@ def approach_point(point: np.ndarray, axis: np.ndarray, travel: np.ndarray, turn
     level = np.array([out[0], out[1], 0.0])
     tangent = np.cross(UP, normalized(level))  # the positive turn's way about the axis
     angle = -turn * float(tangent @ normalized(np.asarray(travel, float)))
+    if angle == 0.0:  # the point itself, to the bit (an overhead's E)
+        return np.asarray(point, float).copy()
     c, s = math.cos(angle), math.sin(angle)
     return axis + np.array([c * out[0] - s * out[1], s * out[0] + c * out[1], out[2]])
 

@@ -19,7 +19,6 @@ from ..footwork import strike_footwork
 from ..head_first import plan_head_first_strike
 from ..params import STRIKE_TYPES, StrikeParams, Target, Weapon
 from ..quality.report import (
-    IMPACT_SPEED_MIN,
     METRICS,
     MotionSample,
     MotionSeries,
@@ -32,6 +31,7 @@ from ..request import StrikeRequest
 from ..rig import Rig
 from ..scene.fighter_rig import fighter_rig
 from ..strike import Strike
+from .into_target import into_target_summary, into_target_text
 
 TARGET_HALF_HEIGHT = 0.9  # m: the built-in target's
 TARGET_RADIUS = 0.3
@@ -208,18 +208,15 @@ def summary(results: list[CaseResult]) -> dict[str, Any]:
         for m in r.report.metrics if r.report else ():
             if m.name not in worst or m.ratio > worst[m.name]["ratio"]:
                 worst[m.name] = {"case": r.case.name, "value": m.value, "threshold": m.threshold, "ratio": m.ratio}
-    into = [r.strike.speed_into_target for r in results if r.struck and r.strike is not None]
-    into = [v for v in into if v is not None]  # the blows whose head touches the target
+    struck = [r for r in results if r.struck and r.strike is not None]
+    speeds, kinds = [r.strike.speed_into_target for r in struck], [r.case.params.strike_type for r in struck]
     return {
         "cases": len(results),
         "passed": sum(r.passed for r in results),
         "struck": sum(r.struck for r in results),
         "failed": [r.case.name for r in results if not r.passed],
         "worst_per_metric": worst,
-        # not a metric yet: nearly every blow brushes the target rather than striking into it (docs/design.md)
-        "touching_the_target": len(into),
-        "speed_into_target_median": float(np.median(into)) if into else None,
-        "speed_into_target_at_least_min": sum(v >= IMPACT_SPEED_MIN for v in into),
+        "into_target": into_target_summary(speeds, kinds),
     }
 
 
@@ -260,12 +257,10 @@ def as_markdown(results: list[CaseResult]) -> str:
         "decision says so). A value in **bold** fails its threshold.",
         "",
     ]
-    if s["speed_into_target_median"] is not None:
+    if s["into_target"]["blows"]:
         lines += [
-            f"The head's speed into the target as it first touches it (`Strike.speed_into_target`, not a metric "
-            f"yet): {s['touching_the_target']} of {s['struck']} struck cases touch it in the blow, at a median of "
-            f"{s['speed_into_target_median']:.1f} m/s; {s['speed_into_target_at_least_min']} at "
-            f"{IMPACT_SPEED_MIN:g} m/s or more.",
+            "The head's speed into the target as it first touches it in the blow (`Strike.speed_into_target`, "
+            f"not a metric yet), over the struck cases: {into_target_text(s['into_target'])}.",
             "",
         ]
     lines += [

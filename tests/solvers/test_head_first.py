@@ -144,9 +144,12 @@ def test_the_approach_point_turns_e_round_the_target_toward_where_the_head_comes
     assert inward == pytest.approx(0.05 * math.cos(turn * share) + along * math.sin(turn * share), abs=1e-12)
 
 
-def test_a_travel_straight_down_leaves_e_where_it_is() -> None:
-    axis, point = np.array([0.0, -1.5, 0.0]), np.array([0.0, -1.2, 0.9])
-    assert np.allclose(approach_point(point, axis, np.array([0.0, 0.0, -1.0]), APPROACH_TURN["side_swing"]), point)
+def test_a_level_travel_turns_e_in_full_and_one_straight_down_leaves_it() -> None:
+    axis, point, turn = np.array([0.0, -1.5, 0.0]), np.array([0.0, -1.2, 0.9]), APPROACH_TURN["side_swing"]
+    across = approach_point(point, axis, np.array([1.0, 0.0, 0.0]), turn)  # right to left, past its front
+    assert math.atan2(-across[0], across[1] + 1.5) == pytest.approx(turn)  # turned to the right, upstream
+    assert np.array_equal(approach_point(point, axis, np.array([0.0, 0.0, -1.0]), turn), point)
+    assert np.array_equal(approach_point(point, axis, np.array([1.0, 0.0, 0.0]), 0.0), point)  # an overhead's
 
 
 @pytest.mark.parametrize("tilt", [10.0, 80.0, 115.0])
@@ -250,18 +253,20 @@ def test_the_head_lands_on_the_target_point_at_speed(struck, name: str) -> None:
 @pytest.mark.parametrize("name", list(CASES))
 def test_a_side_swing_strikes_into_the_target_not_along_it(struck, name: str) -> None:
     """E on the side the head comes from: its first touch is the blow, at a punch's speed along the normal
-    (E facing the shoulder: 1-3 m/s, the head brushing the surface at 20 m/s)."""
+    (E facing the shoulder: 0.02-1.7 m/s, the head brushing the surface at 23-27 m/s)."""
     s = struck[name]
     assert s.contact_frame == s.impact_frame
     assert s.speed_into_target >= IMPACT_SPEED_MIN
 
 
-@pytest.mark.parametrize("name", ["in_place/behind+135/chest/side_swing/1.18m", "step_back/behind+135/chest/side"])
+@pytest.mark.parametrize(
+    "name", ["in_place/behind+135/chest/side_swing/1.18m", "step_back/behind+135/chest/side_swing/0.47m"]
+)
 def test_an_earlier_round_that_would_graze_the_target_is_lifted_clear_of_it(name: str) -> None:
     """With E turned upstream the spin's circle crosses the target, so its round before the blow passes a few
     centimetres inside it; lifted only by how far it would have to rise over the top, the chain touched the
     target there 6 frames early and the head was thrown 9-31 cm off E."""
-    case = next(c for c in grid() if c.name.startswith(name))
+    case = next(c for c in grid() if c.name == name)
     s = solve(FIGHTER, WEAPON, case.target, case.params)
     assert s.contact_frame == s.impact_frame
     assert s.miss_m <= 0.02 and s.speed_into_target >= IMPACT_SPEED_MIN
