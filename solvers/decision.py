@@ -22,7 +22,12 @@ ZONES: tuple[str, ...] = ("front", "left", "right", "behind")
 
 ARM_USE = 0.95  # share of the straight arm used at impact: a locked elbow would be an IK singularity
 CLOSE_ARM_USE = 0.3  # too close: even with the arm drawn in to 30 % ...
-CLOSE_WEAPON_USE = 0.7  # ... and the chain swung short to 70 % of the weapon, the head passes beyond
+CLOSE_WEAPON_USE = 0.8  # ... and the weapon reaching 80 % of its length, the head passes beyond. Why 0.8: the
+#   head spins on a taut chain, so the handle's tip is a chain length inside the head; on the built-in fighter
+#   the arm folded to its limit holds the tip 0.43 m from the shoulder, and 0.43 + the 0.4 m chain is what 0.7
+#   gave (0.85 m). Right at the fold limit the arm had no room left for Newton's corrections: bench targets
+#   there missed by 12-30 cm and 4 were chaotic (152-513 mm per mm); 0.8 leaves 0.1 m (bench: 72 of 72
+#   smooth, 68 within 2 cm; the full grid 223 -> 227 of 240)
 CHAIN_TRAIL = 45.0  # deg the chain trails the handle at the impact (the head lags the hand; see head_reach)
 MAX_DESCENT = 50.0  # deg below the horizontal from the shoulder a blow can come down onto its point
 LUNGE_SHARE = 0.8  # one lunge step covers 80 % of the leg length (thigh + shin)
@@ -142,9 +147,10 @@ def derive_radii(rig: Rig, weapon: Weapon, params: StrikeParams, impact_height: 
     """Radii from the rig and weapon, each replaced by its override in ``params`` when set.
 
     Striking = the horizontal part of :func:`head_reach` at the height difference to the aimed point.
-    Too close = the larger of the same for the arm drawn in and the chain swung short (closer than
-    that the head would wrap past the target), and the distance below which the point lies more than
-    MAX_DESCENT under the shoulder (a low point close by is under the fighter's own arm).
+    Too close = the larger of the same for the arm drawn in and the weapon short of its length (closer
+    than that the arm cannot fold enough to spin the head onto the point), and the distance below which
+    the point lies more than MAX_DESCENT under the shoulder (a low point close by is under the fighter's
+    own arm).
     """
     side = params.strike_side
     shoulder_z = rig.heads[rig.index(f"upperarm_{side}"), 2] - params.crouch * leg_length(rig)

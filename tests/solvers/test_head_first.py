@@ -259,14 +259,12 @@ def test_a_side_swing_strikes_into_the_target_not_along_it(struck, name: str) ->
     assert s.speed_into_target >= IMPACT_SPEED_MIN
 
 
-@pytest.mark.parametrize(
-    "name", ["in_place/behind+135/chest/side_swing/1.18m", "step_back/behind+135/chest/side_swing/0.47m"]
-)
-def test_an_earlier_round_that_would_graze_the_target_is_lifted_clear_of_it(name: str) -> None:
+@pytest.mark.parametrize("blow", ["in_place/behind+135/chest/side_swing/", "step_back/behind+135/chest/side_swing/"])
+def test_an_earlier_round_that_would_graze_the_target_is_lifted_clear_of_it(blow: str) -> None:
     """With E turned upstream the spin's circle crosses the target, so its round before the blow passes a few
     centimetres inside it; lifted only by how far it would have to rise over the top, the chain touched the
-    target there 6 frames early and the head was thrown 9-31 cm off E."""
-    case = next(c for c in grid() if c.name == name)
+    target there 6 frames early and the head was thrown 9-31 cm off E (the grid's farthest such blow)."""
+    case = max((c for c in grid() if c.name.startswith(blow)), key=lambda c: float(np.hypot(*c.target.position[:2])))
     s = solve(FIGHTER, WEAPON, case.target, case.params)
     assert s.contact_frame == s.impact_frame
     assert s.miss_m <= 0.02 and s.speed_into_target >= IMPACT_SPEED_MIN
