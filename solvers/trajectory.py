@@ -227,7 +227,9 @@ SHAPES: dict[str, StrikeShape] = {
         windup=(0.55, 0.8, 0.15),
         stance_handle=(0.3, -0.5, 0.8),
         poles=((0.5, 0.3, -0.8), (0.5, 0.2, -0.7), (0.6, 0.2, -0.6), (0.3, 0.0, -0.9)),
-        follow_turn=75.0,
+        # 75 stopped a fast spin's tip so short after the blow that the wrist's jerk peaked at 1.0-1.24·10⁴ m/s³
+        # (over the report's 10⁴) on 7 turns behind: the stop's first jerk grows as rate³ / follow_turn²
+        follow_turn=85.0,
         windup_gain=1.0,
         chord_from_windup=False,
     ),
