@@ -24,10 +24,10 @@ ARM_USE = 0.95  # share of the straight arm used at impact: a locked elbow would
 CLOSE_ARM_USE = 0.3  # too close: even with the arm drawn in to 30 % ...
 CLOSE_WEAPON_USE = 0.8  # ... and the weapon reaching 80 % of its length, the head passes beyond. Why 0.8: the
 #   head spins on a taut chain, so the handle's tip is a chain length inside the head; on the built-in fighter
-#   the arm folded to its limit holds the tip 0.43 m from the shoulder, and 0.43 + the 0.4 m chain is what 0.7
-#   gave (0.85 m). Right at the fold limit the arm had no room left for Newton's corrections: bench targets
-#   there missed by 12-30 cm and 4 were chaotic (152-513 mm per mm); 0.8 leaves 0.1 m (bench: 72 of 72
-#   smooth, 68 within 2 cm; the full grid 223 -> 227 of 240)
+#   the arm folded to its limit holds the tip 0.43 m from the shoulder, and 0.43 + the 0.4 m chain is about the
+#   0.85 m reach (from the shoulder, before the radius takes its level part) that 0.7 gave. Right at the fold
+#   limit the arm had no room left for Newton's corrections: bench targets there missed by up to 25 cm and 4
+#   were chaotic (152-513 mm per mm); 0.8 reaches 0.94 m (bench: 72 of 72 smooth, 68 within 2 cm)
 CHAIN_TRAIL = 45.0  # deg the chain trails the handle at the impact (the head lags the hand; see head_reach)
 MAX_DESCENT = 50.0  # deg below the horizontal from the shoulder a blow can come down onto its point
 LUNGE_SHARE = 0.8  # one lunge step covers 80 % of the leg length (thigh + shin)

@@ -228,7 +228,8 @@ SHAPES: dict[str, StrikeShape] = {
         stance_handle=(0.3, -0.5, 0.8),
         poles=((0.5, 0.3, -0.8), (0.5, 0.2, -0.7), (0.6, 0.2, -0.6), (0.3, 0.0, -0.9)),
         # 75 stopped a fast spin's tip so short after the blow that the wrist's jerk peaked at 1.0-1.24·10⁴ m/s³
-        # (over the report's 10⁴) on 7 turns behind: the stop's first jerk grows as rate³ / follow_turn²
+        # (over the report's 10⁴) on turns behind; 85 passes five of the seven. The stop's first jerk grows as
+        # rate³ / follow_turn² (head_path._slowing); this is also the thesis hand path's follow-through sweep
         follow_turn=85.0,
         windup_gain=1.0,
         chord_from_windup=False,

@@ -23,9 +23,12 @@ from solvers.decision import (
     leg_length,
     plan,
 )
-from solvers.geometry import signed_angle
+from solvers.geometry import FORWARD, signed_angle
+from solvers.head_path import WRIST_BEND
+from solvers.limbs import MAX_FLEXION, limb_from_rig, offset_limb
 from solvers.params import StrikeParams, Weapon
 from solvers.scene.fighter_rig import fighter_rig
+from solvers.strike import TIP_FLEXION_MARGIN, _tip_local, _wrist_bend
 from solvers.trajectory import end_point_height
 
 RIG = fighter_rig()
@@ -114,6 +117,22 @@ def test_a_low_point_close_by_is_too_close() -> None:
     radii = derive_radii(RIG, WEAPON, PARAMS, 0.5)
     assert radii.too_close == pytest.approx((shoulder_z - 0.5) / math.tan(math.radians(MAX_DESCENT)))
     assert radii.too_close < radii.strike
+
+
+@pytest.mark.parametrize("impact_z", [0.95, 1.3, 1.6])  # hip to head: where the drawn-in reach sets the radius
+def test_too_close_leaves_the_folded_arm_room_to_spin_the_head(impact_z: float) -> None:
+    """The head-first head spins on a taut chain, so the arm must hold the handle's tip a chain length inside
+    the head. At the old radius the arm, folded to its limit, had no room left for Newton's corrections
+    (misses of up to 25 cm, four chaotic bench targets); the radius must leave it at least 5 cm."""
+    arm = limb_from_rig(RIG, "upperarm_r", "lowerarm_r", "hand_r", FORWARD)
+    bend = _wrist_bend(RIG, "r", WRIST_BEND)
+    tip_arm = offset_limb(arm, RIG, _tip_local(RIG, "r", WEAPON.handle_length, bend))
+    most_folded = min(MAX_FLEXION + tip_arm.rest_flexion - arm.rest_flexion, math.pi - TIP_FLEXION_MARGIN)
+    nearest_head = tip_arm.reach_at(most_folded) + WEAPON.chain_length  # from the shoulder
+    shoulder_z = 1.43 - PARAMS.crouch * (0.42 + 0.425)
+    too_close = derive_radii(RIG, WEAPON, PARAMS, impact_z).too_close
+    assert math.hypot(too_close, shoulder_z - impact_z) >= nearest_head + 0.05
+    assert decide(too_close - 0.01).decision == "step_back"
 
 
 def test_decision_on_both_sides_of_every_radius() -> None:

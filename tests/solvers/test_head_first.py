@@ -263,7 +263,8 @@ def test_a_side_swing_strikes_into_the_target_not_along_it(struck, name: str) ->
 def test_an_earlier_round_that_would_graze_the_target_is_lifted_clear_of_it(blow: str) -> None:
     """With E turned upstream the spin's circle crosses the target, so its round before the blow passes a few
     centimetres inside it; lifted only by how far it would have to rise over the top, the chain touched the
-    target there 6 frames early and the head was thrown 9-31 cm off E (the grid's farthest such blow)."""
+    target there frames early and the head was thrown off E (the grid's farthest such blow: without the lift
+    out of the side this fails)."""
     case = max((c for c in grid() if c.name.startswith(blow)), key=lambda c: float(np.hypot(*c.target.position[:2])))
     s = solve(FIGHTER, WEAPON, case.target, case.params)
     assert s.contact_frame == s.impact_frame
