@@ -23,6 +23,7 @@ __all__ = [
     "rot_z",
     "segment_distance",
     "signed_angle",
+    "yaw_vectors",
 ]
 
 UP = np.array([0.0, 0.0, 1.0])
@@ -73,6 +74,15 @@ def _axis_rotation(angle: np.ndarray, i: int, j: int) -> np.ndarray:
     m[..., 3 - i - j, 3 - i - j] = 1.0
     m[..., i, i], m[..., i, j], m[..., j, i], m[..., j, j] = c, -s, s, c
     return m
+
+
+def yaw_vectors(v: np.ndarray, yaw: np.ndarray | float) -> np.ndarray:
+    """Vectors (…, 3) turned about +Z by ``yaw`` radians (per frame when ``yaw`` is (F,))."""
+    v = np.asarray(v, float)
+    yaw = np.asarray(yaw, float)
+    c, s = np.cos(yaw), np.sin(yaw)
+    x, y = v[..., 0], v[..., 1]
+    return np.stack([c * x - s * y, s * x + c * y, np.broadcast_to(v[..., 2], np.broadcast(x, c).shape)], axis=-1)
 
 
 def rodrigues(v: np.ndarray, axis: np.ndarray, angle: np.ndarray) -> np.ndarray:

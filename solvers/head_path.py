@@ -48,7 +48,7 @@ import numpy as np
 from scipy.interpolate import BPoly
 from scipy.optimize import brentq
 
-from .geometry import UP
+from .geometry import UP, yaw_vectors
 from .rig import normalized
 
 __all__ = [
@@ -497,8 +497,7 @@ def approach_point(point: np.ndarray, axis: np.ndarray, travel: np.ndarray, turn
     angle = -turn * float(tangent @ normalized(np.asarray(travel, float)))
     if angle == 0.0:  # the point itself, to the bit (an overhead's E)
         return np.asarray(point, float).copy()
-    c, s = math.cos(angle), math.sin(angle)
-    return axis + np.array([c * out[0] - s * out[1], s * out[0] + c * out[1], out[2]])
+    return axis + yaw_vectors(out, angle)
 
 
 def _ease(x: np.ndarray) -> np.ndarray:

@@ -25,7 +25,7 @@ from .decision import ARM_USE, Plan, arm_reach, grip_offset, leg_length, plan
 from .footwork import footwork_frames
 from .footwork_plan import LEG_ROLES, Footwork, FootworkRequest, FootworkResult
 from .frame import SolveFrame
-from .geometry import FORWARD, SIDES, UP, rot_z, signed_angle
+from .geometry import FORWARD, SIDES, UP, rot_z, signed_angle, yaw_vectors
 from .head_path import TipPath
 from .limbs import (
     HAND_TURN_RATE,
@@ -69,7 +69,6 @@ from .trajectory import (
     end_point,
     guard_hand,
     hand_trajectory,
-    yaw_vectors,
 )
 
 BACK = -FORWARD

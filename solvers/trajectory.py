@@ -20,7 +20,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.interpolate import CubicSpline, PchipInterpolator
 
-from .geometry import UP, rodrigues
+from .geometry import UP, rodrigues, yaw_vectors
 from .params import StrikeParams
 from .phases import Phases, phase_curve
 from .rig import normalized
@@ -566,15 +566,6 @@ class BodyCylinder:
     centre: np.ndarray  # (2,) axis position on the ground
     radius: float  # torso radius + hand clearance
     z_range: tuple[float, float]  # from the hips to the shoulders
-
-
-def yaw_vectors(v: np.ndarray, yaw: np.ndarray | float) -> np.ndarray:
-    """Vectors (…, 3) turned about +Z by ``yaw`` radians (per frame when ``yaw`` is (F,))."""
-    v = np.asarray(v, float)
-    yaw = np.asarray(yaw, float)
-    c, s = np.cos(yaw), np.sin(yaw)
-    x, y = v[..., 0], v[..., 1]
-    return np.stack([c * x - s * y, s * x + c * y, np.broadcast_to(v[..., 2], np.broadcast(x, c).shape)], axis=-1)
 
 
 def hand_trajectory(
