@@ -107,28 +107,49 @@ MIXAMO_FILES = {"mixamo_gltf": "mixamo.glb", "mixamo_fbx": "mixamo.fbx", "mixamo
 
 
 def write_mixamo_files(folder: Path) -> None:
-    """The Mixamo skeleton through Blender's glTF and FBX exporters, and through FBX from centimetres."""
+    """The Mixamo skeleton through Blender's glTF and FBX exporters, and through FBX from centimetres; then
+    each file through Blender's importer, saved alone in a .blend (:data:`MIXAMO_FILES`' names)."""
     bpy.ops.wm.read_homefile(use_empty=True)
     armature = mixamo_rig()
     export_selected(armature, folder / MIXAMO_FILES["mixamo_gltf"])
     export_selected(armature, folder / MIXAMO_FILES["mixamo_fbx"])
     store_y_up_in_centimetres(armature)
     export_selected(armature, folder / MIXAMO_FILES["mixamo_fbx_cm"])
+    for name, file in MIXAMO_FILES.items():
+        bpy.ops.wm.read_homefile(use_empty=True)
+        import_armature(folder / file)
+        bpy.ops.wm.save_as_mainfile(filepath=str(imported_blend(folder, name)))
 
 
-def mixamo_files_from_another_session(folder: Path) -> dict[str, Path]:
-    """:func:`write_mixamo_files` run by a Blender session of its own, as a user's files come from elsewhere.
+def imported_blend(folder: Path, name: str) -> Path:
+    return folder / f"imported_{name}.blend"
 
-    It also keeps the exports out of a test worker that has run hundreds of tests: Blender 4.2's glTF
-    exporter crashed there twice in some twenty runs, in its ``window.scene`` assignment, and never in a
-    fresh session."""
+
+def mixamo_imports_from_another_session(folder: Path) -> dict[str, Path]:
+    """:func:`write_mixamo_files` run by a Blender session of its own, as a user's files come from elsewhere:
+    the .blend each import was saved in, by rig name.
+
+    It also keeps the exporters and importers out of a test worker that has run hundreds of tests: Blender
+    4.2's glTF exporter crashed there twice in some twenty runs, and its importer once, each in its
+    ``window.scene`` assignment, and never in a fresh session."""
     root = Path(__file__).resolve().parents[2]
     main = "import bpy, runpy; runpy.run_module('tests.blender.rigs', run_name='__main__')"  # bpy: addon_utils
     env = dict(os.environ, BLENDER_USER_RESOURCES=str(folder / "home"))  # its own, as a user's other session
     command = [sys.executable, "-c", main, str(folder)]
     run = subprocess.run(command, cwd=root, env=env, capture_output=True, text=True, timeout=300)
     assert run.returncode == 0, f"writing the Mixamo files failed ({run.returncode}):\n{run.stderr[-3000:]}"
-    return {name: folder / file for name, file in MIXAMO_FILES.items()}
+    return {name: imported_blend(folder, name) for name in MIXAMO_FILES}
+
+
+def appended_armature(path: Path) -> bpy.types.Object:
+    """The armature saved in ``path`` (and any object beside it), appended into the current scene."""
+    with bpy.data.libraries.load(str(path), link=False) as (source, loaded):
+        loaded.objects = list(source.objects)
+    for obj in loaded.objects:
+        bpy.context.scene.collection.objects.link(obj)
+    bpy.context.view_layer.update()  # matrix_world is evaluated, not stored
+    (armature,) = [o for o in loaded.objects if o.type == "ARMATURE"]
+    return armature
 
 
 def import_armature(path: Path) -> bpy.types.Object:

@@ -9,7 +9,8 @@ settings at targets in front, to the left, to the right and behind; what Blender
 
 The rigs: the built-in fighter; a Mixamo-convention skeleton (Mixamo's names, fingers, no weapon socket)
 through Blender's glTF exporter and importer, through FBX, and through FBX in centimetres (the armature
-turned 90° about X at scale 0.01); Blender's Rigify human metarig, and the rig Rigify generates from it
+turned 90° about X at scale 0.01), exported and imported by a Blender session of its own and appended
+from the .blend it saved; Blender's Rigify human metarig, and the rig Rigify generates from it
 (baked onto its controls; the hand measured on its DEF- bone). Each rig is built once per module and each
 (rig, target) baked once; every check reads the same bake.
 
@@ -208,13 +209,14 @@ def exported_hand_length() -> float:
 
 
 @pytest.fixture(scope="module")
-def mixamo_files(tmp_path_factory) -> dict[str, Path]:
-    """The Mixamo skeleton written by Blender's glTF and FBX exporters, and by FBX from centimetres."""
-    return rigs.mixamo_files_from_another_session(tmp_path_factory.mktemp("mixamo"))
+def mixamo_imports(tmp_path_factory) -> dict[str, Path]:
+    """The Mixamo skeleton written by Blender's glTF and FBX exporters, and by FBX from centimetres, and each
+    file as Blender's importer made it, saved in a .blend of its own."""
+    return rigs.mixamo_imports_from_another_session(tmp_path_factory.mktemp("mixamo"))
 
 
 @pytest.fixture(scope="module", params=RIGS)
-def rig(request, installed_addon, mixamo_files) -> RigUnderTest:
+def rig(request, installed_addon, mixamo_imports) -> RigUnderTest:
     """The rig in a fresh scene, with a target of the add-on's kind (the fighter's own where it has one)."""
     bpy.ops.wm.read_homefile(use_empty=True)
     name = request.param
@@ -230,7 +232,7 @@ def rig(request, installed_addon, mixamo_files) -> RigUnderTest:
         with rigs.rigify_enabled():
             armature = rigs.generated_rigify_rig()
     else:
-        armature = rigs.import_armature(mixamo_files[name])
+        armature = rigs.appended_armature(mixamo_imports[name])
     if target is None:
         target = addon("flail_addon.fighter").build_target(bpy.context.scene.collection, "Matrix", (0.0, 0.0, 0.0))
     stills = os.environ.get("FLAIL_RIG_STILLS")
