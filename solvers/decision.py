@@ -3,6 +3,11 @@
 All in the solve frame (metres, +Z up, the fighter's rest forward −Y, left +X). Distances are
 horizontal, from the fighter's centre (the pelvis over the ground) to the target capsule's *surface*
 (centre distance minus its radius): that is what the flail's head has to touch.
+
+A target behind is faced by a pivot turn (issue 16; the thesis only says the fighter turns): the body
+turns about the ball of its lead foot, so its centre ends elsewhere (:func:`pivot_centre`, up to 0.32 m on
+the built-in fighter, whose balls stand 13 cm ahead of its centre). The turn is the one that faces the
+target from there, and the lunge, step back or blow in place is decided from there.
 """
 
 from __future__ import annotations
@@ -32,6 +37,8 @@ CHAIN_TRAIL = 45.0  # deg the chain trails the handle at the impact (the head la
 MAX_DESCENT = 50.0  # deg below the horizontal from the shoulder a blow can come down onto its point
 LUNGE_SHARE = 0.8  # one lunge step covers 80 % of the leg length (thigh + shin)
 PREFERRED_SHARE = 0.7  # after a lunge or step back the target sits 70 % of the way from too-close to strike
+PIVOT_AIM_ROUNDS = 6  # fixed-point rounds for the turn that faces the target from where the pivot leaves the
+#   body (each round's error is at most centre-to-ball / distance of the last: 0.16 / 0.5 m at the closest)
 
 
 @dataclass(frozen=True)
@@ -60,11 +67,16 @@ class Plan:
     target: np.ndarray = field(default_factory=lambda: np.zeros(3))  # capsule base, solve frame
     impact_height: float = 0.0  # z of the aimed point, formula 3.2 (solve frame)
     centre: np.ndarray = field(default_factory=lambda: np.zeros(2))  # fighter's centre on the ground
+    turn_shift: np.ndarray = field(default_factory=lambda: np.zeros(2))  # (2,) m the pivot turn moves the centre:
+    #   the body's move is turn_shift + displacement, the displacement made after the turn
 
     @property
     def strike_angle(self) -> float:
-        """Target direction relative to the body after the planned turn, degrees (left positive)."""
-        return float(_wrap_deg(self.angle - self.turn_deg))
+        """Target direction relative to the body after the planned turn, from where it leaves the body,
+        degrees (left positive)."""
+        if self.turn_deg == 0.0:
+            return self.angle
+        return float(_wrap_deg(signed_angle(FORWARD, self.target[:2] - self.centre - self.turn_shift) - self.turn_deg))
 
 
 def _wrap_deg(a: float) -> float:
@@ -103,6 +115,39 @@ def grip_offset(rig: Rig, side: str) -> float:
     if rig.has_role(f"weapon_{side}"):
         return float(np.linalg.norm(rig.heads[rig.index(f"weapon_{side}")] - rig.heads[hand]))
     return float(0.5 * rig.lengths[hand])
+
+
+def lead_side(params: StrikeParams) -> int:
+    """The leading foot, opposite the flail hand (0 = left, 1 = right): it lunges and a turn pivots on it."""
+    return 0 if params.strike_side == "r" else 1
+
+
+def pivot_centre(rig: Rig, turn_rad: float, params: StrikeParams) -> np.ndarray:
+    """Where the fighter's centre (2,) stands after a turn of ``turn_rad`` (+ = left) on the ball of its lead
+    foot: the centre turned about that ball (the rest pose's ball joint on the ground)."""
+    ball = rig.heads[rig.index(f"ball_{SIDES[lead_side(params)]}"), :2]
+    c, s = math.cos(turn_rad), math.sin(turn_rad)
+    rel = centre_of(rig) - ball
+    return ball + np.array([c * rel[0] - s * rel[1], s * rel[0] + c * rel[1]])
+
+
+def facing_turn(rig: Rig, target: np.ndarray, angle: float, params: StrikeParams) -> float:
+    """The pivot turn (degrees) after which the fighter faces ``target`` (2,) from where the turn leaves it,
+    starting from the bearing ``angle`` seen from its centre: a fixed count of fixed-point rounds, so the
+    turn is a smooth function of the target."""
+    turn = angle
+    for _ in range(PIVOT_AIM_ROUNDS):
+        turn = signed_angle(FORWARD, target - pivot_centre(rig, math.radians(turn), params))
+    return float(turn)
+
+
+def standing_centre(rig: Rig, angle: float, params: StrikeParams) -> np.ndarray:
+    """Where the fighter strikes from at a target ``angle`` degrees off its front (left +): its centre, or
+    behind, where the pivot that faces that way leaves it. A target placed from here at a band's distance
+    is decided in that band (the benches and tests place theirs so)."""
+    if classify_zone(angle, params) != "behind":
+        return centre_of(rig)
+    return pivot_centre(rig, math.radians(angle), params)
 
 
 def leg_length(rig: Rig) -> float:
@@ -213,17 +258,31 @@ def plan(
         )
     angle = signed_angle(FORWARD, to_target) if centre_distance > 1e-9 else 0.0
     zone = classify_zone(angle, params)
+    turn, shift = 0.0, np.zeros(2)
+    if zone == "behind":  # the rest is decided from where the pivot leaves the body
+        turn = facing_turn(rig, base[:2], angle, params)
+        shift = pivot_centre(rig, math.radians(turn), params) - centre
+        to_target = base[:2] - centre - shift
+        centre_distance = float(np.linalg.norm(to_target))
+        distance = centre_distance - target_radius
     direction = to_target / centre_distance if centre_distance > 1e-9 else FORWARD[:2].copy()
-    turn = angle if zone == "behind" else 0.0
     common = dict(
-        zone=zone, angle=angle, distance=distance, radii=radii, target=base, impact_height=impact_height, centre=centre
+        zone=zone,
+        angle=angle,
+        distance=distance,
+        radii=radii,
+        target=base,
+        impact_height=impact_height,
+        centre=centre,
+        turn_shift=shift,
     )
+    stay = {**common, "turn_shift": np.zeros(2)}  # out of reach: the fighter does nothing
     if radii.strike <= 0.0:
         reason = f"the aimed height {impact_height:.2f} m is beyond the arm and weapon's reach from the shoulder"
-        return Plan(decision="out_of_reach", displacement=np.zeros(2), turn_deg=0.0, reason=reason, **common)
+        return Plan(decision="out_of_reach", displacement=np.zeros(2), turn_deg=0.0, reason=reason, **stay)
     if distance > radii.lunge:
         reason = f"target is {distance:.2f} m away; one lunge reaches {radii.lunge:.2f} m"
-        return Plan(decision="out_of_reach", displacement=np.zeros(2), turn_deg=0.0, reason=reason, **common)
+        return Plan(decision="out_of_reach", displacement=np.zeros(2), turn_deg=0.0, reason=reason, **stay)
     if distance > radii.strike:
         move = (distance - radii.preferred) * direction
         reason = f"target at {distance:.2f} m is past the striking distance {radii.strike:.2f} m: lunge"

@@ -50,9 +50,13 @@ Readings of the thesis:
   the wind-up"), so steps run from the wind-up, back to back, each after a short toe-off, and the
   last one plants ``PLANT_LEAD_TIME`` before the impact; when they do not fit at speed V they are
   compressed (``FootworkPlan.compressed``): the blow's timing wins over V.
-- A turn (behind zone) yaws the body about its centre in turns of at most 90°, each two steps (the
-  foot on the turning side first, then the other); 90° is the most one pair can turn on the built-in
-  fighter's 19 cm stance before a heel lands on the other foot.
+- A turn (behind zone) is a pivot (issue 16; the thesis has no rule for it): the lead foot turns on its
+  ball, heel up (PIVOT_HEEL_ROLL), while the other foot steps round it on an arc, both in one step's
+  time, so the stance turns as one piece about the lead ball and the body's centre with it
+  (``decision.pivot_centre``). Each foot yaws as the body does, so no leg twists against the pelvis, and
+  the weight shifts over the pivoting foot before the other lifts. It replaced pairs of steps about the
+  body's centre (at most 90° a pair: beyond, a heel landed on the other foot), which took up to four
+  steps to face a target behind.
 - With ``params.return_to_stance`` the steps are undone in reverse during the recovery, so the last
   frame is the starting stance at the origin (flowchart step 8: return to the initial pose); without
   it the clip ends in the new stance (``StrikeParams.phase_times`` then has no recovery).
@@ -69,13 +73,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .decision import DECISIONS
+from .decision import DECISIONS, lead_side
 from .footwork_plan import LEG_ROLES, FootworkPlan, FootworkRequest, FootworkResult, Step
 from .geometry import SIDES, heading_angle, rot_z
 from .legs import foot_pose, heel_lift, leg_geometry, solve_legs, toe_rotation
 from .limbs import hip_positions
 from .params import StrikeParams
-from .phases import PHASE_KEYS
+from .phases import PHASE_KEYS, phase_frames
 from .rig import Rig
 from .validation import FPS, Range, check_count, check_number
 
@@ -93,7 +97,13 @@ __all__ = [
 LUNGE_STEP_SHARE = 0.9  # deepest lunge stance (foot to foot along the move), share of the leg length
 MAX_ADVANCE_SHARE = 1.0  # an advance step is at most this share of the lunge depth W
 MAX_TOE_OUT = math.radians(75.0)  # a diagonal move turns the stepping feet toward it by at most this
-MAX_TURN_STEP = math.pi / 2  # largest body turn per pair of turning steps (see the module docstring)
+PIVOT_HEEL_ROLL = math.radians(15.0)  # the pivoting foot's heel lift: the weight on the ball it turns on
+PIVOT_HEEL_SHARE = 0.15  # share of its partner's swing the pivoting foot takes to lift its heel (and to lower it)
+PIVOT_TURN_SHARE = 0.75  # ... and by which it has turned: its heel is down again before the partner lands
+PIVOT_SLOTS = 2  # a pivot turns over two step times, the body at most ~200°/s: in one, a 180° pivot carried
+#   an overhead's hand faster than its blow (4 vs 2.3 m/s)
+RETURN_PIVOT_SLOTS = 3  # turning back it takes three: in two the chain, still swinging from the blow, was
+#   thrown faster than the blow had thrown it (14 vs 12 m/s after a side swing behind)
 PUSH_SHARE = 0.3  # toe-off before each lift-off, share of a step's duration (double support)
 TOE_OFF_ROLL = math.radians(20.0)  # heel lift at lift-off; it flattens over the first half of the swing
 GROUND_EASE = 0.75  # share of the C1 ease in a step's ground path (the rest linear): see the module docstring
@@ -175,11 +185,6 @@ def _checked_timing(phases: Mapping[str, int], frame_count: int, fps: float) -> 
     return frames, count, rate
 
 
-def _lead_side(params: StrikeParams) -> int:
-    """The leading (lunging) foot: opposite the flail hand; 0 = left, 1 = right."""
-    return 0 if params.strike_side == "r" else 1
-
-
 @dataclass
 class _Placement:
     ball: np.ndarray  # (2,)
@@ -199,20 +204,18 @@ def _moves(
     MAX_TOE_OUT) so the hip stays over each foot's own line and the ankle does not roll sideways.
     """
     geoms = [leg_geometry(rig, s) for s in SIDES]
-    centre = rig.heads[rig.index("pelvis"), :2]
     moves: list[_Move] = []
-    if abs(turn_rad) > _EPS:
-        pairs = max(1, math.ceil(abs(turn_rad) / MAX_TURN_STEP - 1e-9))
-        order = (0, 1) if turn_rad > 0 else (1, 0)  # the foot on the turning side opens the turn
-        for _ in range(pairs):
-            for f in order:
-                moves.append((f, "turn", centre.copy(), turn_rad / pairs, np.zeros(2), None))
+    if abs(turn_rad) > _EPS:  # the pivot: the lead foot on its ball and the other round it, at once
+        pivot_foot = lead_side(params)
+        ball = geoms[pivot_foot].ball_joint[:2].copy()
+        moves.append((pivot_foot, "pivot", ball, turn_rad, np.zeros(2), None))
+        moves.append((1 - pivot_foot, "turn", ball.copy(), turn_rad, np.zeros(2), None))
     distance = float(np.hypot(*displacement))
     shortfall = 0.0
     if kind in ("lunge", "step_back") and distance > _EPS:
         u = displacement / distance
         depth = LUNGE_STEP_SHARE * 0.5 * (geoms[0].length + geoms[1].length)
-        lead = _lead_side(params)
+        lead = lead_side(params)
         first = lead if kind == "lunge" else 1 - lead
         toward = u if kind == "lunge" else -u  # the feet point along the line to the target
         facing = _rot2(turn_rad) @ np.array([0.0, -1.0])
@@ -232,6 +235,41 @@ def _moves(
 def _body_lag(kind: str) -> float:
     """Share of a step after its landing by which the body has followed it."""
     return STEP_BACK_LAG_SHARE if kind == "step_back" else BODY_LAG_SHARE
+
+
+def _slots(kinds: list[str]) -> list[int]:
+    """Each move's time slot: one after another, except that a pivot's partner steps while it turns."""
+    slots, slot = [], -1
+    for k in range(len(kinds)):
+        slot += not (k and kinds[k - 1] == "pivot")
+        slots.append(slot)
+    return slots
+
+
+def _slot_weights(kinds: list[str], pivot: int = 0) -> list[int]:
+    """Each slot's length in step times: ``pivot`` (default PIVOT_SLOTS) for a pivot, else one."""
+    slot_of = _slots(kinds)
+    weights = [1] * (slot_of[-1] + 1 if kinds else 0)
+    for slot, kind in zip(slot_of, kinds, strict=True):
+        if kind == "pivot":
+            weights[slot] = pivot or PIVOT_SLOTS
+    return weights
+
+
+def _slot_times(push: float, weight: int, tau: float, on_ball: bool) -> tuple[float, float, float]:
+    """A step's toe-off, lift-off and touch-down (s) in a slot of ``weight`` step times from ``push``.
+
+    A foot turning on its ball does so while its partner is in the air, so its heel is up only while it
+    alone bears the weight (with the heel up in the double support, the CoM fell 9 cm outside the two
+    feet's support): its heel rises from the partner's lift-off (its ``push_start``) until PIVOT_HEEL_SHARE
+    of the partner's swing (its ``start``), it turns until PIVOT_TURN_SHARE (its ``end``), and lowers its
+    heel as long again, before the partner lands."""
+    start = push + PUSH_SHARE * tau
+    end = push + weight * (1.0 + PUSH_SHARE) * tau
+    if not on_ball:
+        return push, start, end
+    swing = end - start
+    return start, start + PIVOT_HEEL_SHARE * swing, start + PIVOT_TURN_SHARE * swing
 
 
 def _step_time(count: int, window: tuple[float, float], speed: float, last_lag: float = BODY_LAG_SHARE) -> float:
@@ -256,36 +294,40 @@ def _schedule(
     geoms = [leg_geometry(rig, s) for s in SIDES]
     feet = [_Placement(g.ball_joint[:2].copy(), 0.0) for g in geoms]
     steps: list[Step] = []
-    t0, tau = approach[0], _step_time(len(moves), approach, speed, _body_lag(moves[-1][1]) if moves else BODY_LAG_SHARE)
+    kinds = [m[1] for m in moves]
+    slot_of, weights = _slots(kinds), _slot_weights(kinds)
+    lag = _body_lag(kinds[-1]) if moves else BODY_LAG_SHARE
+    t0, tau = approach[0], _step_time(sum(weights), approach, speed, lag)
     approach_tau, return_tau = tau, 0.0
-    for k, (f, kind, pivot, turn, shift, toe) in enumerate(moves):
+    for k, (f, kind, pivot, turn, shift, toe) in zip(slot_of, moves, strict=True):
         cur = feet[f]
-        if kind != "turn":  # a turn pivots on the body's centre; any other step moves from the foot itself
+        if kind != "turn":  # a turn's step goes round the pivoting ball; any other step moves from the foot itself
             pivot = cur.ball.copy()
         to_toe = cur.toe if toe is None else toe
         to_yaw = cur.yaw - cur.toe + turn + to_toe
         to_ball = pivot + _rot2(turn) @ (cur.ball - pivot) + shift
-        push = t0 + k * (1.0 + PUSH_SHARE) * tau
-        start = push + PUSH_SHARE * tau
+        origin = t0 + sum(weights[:k]) * (1.0 + PUSH_SHARE) * tau
+        push, start, end = _slot_times(origin, weights[k], tau, kind == "pivot")
         steps.append(
             Step(
-                f, kind, push, start, start + tau, pivot, turn, shift, cur.ball.copy(), to_ball, cur.yaw, to_yaw,
-                cur.toe, to_toe,
+                f, kind, push, start, end, pivot, turn, shift, cur.ball.copy(), to_ball, cur.yaw, to_yaw,
+                cur.toe, to_toe, kind == "pivot",
             )
         )  # fmt: skip
         feet[f] = _Placement(to_ball, to_yaw, to_toe)
     if recovery is not None and steps:
-        approach_steps = list(steps)
-        r0, tau = recovery[0], _step_time(len(approach_steps), recovery, speed)
+        weights = _slot_weights(kinds, RETURN_PIVOT_SLOTS)
+        r0, tau = recovery[0], _step_time(sum(weights), recovery, speed)
         return_tau = tau
-        for k, st in enumerate(reversed(approach_steps)):
-            push = r0 + k * (1.0 + PUSH_SHARE) * tau
-            start = push + PUSH_SHARE * tau
+        for k, st in reversed(list(zip(slot_of, list(steps), strict=True))):
+            origin = r0 + sum(weights[k + 1 :]) * (1.0 + PUSH_SHARE) * tau  # the later slots return first
+            push, start, end = _slot_times(origin, weights[k], tau, st.on_ball)
             back_shift = -_rot2(-st.turn) @ st.shift
             steps.append(
                 Step(
-                    st.foot, "return", push, start, start + tau, st.pivot, -st.turn, back_shift,
+                    st.foot, "return", push, start, end, st.pivot, -st.turn, back_shift,
                     st.to_ball.copy(), st.from_ball.copy(), st.to_yaw, st.from_yaw, st.to_toe, st.from_toe,
+                    st.on_ball,
                 )
             )  # fmt: skip
     return tuple(steps), approach_tau, return_tau
@@ -313,8 +355,10 @@ def nominal_footwork_time(
     if not moves:
         return 0.0, 0.0
     tau = math.pi / params.step_speed
-    span = (len(moves) * (1.0 + PUSH_SHARE) + _body_lag(moves[-1][1])) * tau
-    back = (len(moves) * (1.0 + PUSH_SHARE) + BODY_LAG_SHARE) * tau
+    kinds = [m[1] for m in moves]
+    slots = sum(_slot_weights(kinds))
+    span = (slots * (1.0 + PUSH_SHARE) + _body_lag(kinds[-1])) * tau
+    back = (sum(_slot_weights(kinds, RETURN_PIVOT_SLOTS)) * (1.0 + PUSH_SHARE) + BODY_LAG_SHARE) * tau
     return span + PLANT_LEAD_TIME, (back if params.return_to_stance else 0.0)
 
 
@@ -329,7 +373,13 @@ def footwork_frames(
         return 0, 0
     fps = float(params.fps)
     lead = max(1, math.ceil(PLANT_LEAD_TIME * fps - _EPS))  # as _windows plants the last step
-    return math.ceil((approach - PLANT_LEAD_TIME) * fps - _EPS) + lead, math.ceil(back * fps - _EPS)
+    frames = math.ceil((approach - PLANT_LEAD_TIME) * fps - _EPS) + lead
+    if abs(turn_rad) > _EPS:  # the pivot, the first slot, has settled before the thesis's wind-up and strike
+        # begin: the head-first spin runs over those (turning during it, a 180° pivot threw an overhead's head
+        # on past the blow)
+        settled = (PIVOT_SLOTS * (1.0 + PUSH_SHARE) + BODY_LAG_SHARE) * math.pi / params.step_speed
+        frames = max(frames, math.ceil(settled * fps - _EPS) + phase_frames(params).impact)
+    return frames, math.ceil(back * fps - _EPS)
 
 
 def _progress(t: np.ndarray, start: float, end: float) -> np.ndarray:
@@ -389,13 +439,19 @@ def plan_footwork(
         yaw[:, f] = np.where(after, y, yaw[:, f])
         # the body completes its share of the move during the next double support, so the CoM leads the
         # supporting foot less while this one is in the air
-        settle = st.end + _body_lag(st.kind) * (st.end - st.start)
+        settle = st.end + _body_lag(st.kind) * (return_tau if st.kind == "return" else tau)  # a step time on
         sigma = _smoothstep(_progress(t, st.start, settle))
         spos, sfy = st.path(sigma)
         sy = st.stance_yaw(sigma)
         smooth_ball[:, f] = np.where(after[:, None], spos, smooth_ball[:, f])
         smooth_yaw[:, f] = np.where(after, sy, smooth_yaw[:, f])
         smooth_foot_yaw[:, f] = np.where(after, sfy, smooth_foot_yaw[:, f])
+        if st.on_ball:  # the pivot: on the ground throughout, the heel up while the foot turns on its ball
+            # (down only once it has turned: a heel touching while the foot still turns drags; _slot_times)
+            up = _smoothstep(_progress(t, st.push_start, st.start))
+            down = 1.0 - _smoothstep(_progress(t, st.end, st.end + st.start - st.push_start))
+            push_roll[:, f] = np.maximum(push_roll[:, f], PIVOT_HEEL_ROLL * up * down)
+            continue
         inside = (t > st.start) & (t < st.end)
         lift[:, f] = np.where(inside, step_lift(s, h), lift[:, f])  # formula 3.7
         # a step that falls between two frames still breaks the plant: the foot lands elsewhere
@@ -446,11 +502,17 @@ def plan_footwork(
     ground = centre + carried + balance  # the pelvis over the ground before the shift
     placed = [(g.ball_joint[:2].copy(), 0.0) for g in geoms]  # each foot's planted ball and yaw
     sway = np.zeros((count, 2))
+    turned: list[Step] = []  # a pivot: it bears the weight, turned only once its partner's step is over
     for st in steps:
+        if st.on_ball:
+            turned.append(st)
+            continue
         g = geoms[1 - st.foot]
         ball_s, yaw_s = placed[1 - st.foot]
         support = ball_s + SUPPORT_POINT_SHARE * (_rot2(yaw_s) @ g.ball_to_ankle[:2])
-        placed[st.foot] = (st.to_ball, st.to_yaw)
+        for done in [st, *turned]:
+            placed[done.foot] = (done.to_ball, done.to_yaw)
+        turned.clear()
         tau_k = st.end - st.start
         t_a = max(st.push_start - PRE_SHIFT_SHARE * tau_k, 0.0)
         if st.end - t_a <= _EPS:

@@ -42,8 +42,8 @@ class FootworkResult:
 
     ``body_transform`` (F, 4, 4) maps the body frame into the solve frame per frame (a turn about +Z
     and a move on the ground: the lunge, the step back, the turn of the behind zone); it should reach
-    the plan's ``turn_deg``/``displacement`` by the impact. ``leg_rotations`` are world rotations in the
-    solve frame for the leg roles (thigh/calf/foot/ball _l/_r); roles left out follow their parents.
+    the plan's ``turn_deg`` and ``turn_shift + displacement`` by the impact. ``leg_rotations`` are world
+    rotations in the solve frame for the leg roles (thigh/calf/foot/ball _l/_r); roles left out follow their parents.
     ``pelvis_offset`` moves the pelvis head (and the upper body with it) on top of the request's
     ``pelvis_head``, which already carries the stance crouch; the legs must be solved for that pelvis.
     The upper body is planned after the footwork, so the hands stay exact whatever the body does.
@@ -63,11 +63,12 @@ class Step:
     """One foot's step: lift-off at ``start``, touch-down at ``end`` (seconds), toe-off from ``push_start``.
 
     The ball joint's ground path is ``pivot + R(s·turn)(from_ball − pivot) + s·shift`` (formula 3.9
-    plus the turn about the body's centre); ``to_ball`` is its end, given exactly.
+    plus the turn about the pivot); ``to_ball`` is its end, given exactly. A foot ``on_ball`` does not
+    lift: it turns on its ball with the heel up (the pivot of a turn, and its return).
     """
 
     foot: int  # 0 left, 1 right
-    kind: str  # 'turn', 'advance', 'lunge', 'step_back' or 'return'
+    kind: str  # 'pivot', 'turn', 'advance', 'lunge', 'step_back' or 'return'
     push_start: float
     start: float
     end: float
@@ -80,6 +81,7 @@ class Step:
     to_yaw: float
     from_toe: float = 0.0  # the foot's yaw against the stance (toe-out toward a diagonal move)
     to_toe: float = 0.0
+    on_ball: bool = False  # turns on its ball on the ground instead of stepping
 
     def stance_yaw(self, s: np.ndarray) -> np.ndarray:
         """The stance's (the body's) yaw as this foot sees it at progress s: it turns by ``turn`` only."""

@@ -59,7 +59,7 @@ from .rig import (
     normalized,
     subtree,
 )
-from .torso import TWIST_ROLES, look_curve, torso_world_rotations, twist_curve
+from .torso import TWIST_ROLES, look_curve, torso_world_rotations, turn_following, twist_curve
 from .trajectory import (
     AimTarget,
     ArmSetup,
@@ -522,7 +522,7 @@ def strike_planner(request: StrikeRequest) -> Callable[[TipPath | None], Strike]
         # the plan's turn still sets where the blow goes (the body would face the target after it)
         aim_body = _planar_transform(the_plan.turn_deg, np.zeros(2), centre)
     else:
-        planned_body = _planar_transform(the_plan.turn_deg, the_plan.displacement, centre)
+        planned_body = _planar_transform(the_plan.turn_deg, the_plan.turn_shift + the_plan.displacement, centre)
         aim_body = planned_body
     planned_aim = (base - aim_body[:3, 3]) @ aim_body[:3, :3]
     strike_angle = signed_angle(FORWARD, planned_aim[:2] - centre)
@@ -560,6 +560,11 @@ def strike_planner(request: StrikeRequest) -> Callable[[TipPath | None], Strike]
         warnings.append(f"footwork ends {drift:.2f} m from the planned body position at the impact")
     impact_tf = body_tf[phases.impact] if footwork is not None else aim_body
     aim_base = (base - impact_tf[:3, 3]) @ impact_tf[:3, :3]  # the target as the body sees it at the impact
+    heading = np.unwrap(np.arctan2(rb[:, 1, 0], rb[:, 0, 0]))
+    if np.ptp(heading) > 0.0:  # a turn: the pelvis leads it, the chest follows and the head looks ahead
+        chest_turn, looking = turn_following(twist, look, heading, params)
+        followed = torso_world_rotations(srig, twist, looking, params, chest=chest_turn)
+        explicit.update({srig.index(role): rot for role, rot in followed.items() if role != "pelvis"})
     located = {pelvis: pelvis_head}
     world, heads = _world_pass(srig, frames, explicit, located)
 

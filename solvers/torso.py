@@ -23,6 +23,8 @@ from .rig import Rig
 TWIST_ROLES: tuple[str, ...] = ("pelvis", "spine_01", "spine_02", "spine_03")
 FOLLOW_HOLD = 0.85  # share of the peak twist still held at the end of the follow-through
 LOOK_LIMIT = 80.0  # degrees the head turns toward the target at most, relative to the body
+SPINE_LAG = 0.1  # s: in a turn the chest faces where the pelvis faced this long before (the pelvis leads)
+HEAD_LEAD = 0.1  # s: ... and the head where the pelvis will face this long after (the eyes lead)
 
 
 def share_weights(rig: Rig, params: StrikeParams) -> dict[str, float]:
@@ -75,20 +77,49 @@ def look_curve(strike_angle: float, phases: Phases, params: StrikeParams) -> np.
     return phase_curve(phases, np.array([0.0, look, look, look, 0.0 if params.return_to_stance else look]), t)
 
 
-def torso_world_rotations(rig: Rig, twist: np.ndarray, look: np.ndarray, params: StrikeParams) -> dict[str, np.ndarray]:
+def heading_shift(heading: np.ndarray, fps: float, seconds: float) -> np.ndarray:
+    """``heading`` (F,) radians ``seconds`` later (earlier if negative) minus now, per frame, the heading
+    held before the first frame and after the last: how far a part that leads or lags the body turns
+    against it."""
+    t = np.arange(len(heading)) / fps
+    return np.interp(t + seconds, t, heading) - heading
+
+
+def turn_following(
+    twist: np.ndarray, look: np.ndarray, heading: np.ndarray, params: StrikeParams
+) -> tuple[np.ndarray, np.ndarray]:
+    """The chest's turn and the head's look (F,) radians, body frame, while the body's ``heading`` (F,)
+    turns: the chest SPINE_LAG behind the pelvis, within ``twist_limit``, the head HEAD_LEAD ahead
+    (issue 16: the pelvis leads the turn and the spine follows)."""
+    limit = math.radians(params.twist_limit)
+    chest = np.clip(twist + heading_shift(heading, params.fps, -SPINE_LAG), -limit, limit)
+    return chest, look + heading_shift(heading, params.fps, HEAD_LEAD)
+
+
+def torso_world_rotations(
+    rig: Rig, twist: np.ndarray, look: np.ndarray, params: StrikeParams, chest: np.ndarray | None = None
+) -> dict[str, np.ndarray]:
     """World rotations (F, 3, 3) in the body frame for the torso roles, neck and head.
 
     Each torso bone adds its share of the twist to what its parent carries (formula 3.5), so bone i
-    turns by the cumulative share; the neck and head turn on from the chest to the look direction.
+    turns by the cumulative share; the neck and head turn on from the chest to the look direction. With
+    ``chest`` (F,) the chest turns by that instead: the pelvis keeps its share of ``twist`` (the legs stand
+    under it) and the spine bones share the rest in their proportions.
     """
     shares = share_weights(rig, params)
     out: dict[str, np.ndarray] = {}
     cumulative = 0.0
+    pelvis = shares.get("pelvis", 0.0)
     for role in TWIST_ROLES:
         if role not in shares:
             continue
         cumulative += shares[role]
-        out[role] = rot_z(cumulative * twist) @ rig.rest_rotations[rig.index(role)]
+        angle = cumulative * twist
+        if chest is not None and role != "pelvis" and pelvis < 1.0:
+            angle = pelvis * twist + (cumulative - pelvis) / (1.0 - pelvis) * (chest - pelvis * twist)
+        out[role] = rot_z(angle) @ rig.rest_rotations[rig.index(role)]
+    if chest is not None:
+        twist = chest
     neck_yaw = twist + 0.5 * (look - twist)
     out["neck"] = rot_z(neck_yaw) @ rig.rest_rotations[rig.index("neck")]
     out["head"] = rot_z(look) @ rig.rest_rotations[rig.index("head")]

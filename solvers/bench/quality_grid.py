@@ -14,7 +14,7 @@ from typing import Any, TextIO
 
 import numpy as np
 
-from ..decision import body_radius, centre_of, derive_radii
+from ..decision import body_radius, derive_radii, standing_centre
 from ..footwork import strike_footwork
 from ..head_first import plan_head_first_strike
 from ..params import STRIKE_TYPES, StrikeParams, Target, Weapon
@@ -148,7 +148,6 @@ def grid(reduced: bool = False) -> list[Case]:
                         for band, shares in BANDS.items():
                             for share in shares:
                                 combos.append((band, share, zone, angle, height, kind))
-    centre = centre_of(rig)
     cases = []
     for band, share, zone, angle, height, kind in combos:
         k = (HEIGHTS[height] - TARGET_HALF_HEIGHT) / (0.5 * TARGET_HALF_HEIGHT)  # formula 3.2: z = h + h·k/2
@@ -158,6 +157,7 @@ def grid(reduced: bool = False) -> list[Case]:
             continue
         a = math.radians(angle)
         along = distance + TARGET_RADIUS
+        centre = standing_centre(rig, angle, params)  # behind: from where the pivot turn leaves the body
         position = (centre[0] + along * math.sin(a), centre[1] - along * math.cos(a), 0.0)
         target = Target(position=position, half_height=TARGET_HALF_HEIGHT, radius=TARGET_RADIUS)
         name = f"{band}/{zone}{angle:+.0f}/{height}/{kind}/{distance:.2f}m"

@@ -63,6 +63,7 @@ CONTACT_HEIGHT = 0.005  # m: a sole point this close to the ground touches it
 HEEL_BACK_SHARE = 0.3  # the heel point sits this share of ankle→ball behind the ankle (no heel bone)
 HEEL_HALF_WIDTH_SHARE = 0.15  # half the heel's width, share of the ankle→toe length
 BALL_HALF_WIDTH_SHARE = 0.2  # half the ball's width, share of the ankle→toe length
+SOLE_HEELS, SOLE_BALLS = (0, 1), (2, 3)  # sole_positions' points per foot: heel ×2, ball ×2, then the toe tip
 
 # Segment masses as shares of the body (Dempster via Winter, "Biomechanics and Motor Control of Human
 # Movement", table 4.1): head+neck 8.1 %, trunk 49.7 %, upper arm 2.8 %, forearm 1.6 %, hand 0.6 %,
@@ -146,33 +147,54 @@ class SlideSpan:
     slide: float
 
 
-def foot_slide_spans(points: np.ndarray, planted: np.ndarray, in_contact: np.ndarray | None = None) -> list[SlideSpan]:
+def foot_slide_spans(
+    points: np.ndarray, planted: np.ndarray, in_contact: np.ndarray | None = None, *, soles: bool = False
+) -> list[SlideSpan]:
     """Per plant span: the largest horizontal distance of a touching contact point from where it first touched.
 
     ``points`` (F, 2, P, 3), ``planted`` (F, 2); ``in_contact`` (F, 2, P) says which points touch
     (default: within CONTACT_HEIGHT of the ground), so a heel that lifts is not counted as sliding.
+
+    With ``soles`` the points are :func:`sole_positions`' five, and a foot with its heel up may turn on
+    its ball (a pivot, issue 16): then only the ball's centre (between the ball points) must stay, over
+    the whole plant, and the points count from where they touch anew once the heel is down again.
     """
     pts = np.asarray(points, dtype=float)
     plant = np.asarray(planted, dtype=bool)
     if pts.ndim != 4 or pts.shape[1] != 2 or pts.shape[-1] != 3 or plant.shape != pts.shape[:2]:
         raise ValueError(f"points must be (F, 2, P, 3) and planted (F, 2); got {pts.shape} and {plant.shape}")
+    if soles and pts.shape[2] != len(SOLE_HEELS) + len(SOLE_BALLS) + 1:
+        raise ValueError(f"soles: points must be sole_positions' five per foot; got {pts.shape[2]}")
     touch = pts[..., 2] <= CONTACT_HEIGHT if in_contact is None else np.asarray(in_contact, dtype=bool)
     spans = []
     for foot in range(2):
         for start, stop in plant_spans(plant[:, foot]):
             xy = pts[start:stop, foot, :, :2]
             on = touch[start:stop, foot]
-            first = np.argmax(on, axis=0)  # first touching frame of each point (0 if it never touches)
-            ref = xy[first, np.arange(xy.shape[1])]
-            drift = np.linalg.norm(xy - ref, axis=-1)
-            slide = float(np.max(np.where(on, drift, 0.0), initial=0.0))
+            if not soles:
+                spans.append(SlideSpan(foot, start, stop, _drift(xy, on)))
+                continue
+            flat = on[:, SOLE_HEELS].any(axis=-1)  # the heel down: the whole sole holds
+            slide = max((_drift(xy[a:b], on[a:b]) for a, b in plant_spans(flat)), default=0.0)
+            ball = xy[:, SOLE_BALLS].mean(axis=1, keepdims=True)
+            slide = max(slide, _drift(ball, on[:, SOLE_BALLS].any(axis=-1, keepdims=True)))
             spans.append(SlideSpan(foot, start, stop, slide))
     return spans
 
 
-def foot_slide(points: np.ndarray, planted: np.ndarray, in_contact: np.ndarray | None = None) -> float:
-    """The worst slide over all plant spans (m); threshold SLIDE_LIMIT."""
-    return max((s.slide for s in foot_slide_spans(points, planted, in_contact)), default=0.0)
+def _drift(xy: np.ndarray, on: np.ndarray) -> float:
+    """The largest distance of a point (xy (n, P, 2)) from where it first touched (on (n, P)), while touching."""
+    first = np.argmax(on, axis=0)  # first touching frame of each point (0 if it never touches)
+    ref = xy[first, np.arange(xy.shape[1])]
+    drift = np.linalg.norm(xy - ref, axis=-1)
+    return float(np.max(np.where(on, drift, 0.0), initial=0.0))
+
+
+def foot_slide(
+    points: np.ndarray, planted: np.ndarray, in_contact: np.ndarray | None = None, *, soles: bool = False
+) -> float:
+    """The worst slide over all plant spans (m); threshold SLIDE_LIMIT (``soles``: see foot_slide_spans)."""
+    return max((s.slide for s in foot_slide_spans(points, planted, in_contact, soles=soles)), default=0.0)
 
 
 def ground_penetration(points: np.ndarray) -> float:
@@ -330,7 +352,7 @@ def feet_report(rig: Rig, pose: Pose, planted: np.ndarray) -> FeetReport:
     com = com_outside_support(rig, pose, planted)
     feet_down = np.asarray(planted, dtype=bool).sum(axis=-1)
     return FeetReport(
-        slide=foot_slide(soles, planted),
+        slide=foot_slide(soles, planted, soles=True),
         penetration=ground_penetration(foot_points(rig, pose)),
         knee_min=float(knee.min()),
         knee_max=float(knee.max()),

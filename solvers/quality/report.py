@@ -528,7 +528,7 @@ def motion_series(sample: MotionSample) -> MotionSeries:
     soles = sole_positions(rig, pose)  # (F, 2, 5, 3)
     planted = np.any(soles[..., 2] <= CONTACT_HEIGHT, axis=-1)
     out["planted"] = planted
-    scalars["foot_slide"] = foot_slide(soles, planted)
+    scalars["foot_slide"] = foot_slide(soles, planted, soles=True)
     out["ground_depth"] = np.maximum(-foot_points(rig, pose)[..., 2], 0.0).max(axis=(-2, -1))
     out["com_outside"] = com_outside_support(rig, pose, planted)
 

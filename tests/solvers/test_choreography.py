@@ -119,3 +119,31 @@ def test_the_strike_reports_each_phase_s_length():
     thesis = phase_seconds(phase_frames(StrikeParams()).as_dict(), strike.fps)
     assert seconds["strike"] == thesis["strike"] and seconds["follow"] == thesis["follow"]  # the arm's own phases
     assert seconds["windup"] > thesis["windup"] + 0.5  # it waited for the feet
+
+
+def _yaws(strike, role: str) -> np.ndarray:
+    """A bone's world heading (F,) radians, unwrapped: its turn from rest about +Z (solve frame)."""
+    rig = strike.frame.rig
+    i = rig.index(role)
+    turn = strike.pose.rotations[:, i] @ rig.rest_rotations[i].T
+    return np.unwrap(np.arctan2(turn[:, 1, 0], turn[:, 0, 0]))
+
+
+@pytest.mark.parametrize("where", ["turn_behind", "turn_and_lunge"])
+def test_the_pivot_turn_is_led_by_the_pelvis_with_the_eyes_ahead(where):
+    """Issue 16: the lead foot's ball holds while the body turns about it; the pelvis leads the turn, the
+    chest follows it within the twist limit and the head looks ahead of it."""
+    params = StrikeParams()
+    strike = plan_strike(FIGHTER, Weapon(), Target(position=STEPPING[where]), np.eye(4), params, strike_footwork)
+    assert strike.plan.zone == "behind" and abs(strike.plan.turn_deg) > 90.0
+    way = math.copysign(1.0, strike.plan.turn_deg)  # + left
+    rig = strike.frame.rig
+    ball = strike.pose.heads[:, rig.index("ball_l")]  # the right-handed fighter's lead foot
+    pelvis, chest, head = (_yaws(strike, r) for r in ("pelvis", "spine_03", "head"))
+    turning = np.flatnonzero(way * np.gradient(pelvis) > math.radians(2.0))  # over 2° a frame
+    first = turning[0]
+    pivoting = turning[turning < first + round(0.3 * params.fps)]  # the pivot's first 0.3 s
+    np.testing.assert_allclose(ball[pivoting, :2], np.broadcast_to(ball[0, :2], (len(pivoting), 2)), atol=1e-6)
+    assert np.all(way * (pelvis - chest)[pivoting] > math.radians(3.0))  # the chest lags
+    assert np.all(way * (head - pelvis)[pivoting] > 0.0)  # the head looks ahead
+    assert np.max(np.abs(chest - pelvis)) <= math.radians(params.twist_limit) + 1e-9

@@ -21,7 +21,9 @@ from solvers.decision import (
     grip_offset,
     head_reach,
     leg_length,
+    pivot_centre,
     plan,
+    standing_centre,
 )
 from solvers.geometry import FORWARD, signed_angle
 from solvers.head_path import WRIST_BEND
@@ -47,6 +49,14 @@ def target_at(distance_to_surface: float, angle_deg: float, radius: float = 0.3)
 
 def decide(distance: float, angle: float = 0.0, params: StrikeParams = PARAMS) -> Plan:
     return plan(RIG, WEAPON, target_at(distance, angle), 0.9, 0.3, params)
+
+
+def standing_target(distance_to_surface: float, angle_deg: float, radius: float = 0.3) -> np.ndarray:
+    """Capsule base ``distance_to_surface`` from where the fighter strikes at ``angle_deg`` from: behind,
+    from where the pivot turn leaves it (decision.standing_centre)."""
+    d, a = distance_to_surface + radius, math.radians(angle_deg)
+    standing = standing_centre(RIG, angle_deg, PARAMS)
+    return np.array([standing[0] + d * math.sin(a), standing[1] - d * math.cos(a), 0.0])
 
 
 def test_formula_3_4_cosine_and_the_sign_from_atan2() -> None:
@@ -169,22 +179,40 @@ def test_inconsistent_override_names_the_field() -> None:
 def test_lunge_and_step_back_displacements_leave_the_preferred_distance(angle: float) -> None:
     r = decide(1.0).radii
     for distance, kind in ((r.strike + 0.2, "lunge"), (r.too_close - 0.3, "step_back")):
-        p = decide(distance, angle)
+        p = plan(RIG, WEAPON, standing_target(distance, angle), 0.9, 0.3, PARAMS)
         assert p.decision == kind
-        after = p.target[:2] - (p.centre + p.displacement)
+        standing = p.centre + p.turn_shift  # behind: the move starts where the pivot left the body
+        after = p.target[:2] - (standing + p.displacement)
         assert np.linalg.norm(after) - 0.3 == pytest.approx(r.preferred)
-        toward = (p.target[:2] - p.centre) @ p.displacement
+        toward = (p.target[:2] - standing) @ p.displacement
         assert (toward > 0) == (kind == "lunge")
-    assert np.all(decide(1.2, angle).displacement == 0.0)
+    assert np.all(plan(RIG, WEAPON, standing_target(1.2, angle), 0.9, 0.3, PARAMS).displacement == 0.0)
 
 
-def test_behind_plans_a_turn_and_then_strikes_as_if_in_front() -> None:
-    p = decide(1.2, 150.0)
+@pytest.mark.parametrize("angle", [150.0, -120.0, 180.0, 100.0])
+def test_behind_plans_a_pivot_on_the_lead_ball_that_faces_the_target(angle: float) -> None:
+    p = decide(1.2, angle)
     assert p.zone == "behind"
-    assert p.turn_deg == pytest.approx(150.0)
-    assert p.strike_angle == pytest.approx(0.0, abs=1e-9)
+    assert p.strike_angle == pytest.approx(0.0, abs=1e-3)  # it faces the target from where it stands
+    ball = RIG.heads[RIG.index("ball_l"), :2]  # a right-handed fighter's lead foot is the left
+    c = p.centre - ball
+    turn = math.radians(p.turn_deg)
+    np.testing.assert_allclose(p.turn_shift, pivot_centre(RIG, turn, PARAMS) - p.centre)
+    np.testing.assert_allclose(np.linalg.norm(p.centre + p.turn_shift - ball), np.linalg.norm(c))  # about the ball
+    assert np.linalg.norm(p.turn_shift) == pytest.approx(2 * np.linalg.norm(c) * abs(math.sin(turn / 2)))
+    assert p.distance == pytest.approx(np.linalg.norm(p.target[:2] - p.centre - p.turn_shift) - 0.3)
     side = decide(1.2, 60.0)
     assert side.turn_deg == 0.0 and side.strike_angle == pytest.approx(60.0)
+    assert np.all(side.turn_shift == 0.0)
+
+
+def test_the_pivot_turn_is_a_smooth_function_of_the_target() -> None:
+    """A fixed count of fixed-point rounds: 1 mm of target moves the turn by a smooth, small amount."""
+    base = decide(0.9, 150.0)
+    for step in ([0.001, 0.0, 0.0], [0.0, 0.001, 0.0]):
+        moved = plan(RIG, WEAPON, target_at(0.9, 150.0) + step, 0.9, 0.3, PARAMS)
+        assert abs(moved.turn_deg - base.turn_deg) < 0.1
+        assert np.linalg.norm(moved.turn_shift - base.turn_shift) < 0.001
 
 
 def test_target_on_top_of_the_fighter_is_refused() -> None:

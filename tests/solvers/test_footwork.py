@@ -10,9 +10,11 @@ import pytest
 from hypothesis import Phase, given, settings
 from hypothesis import strategies as st
 
-from solvers.decision import classify_zone, plan
+from solvers.decision import classify_zone, plan, standing_centre
 from solvers.footwork import (
+    PIVOT_SLOTS,
     PLANT_LEAD_TIME,
+    PUSH_SHARE,
     nominal_footwork_time,
     plan_footwork,
     step_lift,
@@ -65,6 +67,13 @@ def target_at(distance: float, angle_deg: float) -> np.ndarray:
     """Capsule base whose surface is ``distance`` from the fighter's centre, ``angle_deg`` left of forward."""
     d, a = distance + TARGET_RADIUS, math.radians(angle_deg)
     return np.array([CENTRE[0] + d * math.sin(a), CENTRE[1] - d * math.cos(a), 0.0])
+
+
+def standing_target_at(distance: float, angle_deg: float) -> np.ndarray:
+    """As target_at, from where the fighter strikes at ``angle_deg`` from (behind: where its pivot leaves it)."""
+    d, a = distance + TARGET_RADIUS, math.radians(angle_deg)
+    standing = standing_centre(RIG, angle_deg, StrikeParams())
+    return np.array([standing[0] + d * math.sin(a), standing[1] - d * math.cos(a), 0.0])
 
 
 def solve(target: np.ndarray, params: StrikeParams) -> tuple[object, FootworkPlan, dict[str, int]]:
@@ -237,28 +246,45 @@ def test_step_back_leaves_the_too_close_radius(distance: float, return_to_stance
 
 @pytest.mark.parametrize(
     ("distance", "angle"),
-    [(0.8, 170.0), (0.8, -120.0), (0.8, 100.0), (1.8, 150.0)],  # in place, both ways; and turn + lunge
+    [(0.8, 170.0), (0.8, -120.0), (0.8, 115.0), (1.8, 150.0)],  # in place, both ways; and turn + lunge
 )
 def test_a_target_behind_ends_in_the_front_zone(distance: float, angle: float) -> None:
-    params = StrikeParams(return_to_stance=False)
-    target = target_at(distance, angle)
+    params = StrikeParams(return_to_stance=False, **SLOW)
+    target = standing_target_at(distance, angle)
     the_plan, fw, phases = solve(target, params)
     assert the_plan.zone == "behind"
     steps = approach_steps(fw)
-    turns = [s for s in steps if s.kind == "turn"]
-    assert turns and turns[0].foot == (LEFT if angle > 0 else RIGHT)  # the turning side opens the turn
-    assert all(abs(s.turn) <= math.pi / 2 + 1e-12 for s in turns)
     for frame in (phases["impact"], len(fw.root_yaw) - 1):
         yaw = fw.root_yaw[frame]
         forward = np.array([math.sin(yaw), -math.cos(yaw), 0.0])  # Rz(yaw) applied to the rest forward −Y
         angle_after = signed_angle(forward, target - np.append(fw.centre[frame], 0.0))
         assert classify_zone(angle_after, params) == "front"
-    # each foot lands rotated about the body's centre by the turn
-    final = turns[-2:]
-    for s in final:
-        rest = leg_geometry(RIG, "lr"[s.foot]).ball_joint[:2] - CENTRE
-        c, sn = math.cos(s.to_yaw), math.sin(s.to_yaw)
-        np.testing.assert_allclose(s.to_ball, CENTRE + [c * rest[0] - sn * rest[1], sn * rest[0] + c * rest[1]])
+    # the pivot: the lead foot (the left, for a right-handed fighter) turns on its ball while the right
+    # foot steps round it, in the same time; the stance ends turned about that ball as one piece
+    pivot, partner = steps[0], steps[1]
+    assert (pivot.kind, pivot.foot, pivot.on_ball) == ("pivot", LEFT, True)
+    assert (partner.kind, partner.foot, partner.on_ball) == ("turn", RIGHT, False)
+    # it turns while its partner is in the air (its heel up from the partner's lift-off), over two step times
+    assert partner.start == pivot.push_start < pivot.start < pivot.end < partner.end
+    assert partner.end - partner.push_start == pytest.approx(PIVOT_SLOTS * (1 + PUSH_SHARE) * fw.step_duration)
+    np.testing.assert_array_equal(pivot.to_ball, pivot.from_ball)
+    ball = leg_geometry(RIG, "l").ball_joint[:2]
+    np.testing.assert_allclose(partner.pivot, ball)
+    turn = math.radians(the_plan.turn_deg)
+    rest = leg_geometry(RIG, "r").ball_joint[:2] - ball
+    c, sn = math.cos(turn), math.sin(turn)
+    np.testing.assert_allclose(partner.to_ball, ball + [c * rest[0] - sn * rest[1], sn * rest[0] + c * rest[1]])
+    assert pivot.to_yaw == pytest.approx(turn) and partner.to_yaw == pytest.approx(turn)
+    assert fw.planted[:, LEFT][: round(pivot.end * params.fps) + 1].all()  # the pivoting foot never leaves the ground
+    turning = (np.arange(len(fw.root_yaw)) / params.fps > pivot.start) & (
+        np.arange(len(fw.root_yaw)) / params.fps < pivot.end
+    )
+    assert fw.ball_contact[turning, LEFT].all()  # ... and turns on its ball, heel up
+    np.testing.assert_allclose(
+        fw.ball_positions[: round(pivot.end * params.fps) + 1, LEFT, :2],
+        np.broadcast_to(ball, (round(pivot.end * params.fps) + 1, 2)),
+        atol=1e-12,
+    )
     assert_feet_sane(fw, pose_of(RIG, fw))
 
 
@@ -304,15 +330,16 @@ def test_the_foot_arc_peaks_at_h_at_mid_step() -> None:
 
 def test_steps_run_from_the_wind_up_and_plant_before_the_impact() -> None:
     for params in (StrikeParams(), StrikeParams(**SLOW), StrikeParams(fps=60.0, windup_time=0.3, strike_time=0.2)):
-        for target in (target_at(1.45, 0.0), target_at(1.8, 0.0), target_at(0.45, 0.0), target_at(1.8, 150.0)):
+        for target in (target_at(1.45, 0.0), target_at(1.8, 0.0), target_at(0.45, 0.0), standing_target_at(1.8, 150.0)):
             _, fw, phases = solve(target, params)
             steps = approach_steps(fw)
             fps = params.fps
             lead = min(math.ceil(PLANT_LEAD_TIME * fps - 1e-9), (phases["impact"] - phases["windup_start"]) // 2)
-            assert steps[0].push_start == pytest.approx(phases["windup_start"] / fps)
+            assert min(s.push_start for s in steps) == pytest.approx(phases["windup_start"] / fps)
             assert max(s.end for s in steps) <= (phases["impact"] - lead) / fps + 1e-12
             assert fw.planted[phases["impact"] - lead : phases["follow_end"] + 1].all()
-            for a, b in zip(steps, steps[1:], strict=False):  # one foot in the air at a time
+            lifting = [s for s in steps if not s.on_ball]  # a pivoting foot stays on the ground
+            for a, b in zip(lifting, lifting[1:], strict=False):  # one foot in the air at a time
                 assert b.start >= a.end - 1e-12
             back = [s for s in fw.steps if s.kind == "return"]
             assert len(back) == len(steps)
@@ -324,11 +351,12 @@ def test_steps_run_from_the_wind_up_and_plant_before_the_impact() -> None:
 
 
 def test_steps_too_short_for_a_frame_still_land_by_the_deadline() -> None:
-    """Seven steps in 0.3 s at 24 fps: each is under a frame; they plant by the deadline and break the plants."""
+    """A pivot turn and an advance-lunge (four step times) in 0.3 s at 24 fps: each is under a frame; they
+    plant by the deadline and break the plants."""
     params = StrikeParams(fps=24.0, windup_time=0.2, strike_time=0.1)
-    _, fw, phases = solve(target_at(1.8, 150.0), params)
+    _, fw, phases = solve(standing_target_at(1.8, 150.0), params)
     steps = approach_steps(fw)
-    assert len(steps) == 7 and fw.compressed
+    assert [s.kind for s in steps] == ["pivot", "turn", "advance", "advance", "lunge"] and fw.compressed
     assert fw.step_duration < 1.0 / params.fps
     assert max(s.end for s in steps) <= (phases["impact"] - 3) / params.fps
     assert fw.planted[phases["impact"] - 2 : phases["follow_end"] + 1].all()
@@ -378,8 +406,8 @@ def test_the_twisted_pelvis_still_keeps_the_feet_planted() -> None:
 
 def test_same_inputs_give_bit_identical_outputs() -> None:
     params = StrikeParams()
-    _, a, _ = solve(target_at(1.8, 150.0), params)
-    _, b, _ = solve(target_at(1.8, 150.0), params)
+    _, a, _ = solve(standing_target_at(1.8, 150.0), params)
+    _, b, _ = solve(standing_target_at(1.8, 150.0), params)
     for f in fields(FootworkPlan):
         x, y = getattr(a, f.name), getattr(b, f.name)
         if isinstance(x, np.ndarray):

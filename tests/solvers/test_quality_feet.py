@@ -99,6 +99,40 @@ def test_a_lifting_heel_does_not_count_as_sliding() -> None:
     assert foot_slide(points, planted, in_contact=np.zeros((frames, 2, 2), bool)) == 0.0
 
 
+def pivoting_sole(yaws: np.ndarray, heel_up: np.ndarray, drift: np.ndarray | None = None) -> np.ndarray:
+    """Sole points (F, 2, 5, 3) of a left foot turning by ``yaws`` about its ball's centre (moved by
+    ``drift`` (F, 2)), its heel 3 cm up where ``heel_up``; the right foot stands still."""
+    local = np.array([[-0.03, 0.17], [0.03, 0.17], [-0.04, 0.0], [0.04, 0.0], [0.0, -0.07]])  # heel ×2, ball ×2, toe
+    frames = len(yaws)
+    points = np.zeros((frames, 2, 5, 3))
+    c, s = np.cos(yaws)[:, None], np.sin(yaws)[:, None]
+    points[:, 0, :, 0] = c * local[:, 0] - s * local[:, 1]
+    points[:, 0, :, 1] = s * local[:, 0] + c * local[:, 1]
+    if drift is not None:
+        points[:, 0, :, :2] += drift[:, None, :]
+    points[:, 0, :2, 2] = np.where(heel_up, 0.03, 0.0)[:, None]
+    points[:, 1, :, :2] = local + [0.19, 0.0]
+    return points
+
+
+def test_a_foot_turning_on_its_ball_with_the_heel_up_is_not_a_slide() -> None:
+    """Issue 16's pivot: flat, heel up and turned 90° on the ball, flat again; only the ball's centre must hold."""
+    frames = 20
+    yaws = np.radians(np.clip(np.arange(frames) - 5, 0, 9) * 10.0)  # turns over frames 6–14
+    heel_up = (np.arange(frames) >= 5) & (np.arange(frames) < 15)
+    planted = np.ones((frames, 2), dtype=bool)
+    points = pivoting_sole(yaws, heel_up)
+    assert foot_slide(points, planted, soles=True) == pytest.approx(0.0, abs=1e-12)
+    assert foot_slide(points, planted) > 0.1  # point by point, the turned ball and toe points moved
+    flat = pivoting_sole(yaws, np.zeros(frames, bool))  # the same turn with the heel down drags the sole
+    assert foot_slide(flat, planted, soles=True) > 0.1
+    drift = np.zeros((frames, 2))
+    drift[5:, 0] = np.linspace(0.0, 0.01, frames - 5)  # the ball itself wanders 1 cm while it turns
+    assert foot_slide(pivoting_sole(yaws, heel_up, drift), planted, soles=True) == pytest.approx(0.01, abs=1e-12)
+    with pytest.raises(ValueError, match="sole_positions' five"):
+        foot_slide(points[:, :, :3], planted, soles=True)
+
+
 def test_slide_rejects_mismatched_shapes() -> None:
     with pytest.raises(ValueError, match=r"points must be \(F, 2, P, 3\) and planted \(F, 2\)"):
         foot_slide(np.zeros((4, 2, 3)), np.ones((4, 2), bool))

@@ -253,7 +253,7 @@ def test_without_footwork_a_lunge_is_reported_not_animated() -> None:
 
 def test_without_footwork_a_target_behind_is_struck_as_if_in_front() -> None:
     s = plan_strike(FIGHTER, WEAPON, target_toward(150.0, 1.4), np.eye(4))
-    assert s.plan.zone == "behind" and s.plan.turn_deg == pytest.approx(150.0)
+    assert s.plan.zone == "behind" and s.plan.strike_angle == pytest.approx(0.0, abs=1e-3)
     assert any("as if the target were in front" in w for w in s.warnings)
     hand = s.pose.heads[s.phases["impact"], FIGHTER.index("hand_r")]
     assert hand[1] < -0.2  # the blow goes forward, not back over the shoulder
@@ -270,7 +270,7 @@ def _gliding_footwork(request: FootworkRequest) -> FootworkResult:
     c = np.array([*request.plan.centre, 0.0])
     rz = Rotation.from_euler("z", yaw).as_matrix()
     tf[:, :3, :3] = rz
-    move = np.concatenate([request.plan.displacement, [0.0]])
+    move = np.concatenate([request.plan.turn_shift + request.plan.displacement, [0.0]])  # the pivot's shift too
     tf[:, :3, 3] = c - np.einsum("fij,j->fi", rz, c) + s[:, None] * move
     pelvis_rot = np.einsum("fij,fjk->fik", rz, request.pelvis_rotation)
     pelvis_head = np.einsum("fij,fj->fi", rz, request.pelvis_head) + tf[:, :3, 3]
