@@ -5,9 +5,10 @@ horizontal, from the fighter's centre (the pelvis over the ground) to the target
 (centre distance minus its radius): that is what the flail's head has to touch.
 
 A target behind is faced by a pivot turn (issue 16; the thesis only says the fighter turns): the body
-turns about the ball of its lead foot, so its centre ends elsewhere (:func:`pivot_centre`, up to 0.32 m on
-the built-in fighter, whose balls stand 13 cm ahead of its centre). The turn is the one that faces the
-target from there, and the lunge, step back or blow in place is decided from there.
+turns about the ball of the foot on the side it turns toward, so its centre ends elsewhere
+(:func:`pivot_centre`, up to 0.32 m on the built-in fighter, whose balls stand 13 cm ahead of its centre).
+The turn is the one that faces the target from there (:func:`facing_turn`), and the lunge, step back or
+blow in place is decided from there.
 """
 
 from __future__ import annotations
@@ -37,8 +38,6 @@ CHAIN_TRAIL = 45.0  # deg the chain trails the handle at the impact (the head la
 MAX_DESCENT = 50.0  # deg below the horizontal from the shoulder a blow can come down onto its point
 LUNGE_SHARE = 0.8  # one lunge step covers 80 % of the leg length (thigh + shin)
 PREFERRED_SHARE = 0.7  # after a lunge or step back the target sits 70 % of the way from too-close to strike
-PIVOT_AIM_ROUNDS = 6  # fixed-point rounds for the turn that faces the target from where the pivot leaves the
-#   body (each round's error is at most centre-to-ball / distance of the last: 0.16 / 0.5 m at the closest)
 
 
 @dataclass(frozen=True)
@@ -59,7 +58,7 @@ class Plan:
     decision: str  # one of DECISIONS
     zone: str  # one of ZONES
     angle: float  # signed angle forward → target, degrees, left positive (formula 3.4 with atan2's sign)
-    distance: float  # horizontal distance to the target's surface, m
+    distance: float  # horizontal distance to the target's surface, m (behind: from where the pivot leaves it)
     radii: Radii
     displacement: np.ndarray  # (2,) planned pelvis/feet move on the ground (lunge, step back), m
     turn_deg: float  # degrees the body turns (behind zone) before the blow; footwork animates it
@@ -118,36 +117,54 @@ def grip_offset(rig: Rig, side: str) -> float:
 
 
 def lead_side(params: StrikeParams) -> int:
-    """The leading foot, opposite the flail hand (0 = left, 1 = right): it lunges and a turn pivots on it."""
+    """The leading foot, opposite the flail hand (0 = left, 1 = right): the lunge's."""
     return 0 if params.strike_side == "r" else 1
 
 
-def pivot_centre(rig: Rig, turn_rad: float, params: StrikeParams) -> np.ndarray:
-    """Where the fighter's centre (2,) stands after a turn of ``turn_rad`` (+ = left) on the ball of its lead
-    foot: the centre turned about that ball (the rest pose's ball joint on the ground)."""
-    ball = rig.heads[rig.index(f"ball_{SIDES[lead_side(params)]}"), :2]
+def pivot_side(turn_rad: float) -> int:
+    """The foot a turn pivots on: the one on the side it turns toward (0 = left, for a turn left, +). Why
+    not the lead foot: pivoting on the far foot moved the fighter 0.2 m away from a target at the behind
+    zone's edge, so 1 mm across the edge changed the decision; on the near foot it moves 1.4–3.5 cm."""
+    return 0 if turn_rad > 0.0 else 1
+
+
+def pivot_centre(rig: Rig, turn_rad: float) -> np.ndarray:
+    """Where the fighter's centre (2,) stands after a turn of ``turn_rad`` (+ = left) on the ball of
+    :func:`pivot_side`'s foot: the centre turned about that ball (the rest pose's ball joint)."""
+    ball = rig.heads[rig.index(f"ball_{SIDES[pivot_side(turn_rad)]}"), :2]
     c, s = math.cos(turn_rad), math.sin(turn_rad)
     rel = centre_of(rig) - ball
     return ball + np.array([c * rel[0] - s * rel[1], s * rel[0] + c * rel[1]])
 
 
-def facing_turn(rig: Rig, target: np.ndarray, angle: float, params: StrikeParams) -> float:
-    """The pivot turn (degrees) after which the fighter faces ``target`` (2,) from where the turn leaves it,
-    starting from the bearing ``angle`` seen from its centre: a fixed count of fixed-point rounds, so the
-    turn is a smooth function of the target."""
-    turn = angle
-    for _ in range(PIVOT_AIM_ROUNDS):
-        turn = signed_angle(FORWARD, target - pivot_centre(rig, math.radians(turn), params))
-    return float(turn)
+def facing_turn(rig: Rig, target: np.ndarray) -> float:
+    """The pivot turn (degrees, + = left) after which the fighter faces ``target`` (2,) from where the turn
+    leaves it, the shorter way round (|turn| ≤ 180°).
+
+    For a pivot on ball b, with r = centre − b and v = target − b, the body after a turn θ sees v turned
+    by −θ as r + λ·forward (λ > 0: the target ahead), whose sideways part is r's: θ = bearing(v) −
+    asin(r_x / |v|). Exact and smooth in the target; each foot is tried its own way round.
+    """
+    centre = centre_of(rig)
+    turns = []
+    for side, way in ((0, 1.0), (1, -1.0)):  # the left foot turns left, the right foot right
+        ball = rig.heads[rig.index(f"ball_{SIDES[side]}"), :2]
+        r, v = centre - ball, np.asarray(target, float) - ball
+        offset = math.degrees(math.asin(float(np.clip(r[0] / max(float(np.linalg.norm(v)), 1e-9), -1.0, 1.0))))
+        turn = signed_angle(FORWARD, v) - offset
+        turns.append(turn + way * 360.0 if way * turn < 0.0 else turn)  # its own way round: 0 to ±360
+    left, right = turns
+    return float(left if left <= -right else right)
 
 
 def standing_centre(rig: Rig, angle: float, params: StrikeParams) -> np.ndarray:
     """Where the fighter strikes from at a target ``angle`` degrees off its front (left +): its centre, or
     behind, where the pivot that faces that way leaves it. A target placed from here at a band's distance
-    is decided in that band (the benches and tests place theirs so)."""
+    is decided in that band when its bearing from the centre is behind too, as it is for angles well inside
+    the zone (the benches and tests place theirs so: the grid's 135° and 180°)."""
     if classify_zone(angle, params) != "behind":
         return centre_of(rig)
-    return pivot_centre(rig, math.radians(angle), params)
+    return pivot_centre(rig, math.radians(angle))
 
 
 def leg_length(rig: Rig) -> float:
@@ -260,8 +277,8 @@ def plan(
     zone = classify_zone(angle, params)
     turn, shift = 0.0, np.zeros(2)
     if zone == "behind":  # the rest is decided from where the pivot leaves the body
-        turn = facing_turn(rig, base[:2], angle, params)
-        shift = pivot_centre(rig, math.radians(turn), params) - centre
+        turn = facing_turn(rig, base[:2])
+        shift = pivot_centre(rig, math.radians(turn)) - centre
         to_target = base[:2] - centre - shift
         centre_distance = float(np.linalg.norm(to_target))
         distance = centre_distance - target_radius
@@ -277,19 +294,21 @@ def plan(
         turn_shift=shift,
     )
     stay = {**common, "turn_shift": np.zeros(2)}  # out of reach: the fighter does nothing
+    # behind, the distance is from where the pivot toward the target leaves the fighter
+    at = f"{distance:.2f} m" + (f" (after a {abs(turn):.0f}° pivot)" if zone == "behind" else "")
     if radii.strike <= 0.0:
         reason = f"the aimed height {impact_height:.2f} m is beyond the arm and weapon's reach from the shoulder"
         return Plan(decision="out_of_reach", displacement=np.zeros(2), turn_deg=0.0, reason=reason, **stay)
     if distance > radii.lunge:
-        reason = f"target is {distance:.2f} m away; one lunge reaches {radii.lunge:.2f} m"
+        reason = f"target is {at} away; one lunge reaches {radii.lunge:.2f} m"
         return Plan(decision="out_of_reach", displacement=np.zeros(2), turn_deg=0.0, reason=reason, **stay)
     if distance > radii.strike:
         move = (distance - radii.preferred) * direction
-        reason = f"target at {distance:.2f} m is past the striking distance {radii.strike:.2f} m: lunge"
+        reason = f"target at {at} is past the striking distance {radii.strike:.2f} m: lunge"
         return Plan(decision="lunge", displacement=move, turn_deg=turn, reason=reason, **common)
     if distance < radii.too_close:
         move = -(radii.preferred - distance) * direction
-        reason = f"target at {distance:.2f} m is inside the too-close radius {radii.too_close:.2f} m: step back"
+        reason = f"target at {at} is inside the too-close radius {radii.too_close:.2f} m: step back"
         return Plan(decision="step_back", displacement=move, turn_deg=turn, reason=reason, **common)
-    reason = f"target at {distance:.2f} m is within the striking distance {radii.strike:.2f} m"
+    reason = f"target at {at} is within the striking distance {radii.strike:.2f} m"
     return Plan(decision="in_place", displacement=np.zeros(2), turn_deg=turn, reason=reason, **common)

@@ -21,7 +21,7 @@ Readings of the thesis:
   s in [0, 1], computed from s, never accumulated; s = V·t/π (3.8's lerp = V·t runs 0 → π, each frame
   adding dt·V), so a step lasts π/V seconds. Deviation: a height the leg cannot lift to (the knee past
   SWING_KNEE_LIMIT) is capped there. Formula 3.9: x, y move with s; a turning step also turns about the
-  body's centre, so its path is that rotation plus the linear part. Deviation: they move with s eased
+  pivoting ball, so its path is that rotation plus the linear part. Deviation: they move with s eased
   (GROUND_EASE of the way to its C1 ease), so the foot lifts off and lands slowly along the ground: moving
   with s, the ball was dragged 5.6–6.5 mm through the ground contact of a lunge while its lift was under
   5 mm, and 13 mm at a lunge's landing once the steps took their full π/V; fully eased, the front foot of
@@ -50,13 +50,16 @@ Readings of the thesis:
   the wind-up"), so steps run from the wind-up, back to back, each after a short toe-off, and the
   last one plants ``PLANT_LEAD_TIME`` before the impact; when they do not fit at speed V they are
   compressed (``FootworkPlan.compressed``): the blow's timing wins over V.
-- A turn (behind zone) is a pivot (issue 16; the thesis has no rule for it): the lead foot turns on its
-  ball, heel up (PIVOT_HEEL_ROLL), while the other foot steps round it on an arc, both in one step's
-  time, so the stance turns as one piece about the lead ball and the body's centre with it
-  (``decision.pivot_centre``). Each foot yaws as the body does, so no leg twists against the pelvis, and
-  the weight shifts over the pivoting foot before the other lifts. It replaced pairs of steps about the
-  body's centre (at most 90° a pair: beyond, a heel landed on the other foot), which took up to four
-  steps to face a target behind.
+- A turn (behind zone) is a pivot (issue 16; the thesis has no rule for it): the foot on the side the
+  body turns toward (``decision.pivot_side``) turns on its ball, heel up (PIVOT_HEEL_ROLL), while the
+  other foot steps round it on an arc, both over PIVOT_SLOTS step times (RETURN_PIVOT_SLOTS back), so
+  the stance turns as one piece about that ball and the body's centre with it
+  (``decision.pivot_centre``). Both feet end turned as the body is; meanwhile the pivoting foot leads
+  the body's yaw by up to 39° (a 180° pivot), within the hip's turn. The weight shifts over the pivoting
+  ball before the other foot lifts, and that heel is up only while the other foot is in the air
+  (``_slot_times``). The pivot has settled before the thesis's own wind-up and strike begin
+  (``nominal_footwork_time``). It replaced pairs of steps about the body's centre (at most 90° a pair:
+  beyond, a heel landed on the other foot), which took up to four steps to face a target behind.
 - With ``params.return_to_stance`` the steps are undone in reverse during the recovery, so the last
   frame is the starting stance at the origin (flowchart step 8: return to the initial pose); without
   it the clip ends in the new stance (``StrikeParams.phase_times`` then has no recovery).
@@ -73,7 +76,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .decision import DECISIONS, lead_side
+from .decision import DECISIONS, lead_side, pivot_side
 from .footwork_plan import LEG_ROLES, FootworkPlan, FootworkRequest, FootworkResult, Step
 from .geometry import SIDES, heading_angle, rot_z
 from .legs import foot_pose, heel_lift, leg_geometry, solve_legs, toe_rotation
@@ -97,6 +100,8 @@ __all__ = [
 LUNGE_STEP_SHARE = 0.9  # deepest lunge stance (foot to foot along the move), share of the leg length
 MAX_ADVANCE_SHARE = 1.0  # an advance step is at most this share of the lunge depth W
 MAX_TOE_OUT = math.radians(75.0)  # a diagonal move turns the stepping feet toward it by at most this
+MAX_TURN = 1.25 * math.pi  # a pivot faces a target straight behind from beside where it stood: 187° on the
+#   built-in fighter (decision.facing_turn), so a turn may pass half a turn
 PIVOT_HEEL_ROLL = math.radians(15.0)  # the pivoting foot's heel lift: the weight on the ball it turns on
 PIVOT_HEEL_SHARE = 0.15  # share of its partner's swing the pivoting foot takes to lift its heel (and to lower it)
 PIVOT_TURN_SHARE = 0.75  # ... and by which it has turned: its heel is down again before the partner lands
@@ -157,10 +162,10 @@ def _checked_move(
     if d.shape != (2,) or not np.all(np.isfinite(d)):
         raise ValueError(f"displacement must be 2 finite numbers (m); allowed range: any finite vector; got {d!r}")
     if isinstance(turn_rad, (bool, np.bool_)) or not isinstance(turn_rad, (int, float, np.integer, np.floating)):
-        raise ValueError(f"turn_rad must be a number in -pi to pi radians; got {turn_rad!r}")
+        raise ValueError(f"turn_rad must be a number in -1.25 pi to 1.25 pi radians; got {turn_rad!r}")
     yaw = float(turn_rad)
-    if not (math.isfinite(yaw) and -math.pi - 1e-12 <= yaw <= math.pi + 1e-12):
-        raise ValueError(f"turn_rad = {turn_rad!r} is out of range; allowed range: -pi to pi radians")
+    if not (math.isfinite(yaw) and -MAX_TURN <= yaw <= MAX_TURN):
+        raise ValueError(f"turn_rad = {turn_rad!r} is out of range; allowed range: -1.25 pi to 1.25 pi radians")
     if kind in ("in_place", "out_of_reach") and float(np.hypot(*d)) > _EPS:
         raise ValueError(f"displacement must be (0, 0) for kind {kind!r}; allowed: a move only for lunge/step_back")
     if kind == "out_of_reach" and abs(yaw) > _EPS:
@@ -206,7 +211,7 @@ def _moves(
     geoms = [leg_geometry(rig, s) for s in SIDES]
     moves: list[_Move] = []
     if abs(turn_rad) > _EPS:  # the pivot: the lead foot on its ball and the other round it, at once
-        pivot_foot = lead_side(params)
+        pivot_foot = pivot_side(turn_rad)
         ball = geoms[pivot_foot].ball_joint[:2].copy()
         moves.append((pivot_foot, "pivot", ball, turn_rad, np.zeros(2), None))
         moves.append((1 - pivot_foot, "turn", ball.copy(), turn_rad, np.zeros(2), None))
@@ -246,13 +251,13 @@ def _slots(kinds: list[str]) -> list[int]:
     return slots
 
 
-def _slot_weights(kinds: list[str], pivot: int = 0) -> list[int]:
-    """Each slot's length in step times: ``pivot`` (default PIVOT_SLOTS) for a pivot, else one."""
+def _slot_weights(kinds: list[str], pivot: int = PIVOT_SLOTS) -> list[int]:
+    """Each slot's length in step times: ``pivot`` for a pivot, else one."""
     slot_of = _slots(kinds)
     weights = [1] * (slot_of[-1] + 1 if kinds else 0)
     for slot, kind in zip(slot_of, kinds, strict=True):
         if kind == "pivot":
-            weights[slot] = pivot or PIVOT_SLOTS
+            weights[slot] = pivot
     return weights
 
 
@@ -272,12 +277,13 @@ def _slot_times(push: float, weight: int, tau: float, on_ball: bool) -> tuple[fl
     return start, start + PIVOT_HEEL_SHARE * swing, start + PIVOT_TURN_SHARE * swing
 
 
-def _step_time(count: int, window: tuple[float, float], speed: float, last_lag: float = BODY_LAG_SHARE) -> float:
-    """One step's swing time: π/V (formula 3.8: lerp = V·t reaches π), or less if ``count`` steps don't fit."""
+def _step_time(step_times: int, window: tuple[float, float], speed: float, last_lag: float = BODY_LAG_SHARE) -> float:
+    """One step's swing time: π/V (formula 3.8: lerp = V·t reaches π), or less if ``step_times`` slots of one
+    step (toe-off and swing) don't fit in ``window``."""
     nominal = math.pi / speed
     span = max(window[1] - window[0], 0.0)
-    slots = count * (1.0 + PUSH_SHARE) + last_lag  # toe-off + swing each, then the body settles
-    return nominal if not count or slots * nominal <= span else span / slots
+    slots = step_times * (1.0 + PUSH_SHARE) + last_lag  # toe-off + swing each, then the body settles
+    return nominal if not step_times or slots * nominal <= span else span / slots
 
 
 def _schedule(
@@ -357,9 +363,14 @@ def nominal_footwork_time(
     tau = math.pi / params.step_speed
     kinds = [m[1] for m in moves]
     slots = sum(_slot_weights(kinds))
-    span = (slots * (1.0 + PUSH_SHARE) + _body_lag(kinds[-1])) * tau
+    span = (slots * (1.0 + PUSH_SHARE) + _body_lag(kinds[-1])) * tau + PLANT_LEAD_TIME
+    if kinds[0] == "pivot":  # the pivot, the first slot, has settled before the thesis's wind-up and strike
+        # begin: the head-first spin runs over those (turning during it, a 180° pivot threw an overhead's head
+        # on past the blow)
+        settled = (PIVOT_SLOTS * (1.0 + PUSH_SHARE) + BODY_LAG_SHARE) * tau
+        span = max(span, settled + phase_frames(params).impact / params.fps)
     back = (sum(_slot_weights(kinds, RETURN_PIVOT_SLOTS)) * (1.0 + PUSH_SHARE) + BODY_LAG_SHARE) * tau
-    return span + PLANT_LEAD_TIME, (back if params.return_to_stance else 0.0)
+    return span, (back if params.return_to_stance else 0.0)
 
 
 def footwork_frames(
@@ -373,13 +384,7 @@ def footwork_frames(
         return 0, 0
     fps = float(params.fps)
     lead = max(1, math.ceil(PLANT_LEAD_TIME * fps - _EPS))  # as _windows plants the last step
-    frames = math.ceil((approach - PLANT_LEAD_TIME) * fps - _EPS) + lead
-    if abs(turn_rad) > _EPS:  # the pivot, the first slot, has settled before the thesis's wind-up and strike
-        # begin: the head-first spin runs over those (turning during it, a 180° pivot threw an overhead's head
-        # on past the blow)
-        settled = (PIVOT_SLOTS * (1.0 + PUSH_SHARE) + BODY_LAG_SHARE) * math.pi / params.step_speed
-        frames = max(frames, math.ceil(settled * fps - _EPS) + phase_frames(params).impact)
-    return frames, math.ceil(back * fps - _EPS)
+    return math.ceil((approach - PLANT_LEAD_TIME) * fps - _EPS) + lead, math.ceil(back * fps - _EPS)
 
 
 def _progress(t: np.ndarray, start: float, end: float) -> np.ndarray:
@@ -509,7 +514,9 @@ def plan_footwork(
             continue
         g = geoms[1 - st.foot]
         ball_s, yaw_s = placed[1 - st.foot]
-        support = ball_s + SUPPORT_POINT_SHARE * (_rot2(yaw_s) @ g.ball_to_ankle[:2])
+        # a supporting foot that pivots meanwhile stands on its ball alone
+        on_ball = any(o.on_ball and o.foot != st.foot and o.push_start < st.end and o.end > st.start for o in steps)
+        support = ball_s + (0.0 if on_ball else SUPPORT_POINT_SHARE) * (_rot2(yaw_s) @ g.ball_to_ankle[:2])
         for done in [st, *turned]:
             placed[done.foot] = (done.to_ball, done.to_yaw)
         turned.clear()

@@ -561,9 +561,12 @@ def strike_planner(request: StrikeRequest) -> Callable[[TipPath | None], Strike]
     impact_tf = body_tf[phases.impact] if footwork is not None else aim_body
     aim_base = (base - impact_tf[:3, 3]) @ impact_tf[:3, :3]  # the target as the body sees it at the impact
     heading = np.unwrap(np.arctan2(rb[:, 1, 0], rb[:, 0, 0]))
-    if np.ptp(heading) > 0.0:  # a turn: the pelvis leads it, the chest follows and the head looks ahead
-        chest_turn, looking = turn_following(twist, look, heading, params)
-        followed = torso_world_rotations(srig, twist, looking, params, chest=chest_turn)
+    chest_yaw = twist  # the chest's turn against the body, which the hand's plan and the guard ride on
+    # a turn: the pelvis leads it, the chest follows and the head looks ahead (without one the heading is
+    # exactly constant and the strike stays bit for bit what it was)
+    if np.ptp(heading) > 0.0:
+        chest_yaw, looking = turn_following(twist, look, heading, params)
+        followed = torso_world_rotations(srig, twist, looking, params, chest=chest_yaw)
         explicit.update({srig.index(role): rot for role, rot in followed.items() if role != "pelvis"})
     located = {pelvis: pelvis_head}
     world, heads = _world_pass(srig, frames, explicit, located)
@@ -590,7 +593,9 @@ def strike_planner(request: StrikeRequest) -> Callable[[TipPath | None], Strike]
     imp = phases.impact
     aim = AimTarget(base=aim_base, half_height=target.half_height, radius=target.radius)
     stepping = footwork is not None and the_plan.decision in ("lunge", "step_back")
-    traj = hand_trajectory(params, phases, heads[:, upper], arm_setup, aim, body, chest_yaw=twist, stepping=stepping)
+    traj = hand_trajectory(
+        params, phases, heads[:, upper], arm_setup, aim, body, chest_yaw=chest_yaw, stepping=stepping
+    )
     # E for the real target as the body really stands at the impact (without footwork a turn is not made)
     real_base = (base - tb[imp]) @ rb[imp]
     _, e_body, _ = end_point(
@@ -607,7 +612,7 @@ def strike_planner(request: StrikeRequest) -> Callable[[TipPath | None], Strike]
     brace = np.sin(np.pi * np.clip(np.arange(frames) / max(phases.impact, 1), 0.0, 1.0)) ** 2
     chest_turn = world[:, chest] @ srig.rest_rotations[chest].T
     guard = heads[:, chest] + np.einsum("fij,j->fi", chest_turn, guard_rest - srig.heads[chest])
-    guard = guard + GUARD_BRACE * brace[:, None] * yaw_vectors(BACK, twist)
+    guard = guard + GUARD_BRACE * brace[:, None] * yaw_vectors(BACK, chest_yaw)
     follows = ((clav, upper, traj.positions, CLAVICLE_SHARE), (off_clav, off_upper, guard, OFF_CLAVICLE_SHARE))
     for c, u, goal, share in follows:
         explicit[c] = rotate_toward(world[:, c], heads[:, u] - heads[:, c], goal - heads[:, c], share, CLAVICLE_MAX)
@@ -617,7 +622,7 @@ def strike_planner(request: StrikeRequest) -> Callable[[TipPath | None], Strike]
     # roll are free, they turn no faster than an arm can (limbs.arm_turn_bound): no flips
     arm_turn = arm_turn_bound(params.fps)
     # the guard arm first: it holds the guard hand on the chest whatever the striking arm does
-    off_pole_dir = yaw_vectors(normalized(body_vector((0.5, 0.4, -0.8), off)), twist)
+    off_pole_dir = yaw_vectors(normalized(body_vector((0.5, 0.4, -0.8), off)), chest_yaw)
     off_pole = 0.5 * (heads[:, off_upper] + guard) + 0.5 * off_arm.max_reach * off_pole_dir
     off_parent = world[:, srig.parents[off_upper]]
     guard_arm = solve_limb_path(

@@ -63,7 +63,8 @@ CONTACT_HEIGHT = 0.005  # m: a sole point this close to the ground touches it
 HEEL_BACK_SHARE = 0.3  # the heel point sits this share of ankle→ball behind the ankle (no heel bone)
 HEEL_HALF_WIDTH_SHARE = 0.15  # half the heel's width, share of the ankle→toe length
 BALL_HALF_WIDTH_SHARE = 0.2  # half the ball's width, share of the ankle→toe length
-SOLE_HEELS, SOLE_BALLS = (0, 1), (2, 3)  # sole_positions' points per foot: heel ×2, ball ×2, then the toe tip
+HEEL_UP_HEIGHT = 0.01  # m: a heel this high is up (a foot may turn on its ball); twice CONTACT_HEIGHT, so a heel
+#   flickering just off the ground does not split a plant into pieces measured on their own
 
 # Segment masses as shares of the body (Dempster via Winter, "Biomechanics and Motor Control of Human
 # Movement", table 4.1): head+neck 8.1 %, trunk 49.7 %, upper arm 2.8 %, forearm 1.6 %, hand 0.6 %,
@@ -118,6 +119,9 @@ def sole_points(rig: Rig) -> SolePoints:
     return SolePoints((feet[0], feet[1]), (balls[0], balls[1]), np.stack(on_foot), np.stack(on_ball))
 
 
+SOLE_HEELS, SOLE_BALLS = (0, 1), (2, 3)  # sole_positions' points per foot: heel ×2, ball ×2, then the toe tip
+
+
 def sole_positions(rig: Rig, pose: Pose) -> np.ndarray:
     """World positions (F, 2, 5, 3) of each foot's sole points: heel ×2, ball ×2, toe."""
     sp = sole_points(rig)
@@ -148,33 +152,34 @@ class SlideSpan:
 
 
 def foot_slide_spans(
-    points: np.ndarray, planted: np.ndarray, in_contact: np.ndarray | None = None, *, soles: bool = False
+    points: np.ndarray, planted: np.ndarray, in_contact: np.ndarray | None = None, *, turn_on_ball: bool = False
 ) -> list[SlideSpan]:
     """Per plant span: the largest horizontal distance of a touching contact point from where it first touched.
 
     ``points`` (F, 2, P, 3), ``planted`` (F, 2); ``in_contact`` (F, 2, P) says which points touch
     (default: within CONTACT_HEIGHT of the ground), so a heel that lifts is not counted as sliding.
 
-    With ``soles`` the points are :func:`sole_positions`' five, and a foot with its heel up may turn on
-    its ball (a pivot, issue 16): then only the ball's centre (between the ball points) must stay, over
-    the whole plant, and the points count from where they touch anew once the heel is down again.
+    With ``turn_on_ball`` the points are :func:`sole_positions`' five, and a foot with its heel up (both
+    heel points over HEEL_UP_HEIGHT) may turn on its ball (a pivot, issue 16): then only the ball's centre
+    (between the ball points) must stay, over the whole plant, and the points count from where they touch
+    anew once the heel is down again. A flat foot that swivels still slides.
     """
     pts = np.asarray(points, dtype=float)
     plant = np.asarray(planted, dtype=bool)
     if pts.ndim != 4 or pts.shape[1] != 2 or pts.shape[-1] != 3 or plant.shape != pts.shape[:2]:
         raise ValueError(f"points must be (F, 2, P, 3) and planted (F, 2); got {pts.shape} and {plant.shape}")
-    if soles and pts.shape[2] != len(SOLE_HEELS) + len(SOLE_BALLS) + 1:
-        raise ValueError(f"soles: points must be sole_positions' five per foot; got {pts.shape[2]}")
+    if turn_on_ball and pts.shape[2] != len(SOLE_HEELS) + len(SOLE_BALLS) + 1:
+        raise ValueError(f"turn_on_ball: points must be sole_positions' five per foot; got {pts.shape[2]}")
     touch = pts[..., 2] <= CONTACT_HEIGHT if in_contact is None else np.asarray(in_contact, dtype=bool)
     spans = []
     for foot in range(2):
         for start, stop in plant_spans(plant[:, foot]):
             xy = pts[start:stop, foot, :, :2]
             on = touch[start:stop, foot]
-            if not soles:
+            if not turn_on_ball:
                 spans.append(SlideSpan(foot, start, stop, _drift(xy, on)))
                 continue
-            flat = on[:, SOLE_HEELS].any(axis=-1)  # the heel down: the whole sole holds
+            flat = (pts[start:stop, foot, SOLE_HEELS, 2] <= HEEL_UP_HEIGHT).any(axis=-1)  # the whole sole holds
             slide = max((_drift(xy[a:b], on[a:b]) for a, b in plant_spans(flat)), default=0.0)
             ball = xy[:, SOLE_BALLS].mean(axis=1, keepdims=True)
             slide = max(slide, _drift(ball, on[:, SOLE_BALLS].any(axis=-1, keepdims=True)))
@@ -191,10 +196,10 @@ def _drift(xy: np.ndarray, on: np.ndarray) -> float:
 
 
 def foot_slide(
-    points: np.ndarray, planted: np.ndarray, in_contact: np.ndarray | None = None, *, soles: bool = False
+    points: np.ndarray, planted: np.ndarray, in_contact: np.ndarray | None = None, *, turn_on_ball: bool = False
 ) -> float:
-    """The worst slide over all plant spans (m); threshold SLIDE_LIMIT (``soles``: see foot_slide_spans)."""
-    return max((s.slide for s in foot_slide_spans(points, planted, in_contact, soles=soles)), default=0.0)
+    """The worst slide over all plant spans (m); threshold SLIDE_LIMIT (``turn_on_ball``: foot_slide_spans)."""
+    return max((s.slide for s in foot_slide_spans(points, planted, in_contact, turn_on_ball=turn_on_ball)), default=0.0)
 
 
 def ground_penetration(points: np.ndarray) -> float:
@@ -352,7 +357,7 @@ def feet_report(rig: Rig, pose: Pose, planted: np.ndarray) -> FeetReport:
     com = com_outside_support(rig, pose, planted)
     feet_down = np.asarray(planted, dtype=bool).sum(axis=-1)
     return FeetReport(
-        slide=foot_slide(soles, planted, soles=True),
+        slide=foot_slide(soles, planted, turn_on_ball=True),
         penetration=ground_penetration(foot_points(rig, pose)),
         knee_min=float(knee.min()),
         knee_max=float(knee.max()),

@@ -155,7 +155,9 @@ METRICS: tuple[MetricSpec, ...] = (
     MetricSpec("bone_stretch", "-", BONE_STRETCH_LIMIT, "a bone or joint stretched (relative)"),
     MetricSpec("bone_turn_rate", "deg/s", BONE_TURN_RATE_LIMIT, "the fastest turn of a bone against its parent"),
     MetricSpec("bone_turn_step", "deg", BONE_TURN_STEP_LIMIT, "the most a bone turns against its parent in a frame"),
-    MetricSpec("foot_slide", "m", SLIDE_LIMIT, "a touching sole point drifting while planted"),
+    MetricSpec(
+        "foot_slide", "m", SLIDE_LIMIT, "a touching sole point drifting while planted (heel up: the ball's centre)"
+    ),
     MetricSpec("ground_penetration", "m", PENETRATION_LIMIT, "a foot below the ground"),
     MetricSpec("com_stance", "m", COM_STANCE_LIMIT, "centre of mass outside the support, both feet down"),
     MetricSpec("com_step", "m", COM_STEP_LIMIT, "centre of mass outside the support, one foot down"),
@@ -528,7 +530,7 @@ def motion_series(sample: MotionSample) -> MotionSeries:
     soles = sole_positions(rig, pose)  # (F, 2, 5, 3)
     planted = np.any(soles[..., 2] <= CONTACT_HEIGHT, axis=-1)
     out["planted"] = planted
-    scalars["foot_slide"] = foot_slide(soles, planted, soles=True)
+    scalars["foot_slide"] = foot_slide(soles, planted, turn_on_ball=True)
     out["ground_depth"] = np.maximum(-foot_points(rig, pose)[..., 2], 0.0).max(axis=(-2, -1))
     out["com_outside"] = com_outside_support(rig, pose, planted)
 

@@ -131,14 +131,14 @@ def _yaws(strike, role: str) -> np.ndarray:
 
 @pytest.mark.parametrize("where", ["turn_behind", "turn_and_lunge"])
 def test_the_pivot_turn_is_led_by_the_pelvis_with_the_eyes_ahead(where):
-    """Issue 16: the lead foot's ball holds while the body turns about it; the pelvis leads the turn, the
+    """Issue 16: the pivoting foot's ball holds while the body turns about it; the pelvis leads the turn, the
     chest follows it within the twist limit and the head looks ahead of it."""
     params = StrikeParams()
     strike = plan_strike(FIGHTER, Weapon(), Target(position=STEPPING[where]), np.eye(4), params, strike_footwork)
     assert strike.plan.zone == "behind" and abs(strike.plan.turn_deg) > 90.0
     way = math.copysign(1.0, strike.plan.turn_deg)  # + left
     rig = strike.frame.rig
-    ball = strike.pose.heads[:, rig.index("ball_l")]  # the right-handed fighter's lead foot
+    ball = strike.pose.heads[:, rig.index("ball_l" if way > 0 else "ball_r")]  # the foot on the turning side
     pelvis, chest, head = (_yaws(strike, r) for r in ("pelvis", "spine_03", "head"))
     turning = np.flatnonzero(way * np.gradient(pelvis) > math.radians(2.0))  # over 2° a frame
     first = turning[0]

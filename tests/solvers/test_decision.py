@@ -194,10 +194,10 @@ def test_behind_plans_a_pivot_on_the_lead_ball_that_faces_the_target(angle: floa
     p = decide(1.2, angle)
     assert p.zone == "behind"
     assert p.strike_angle == pytest.approx(0.0, abs=1e-3)  # it faces the target from where it stands
-    ball = RIG.heads[RIG.index("ball_l"), :2]  # a right-handed fighter's lead foot is the left
-    c = p.centre - ball
     turn = math.radians(p.turn_deg)
-    np.testing.assert_allclose(p.turn_shift, pivot_centre(RIG, turn, PARAMS) - p.centre)
+    ball = RIG.heads[RIG.index("ball_l" if turn > 0 else "ball_r"), :2]  # the foot on the side it turns to
+    c = p.centre - ball
+    np.testing.assert_allclose(p.turn_shift, pivot_centre(RIG, turn) - p.centre)
     np.testing.assert_allclose(np.linalg.norm(p.centre + p.turn_shift - ball), np.linalg.norm(c))  # about the ball
     assert np.linalg.norm(p.turn_shift) == pytest.approx(2 * np.linalg.norm(c) * abs(math.sin(turn / 2)))
     assert p.distance == pytest.approx(np.linalg.norm(p.target[:2] - p.centre - p.turn_shift) - 0.3)
@@ -256,3 +256,19 @@ def test_decisions_follow_the_radii_everywhere(distance: float, angle: float, gr
     assert p.decision == expected
     assert -180.0 <= p.angle <= 180.0
     assert p.zone == classify_zone(p.angle, PARAMS)
+
+
+@pytest.mark.parametrize("side", ["r", "l"])
+@pytest.mark.parametrize("edge", [90.0, -80.0])  # the behind zone's edges (section 3.4): behind from there on
+def test_across_the_behind_zone_s_edge_the_decision_holds(edge: float, side: str) -> None:
+    """The pivot on the foot the turn goes toward leaves the target about as far as it was, so 0.2° across
+    the edge (a turn of 80-90° against none) does not change what the fighter does."""
+    params = StrikeParams(strike_side=side)
+    r = plan(RIG, WEAPON, target_at(1.0, 0.0), 0.9, 0.3, params).radii
+    body = body_radius(RIG)
+    for distance in (0.5 * (body + r.too_close), 0.5 * (r.too_close + r.strike), 0.5 * (r.strike + r.lunge)):
+        inside = plan(RIG, WEAPON, target_at(distance, edge + math.copysign(0.1, edge)), 0.9, 0.3, params)
+        outside = plan(RIG, WEAPON, target_at(distance, edge - math.copysign(0.1, edge)), 0.9, 0.3, params)
+        assert inside.zone == "behind" and outside.zone != "behind"
+        assert inside.decision == outside.decision, (distance, inside.reason, outside.reason)
+        assert abs(inside.distance - outside.distance) < 0.05  # 0.2 m with the pivot on the far foot

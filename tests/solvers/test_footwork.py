@@ -259,29 +259,30 @@ def test_a_target_behind_ends_in_the_front_zone(distance: float, angle: float) -
         forward = np.array([math.sin(yaw), -math.cos(yaw), 0.0])  # Rz(yaw) applied to the rest forward −Y
         angle_after = signed_angle(forward, target - np.append(fw.centre[frame], 0.0))
         assert classify_zone(angle_after, params) == "front"
-    # the pivot: the lead foot (the left, for a right-handed fighter) turns on its ball while the right
-    # foot steps round it, in the same time; the stance ends turned about that ball as one piece
+    # the pivot: the foot on the side it turns to turns on its ball while the other steps round it, in the
+    # same time; the stance ends turned about that ball as one piece
     pivot, partner = steps[0], steps[1]
-    assert (pivot.kind, pivot.foot, pivot.on_ball) == ("pivot", LEFT, True)
-    assert (partner.kind, partner.foot, partner.on_ball) == ("turn", RIGHT, False)
+    near, far = (LEFT, RIGHT) if the_plan.turn_deg > 0 else (RIGHT, LEFT)
+    assert (pivot.kind, pivot.foot, pivot.on_ball) == ("pivot", near, True)
+    assert (partner.kind, partner.foot, partner.on_ball) == ("turn", far, False)
     # it turns while its partner is in the air (its heel up from the partner's lift-off), over two step times
     assert partner.start == pivot.push_start < pivot.start < pivot.end < partner.end
     assert partner.end - partner.push_start == pytest.approx(PIVOT_SLOTS * (1 + PUSH_SHARE) * fw.step_duration)
     np.testing.assert_array_equal(pivot.to_ball, pivot.from_ball)
-    ball = leg_geometry(RIG, "l").ball_joint[:2]
+    ball = leg_geometry(RIG, "lr"[near]).ball_joint[:2]
     np.testing.assert_allclose(partner.pivot, ball)
     turn = math.radians(the_plan.turn_deg)
-    rest = leg_geometry(RIG, "r").ball_joint[:2] - ball
+    rest = leg_geometry(RIG, "lr"[far]).ball_joint[:2] - ball
     c, sn = math.cos(turn), math.sin(turn)
     np.testing.assert_allclose(partner.to_ball, ball + [c * rest[0] - sn * rest[1], sn * rest[0] + c * rest[1]])
     assert pivot.to_yaw == pytest.approx(turn) and partner.to_yaw == pytest.approx(turn)
-    assert fw.planted[:, LEFT][: round(pivot.end * params.fps) + 1].all()  # the pivoting foot never leaves the ground
+    assert fw.planted[:, near][: round(pivot.end * params.fps) + 1].all()  # the pivoting foot never leaves the ground
     turning = (np.arange(len(fw.root_yaw)) / params.fps > pivot.start) & (
         np.arange(len(fw.root_yaw)) / params.fps < pivot.end
     )
-    assert fw.ball_contact[turning, LEFT].all()  # ... and turns on its ball, heel up
+    assert fw.ball_contact[turning, near].all()  # ... and turns on its ball, heel up
     np.testing.assert_allclose(
-        fw.ball_positions[: round(pivot.end * params.fps) + 1, LEFT, :2],
+        fw.ball_positions[: round(pivot.end * params.fps) + 1, near, :2],
         np.broadcast_to(ball, (round(pivot.end * params.fps) + 1, 2)),
         atol=1e-12,
     )
@@ -479,7 +480,7 @@ def test_generated_strikes_stay_finite_and_sane(
 @given(
     dx=st.floats(-3.0, 3.0),
     dy=st.floats(-3.0, 3.0),
-    yaw=st.floats(-math.pi, math.pi),
+    yaw=st.floats(-1.25 * math.pi, 1.25 * math.pi),
     kind=st.sampled_from(["lunge", "step_back"]),
     fps=st.floats(24.0, 120.0),
     height=st.floats(0.0, 0.5),
@@ -531,8 +532,8 @@ def _call(**changes: object) -> FootworkPlan:
         ({"displacement": np.array([np.nan, 0.0])}, "displacement must be 2 finite numbers"),
         ({"kind": "in_place"}, "displacement must be (0, 0) for kind 'in_place'"),
         ({"kind": "out_of_reach", "displacement": np.zeros(2), "turn_rad": 1.0}, "turn_rad must be 0"),
-        ({"turn_rad": 4.0}, "allowed range: -pi to pi radians"),
-        ({"turn_rad": float("nan")}, "allowed range: -pi to pi radians"),
+        ({"turn_rad": 4.0}, "allowed range: -1.25 pi to 1.25 pi radians"),
+        ({"turn_rad": float("nan")}, "allowed range: -1.25 pi to 1.25 pi radians"),
         ({"turn_rad": "left"}, "turn_rad must be a number"),
         ({"frame_count": 0}, "frame_count = 0 is out of range; allowed range: 1 to"),
         ({"fps": 0.0}, "fps = 0.0 is out of range; allowed range: 23.976 to 240.0"),

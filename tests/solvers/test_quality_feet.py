@@ -122,15 +122,19 @@ def test_a_foot_turning_on_its_ball_with_the_heel_up_is_not_a_slide() -> None:
     heel_up = (np.arange(frames) >= 5) & (np.arange(frames) < 15)
     planted = np.ones((frames, 2), dtype=bool)
     points = pivoting_sole(yaws, heel_up)
-    assert foot_slide(points, planted, soles=True) == pytest.approx(0.0, abs=1e-12)
+    assert foot_slide(points, planted, turn_on_ball=True) == pytest.approx(0.0, abs=1e-12)
     assert foot_slide(points, planted) > 0.1  # point by point, the turned ball and toe points moved
     flat = pivoting_sole(yaws, np.zeros(frames, bool))  # the same turn with the heel down drags the sole
-    assert foot_slide(flat, planted, soles=True) > 0.1
+    assert foot_slide(flat, planted, turn_on_ball=True) > 0.1
     drift = np.zeros((frames, 2))
     drift[5:, 0] = np.linspace(0.0, 0.01, frames - 5)  # the ball itself wanders 1 cm while it turns
-    assert foot_slide(pivoting_sole(yaws, heel_up, drift), planted, soles=True) == pytest.approx(0.01, abs=1e-12)
+    assert foot_slide(pivoting_sole(yaws, heel_up, drift), planted, turn_on_ball=True) == pytest.approx(0.01, abs=1e-12)
+    flicker = (np.arange(frames) % 3 == 0) & (np.arange(frames) > 0)  # a flat swivel, the heel 6 mm up at times
+    swivel = pivoting_sole(yaws, np.zeros(frames, bool))
+    swivel[flicker, 0, :2, 2] = 0.006
+    assert foot_slide(swivel, planted, turn_on_ball=True) > 0.1  # ... still slides: the heel is not up
     with pytest.raises(ValueError, match="sole_positions' five"):
-        foot_slide(points[:, :, :3], planted, soles=True)
+        foot_slide(points[:, :, :3], planted, turn_on_ball=True)
 
 
 def test_slide_rejects_mismatched_shapes() -> None:
