@@ -11,10 +11,12 @@
    the arm per candidate).
 4. The chain is simulated forward; it lands the head a few centimetres from the plan (the rod is only a
    reading of a chain of links with mass). Newton's method on the planned aim point closes the gap in
-   ``NEWTON_STEPS`` steps of one candidate each. Its Jacobian starts as the identity, the plan's own
-   answer (the planned head goes where the aim goes), and Broyden's update learns the chain's from the
-   steps taken. The step count is fixed, so the result is a continuous function of the inputs: there is
-   no search, no valley to choose, nothing a rounding bit can tip.
+   at most ``NEWTON_STEPS`` steps of one candidate each, stopping once the simulated head is within
+   ``NEWTON_TOLERANCE`` of the aim. Its Jacobian starts as the identity, the plan's own answer (the
+   planned head goes where the aim goes), and Broyden's update learns the chain's from the steps taken.
+   There is no search and no valley to choose: the result is a continuous function of the inputs but
+   where the stop falls one step earlier or later, and there it moves the head by less than the
+   tolerance (10 µm), which no rounding bit can make more.
 
 The keyed chain is the forward-simulated one; the planned head is the aim, never keys pasted onto it.
 This is the Bake operator's planner. It replaced a search over the thesis's hand path (up to 320
@@ -58,6 +60,10 @@ __all__ = ["HEAD_FIRST_CANDIDATES", "NEWTON_STEPS", "plan_head_first_strike"]
 
 NEWTON_STEPS = 5  # Newton steps on the aim point, each one chain run (bench grid: 12 of 72 heads over 2 cm off
 #   after 5 steps, 12 after 4 and 14 after 6: the far-off ones are close targets whose free flight is chaotic)
+STRIKE_DEPTH = 0.001  # m: the head is aimed this far into the target, so the blow touches it at the impact
+#   frame: aimed at the touch itself, a head 10 µm short of the aim (NEWTON_TOLERANCE) touched a frame late
+NEWTON_TOLERANCE = 1e-5  # m: a simulated head this close to the aim needs no more steps (bench grid: 62 of
+#   72 heads get there within the steps, the median after three; each step saved is a candidate, ~8 ms)
 MAX_STEP = 0.1  # m: the most one Newton step moves the aim point (a trust region for a poor Jacobian)
 JACOBIAN_RCOND = 1e-3  # singular values below this share of the largest are ignored: a direction the head
 #   cannot be moved in (pressed on the ground, say) is left alone rather than pushed without end
@@ -187,7 +193,7 @@ def plan_head_first_strike(
     facing = head_centre_aim(seed.aim_point, target, spec.head_radius)
     travel = spin.basis(facing)[:, 1]
     e_point = approach_point(seed.aim_point, spin.target_axis, travel, APPROACH_TURN[params.strike_type])
-    aim = head_centre_aim(e_point, target, spec.head_radius)
+    aim = head_centre_aim(e_point, target, spec.head_radius - STRIKE_DEPTH)
     done = 0
 
     def planned(offset: np.ndarray) -> Strike:
@@ -217,6 +223,8 @@ def plan_head_first_strike(
     # against 12 and 9 from the identity), and cost three more candidates
     jacobian = np.eye(3)
     for n in range(NEWTON_STEPS):
+        if float(np.linalg.norm(error)) <= NEWTON_TOLERANCE:  # the last candidate's free flight is on the aim
+            break
         step = -np.linalg.lstsq(jacobian, error, rcond=JACOBIAN_RCOND)[0]
         step = step * min(1.0, MAX_STEP / max(float(np.linalg.norm(step)), 1e-12))
         offset, previous = offset + step, error
@@ -230,8 +238,8 @@ def plan_head_first_strike(
             jacobian = jacobian + np.outer(error - previous - jacobian @ step, step) / float(step @ step)
     best = replace(best, aim_point=e_point)  # the miss is measured from the E the head was aimed at
     aimed = attach_chain(best, weapon, target, impact_frame=impact, radii=radii, ground_z=ground_z)
-    if NEWTON_STEPS:
-        simulated(1)  # the last Newton step's candidate
+    if done < HEAD_FIRST_CANDIDATES:
+        simulated(1)  # the final run, with the target (the last Newton step's candidate, or the one on the aim)
     warnings = list(aimed.warnings)
     if aimed.miss_m > tolerance:
         warnings.append(

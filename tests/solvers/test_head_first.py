@@ -241,7 +241,7 @@ def test_the_head_lands_on_the_target_point_at_speed(struck, name: str) -> None:
     s = struck[name]
     assert s.miss_m <= 0.02, f"{name}: miss {s.miss_m * 100:.1f} cm"
     assert s.head_speed >= 8.0
-    assert s.aim_evaluations == HEAD_FIRST_CANDIDATES
+    assert 2 <= s.aim_evaluations <= HEAD_FIRST_CANDIDATES  # Newton stops once the head is on the aim
     assert s.impact_frame == s.phases["impact"] == s.hand_impact_frame
     # the chain starts hanging under the tip: the head straight under it, the links going down (the hand's
     # and the thigh's capsules may nudge a joint)
@@ -301,7 +301,7 @@ def test_the_same_inputs_give_the_same_strike_and_progress_hears_every_batch(str
     base = struck["front"]
     assert np.array_equal(again.local_quats, base.local_quats)
     assert np.array_equal(again.chain.positions, base.chain.positions)
-    assert heard == [(1 + n, HEAD_FIRST_CANDIDATES) for n in range(HEAD_FIRST_CANDIDATES)]
+    assert heard == [(1 + n, HEAD_FIRST_CANDIDATES) for n in range(again.aim_evaluations)]
 
 
 def test_the_head_is_aimed_a_head_radius_out_of_the_target() -> None:
