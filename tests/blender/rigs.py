@@ -142,13 +142,14 @@ def mixamo_imports_from_another_session(folder: Path) -> dict[str, Path]:
 
 
 def appended_armature(path: Path) -> bpy.types.Object:
-    """The armature saved in ``path`` (and any object beside it), appended into the current scene."""
+    """The armature saved in ``path``, with its children, appended into the current scene. The file's other
+    objects come along unlinked, as the importer left them (the glTF importer's bone-shape sphere)."""
     with bpy.data.libraries.load(str(path), link=False) as (source, loaded):
         loaded.objects = list(source.objects)
-    for obj in loaded.objects:
+    (armature,) = [o for o in loaded.objects if o.type == "ARMATURE"]
+    for obj in (armature, *armature.children_recursive):
         bpy.context.scene.collection.objects.link(obj)
     bpy.context.view_layer.update()  # matrix_world is evaluated, not stored
-    (armature,) = [o for o in loaded.objects if o.type == "ARMATURE"]
     return armature
 
 
