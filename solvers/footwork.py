@@ -210,7 +210,7 @@ def _moves(
     """
     geoms = [leg_geometry(rig, s) for s in SIDES]
     moves: list[_Move] = []
-    if abs(turn_rad) > _EPS:  # the pivot: the lead foot on its ball and the other round it, at once
+    if abs(turn_rad) > _EPS:  # the pivot: the near foot on its ball and the other round it, at once
         pivot_foot = pivot_side(turn_rad)
         ball = geoms[pivot_foot].ball_joint[:2].copy()
         moves.append((pivot_foot, "pivot", ball, turn_rad, np.zeros(2), None))
@@ -507,19 +507,16 @@ def plan_footwork(
     ground = centre + carried + balance  # the pelvis over the ground before the shift
     placed = [(g.ball_joint[:2].copy(), 0.0) for g in geoms]  # each foot's planted ball and yaw
     sway = np.zeros((count, 2))
-    turned: list[Step] = []  # a pivot: it bears the weight, turned only once its partner's step is over
     for st in steps:
-        if st.on_ball:
-            turned.append(st)
+        if st.on_ball:  # a pivoting foot bears the weight: it does not shift it
+            placed[st.foot] = (st.to_ball, st.to_yaw)
             continue
         g = geoms[1 - st.foot]
         ball_s, yaw_s = placed[1 - st.foot]
         # a supporting foot that pivots meanwhile stands on its ball alone
         on_ball = any(o.on_ball and o.foot != st.foot and o.push_start < st.end and o.end > st.start for o in steps)
         support = ball_s + (0.0 if on_ball else SUPPORT_POINT_SHARE) * (_rot2(yaw_s) @ g.ball_to_ankle[:2])
-        for done in [st, *turned]:
-            placed[done.foot] = (done.to_ball, done.to_yaw)
-        turned.clear()
+        placed[st.foot] = (st.to_ball, st.to_yaw)
         tau_k = st.end - st.start
         t_a = max(st.push_start - PRE_SHIFT_SHARE * tau_k, 0.0)
         if st.end - t_a <= _EPS:
