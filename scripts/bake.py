@@ -221,7 +221,7 @@ class _Parser(argparse.ArgumentParser):
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = _Parser(prog="bake.py", description=__doc__.splitlines()[0])
+    parser = _Parser(prog="bake.py", description=__doc__.split("\n\n")[0])
     parser.add_argument(
         "--blend", type=Path, help="the .blend to bake in (default: the open file, or the built-in fighter)"
     )

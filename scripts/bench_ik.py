@@ -54,7 +54,7 @@ def parse_args(argv: list[str]) -> argparse.Namespace:
         argv = argv[argv.index("--") + 1 :]
     elif "bpy" in sys.modules:  # inside Blender without "--": its own arguments are not ours
         argv = []
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--targets", type=int, default=1000, help="random reachable targets (default 1000)")
     parser.add_argument("--seed", type=int, default=2011, help="random seed for the targets")
     parser.add_argument("--repeats", type=int, default=3, help="timing repeats, median reported")

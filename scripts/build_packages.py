@@ -509,7 +509,7 @@ def parse_pin(text: str) -> tuple[str, str]:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="build_packages.py", description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(prog="build_packages.py", description=__doc__.split("\n\n")[0])
     parser.add_argument("--out", type=Path, default=ROOT / "dist", help="folder for the zips (default: dist/)")
     parser.add_argument(
         "--wheels-dir", type=Path, default=ROOT / "wheels", help="download cache for the wheels (default: wheels/)"

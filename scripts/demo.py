@@ -30,10 +30,14 @@ NAME = "flail_demo"
 
 
 def main(argv: list[str]) -> int:
-    parser = argparse.ArgumentParser(prog="demo.py", description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(prog="demo.py", description=__doc__.split("\n\n")[0])
     parser.add_argument("--out", type=Path, default=_bootstrap.ROOT / "out", help="output folder (default: out/)")
-    parser.add_argument("--resolution", default="640x360", help="WIDTHxHEIGHT of the MP4 and the still")
-    parser.add_argument("--engine", choices=("WORKBENCH", "EEVEE"), default="WORKBENCH")
+    parser.add_argument(
+        "--resolution", default="640x360", help="WIDTHxHEIGHT of the MP4 and the still (default: 640x360)"
+    )
+    parser.add_argument(
+        "--engine", choices=("WORKBENCH", "EEVEE"), default="WORKBENCH", help="render engine (default: WORKBENCH)"
+    )
     args = parser.parse_args(argv)
     try:
         resolution = parse_resolution(args.resolution)

@@ -28,7 +28,7 @@ from flail_strike.solvers.bench.quality_sheets import write_outputs  # noqa: E40
 
 
 def main(argv: list[str]) -> int:
-    parser = argparse.ArgumentParser(prog="quality.py", description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(prog="quality.py", description=__doc__.split("\n\n")[0])
     parser.add_argument("--out", type=Path, default=_bootstrap.ROOT / "out" / "quality", help="output folder")
     parser.add_argument("--reduced", action="store_true", help="the small grid the tests run")
     parser.add_argument("--bands", nargs="+", choices=list(BANDS), help="only these decisions' cases (default: all)")

@@ -49,12 +49,16 @@ class _Parser(argparse.ArgumentParser):
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = _Parser(prog="render_preview.py", description=__doc__.splitlines()[0])
+    parser = _Parser(prog="render_preview.py", description=__doc__.split("\n\n")[0])
     parser.add_argument("--blend", type=Path, help="the baked .blend (default: the file Blender opened)")
     parser.add_argument("--action", help="the strike to render (default: the first on the timeline)")
     parser.add_argument("--out", type=Path, help="output folder (default: the .blend's folder)")
     parser.add_argument("--engine", choices=("WORKBENCH", "EEVEE"), default="WORKBENCH")
-    parser.add_argument("--resolution", default="x".join(map(str, DEFAULT_RESOLUTION)), help="WIDTHxHEIGHT")
+    parser.add_argument(
+        "--resolution",
+        default="x".join(map(str, DEFAULT_RESOLUTION)),
+        help=f"WIDTHxHEIGHT (default: {DEFAULT_RESOLUTION[0]}x{DEFAULT_RESOLUTION[1]})",
+    )
     parser.add_argument("--onion", type=int, default=DEFAULT_ONION, help="poses in the onion-skin still")
     parser.add_argument("--onion-frames", help="comma-separated frames for the still instead of --onion")
     parser.add_argument("--no-video", action="store_true", help="only the onion-skin still")
