@@ -14,6 +14,8 @@ _GN_ITERS = 8  # Gauss-Newton iterations to reach it, then FABRIK iterations if 
 _FABRIK_ITERS = 64
 _REACH_TOL = 1e-8  # m, well inside _HEAD_FIX_MARGIN
 _HEAD_FIX_MARGIN = 1e-7  # m; the head fix aims this far outside a surface so the output is clean
+_TARGET_ROUNDING = 1e-12  # m: a violation this small is rounding on the margin's surface, not a constraint (a
+#   head already there never met ``p <= 0`` exactly and took all _TARGET_ITERS steps of 1e-17 m, 15 ms)
 
 
 def head_target(
@@ -59,7 +61,7 @@ def head_target(
         rl = np.sqrt(dot(rv, rv))
         nrm[:, -1] = -rv / np.maximum(rl, TINY)[:, None]
         p[:, -1] = rl - reach
-        if p.max() <= 0.0:
+        if p.max() <= _TARGET_ROUNDING:
             break
         act = p > 0.0
         gram = dot(nrm[:, :, None, :], nrm[:, None, :, :])
