@@ -39,6 +39,7 @@ from .head_path import (
     APPROACH_TURN,
     LOOP_TILT,
     OVER_CLEARANCE,
+    HeadPlan,
     Obstacle,
     TipPath,
     approach_point,
@@ -116,6 +117,7 @@ class _Spin:
         # the shoulder to the spin's start first (head_path._spin_centre); a step back or a turn has stepped
         # by then, and one ease over the whole wind-up kept its arm and chain smoother (docs/design.md)
         self.centre_via = self.spin_start if seed.plan.decision == "lunge" else 0
+        self.first: HeadPlan | None = None  # the first candidate's plan, whose rounds and pace the others keep
 
     def basis(self, aim: np.ndarray) -> np.ndarray:
         """The spin's basis (3, 3) for a head aimed at ``aim`` (head_path.spin_basis)."""
@@ -151,11 +153,15 @@ class _Spin:
             math.radians(SHAPES[params.strike_type].follow_turn),
             spin_start=self.spin_start,
             centre_via=self.centre_via,
+            first=self.first,
+            may_shorten=seed.plan.decision != "lunge",  # its last step lands during a shortened spin
         )
+        if self.first is None:
+            self.first = plan
         tip = recover(plan.tip, seed.handle_tip[-1], self.shoulder, basis, follow_end)
         # under the spin the elbow points against its axis (down, for a level swing): the thesis's per-blow
         # poles were made for its hand paths, and under a spin they flipped the overhead's arm
-        share = spin_share(len(tip), self.spin_start, impact, follow_end)
+        share = spin_share(len(tip), plan.spin_start, impact, follow_end)
         return TipPath(tip=tip, elbow_side=elbow_sides(-basis[:, 2], share))
 
 

@@ -23,7 +23,8 @@ whole wind-up and strike, the head needs at most 15–35 g, and the tip turns at
   (``APPROACH_TURN``, :func:`approach_point`): at the point facing the shoulder a circle about the
   shoulder only grazes the target, so the head arrived moving along its surface.
 - The turn is the way round from the hanging head to E in the blow's sense, once more round when that
-  is shorter than ``MIN_TURN``, so the head has the swing it needs to gather speed.
+  is shorter than ``MIN_TURN``, so the head has the swing it needs to gather speed; a wind-up that waits
+  for the feet goes a way round from ``SHORT_TURN`` the short way, in a spin shortened to keep its pace.
 - The turn rate at the impact is ``END_RATE`` times the mean rate: the speed rises to the blow and peaks
   there.
 - After the impact the spin slows to rest by the follow-through's end, where the caller blends back to
@@ -73,6 +74,13 @@ START_ORDER = 4  # the head's path starts with its derivatives up to this order 
 SUBSAMPLES = 8  # path samples per frame for its derivatives (the tip needs the head's acceleration)
 MIN_TURN = 3.5  # rad (200°): the least the head turns about the shoulder before the blow; a shorter way
 #   round spins once more (a head swung through less gathers too little speed)
+SHORT_TURN = 2.5  # rad (143°): a wind-up that waits for the feet (not a lunge's) spins a head that hangs
+#   this far or more, but under MIN_TURN, from the aim the short way, its spin shortened by turn / 2π so the
+#   blow is as fast as a full turn's. After a pivot behind by 135° the head hangs 2.6–3.3 rad from the aim:
+#   once more round, a 9-rad turn in the same time came 1.5x as fast, and its lift over the close target
+#   and its stop threw the wrist past its jerk limit. Below 2.5 rad the shortened spin lasts under 0.29 s,
+#   and the wrist's jerk passed the limit (1.1–1.2·10⁴ m/s³ at 2.29 and 2.50 rad); a lunge's last step
+#   lands during the shortened spin, so its wrist jerked too (1.2–1.4·10⁴ m/s³)
 END_RATE = 2.5  # the turn rate at the impact, as a multiple of the mean, so the speed peaks at the blow: at 2
 #   the start's held derivatives make the rate overshoot and peak at 85% of the way (3 frames early)
 LIFT_SHARE = 0.75  # share of the time to the impact by which the head has risen into the spin's plane and
@@ -130,6 +138,8 @@ class HeadPlan:
     tip: np.ndarray  # (F, 3) the chain's inverse: where the handle's tip must be
     speed: np.ndarray  # (F,) planned head speed, m/s
     turn: float  # rad the head turns about the shoulder from the start to the impact
+    spin_start: float  # frame the spin starts at (the head hangs until then; a short turn's is later)
+    paced: bool  # whether the spin is shortened for a short way round (SHORT_TURN)
 
 
 def rod_tip(head: np.ndarray, dt: float, chain_length: float, gravity: np.ndarray, drag: float = 0.0) -> np.ndarray:
@@ -246,6 +256,8 @@ def plan_head_path(
     follow_turn: float = math.pi,
     spin_start: int = 0,
     centre_via: int = 0,
+    first: HeadPlan | None = None,
+    may_shorten: bool = True,
 ) -> HeadPlan:
     """The head spun from ``hanging`` (3,), at rest until frame ``spin_start``, to ``aim`` (3,) at frame
     ``impact``.
@@ -258,7 +270,11 @@ def plan_head_path(
     (:func:`_over_obstacle`). A wind-up that waits for the feet (issue 16) starts the spin late, so that it
     lasts as long and strikes as fast as without steps; until then the head hangs, carried by the shoulder.
     With ``centre_via`` (a frame before the impact) the centre eases first to that frame's shoulder, then
-    on to the impact's (:func:`_spin_centre`).
+    on to the impact's (:func:`_spin_centre`). The head goes round once more when it hangs less than
+    MIN_TURN from the aim; a waiting wind-up that ``may_shorten`` goes the short way from SHORT_TURN, in a
+    shortened spin. ``first``, the plan of the strike's first candidate, fixes both choices for the others:
+    the way round nearest its turn, and its shortening, so Newton's corrections move the plan continuously
+    (a candidate whose way round crossed a bound went round once more, and the aim never settled).
     """
     shoulder = np.asarray(shoulder, float)
     frames = len(shoulder)
@@ -276,8 +292,16 @@ def plan_head_path(
     lift0 = math.asin(float(np.clip(normalized(start) @ k, -1.0, 1.0)))
     flat = start - (start @ k) * k
     turn = (-math.atan2(float(flat @ e2), float(flat @ e1))) % (2.0 * math.pi)  # hanging → aim, blow's sense
-    if turn < MIN_TURN:
-        turn += 2.0 * math.pi
+    if first is not None:
+        turn += 2.0 * math.pi * round((first.turn - turn) / (2.0 * math.pi))
+        paced = first.paced
+    else:
+        paced = may_shorten and ts > 0.0 and SHORT_TURN <= turn < MIN_TURN
+        if turn < MIN_TURN and not paced:
+            turn += 2.0 * math.pi
+    if paced:  # as fast as a full turn's: its rate at the blow is END_RATE · 2π / the thesis's spin time
+        spin_time *= turn / (2.0 * math.pi)
+        ts = ti - spin_time
     rate = END_RATE * turn / spin_time
     # each coordinate C² in time, at rest at the start to START_ORDER (the hanging chain), the turn at its
     # impact rate with no acceleration at the blow
@@ -302,7 +326,7 @@ def plan_head_path(
     every = slice(None, None, SUBSAMPLES)
     head_frames = np.concatenate([head[:n][every], np.repeat(head[n - 1 : n], frames - impact - 1, axis=0)])
     speed_frames = np.concatenate([speed[every], np.zeros(frames - impact - 1)])
-    return HeadPlan(head=head_frames, tip=tip[every], speed=speed_frames, turn=turn)
+    return HeadPlan(head=head_frames, tip=tip[every], speed=speed_frames, turn=turn, spin_start=ts * fps, paced=paced)
 
 
 def _spin_centre(shoulder: np.ndarray, fps: float, impact: int, via: int) -> np.ndarray:

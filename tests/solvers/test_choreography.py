@@ -14,7 +14,7 @@ from hypothesis import strategies as st
 from solvers.footwork import footwork_frames, strike_footwork
 from solvers.footwork_plan import FootworkRequest
 from solvers.head_first import plan_head_first_strike
-from solvers.head_path import plan_head_path
+from solvers.head_path import MIN_TURN, SHORT_TURN, plan_head_path
 from solvers.params import StrikeParams, Target, Weapon
 from solvers.phases import phase_frames, phase_seconds
 from solvers.request import StrikeRequest
@@ -92,6 +92,42 @@ def test_a_late_spin_is_the_thesis_spin_later(wait):
     np.testing.assert_allclose(late.head[wait:], on_time.head[: len(late.head) - wait], atol=1e-9)
     np.testing.assert_allclose(late.head[:wait], np.broadcast_to(late.head[0], (wait, 3)), atol=1e-12)
     assert late.speed[22 + wait] == pytest.approx(on_time.speed[22], rel=1e-9)
+
+
+def spin_from(way: float, spin_start: int, **options):
+    """A still shoulder's spin whose head hangs ``way`` rad round from the aim (in the blow's sense)."""
+    impact = 22 + spin_start
+    shoulder = np.tile([0.2, 0.0, 1.45], (impact + 20, 1))
+    hanging = shoulder[0] + 0.6 * np.array([math.cos(-way), math.sin(-way), 0.0])
+    aim = shoulder[0] + np.array([0.9, 0.0, 0.0])
+    g = np.array([0.0, 0.0, -9.81])
+    return plan_head_path(
+        shoulder, hanging, aim, np.eye(3), 30.0, impact, impact + 8, 0.8, g, spin_start=spin_start, **options
+    )
+
+
+def test_a_wind_up_that_waits_spins_a_short_way_round_as_fast_as_a_full_turn():
+    """After a pivot the head can hang a short way round from the aim; a wind-up that waits for the feet
+    spins it that way in a shorter spin, as fast at the blow as a turn of nearly a full round, not once
+    more round (which came 1.5x as fast). Without a wait, or for a lunge, it still goes round once more."""
+    wait, way = 30, 0.5 * (SHORT_TURN + MIN_TURN)
+    short, full = spin_from(way, wait), spin_from(2.0 * math.pi - 0.05, wait)
+    assert short.paced and short.turn == pytest.approx(way)
+    assert short.spin_start == pytest.approx(22 + wait - 22 * way / (2.0 * math.pi))
+    assert short.speed[22 + wait] == pytest.approx(full.speed[22 + wait], rel=0.02)
+    for once_more in (spin_from(way, 0), spin_from(way, wait, may_shorten=False), spin_from(SHORT_TURN - 0.1, wait)):
+        assert not once_more.paced and once_more.turn == pytest.approx(2.0 * math.pi + once_more.turn % (2.0 * math.pi))
+        assert once_more.turn > 2.0 * math.pi
+
+
+def test_a_strikes_candidates_keep_its_first_candidates_way_round():
+    """Newton's candidates move the aim a little; one whose way round crosses a bound keeps the first
+    candidate's rounds and shortening, so the plan moves continuously with the aim."""
+    first = spin_from(SHORT_TURN + 0.05, 30)
+    below = spin_from(SHORT_TURN - 0.05, 30, first=first)
+    assert below.paced and below.turn == pytest.approx(SHORT_TURN - 0.05)
+    np.testing.assert_allclose(below.head[-1], first.head[-1], atol=1e-9)  # both at the aim
+    assert spin_from(SHORT_TURN - 0.05, 30).turn > 2.0 * math.pi  # on its own it would go round once more
 
 
 def test_a_lunge_strikes_as_fast_as_a_blow_in_place():
