@@ -15,8 +15,10 @@
    ``NEWTON_TOLERANCE`` of the aim. Its Jacobian starts as the identity, the plan's own answer (the
    planned head goes where the aim goes), and Broyden's update learns the chain's from the steps taken.
    There is no search and no valley to choose: the result is a continuous function of the inputs but
-   where the stop falls one step earlier or later, and there it moves the head by less than the
-   tolerance (10 µm), which no rounding bit can make more.
+   where the stop falls one step earlier or later (there it moves the head by less than the tolerance,
+   10 µm, which no rounding bit can make more) and where the first candidate's way round crosses a bound
+   of ``head_path`` (MIN_TURN, SHORT_TURN), which changes how often the head goes round: every candidate
+   of a strike keeps the first's choice, so its corrections are continuous.
 
 The keyed chain is the forward-simulated one; the planned head is the aim, never keys pasted onto it.
 This is the Bake operator's planner. It replaced a search over the thesis's hand path (up to 320
@@ -154,7 +156,7 @@ class _Spin:
             spin_start=self.spin_start,
             centre_via=self.centre_via,
             first=self.first,
-            may_shorten=seed.plan.decision != "lunge",  # its last step lands during a shortened spin
+            may_shorten=seed.plan.decision != "lunge",  # head_path.SHORT_TURN says why
         )
         if self.first is None:
             self.first = plan

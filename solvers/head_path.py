@@ -24,7 +24,8 @@ whole wind-up and strike, the head needs at most 15–35 g, and the tip turns at
   shoulder only grazes the target, so the head arrived moving along its surface.
 - The turn is the way round from the hanging head to E in the blow's sense, once more round when that
   is shorter than ``MIN_TURN``, so the head has the swing it needs to gather speed; a wind-up that waits
-  for the feet goes a way round from ``SHORT_TURN`` the short way, in a spin shortened to keep its pace.
+  for the feet goes a way round from ``SHORT_TURN`` on the short way, in a spin shortened to keep a full
+  turn's pace.
 - The turn rate at the impact is ``END_RATE`` times the mean rate: the speed rises to the blow and peaks
   there.
 - After the impact the spin slows to rest by the follow-through's end, where the caller blends back to
@@ -74,13 +75,14 @@ START_ORDER = 4  # the head's path starts with its derivatives up to this order 
 SUBSAMPLES = 8  # path samples per frame for its derivatives (the tip needs the head's acceleration)
 MIN_TURN = 3.5  # rad (200°): the least the head turns about the shoulder before the blow; a shorter way
 #   round spins once more (a head swung through less gathers too little speed)
-SHORT_TURN = 2.5  # rad (143°): a wind-up that waits for the feet (not a lunge's) spins a head that hangs
-#   this far or more, but under MIN_TURN, from the aim the short way, its spin shortened by turn / 2π so the
-#   blow is as fast as a full turn's. After a pivot behind by 135° the head hangs 2.6–3.3 rad from the aim:
-#   once more round, a 9-rad turn in the same time came 1.5x as fast, and its lift over the close target
-#   and its stop threw the wrist past its jerk limit. Below 2.5 rad the shortened spin lasts under 0.29 s,
-#   and the wrist's jerk passed the limit (1.1–1.2·10⁴ m/s³ at 2.29 and 2.50 rad); a lunge's last step
-#   lands during the shortened spin, so its wrist jerked too (1.2–1.4·10⁴ m/s³)
+SHORT_TURN = 2.55  # rad (146°): a wind-up that waits for the feet (not a lunge's) spins a head hanging this far
+#   or more from the aim the short way, in a spin shortened by turn / 2π to keep a full turn's pace (after a
+#   pivot behind by 135° the head hangs 2.6–3.3 rad from the aim: once more round, a 9-rad turn in the same time
+#   came 1.5x as fast, and the wrist's jerk passed its limit). Nearer, it still goes once more round: the
+#   blow of a turn that short would be slow. A lunge's last step lands during the shortened spin, and its
+#   wrist jerked at 1.2–1.4·10⁴ m/s³
+MIN_SPIN_SHARE = 0.45  # the least share of its wind-up and strike a shortened spin lasts (0.33 s at the thesis's
+#   defaults): at 0.3 s a step back's overhead behind jerked the wrist to 1.6x its limit
 END_RATE = 2.5  # the turn rate at the impact, as a multiple of the mean, so the speed peaks at the blow: at 2
 #   the start's held derivatives make the rate overshoot and peak at 85% of the way (3 frames early)
 LIFT_SHARE = 0.75  # share of the time to the impact by which the head has risen into the spin's plane and
@@ -138,8 +140,7 @@ class HeadPlan:
     tip: np.ndarray  # (F, 3) the chain's inverse: where the handle's tip must be
     speed: np.ndarray  # (F,) planned head speed, m/s
     turn: float  # rad the head turns about the shoulder from the start to the impact
-    spin_start: float  # frame the spin starts at (the head hangs until then; a short turn's is later)
-    paced: bool  # whether the spin is shortened for a short way round (SHORT_TURN)
+    spin_start: float  # frame the spin starts at (the head hangs until then; a shortened spin's is later)
 
 
 def rod_tip(head: np.ndarray, dt: float, chain_length: float, gravity: np.ndarray, drag: float = 0.0) -> np.ndarray:
@@ -271,10 +272,11 @@ def plan_head_path(
     lasts as long and strikes as fast as without steps; until then the head hangs, carried by the shoulder.
     With ``centre_via`` (a frame before the impact) the centre eases first to that frame's shoulder, then
     on to the impact's (:func:`_spin_centre`). The head goes round once more when it hangs less than
-    MIN_TURN from the aim; a waiting wind-up that ``may_shorten`` goes the short way from SHORT_TURN, in a
-    shortened spin. ``first``, the plan of the strike's first candidate, fixes both choices for the others:
-    the way round nearest its turn, and its shortening, so Newton's corrections move the plan continuously
-    (a candidate whose way round crossed a bound went round once more, and the aim never settled).
+    MIN_TURN from the aim; a waiting wind-up that ``may_shorten`` goes the short way from SHORT_TURN on, in
+    a spin shortened to keep a full turn's pace. ``first``, the plan of the strike's first candidate, fixes
+    both for the others: the way round nearest its turn, and its spin start, so Newton's corrections move
+    the plan continuously with the aim (a candidate whose way round crossed a bound went round once more,
+    and the aim never settled).
     """
     shoulder = np.asarray(shoulder, float)
     frames = len(shoulder)
@@ -292,16 +294,17 @@ def plan_head_path(
     lift0 = math.asin(float(np.clip(normalized(start) @ k, -1.0, 1.0)))
     flat = start - (start @ k) * k
     turn = (-math.atan2(float(flat @ e2), float(flat @ e1))) % (2.0 * math.pi)  # hanging → aim, blow's sense
-    if first is not None:
+    if first is not None:  # the first candidate's rounds and spin start (plan_head_path's docstring)
         turn += 2.0 * math.pi * round((first.turn - turn) / (2.0 * math.pi))
-        paced = first.paced
+        ts = first.spin_start / fps
+        spin_time = ti - ts
     else:
-        paced = may_shorten and ts > 0.0 and SHORT_TURN <= turn < MIN_TURN
-        if turn < MIN_TURN and not paced:
+        shortened = may_shorten and ts > 0.0 and turn >= SHORT_TURN
+        if turn < MIN_TURN and not shortened:
             turn += 2.0 * math.pi
-    if paced:  # as fast as a full turn's: its rate at the blow is END_RATE · 2π / the thesis's spin time
-        spin_time *= turn / (2.0 * math.pi)
-        ts = ti - spin_time
+        if shortened:  # at a full turn's pace: the rate at the blow is END_RATE · 2π / the thesis's spin time
+            spin_time *= max(min(1.0, turn / (2.0 * math.pi)), MIN_SPIN_SHARE)
+            ts = ti - spin_time
     rate = END_RATE * turn / spin_time
     # each coordinate C² in time, at rest at the start to START_ORDER (the hanging chain), the turn at its
     # impact rate with no acceleration at the blow
@@ -326,7 +329,7 @@ def plan_head_path(
     every = slice(None, None, SUBSAMPLES)
     head_frames = np.concatenate([head[:n][every], np.repeat(head[n - 1 : n], frames - impact - 1, axis=0)])
     speed_frames = np.concatenate([speed[every], np.zeros(frames - impact - 1)])
-    return HeadPlan(head=head_frames, tip=tip[every], speed=speed_frames, turn=turn, spin_start=ts * fps, paced=paced)
+    return HeadPlan(head=head_frames, tip=tip[every], speed=speed_frames, turn=turn, spin_start=ts * fps)
 
 
 def _spin_centre(shoulder: np.ndarray, fps: float, impact: int, via: int) -> np.ndarray:
@@ -418,7 +421,7 @@ def recover(
     return tip
 
 
-def spin_share(frames: int, spin_start: int, impact: int, follow_end: int) -> np.ndarray:
+def spin_share(frames: int, spin_start: float, impact: int, follow_end: int) -> np.ndarray:
     """(frames,) how far the spin has taken over the arm: 0 while the head hangs, rising (a quintic ease)
     as the head rises into the spin's plane (LIFT_SHARE of the spin), 1 through the blow and the
     follow-through, easing back to 0 over the recovery."""

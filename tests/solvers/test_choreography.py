@@ -14,7 +14,7 @@ from hypothesis import strategies as st
 from solvers.footwork import footwork_frames, strike_footwork
 from solvers.footwork_plan import FootworkRequest
 from solvers.head_first import plan_head_first_strike
-from solvers.head_path import MIN_TURN, SHORT_TURN, plan_head_path
+from solvers.head_path import MIN_SPIN_SHARE, MIN_TURN, SHORT_TURN, plan_head_path
 from solvers.params import StrikeParams, Target, Weapon
 from solvers.phases import phase_frames, phase_seconds
 from solvers.request import StrikeRequest
@@ -106,28 +106,41 @@ def spin_from(way: float, spin_start: int, **options):
     )
 
 
-def test_a_wind_up_that_waits_spins_a_short_way_round_as_fast_as_a_full_turn():
+def test_a_wind_up_that_waits_spins_a_short_way_round_at_a_full_turns_pace():
     """After a pivot the head can hang a short way round from the aim; a wind-up that waits for the feet
     spins it that way in a shorter spin, as fast at the blow as a turn of nearly a full round, not once
-    more round (which came 1.5x as fast). Without a wait, or for a lunge, it still goes round once more."""
-    wait, way = 30, 0.5 * (SHORT_TURN + MIN_TURN)
+    more round (which came 1.5x as fast). Without a wait, for a lunge or nearer than SHORT_TURN it still
+    goes round once more."""
+    wait, impact = 30, 52
+    way = 0.5 * (SHORT_TURN + MIN_TURN)
     short, full = spin_from(way, wait), spin_from(2.0 * math.pi - 0.05, wait)
-    assert short.paced and short.turn == pytest.approx(way)
-    assert short.spin_start == pytest.approx(22 + wait - 22 * way / (2.0 * math.pi))
-    assert short.speed[22 + wait] == pytest.approx(full.speed[22 + wait], rel=0.02)
-    for once_more in (spin_from(way, 0), spin_from(way, wait, may_shorten=False), spin_from(SHORT_TURN - 0.1, wait)):
-        assert not once_more.paced and once_more.turn == pytest.approx(2.0 * math.pi + once_more.turn % (2.0 * math.pi))
-        assert once_more.turn > 2.0 * math.pi
+    assert short.turn == pytest.approx(way)
+    assert short.spin_start == pytest.approx(impact - 22 * way / (2.0 * math.pi))
+    assert short.speed[impact] == pytest.approx(full.speed[impact], rel=0.02)
+    above = spin_from(MIN_TURN + 0.1, wait)  # the shortening is continuous across MIN_TURN
+    assert above.turn == pytest.approx(MIN_TURN + 0.1)
+    assert above.spin_start == pytest.approx(impact - 22 * (MIN_TURN + 0.1) / (2.0 * math.pi))
+    floor = spin_from(SHORT_TURN + 0.01, wait)  # a short spin lasts at least MIN_SPIN_SHARE of the thesis's
+    assert floor.spin_start == pytest.approx(impact - 22 * max(MIN_SPIN_SHARE, (SHORT_TURN + 0.01) / (2.0 * math.pi)))
+    for w, start, once_more in (
+        (way, 0, spin_from(way, 0)),
+        (way, wait, spin_from(way, wait, may_shorten=False)),
+        (SHORT_TURN - 0.1, wait, spin_from(SHORT_TURN - 0.1, wait)),
+    ):
+        assert once_more.turn == pytest.approx(2.0 * math.pi + w)
+        assert once_more.spin_start == start
 
 
-def test_a_strikes_candidates_keep_its_first_candidates_way_round():
+def test_a_strikes_candidates_keep_its_first_candidates_way_round_and_spin_start():
     """Newton's candidates move the aim a little; one whose way round crosses a bound keeps the first
-    candidate's rounds and shortening, so the plan moves continuously with the aim."""
+    candidate's rounds and spin start, so the plan moves continuously with the aim."""
     first = spin_from(SHORT_TURN + 0.05, 30)
     below = spin_from(SHORT_TURN - 0.05, 30, first=first)
-    assert below.paced and below.turn == pytest.approx(SHORT_TURN - 0.05)
-    np.testing.assert_allclose(below.head[-1], first.head[-1], atol=1e-9)  # both at the aim
-    assert spin_from(SHORT_TURN - 0.05, 30).turn > 2.0 * math.pi  # on its own it would go round once more
+    assert below.turn == pytest.approx(SHORT_TURN - 0.05) and below.spin_start == first.spin_start
+    alone = spin_from(SHORT_TURN - 0.05, 30)  # on its own it would go round once more, from the wait
+    assert alone.turn == pytest.approx(2.0 * math.pi + SHORT_TURN - 0.05) and alone.spin_start == 30
+    once_more = spin_from(MIN_TURN - 0.05, 0)  # no wait: once more round, kept across MIN_TURN
+    assert spin_from(MIN_TURN + 0.05, 0, first=once_more).turn == pytest.approx(2.0 * math.pi + MIN_TURN + 0.05)
 
 
 def test_a_lunge_strikes_as_fast_as_a_blow_in_place():

@@ -15,10 +15,19 @@ from solvers.decision import FORWARD
 from solvers.footwork import strike_footwork
 from solvers.frame import SolveFrame
 from solvers.head_first import HEAD_FIRST_CANDIDATES, elbow_sides, head_centre_aim, plan_head_first_strike
-from solvers.head_path import APPROACH_TURN, FIRST_TOUCH_DEPTH, TipPath, approach_point, rod_tip, spin_basis
+from solvers.head_path import (
+    APPROACH_TURN,
+    FIRST_TOUCH_DEPTH,
+    Obstacle,
+    TipPath,
+    approach_point,
+    plan_head_path,
+    rod_tip,
+    spin_basis,
+)
 from solvers.limbs import limb_from_rig, offset_limb, solve_limb
 from solvers.params import StrikeParams, Target, Weapon
-from solvers.quality.report import IMPACT_SPEED_MIN
+from solvers.quality.report import IMPACT_SPEED_MIN, strike_report
 from solvers.request import StrikeRequest
 from solvers.rig import forward_kinematics, local_quats_from_world, normalized
 from solvers.scene.fighter_rig import fighter_rig
@@ -259,16 +268,42 @@ def test_a_side_swing_strikes_into_the_target_not_along_it(struck, name: str) ->
     assert s.speed_into_target >= IMPACT_SPEED_MIN
 
 
-@pytest.mark.parametrize("blow", ["in_place/behind+135/chest/side_swing/", "step_back/behind+135/chest/side_swing/"])
-def test_an_earlier_round_that_would_graze_the_target_is_lifted_clear_of_it(blow: str) -> None:
-    """With E turned upstream the spin's circle crosses the target, so its round before the blow passes a few
-    centimetres inside it; lifted only by how far it would have to rise over the top, the chain touched the
-    target there frames early and the head was thrown off E (the grid's farthest such blow: without the lift
-    out of the side this fails)."""
-    case = max((c for c in grid() if c.name.startswith(blow)), key=lambda c: float(np.hypot(*c.target.position[:2])))
-    s = solve(FIGHTER, WEAPON, case.target, case.params)
-    assert s.contact_frame == s.impact_frame
-    assert s.miss_m <= 0.02 and s.speed_into_target >= IMPACT_SPEED_MIN
+def test_an_earlier_round_through_the_target_is_lifted_clear_of_it() -> None:
+    """A spin of more than a turn passes the target once before the blow; with a close target that round
+    would pass through it (the chain then touched the target frames early and the head was thrown off E),
+    so the spin's plane is tilted up over it. A level spin at the shoulder, its head hanging 3.3 rad round
+    from the aim (once more round, 9.6 rad), slowed to 66 frames so that each frame's head is seen."""
+    impact, top, touch = 66, 1.8, 0.2
+    shoulder = np.tile([0.2, 0.0, 1.45], (impact + 20, 1))
+    aim = shoulder[0] + np.array([0.9, 0.0, 0.0])
+    hanging = shoulder[0] + 0.6 * np.array([math.cos(-3.3), math.sin(-3.3), 0.0])
+    axis = np.array([1.25, 0.0, 0.0])
+    earlier: dict[str, float] = {}
+    for name, obstacle in (("free", None), ("lifted", Obstacle(axis, touch, top))):
+        plan = plan_head_path(shoulder, hanging, aim, np.eye(3), 30.0, impact, impact + 8, 0.4, G, obstacle=obstacle)
+        head = plan.head[: impact + 1]
+        turned = np.unwrap(np.arctan2(*(head - shoulder[0])[:, 1::-1].T))
+        before = turned - turned[-1] < -math.pi  # the rounds before the last half turn
+        gap = np.linalg.norm((head - axis)[:, :2], axis=1) - touch
+        earlier[name] = float(np.min(np.where(head[:, 2] >= top, np.inf, gap)[before]))
+    assert earlier["free"] < -0.02  # the unlifted round passes 2 cm and more inside the target
+    assert earlier["lifted"] > 0.0
+
+
+def test_a_turn_behind_in_place_strikes_at_a_blows_usual_pace() -> None:
+    """After a 135° pivot the head hangs a short way round from the aim; once more round it came 1.5x as
+    fast as the same blow in front and the wrist jerked past its limit (the grid's four hand_jerk failures).
+    The short way keeps the blow's pace."""
+
+    def case(prefix: str):
+        c = next(c for c in grid() if c.name.startswith(prefix))
+        return solve(FIGHTER, WEAPON, c.target, c.params)
+
+    behind, front = case("in_place/behind+135/knee/side_swing/0.87"), case("in_place/front+0/knee/side_swing/0.87")
+    assert behind.plan.turn_deg != 0.0 and front.plan.turn_deg == 0.0
+    assert behind.head_speed <= 1.2 * front.head_speed, (behind.head_speed, front.head_speed)
+    jerk = next(m for m in strike_report(behind).metrics if m.name == "hand_jerk")
+    assert jerk.passed, jerk.value
 
 
 def test_moving_the_target_a_millimetre_moves_the_blow_by_at_most_three(struck) -> None:
