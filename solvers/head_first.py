@@ -119,7 +119,7 @@ class _Spin:
         # the shoulder to the spin's start first (head_path._spin_centre); a step back or a turn has stepped
         # by then, and one ease over the whole wind-up kept its arm and chain smoother (docs/design.md)
         self.centre_via = self.spin_start if seed.plan.decision == "lunge" else 0
-        self.first: HeadPlan | None = None  # the first candidate's plan, whose rounds and pace the others keep
+        self.first: HeadPlan | None = None  # the first candidate's plan, whose rounds and spin start the others keep
 
     def basis(self, aim: np.ndarray) -> np.ndarray:
         """The spin's basis (3, 3) for a head aimed at ``aim`` (head_path.spin_basis)."""

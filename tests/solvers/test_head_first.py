@@ -268,6 +268,18 @@ def test_a_side_swing_strikes_into_the_target_not_along_it(struck, name: str) ->
     assert s.speed_into_target >= IMPACT_SPEED_MIN
 
 
+@pytest.mark.parametrize("blow", ["in_place/behind+135/chest/side_swing/", "step_back/behind+135/chest/side_swing/"])
+def test_a_side_swing_behind_first_touches_the_target_at_the_blow(blow: str) -> None:
+    """The grid's farthest such blows behind: with E turned upstream the head's first touch is the blow, on E,
+    at a punch's speed. (They once went round once more, and the round before the blow passed inside the
+    target; they now take the short way round, head_path.SHORT_TURN, and the lift over the target is tested
+    on its own below.)"""
+    case = max((c for c in grid() if c.name.startswith(blow)), key=lambda c: float(np.hypot(*c.target.position[:2])))
+    s = solve(FIGHTER, WEAPON, case.target, case.params)
+    assert s.contact_frame == s.impact_frame
+    assert s.miss_m <= 0.02 and s.speed_into_target >= IMPACT_SPEED_MIN
+
+
 def test_an_earlier_round_through_the_target_is_lifted_clear_of_it() -> None:
     """A spin of more than a turn passes the target once before the blow; with a close target that round
     would pass through it (the chain then touched the target frames early and the head was thrown off E),
