@@ -33,7 +33,9 @@ from collections.abc import Callable, Mapping
 from dataclasses import replace
 
 import numpy as np
+from scipy.interpolate import CubicHermiteSpline
 
+from .body import target_segment
 from .chain.spec import ChainSpec
 from .flail import chain_spec
 from .geometry import UP
@@ -74,6 +76,7 @@ SECANT_MIN_STEP = 0.002  # m: Broyden's update is skipped after a shorter step (
 #   the chain's rounding, not its slope: from 0.1 mm off, such updates threw the aim 5 mm away)
 TOLERANCE = Range(0.001, 1.0, "m")  # the miss beyond which the strike warns
 HEAD_FIRST_CANDIDATES = 1 + NEWTON_STEPS  # candidate strikes one aimed strike simulates
+DIP_SAMPLES = 33  # points along the impact frame's head path searched for its nearest approach to the target
 
 
 def elbow_sides(spun: np.ndarray, share: np.ndarray) -> np.ndarray:
@@ -88,6 +91,42 @@ def elbow_sides(spun: np.ndarray, share: np.ndarray) -> np.ndarray:
     if float(np.linalg.norm(guard)) < 1e-6:  # the spin's axis straight down: no sideways part to keep
         guard = -UP
     return normalized(guard + np.asarray(share, float)[:, None] * (np.asarray(spun, float) - guard))
+
+
+def capsule_gap(points: np.ndarray, segment: tuple[np.ndarray, np.ndarray, float], radius: float) -> np.ndarray:
+    """Gap (...) from spheres of ``radius`` centred at ``points`` (..., 3) to the capsule ``segment``
+    (``body.target_segment``'s a, b, r): negative inside it."""
+    a, b, r = segment
+    ab = b - a
+    t = np.clip(((points - a) @ ab) / float(ab @ ab), 0.0, 1.0)
+    return np.linalg.norm(points - (a + t[..., None] * ab), axis=-1) - r - radius
+
+
+def dip_before(
+    start: np.ndarray, end: np.ndarray, dt: float, segment: tuple[np.ndarray, np.ndarray, float], radius: float
+) -> float:
+    """How much nearer the target capsule the head comes during a frame than at its end (m, <= 0), on the
+    cubic through its position and velocity at the frame's ``start`` and ``end`` ((2, 3) each: position,
+    velocity; ``dt`` s apart).
+
+    Why: a head that comes down a target's side grazes it, and its free flight dips into the target a few
+    milliseconds before the frame it reaches the aim at; met by the target, it touches there and is pushed
+    along the surface, centimetres from E. The cubic matches the chain's own substeps within 0.1 mm."""
+    path = CubicHermiteSpline([0.0, dt], np.stack([start[0], end[0]]), np.stack([start[1], end[1]]))
+    times = np.linspace(0.0, dt, DIP_SAMPLES)
+    gaps = capsule_gap(path(times), segment, radius)
+    i = int(np.argmin(gaps))
+    if i == DIP_SAMPLES - 1:  # nearest at the frame: a head entering the target
+        return 0.0
+    # finer samples about the nearest, then the parabola through the nearest three: within 0.1 µm of the
+    # least, and continuous in the path to that
+    times = np.linspace(times[max(i - 1, 0)], times[i + 1], DIP_SAMPLES)
+    gaps_fine = capsule_gap(path(times), segment, radius)
+    j = min(max(int(np.argmin(gaps_fine)), 1), DIP_SAMPLES - 2)
+    low, mid, high = gaps_fine[j - 1 : j + 2]
+    curve = low - 2.0 * mid + high
+    least = mid - (high - low) ** 2 / (8.0 * curve) if curve > 0.0 else min(low, mid, high)
+    return min(float(least), float(gaps[-1])) - float(gaps[-1])
 
 
 def head_centre_aim(aim_point: np.ndarray, target: Target, head_radius: float) -> np.ndarray:
@@ -202,6 +241,8 @@ def plan_head_first_strike(
     travel = spin.basis(facing)[:, 1]
     e_point = approach_point(seed.aim_point, spin.target_axis, travel, APPROACH_TURN[params.strike_type])
     aim = head_centre_aim(e_point, target, spec.head_radius - STRIKE_DEPTH)
+    normal = normalized(head_centre_aim(e_point, target, 1.0) - e_point)  # the target's, level at E
+    segment = target_segment(target)
     done = 0
 
     def planned(offset: np.ndarray) -> Strike:
@@ -221,7 +262,14 @@ def plan_head_first_strike(
         # frame on, not that frame's simulation.
         motion = simulate_strikes(strikes, None, spec, impact + 2, ground_z, radii, output_frames=impact + 1)
         simulated(len(strikes))
-        return motion.positions[:, impact, motion.head_index] - aim
+        head = motion.head_index
+        errors = motion.positions[:, impact, head] - aim
+        # along the target's normal the error counts the head's dip toward the target before the frame
+        # (dip_before says why): the free flight's nearest point in the frame goes to the aim's depth
+        states = np.stack([motion.positions[:, :, head], motion.velocities[:, :, head]], axis=2)  # (C, F, 2, 3)
+        for error, state in zip(errors, states, strict=True):
+            error += dip_before(state[impact - 1], state[impact], 1.0 / seed.fps, segment, spec.head_radius) * normal
+        return errors
 
     offset = np.zeros(3)
     best = planned(offset)

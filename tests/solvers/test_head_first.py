@@ -11,10 +11,18 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from solvers.bench.quality_grid import grid, solve
+from solvers.body import target_segment
 from solvers.decision import FORWARD
 from solvers.footwork import strike_footwork
 from solvers.frame import SolveFrame
-from solvers.head_first import HEAD_FIRST_CANDIDATES, elbow_sides, head_centre_aim, plan_head_first_strike
+from solvers.head_first import (
+    HEAD_FIRST_CANDIDATES,
+    capsule_gap,
+    dip_before,
+    elbow_sides,
+    head_centre_aim,
+    plan_head_first_strike,
+)
 from solvers.head_path import (
     APPROACH_TURN,
     FIRST_TOUCH_DEPTH,
@@ -349,6 +357,43 @@ def test_the_same_inputs_give_the_same_strike_and_progress_hears_every_batch(str
     assert np.array_equal(again.local_quats, base.local_quats)
     assert np.array_equal(again.chain.positions, base.chain.positions)
     assert heard == [(1 + n, HEAD_FIRST_CANDIDATES) for n in range(again.aim_evaluations)]
+
+
+@settings(max_examples=60, deadline=None)
+@given(
+    height=st.floats(0.7, 1.1),
+    offset=st.floats(-0.03, 0.03),
+    speed=st.floats(5.0, 30.0),
+    across=st.floats(-1.0, 1.0),
+    share=st.floats(0.1, 0.9),
+)
+def test_the_dip_before_the_frame_is_a_straight_paths_nearest_approach(height, offset, speed, across, share) -> None:
+    """On a straight path (which the cubic holds exactly) past a vertical target, the dip is the nearest
+    approach to the axis, in closed form, less the gap at the frame's end; a path still closing in at the
+    frame's end has none."""
+    target = Target(position=(0.0, -1.5, 0.0))
+    segment, radius, dt = target_segment(target), 0.04, 1.0 / 30.0
+    nearest = np.array([0.0, -1.5 + 0.34 + offset, height])  # where the path passes the axis closest
+    velocity = speed * normalized(np.array([1.0, 0.0, across]))  # square to the axis's line from there
+    end = nearest + velocity * share * dt  # the frame's end, past the nearest point
+    start, finish = np.stack([end - velocity * dt, velocity]), np.stack([end, velocity])
+    dip = dip_before(start, finish, dt, segment, radius)
+    assert dip <= 0.0
+    at_end = float(capsule_gap(end, segment, radius))
+    closest = float(np.hypot(*(nearest - np.array([0.0, -1.5, 0.0]))[:2])) - target.radius - radius
+    assert dip + at_end == pytest.approx(closest, abs=1e-6)
+    assert dip_before(start, np.stack([nearest, velocity]), dt, segment, radius) == 0.0  # the end is nearest
+
+
+@pytest.mark.parametrize("blow", ["in_place/front+0/hip/overhead/0.94", "lunge/right-50/hip/overhead/1.53"])
+def test_an_overhead_down_a_targets_side_lands_on_e(blow: str) -> None:
+    """An overhead at hip height comes down the target's side: its free flight dipped 8-10 mm into the target
+    a few milliseconds before the impact frame, and met by the target the head was pushed 2.7-4.6 cm off E.
+    Aimed with its dip counted, it touches at the aim's depth and lands within 2 cm."""
+    case = next(c for c in grid() if c.name.startswith(blow))
+    s = solve(FIGHTER, WEAPON, case.target, case.params)
+    assert s.contact_frame == s.impact_frame
+    assert s.miss_m <= 0.02, f"miss {s.miss_m * 100:.2f} cm"
 
 
 def test_the_head_is_aimed_a_head_radius_out_of_the_target() -> None:
