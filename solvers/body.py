@@ -43,6 +43,7 @@ HEAD_SPAN = (0.9, 1.3)
 KINDS: tuple[str, ...] = ("torso", "head", "upperarm", "lowerarm", "thigh", "calf")
 PART_NAMES: tuple[str, ...] = ("torso", "head") + tuple(f"{k}_{s}" for k in KINDS[2:] for s in SIDES)
 MAX_RADIUS = 5.0  # m, what chain.Capsules accepts
+SUNK = 1000.0  # m: how far a target capsule that has left a run (target_capsule's until) sinks, out of any reach
 _LIMB_END = {"upperarm": "lowerarm", "lowerarm": "hand", "thigh": "calf", "calf": "foot"}
 
 
@@ -145,15 +146,24 @@ def target_segment(target: Target) -> tuple[np.ndarray, np.ndarray, float]:
     return base + r * UP, base + (2.0 * target.half_height - r) * UP, r
 
 
-def target_capsule(target: Target, frames: int) -> Capsules:
-    """The target's capsule held still over ``frames`` frames, flagged as a target."""
+def target_capsule(target: Target, frames: int, until: int | None = None) -> Capsules:
+    """The target's capsule held still over ``frames`` frames, flagged as a target. With ``until`` (0 to
+    ``frames``) it stands only through frame ``until`` − 1 and then sinks ``SUNK`` metres, out of the chain's
+    reach: sinking straight down it sweeps only its own footprint, so it moves nothing outside it."""
     if isinstance(frames, bool) or not isinstance(frames, int | np.integer) or frames < 1:
         raise ValueError(f"frames must be a whole number >= 1; got {frames!r}")
+    if until is not None and (
+        isinstance(until, bool) or not isinstance(until, int | np.integer) or not 0 <= until <= frames
+    ):
+        raise ValueError(f"until must be a whole number in 0 to {frames} or None; got {until!r}")
     a, b, r = target_segment(target)
     shape = (int(frames), 1, 3)
-    return Capsules(
-        a=np.broadcast_to(a, shape), b=np.broadcast_to(b, shape), radius=np.array([r]), is_target=np.array([True])
-    )
+    a, b = np.broadcast_to(a, shape), np.broadcast_to(b, shape)
+    if until is not None and until < frames:
+        a, b = a.copy(), b.copy()
+        a[until:, :, 2] -= SUNK
+        b[until:, :, 2] -= SUNK
+    return Capsules(a=a, b=b, radius=np.array([r]), is_target=np.array([True]))
 
 
 def join_capsules(*capsules: Capsules) -> Capsules:

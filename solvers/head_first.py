@@ -14,6 +14,8 @@
    at most ``NEWTON_STEPS`` steps of one candidate each, stopping once the simulated head is within
    ``NEWTON_TOLERANCE`` of the aim. Its Jacobian starts as the identity, the plan's own answer (the
    planned head goes where the aim goes), and Broyden's update learns the chain's from the steps taken.
+   Its runs meet the target until ``TARGET_LEAVES`` frames before the impact, and along the target's normal
+   the error counts how far the head dips toward it within the impact frame (:func:`dip_before`).
    There is no search and no valley to choose: the result is a continuous function of the inputs but
    where the stop falls one step earlier or later (there it moves the head by less than the tolerance,
    10 µm, which no rounding bit can make more) and where the first candidate's way round crosses a bound
@@ -76,6 +78,8 @@ SECANT_MIN_STEP = 0.002  # m: Broyden's update is skipped after a shorter step (
 #   the chain's rounding, not its slope: from 0.1 mm off, such updates threw the aim 5 mm away)
 TOLERANCE = Range(0.001, 1.0, "m")  # the miss beyond which the strike warns
 HEAD_FIRST_CANDIDATES = 1 + NEWTON_STEPS  # candidate strikes one aimed strike simulates
+TARGET_LEAVES = 2  # frames before the impact that Newton's runs take the target out: the last frame's approach is
+#   the dip's (dip_before), and the one before it keeps the sinking target away from the arriving head
 DIP_SAMPLES = 33  # points along the impact frame's head path searched for its nearest approach to the target
 
 
@@ -257,10 +261,21 @@ def plan_head_first_strike(
 
     def errors_of(strikes: list[Strike]) -> np.ndarray:
         """The simulated heads' errors at the impact, one chain run for all of ``strikes``."""
-        # the target left out: Newton aims the head's free flight (the target would pin the head, and the
-        # Jacobian with it); the final run meets the target. The impact frame's motion needs the anchor one
-        # frame on, not that frame's simulation.
-        motion = simulate_strikes(strikes, None, spec, impact + 2, ground_z, radii, output_frames=impact + 1)
+        # the target meets the chain until TARGET_LEAVES frames before the impact, then leaves: a brush with
+        # it on an earlier round is the chain's own motion, which the aim must know (it threw knee-height
+        # heads 2-4 cm off E), while Newton aims the blow's free flight (the target would pin the head, and
+        # the Jacobian with it); the final run meets the target throughout. The impact frame's motion needs
+        # the anchor one frame on, not that frame's simulation.
+        motion = simulate_strikes(
+            strikes,
+            target,
+            spec,
+            impact + 2,
+            ground_z,
+            radii,
+            output_frames=impact + 1,
+            target_until=max(impact - TARGET_LEAVES, 0),
+        )
         simulated(len(strikes))
         head = motion.head_index
         errors = motion.positions[:, impact, head] - aim

@@ -60,12 +60,14 @@ def simulate_strikes(
     ground_z: float,
     radii: Mapping[str, float] | None,
     output_frames: int | None = None,
+    target_until: int | None = None,
 ) -> ChainMotion:
     """One batched chain run over the first ``frames`` frames of ``strikes`` (all with the same timing);
-    ``target`` None leaves the target's capsule out. ``output_frames`` (None: ``frames``) simulates only
+    ``target`` None leaves the target's capsule out, and ``target_until`` (None: never) takes it out from
+    that frame on (``body.target_capsule``'s until). ``output_frames`` (None: ``frames``) simulates only
     that many: the later frames only shape the handle's motion up to them (``simulate_chain``'s frames)."""
     bodies = [strike_capsules(s, None, frames, radii) for s in strikes]
-    return _simulate(strikes, bodies, target, spec, frames, ground_z, output_frames)
+    return _simulate(strikes, bodies, target, spec, frames, ground_z, output_frames, target_until)
 
 
 def _simulate(
@@ -76,15 +78,17 @@ def _simulate(
     frames: int,
     ground_z: float,
     output_frames: int | None = None,
+    target_until: int | None = None,
 ) -> ChainMotion:
     """:func:`simulate_strikes` on the wielders' capsules ``bodies`` (world, one per strike, ``frames`` long)."""
     anchor = np.stack([s.handle_tip[:frames] for s in strikes])
-    caps = bodies if target is None else [join_capsules(b, target_capsule(target, frames)) for b in bodies]
+    if target is not None:
+        bodies = [join_capsules(b, target_capsule(target, frames, target_until)) for b in bodies]
     capsules = Capsules(
-        a=np.stack([c.a for c in caps]),
-        b=np.stack([c.b for c in caps]),
-        radius=caps[0].radius,
-        is_target=caps[0].is_target,
+        a=np.stack([c.a for c in bodies]),
+        b=np.stack([c.b for c in bodies]),
+        radius=bodies[0].radius,
+        is_target=bodies[0].is_target,
     )
     return simulate_chain(
         anchor,

@@ -11,13 +11,15 @@ from scipy.spatial.transform import Rotation
 from solvers.body import (
     KINDS,
     PART_NAMES,
+    SUNK,
     body_capsules,
     body_parts,
     join_capsules,
     target_capsule,
     target_segment,
 )
-from solvers.chain.spec import Capsules
+from solvers.chain.simulate import simulate_chain
+from solvers.chain.spec import Capsules, ChainSpec
 from solvers.frame import SolveFrame, transform_rig
 from solvers.params import StrikeParams, Target, Weapon
 from solvers.rig import Pose, forward_kinematics, identity_quats
@@ -163,6 +165,25 @@ def test_target_capsule_stands_on_its_base(x: float, z: float, half: float, radi
     a, b, r2 = target_segment(target)
     np.testing.assert_array_equal(a, caps.a[0, 0])
     assert r2 == r
+
+
+def test_a_target_that_leaves_a_run_sinks_out_of_reach_moving_nothing_beside_it() -> None:
+    """``until``: the capsule stands through frame until − 1, then is SUNK metres down; a chain hanging
+    just outside its footprint (1 cm off) while it sinks moves exactly as with no target at all."""
+    target, frames, until = Target(position=(0.0, 0.0, 0.0)), 12, 4
+    standing = target_capsule(target, frames)
+    leaving = target_capsule(target, frames, until)
+    np.testing.assert_array_equal(leaving.a[:until], standing.a[:until])
+    np.testing.assert_array_equal(leaving.b[until:] + [0.0, 0.0, SUNK], standing.b[until:])
+    spec = ChainSpec()
+    beside = target.radius + spec.head_radius + 0.01
+    anchor = np.tile([beside, 0.0, 1.2], (frames, 1))
+    alone = simulate_chain(anchor, spec, 30.0)
+    passed = simulate_chain(anchor, spec, 30.0, capsules=leaving)
+    np.testing.assert_array_equal(passed.positions, alone.positions)
+    assert not passed.contact.any()
+    with pytest.raises(ValueError, match="until must be a whole number in 0 to 12"):
+        target_capsule(target, frames, 13)
 
 
 def test_target_capsule_rejects_bad_input() -> None:

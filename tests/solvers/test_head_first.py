@@ -396,6 +396,16 @@ def test_an_overhead_down_a_targets_side_lands_on_e(blow: str) -> None:
     assert s.miss_m <= 0.02, f"miss {s.miss_m * 100:.2f} cm"
 
 
+@pytest.mark.parametrize("blow", ["in_place/front+0/knee/side_swing/0.80", "in_place/front+0/knee/overhead/0.80"])
+def test_a_wind_up_that_brushes_the_target_still_lands_on_e(blow: str) -> None:
+    """A close knee-height blow's earlier round brushes the target. Newton's runs meet the target until just
+    before the impact, so the aim knows the brush: without it these heads landed 2.4-2.7 cm off E."""
+    case = next(c for c in grid() if c.name.startswith(blow))
+    s = solve(FIGHTER, WEAPON, case.target, case.params)
+    assert s.chain.contact[: s.impact_frame - 5].any()  # the brush, well before the blow
+    assert s.miss_m <= 0.02, f"miss {s.miss_m * 100:.2f} cm"
+
+
 def test_the_head_is_aimed_a_head_radius_out_of_the_target() -> None:
     target = Target(position=(0.0, -1.5, 0.0))
     e = np.array([0.0, -1.2, 1.3])
