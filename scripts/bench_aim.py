@@ -41,6 +41,7 @@ from flail_strike.solvers.scene.fighter_rig import fighter_rig  # noqa: E402
 
 SMOOTH_MOVE = 0.001  # m the target is moved along x and along y to measure how smoothly the head follows
 SMOOTH_LIMIT = 3.0  # the head may move at most this many times as far (issue 14)
+HIT_LIMIT = 0.02  # m: issue 14's miss for every struck target (the quality report fails a miss over 5 cm)
 
 
 def parse_args(argv: list[str]) -> argparse.Namespace:
@@ -164,6 +165,7 @@ def main(argv: list[str]) -> dict:
     summary = {
         "strikes": len(misses),
         "within_tolerance": sum(m <= args.tolerance for m in misses),
+        "within_hit_limit": sum(m <= HIT_LIMIT for m in misses),
         "miss_median_m": statistics.median(misses) if misses else None,
         "miss_max_m": max(misses) if misses else None,
         "evaluations_median": statistics.median(r["evaluations"] for r in rows),
@@ -178,7 +180,8 @@ def main(argv: list[str]) -> dict:
         summary["smooth"] = sum(m <= SMOOTH_LIMIT for m in moved)
     if misses:
         print(
-            f"grid: {summary['within_tolerance']}/{summary['strikes']} within {args.tolerance * 100:.0f} cm; miss "
+            f"grid: {summary['within_tolerance']}/{summary['strikes']} within {args.tolerance * 100:.0f} cm, "
+            f"{summary['within_hit_limit']} within {HIT_LIMIT * 100:.0f} cm; miss "
             f"median {summary['miss_median_m'] * 100:.2f} cm, max {summary['miss_max_m'] * 100:.2f} cm; evaluations "
             f"median {summary['evaluations_median']:.0f}; time median {summary['time_median_s'] * 1000:.0f} ms, max "
             f"{summary['time_max_s'] * 1000:.0f} ms"
