@@ -45,18 +45,36 @@ def link_frames(motion: ChainMotion | np.ndarray) -> tuple[np.ndarray, np.ndarra
     def unit(v: np.ndarray) -> np.ndarray:
         return v / np.sqrt(dot(v, v))[..., None]
 
-    rot = np.empty(y.shape + (3,))
     xa, xb = perpendicular(np.broadcast_to(ex, y[:, 0].shape), y[:, 0]), perpendicular(ey, y[:, 0])
-    xr = unit(np.where((dot(xa, xa) > 1e-6)[..., None], xa, xb))
-    rot[:, 0, ..., 0], rot[:, 0, ..., 1], rot[:, 0, ..., 2] = xr, y[:, 0], cross(xr, y[:, 0])
-    for i in range(1, f):  # transport over time, vectorised over characters and links
-        yp, yn = y[:, i - 1], y[:, i]
-        ax = cross(yp, yn)
-        cth = dot(yp, yn)
-        scale = dot(ax, xr) / np.maximum(1.0 + cth, 1e-9)
-        xt = xr * cth[..., None] + cross(ax, xr) + ax * scale[..., None]
-        xt = perpendicular(np.where((1.0 + cth <= 1e-9)[..., None], xr, xt), yn)  # 180 deg: keep the axis
-        fallback = np.where((np.abs(yn[..., :1]) < 0.9), perpendicular(ex, yn), perpendicular(ey, yn))
-        xr = unit(np.where((dot(xt, xt) > 1e-18)[..., None], xt, fallback))
-        rot[:, i, ..., 0], rot[:, i, ..., 1], rot[:, i, ..., 2] = xr, yn, cross(xr, yn)
+    x0 = unit(np.where((dot(xa, xa) > 1e-6)[..., None], xa, xb))  # frame 0's local X, (C, N, 3)
+    ys = np.moveaxis(y, 1, 0)  # time first: (F, C, N, 3)
+    xs = x0[None]
+    if f > 1:
+        steps = _minimal_rotations(ys[:-1], ys[1:])
+        k = 1
+        while k < f - 1:  # the transports composed over time in log2(F) batched products: S_i = R_i ··· R_1
+            steps = np.concatenate([steps[:k], steps[k:] @ steps[:-k]])
+            k *= 2
+        xs = np.concatenate([xs, np.einsum("...ij,...j->...i", steps, x0[None])])
+    xt = perpendicular(xs, ys)  # rounding aside, already perpendicular: the transport keeps the angle
+    fallback = np.where(np.abs(ys[..., :1]) < 0.9, perpendicular(ex, ys), perpendicular(ey, ys))
+    xr = np.moveaxis(unit(np.where((dot(xt, xt) > 1e-18)[..., None], xt, fallback)), 0, 1)
+    rot = np.stack([xr, y, cross(xr, y)], axis=-1)
     return mid.reshape(lead + (f, p - 1, 3)), rot.reshape(lead + (f, p - 1, 3, 3))
+
+
+def _minimal_rotations(before: np.ndarray, after: np.ndarray) -> np.ndarray:
+    """The smallest rotation (..., 3, 3) taking each unit vector ``before`` (..., 3) to ``after``:
+    c·I + [a]× + a·aᵀ/(1 + c), with a = before × after and c = before · after (Rodrigues); the identity
+    where the two are opposite (any axis would do: the link's roll is kept)."""
+    cth = dot(before, after)
+    ax = cross(before, after)
+    opposite = 1.0 + cth <= 1e-9
+    rot = np.einsum("...i,...j->...ij", ax, ax) / np.where(opposite, 1.0, 1.0 + cth)[..., None, None]
+    for i in range(3):
+        rot[..., i, i] += cth
+    for i, j, k in ((0, 1, 2), (1, 2, 0), (2, 0, 1)):  # the cross-product matrix [a]×
+        rot[..., i, j] -= ax[..., k]
+        rot[..., j, i] += ax[..., k]
+    rot[opposite] = np.eye(3)
+    return rot

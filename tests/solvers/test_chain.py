@@ -405,6 +405,28 @@ def test_link_frames_are_rotations_along_the_links_with_smooth_roll():
     assert np.array_equal(again[1], rot)
 
 
+@settings(max_examples=30, deadline=None)
+@given(seed=st.integers(0, 2**31 - 1), frames=st.integers(1, 70), step=st.floats(0.01, 2.0))
+def test_link_frames_are_the_frame_by_frame_transport(seed: int, frames: int, step: float) -> None:
+    """The transports composed over time in batched products give the frames one frame-by-frame minimal
+    rotation after another would (scipy's rotation vectors, here), links turning up to 2 rad a frame."""
+    from scipy.spatial.transform import Rotation
+
+    rng = np.random.default_rng(seed)
+    pos = np.cumsum(rng.normal(scale=step, size=(frames, 4, 3)), axis=1)  # 3 links, each frame's own shape
+    pos = np.cumsum(np.concatenate([pos[:1], 0.2 * rng.normal(size=(frames - 1, 4, 3))]), axis=0)
+    _, rot = link_frames(pos)
+    y = pos[:, 1:] - pos[:, :-1]
+    y /= np.linalg.norm(y, axis=-1, keepdims=True)
+    x = rot[0, :, :, 0]
+    for i in range(1, frames):
+        axis = np.cross(y[i - 1], y[i])
+        angle = np.arctan2(np.linalg.norm(axis, axis=-1), np.einsum("ni,ni->n", y[i - 1], y[i]))
+        turn = axis / np.maximum(np.linalg.norm(axis, axis=-1, keepdims=True), 1e-300) * angle[:, None]
+        x = Rotation.from_rotvec(turn).apply(x)
+        np.testing.assert_allclose(rot[i, :, :, 0], x, atol=1e-9)
+
+
 def test_link_frames_keep_batch_axes():
     motion = simulate_chain(np.stack([circle(2.0, 10), circle(3.0, 10)]), SPEC, FPS)
     mid, rot = link_frames(motion)
