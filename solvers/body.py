@@ -148,8 +148,9 @@ def target_segment(target: Target) -> tuple[np.ndarray, np.ndarray, float]:
 
 def target_capsule(target: Target, frames: int, until: int | None = None) -> Capsules:
     """The target's capsule held still over ``frames`` frames, flagged as a target. With ``until`` (0 to
-    ``frames``) it stands only through frame ``until`` − 1 and then sinks ``SUNK`` metres, out of the chain's
-    reach: sinking straight down it sweeps only its own footprint, so it moves nothing outside it."""
+    ``frames``) it stands only through frame ``until`` − 1 and then sinks ``SUNK`` metres: the chain meets a
+    capsule where each substep puts it, and the first substep after that frame already puts it metres down,
+    out of reach, so its going moves nothing (and never drags a link with it)."""
     if isinstance(frames, bool) or not isinstance(frames, int | np.integer) or frames < 1:
         raise ValueError(f"frames must be a whole number >= 1; got {frames!r}")
     if until is not None and (

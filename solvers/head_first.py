@@ -40,7 +40,7 @@ from scipy.interpolate import CubicHermiteSpline
 from .body import target_segment
 from .chain.spec import ChainSpec
 from .flail import chain_spec
-from .geometry import UP
+from .geometry import UP, segment_distance
 from .head_path import (
     APPROACH_TURN,
     LOOP_TILT,
@@ -101,9 +101,7 @@ def capsule_gap(points: np.ndarray, segment: tuple[np.ndarray, np.ndarray, float
     """Gap (...) from spheres of ``radius`` centred at ``points`` (..., 3) to the capsule ``segment``
     (``body.target_segment``'s a, b, r): negative inside it."""
     a, b, r = segment
-    ab = b - a
-    t = np.clip(((points - a) @ ab) / float(ab @ ab), 0.0, 1.0)
-    return np.linalg.norm(points - (a + t[..., None] * ab), axis=-1) - r - radius
+    return segment_distance(points, a, b) - r - radius
 
 
 def dip_before(
@@ -120,17 +118,19 @@ def dip_before(
     times = np.linspace(0.0, dt, DIP_SAMPLES)
     gaps = capsule_gap(path(times), segment, radius)
     i = int(np.argmin(gaps))
-    if i == DIP_SAMPLES - 1:  # nearest at the frame: a head entering the target
-        return 0.0
-    # finer samples about the nearest, then the parabola through the nearest three: within 0.1 µm of the
-    # least, and continuous in the path to that
-    times = np.linspace(times[max(i - 1, 0)], times[i + 1], DIP_SAMPLES)
-    gaps_fine = capsule_gap(path(times), segment, radius)
-    j = min(max(int(np.argmin(gaps_fine)), 1), DIP_SAMPLES - 2)
-    low, mid, high = gaps_fine[j - 1 : j + 2]
-    curve = low - 2.0 * mid + high
-    least = mid - (high - low) ** 2 / (8.0 * curve) if curve > 0.0 else min(low, mid, high)
-    return min(float(least), float(gaps[-1])) - float(gaps[-1])
+    # finer samples about the nearest; the least of them, or inside them the parabola through the nearest
+    # three: within 0.1 µm of the true least, and continuous in the path to that. At the frame's end (a head
+    # entering the target) the least is the end itself, and the dip exactly 0
+    times = np.linspace(times[max(i - 1, 0)], times[min(i + 1, DIP_SAMPLES - 1)], DIP_SAMPLES)
+    fine = capsule_gap(path(times), segment, radius)
+    j = int(np.argmin(fine))
+    least = float(fine[j])
+    if 0 < j < DIP_SAMPLES - 1:
+        low, mid, high = fine[j - 1 : j + 2]
+        curve = low - 2.0 * mid + high
+        if curve > 0.0:
+            least = min(least, float(mid - (high - low) ** 2 / (8.0 * curve)))
+    return min(least, float(gaps[-1])) - float(gaps[-1])
 
 
 def head_centre_aim(aim_point: np.ndarray, target: Target, head_radius: float) -> np.ndarray:

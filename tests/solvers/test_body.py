@@ -167,23 +167,36 @@ def test_target_capsule_stands_on_its_base(x: float, z: float, half: float, radi
     assert r2 == r
 
 
-def test_a_target_that_leaves_a_run_sinks_out_of_reach_moving_nothing_beside_it() -> None:
-    """``until``: the capsule stands through frame until − 1, then is SUNK metres down; a chain hanging
-    just outside its footprint (1 cm off) while it sinks moves exactly as with no target at all."""
-    target, frames, until = Target(position=(0.0, 0.0, 0.0)), 12, 4
+def test_a_target_that_leaves_a_run_stops_acting_and_kicks_nothing() -> None:
+    """``until``: the capsule stands through frame until − 1, then is SUNK metres down. A head resting on
+    it moves as on a standing target until then; once it has sunk the head falls to hang under its
+    anchor, at a fall's speed (nothing is thrown by the capsule's going)."""
+    target, frames, until = Target(position=(0.0, 0.0, 0.0)), 40, 16
     standing = target_capsule(target, frames)
     leaving = target_capsule(target, frames, until)
     np.testing.assert_array_equal(leaving.a[:until], standing.a[:until])
-    np.testing.assert_array_equal(leaving.b[until:] + [0.0, 0.0, SUNK], standing.b[until:])
+    np.testing.assert_allclose(leaving.a[until:, :, 2], standing.a[until:, :, 2] - SUNK)
+    np.testing.assert_allclose(leaving.b[until:, :, 2], standing.b[until:, :, 2] - SUNK)
     spec = ChainSpec()
-    beside = target.radius + spec.head_radius + 0.01
-    anchor = np.tile([beside, 0.0, 1.2], (frames, 1))
-    alone = simulate_chain(anchor, spec, 30.0)
+    # the anchor (outside the target: inside it the chain would pass through) moves in over the top and
+    # holds there, so the hanging head rests on the top's cap
+    x = np.interp(np.arange(frames), [0, 12], [target.radius + 0.15, 0.1])
+    anchor = np.stack([x, np.zeros(frames), np.full(frames, 2.0)], axis=1)
+    held = simulate_chain(anchor, spec, 30.0, capsules=standing)
     passed = simulate_chain(anchor, spec, 30.0, capsules=leaving)
-    np.testing.assert_array_equal(passed.positions, alone.positions)
-    assert not passed.contact.any()
-    with pytest.raises(ValueError, match="until must be a whole number in 0 to 12"):
-        target_capsule(target, frames, 13)
+    a, b, r = target_segment(target)
+    touching = r + spec.head_radius
+
+    def gap(frame: int, motion) -> float:
+        head = motion.positions[frame, -1]
+        return float(np.linalg.norm(head - np.clip(head[2], a[2], b[2]) * np.array([0, 0, 1.0]))) - touching
+
+    assert gap(until - 1, held) >= -1e-3  # resting on it
+    np.testing.assert_array_equal(passed.positions[:until], held.positions[:until])
+    assert gap(frames - 1, passed) < -0.05  # it has fallen in where the target stood
+    assert passed.head_speed[until:].max() < 3.0  # a fall of some 20 cm, not a kick
+    with pytest.raises(ValueError, match="until must be a whole number in 0 to 40"):
+        target_capsule(target, frames, 41)
 
 
 def test_target_capsule_rejects_bad_input() -> None:

@@ -409,7 +409,7 @@ def test_link_frames_are_rotations_along_the_links_with_smooth_roll():
 @given(seed=st.integers(0, 2**31 - 1), frames=st.integers(1, 70), step=st.floats(0.01, 2.0))
 def test_link_frames_are_the_frame_by_frame_transport(seed: int, frames: int, step: float) -> None:
     """The transports composed over time in batched products give the frames one frame-by-frame minimal
-    rotation after another would (scipy's rotation vectors, here), links turning up to 2 rad a frame."""
+    rotation after another would (scipy's rotation vectors, here), links turning up to half a turn a frame."""
     from scipy.spatial.transform import Rotation
 
     rng = np.random.default_rng(seed)

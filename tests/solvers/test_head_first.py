@@ -359,30 +359,40 @@ def test_the_same_inputs_give_the_same_strike_and_progress_hears_every_batch(str
     assert heard == [(1 + n, HEAD_FIRST_CANDIDATES) for n in range(again.aim_evaluations)]
 
 
-@settings(max_examples=60, deadline=None)
+@settings(max_examples=80, deadline=None)
 @given(
     height=st.floats(0.7, 1.1),
     offset=st.floats(-0.03, 0.03),
     speed=st.floats(5.0, 30.0),
     across=st.floats(-1.0, 1.0),
-    share=st.floats(0.1, 0.9),
+    share=st.floats(-0.5, 1.5),
 )
 def test_the_dip_before_the_frame_is_a_straight_paths_nearest_approach(height, offset, speed, across, share) -> None:
-    """On a straight path (which the cubic holds exactly) past a vertical target, the dip is the nearest
-    approach to the axis, in closed form, less the gap at the frame's end; a path still closing in at the
-    frame's end has none."""
+    """On a straight path (which the cubic holds exactly) past a vertical target, the dip is the gap at the
+    path's nearest point within the frame less the gap at the frame's end: 0 for a head still closing in,
+    the frame's start for one that passed its nearest point before the frame."""
     target = Target(position=(0.0, -1.5, 0.0))
     segment, radius, dt = target_segment(target), 0.04, 1.0 / 30.0
-    nearest = np.array([0.0, -1.5 + 0.34 + offset, height])  # where the path passes the axis closest
+    nearest = np.array([0.0, -1.5 + 0.34 + offset, height])  # where the line passes the axis closest
     velocity = speed * normalized(np.array([1.0, 0.0, across]))  # square to the axis's line from there
-    end = nearest + velocity * share * dt  # the frame's end, past the nearest point
+    end = nearest + velocity * share * dt  # share > 0: the frame ends past the nearest point
     start, finish = np.stack([end - velocity * dt, velocity]), np.stack([end, velocity])
+    closest = end - velocity * dt * float(np.clip(share, 0.0, 1.0))  # the nearest point within the frame
+    expected = float(capsule_gap(closest, segment, radius) - capsule_gap(end, segment, radius))
     dip = dip_before(start, finish, dt, segment, radius)
     assert dip <= 0.0
-    at_end = float(capsule_gap(end, segment, radius))
-    closest = float(np.hypot(*(nearest - np.array([0.0, -1.5, 0.0]))[:2])) - target.radius - radius
-    assert dip + at_end == pytest.approx(closest, abs=1e-6)
-    assert dip_before(start, np.stack([nearest, velocity]), dt, segment, radius) == 0.0  # the end is nearest
+    assert dip == pytest.approx(expected, abs=1e-6)
+
+
+def test_a_target_as_wide_as_it_is_tall_is_struck() -> None:
+    """A capsule whose radius is its half height is a sphere (a zero-length segment): the gap to it is the
+    distance to its centre, not 0/0."""
+    target = Target(position=(0.0, -1.3, 0.0), half_height=0.4, radius=0.4)
+    for kind in ("side_swing", "overhead"):
+        s = plan_head_first_strike(
+            StrikeRequest(FIGHTER, WEAPON, target, np.eye(4), StrikeParams(strike_type=kind), strike_footwork)
+        )
+        assert s.frame_count and s.miss_m <= 0.02, f"{kind}: miss {s.miss_m}"
 
 
 @pytest.mark.parametrize("blow", ["in_place/front+0/hip/overhead/0.94", "lunge/right-50/hip/overhead/1.53"])
