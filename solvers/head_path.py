@@ -8,9 +8,10 @@ the movements from the chain's trajectory").
 **The head's path: a spin about the shoulder.** The head starts hanging at rest under the stance's
 handle tip and is spun up about the striking shoulder, in the blow's own sense, until it passes the
 target point with its speed at its peak. In spherical coordinates about the shoulder (moving with the
-body) the turn φ, the lift ψ out of the spin's plane and the radius R are each one C² piecewise quintic
-in time (``scipy.interpolate.BPoly.from_derivatives``), starting at rest with no acceleration, so the
-chain's straight hanging start is already the plan's first frame. Why a spin, not the thesis's arc from
+body) the turn φ and the lift ψ out of the spin's plane are each one C² piecewise quintic in time
+(``scipy.interpolate.BPoly.from_derivatives``), starting at rest with no acceleration, so the chain's
+straight hanging start is already the plan's first frame; the radius R goes out with the turn rate, as
+the spin's pull flings the head out (``_flung_reach``). Why a spin, not the thesis's arc from
 a wind-up point held still: the thesis's own advice is that the head must be kept spinning, and the
 numbers agree. A head brought to rest behind the shoulder and whipped through 180° in the strike's
 0.3 s needs 50 g, the tip's path then turns 60–70° a frame, and the arm cannot follow. Spun over the
@@ -88,6 +89,9 @@ END_RATE = 2.5  # the turn rate at the impact, as a multiple of the mean, so the
 LIFT_SHARE = 0.75  # share of the time to the impact by which the head has risen into the spin's plane and
 #   gone out to the blow's radius (at 0.55 the rise ended while the head was slow, and its stop threw the wrist
 #   to its peak speed 0.3-0.7 s before the blow: 27 grid cases failed hand_peak_timing, 8 at 0.75)
+REACH_POWER = 1.5  # the head goes out to the blow's radius by this power of its turn rate's share (head_path's
+#   _flung_reach): at 2 the reach came so late that two behind+180 overheads failed (shoulder_cone, hand_peak_timing);
+#   at 1 the radius starts with only three held derivatives, and the hand set off at 0.6 m/s
 LOOP_TILT = {"side_swing": 0.0, "overhead": math.radians(35.0)}  # the loop's plane turned about shoulder→E
 APPROACH_TURN = {"side_swing": math.radians(20.0), "overhead": 0.0}  # how far E turns about the target's axis
 #   toward the side the head comes from, for a level travel: the head then enters the target at about 24° to
@@ -315,8 +319,8 @@ def plan_head_path(
     on = t <= ti + 4.5 * dt
     before = np.clip(t[on] - ts, 0.0, spin_time)
     unit = _spin_curves(frames, fps, impact, ts, spin_time)
-    up, r = lift0 * unit.lift, r0 * unit.lift + r_e * unit.reach
     angle = np.where(t[on] > ti, rate * (t[on] - ti), rate * unit.rate - turn * unit.turn)
+    up, r = lift0 * unit.lift, _flung_reach(angle, t[on], dt, ts + LIFT_SHARE * spin_time, r0, r_e)
     if obstacle is not None:
         up = up + _over_obstacle(before / spin_time, centre[on], r, angle, up, basis, obstacle)
     head = centre[on] + r[:, None] * _spin_way(angle, up, basis)
@@ -330,6 +334,21 @@ def plan_head_path(
     head_frames = np.concatenate([head[:n][every], np.repeat(head[n - 1 : n], frames - impact - 1, axis=0)])
     speed_frames = np.concatenate([speed[every], np.zeros(frames - impact - 1)])
     return HeadPlan(head=head_frames, tip=tip[every], speed=speed_frames, turn=turn, spin_start=ts * fps)
+
+
+def _flung_reach(angle: np.ndarray, t: np.ndarray, dt: float, t_out: float, r0: float, r_e: float) -> np.ndarray:
+    """(N,) the head's radius about the spin's centre: from the hanging ``r0`` out to the blow's ``r_e`` as the
+    spin's pull grows, by the share ``x = (ω/ω_out)^REACH_POWER`` of the turn rate ω at ``t`` (s) to its rate
+    at ``t_out`` (LIFT_SHARE of the spin), eased as ``1 − (1 − x)³`` so the radius arrives there with no rate
+    or curvature, then held. Why: the hanging head sits closer to the shoulder than the blow's radius, below
+    it, so going out means going down; eased out on the clock, the slow head was made to fall outward
+    as the spin began, adding to the rod reading's early swing (grid: 237 → 238 of 240, the behind+135 chest
+    overhead's start peak no longer above its blow's; the right-50 chest/head overheads still peak at frame 5:
+    their swing comes from the loop's descent to its bottom, not the reach)."""
+    omega = np.gradient(angle, dt)
+    omega_out = max(float(np.interp(t_out, t, omega)), 1e-9)
+    x = np.where(t < t_out, np.clip(omega / omega_out, 0.0, 1.0), 1.0) ** REACH_POWER
+    return r0 + (r_e - r0) * (1.0 - (1.0 - x) ** 3)
 
 
 def _spin_centre(shoulder: np.ndarray, fps: float, impact: int, via: int) -> np.ndarray:
@@ -362,20 +381,17 @@ class _UnitCurves:
     """The spin's curves for unit end values at the spin's clock (plan_head_path's ``before``), each C² and
     at rest at its start to START_ORDER: ``turn`` from 1 to 0 and ``rate`` from 0 to a unit rate at the
     blow, with no acceleration there; ``lift`` from 1 to rest at LIFT_SHARE of the spin (the head risen into
-    its plane) and ``reach`` from 0 to 1 there (the blow's radius reached while the head is slow: spun fast
-    at a short radius the taut chain would pull the tip inside the arm's shortest reach, or whip past the
-    body), both held after it."""
+    its plane), held after it. (The head's radius follows the turn rate: :func:`_flung_reach`.)"""
 
     turn: np.ndarray
     rate: np.ndarray
     lift: np.ndarray
-    reach: np.ndarray
 
 
 @lru_cache(maxsize=32)
 def _spin_curves(frames: int, fps: float, impact: int, ts: float, spin_time: float) -> _UnitCurves:
     """A strike's unit spin curves, made once for all its candidates: only the end values (the turn, its
-    rate, the start's lift and reach, the blow's reach) differ between them, and BPoly is slow to build."""
+    rate, the start's lift) differ between them, and BPoly is slow to build."""
     t, dt = _clock(frames, fps)
     before = np.clip(t[t <= impact / fps + 4.5 * dt] - ts, 0.0, spin_time)  # as plan_head_path's
     ends, knots = [0.0, spin_time], [0.0, LIFT_SHARE * spin_time, spin_time]
@@ -383,9 +399,8 @@ def _spin_curves(frames: int, fps: float, impact: int, ts: float, spin_time: flo
         turn=BPoly.from_derivatives(ends, [[1.0, *_AT_REST], [0.0, 0.0, 0.0]])(before),
         rate=BPoly.from_derivatives(ends, [[0.0, *_AT_REST], [0.0, 1.0, 0.0]])(before),
         lift=BPoly.from_derivatives(knots, [[1.0, *_AT_REST], [0.0, 0.0, 0.0], [0.0, 0.0, 0.0]])(before),
-        reach=BPoly.from_derivatives(knots, [[0.0, *_AT_REST], [1.0, 0.0, 0.0], [1.0, 0.0, 0.0]])(before),
     )
-    for values in (curves.turn, curves.rate, curves.lift, curves.reach):
+    for values in (curves.turn, curves.rate, curves.lift):
         values.flags.writeable = False
     return curves
 

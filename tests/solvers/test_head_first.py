@@ -26,6 +26,7 @@ from solvers.head_first import (
 from solvers.head_path import (
     APPROACH_TURN,
     FIRST_TOUCH_DEPTH,
+    LIFT_SHARE,
     Obstacle,
     TipPath,
     approach_point,
@@ -310,6 +311,35 @@ def test_an_earlier_round_through_the_target_is_lifted_clear_of_it() -> None:
     assert earlier["lifted"] > 0.0
 
 
+def test_the_head_goes_out_as_the_spin_pulls_it() -> None:
+    """The hanging head is nearer the shoulder than the blow's radius, and goes out with the turn rate, as
+    the chain's pull flings it: from the hanging radius, while the spin turns at under a quarter of its rate
+    at LIFT_SHARE less than half way out, never back in, and at the blow's radius from there on."""
+    impact = 30
+    shoulder = np.tile([0.0, 0.0, 1.45], (impact + 12, 1))
+    aim = shoulder[0] + np.array([0.9, 0.0, 0.0])
+    hanging = shoulder[0] + 0.6 * np.array([math.cos(-2.0), math.sin(-2.0), 0.0])
+    plan = plan_head_path(shoulder, hanging, aim, np.eye(3), 30.0, impact, impact + 8, 0.4, G)
+    head = plan.head[: impact + 1] - shoulder[0]
+    radius = np.linalg.norm(head, axis=1)
+    rate = np.abs(np.gradient(np.unwrap(np.arctan2(head[:, 1], head[:, 0]))))
+    out = round(LIFT_SHARE * impact)
+    assert radius[0] == pytest.approx(0.6, abs=1e-9)
+    assert np.all(np.diff(radius) >= -1e-9)
+    np.testing.assert_allclose(radius[out + 1 :], 0.9, atol=1e-6)
+    slow = rate[:out] < 0.25 * rate[out]
+    assert slow.sum() >= 5 and np.all(radius[:out][slow] < 0.6 + 0.5 * 0.3)
+
+
+def test_an_overhead_behind_peaks_the_hand_at_the_blow() -> None:
+    """After a pivot behind, a close overhead's spin starts late and fast; with the head sent out on the
+    clock the hand was as fast at the spin's start as at the blow (3.338 and 3.343 m/s), and then faster."""
+    case = next(c for c in grid() if c.name.startswith("in_place/behind+135/chest/overhead/1.04"))
+    report = strike_report(solve(FIGHTER, WEAPON, case.target, case.params))
+    timing = next(m for m in report.metrics if m.name == "hand_peak_timing")
+    assert timing.passed, f"hand fastest {timing.value:.2f} s from the blow"
+
+
 def test_a_turn_behind_in_place_strikes_at_a_blows_usual_pace() -> None:
     """After a 135° pivot the head hangs a short way round from the aim; once more round it came 1.5x as
     fast as the same blow in front and the wrist jerked past its limit (the grid's four hand_jerk failures).
@@ -406,10 +436,10 @@ def test_an_overhead_down_a_targets_side_lands_on_e(blow: str) -> None:
     assert s.miss_m <= 0.02, f"miss {s.miss_m * 100:.2f} cm"
 
 
-@pytest.mark.parametrize("blow", ["in_place/front+0/knee/side_swing/0.80", "in_place/front+0/knee/overhead/0.80"])
+@pytest.mark.parametrize("blow", ["in_place/front+0/knee/side_swing/0.80", "step_back/front+0/knee/side_swing/0.42"])
 def test_a_wind_up_that_brushes_the_target_still_lands_on_e(blow: str) -> None:
     """A close knee-height blow's earlier round brushes the target. Newton's runs meet the target until just
-    before the impact, so the aim knows the brush: without it these heads landed 2.4-2.7 cm off E."""
+    before the impact, so the aim knows the brush: without it these heads landed 2.5 and 4.0 cm off E."""
     case = next(c for c in grid() if c.name.startswith(blow))
     s = solve(FIGHTER, WEAPON, case.target, case.params)
     assert s.chain.contact[: s.impact_frame - 5].any()  # the brush, well before the blow
