@@ -208,9 +208,10 @@ def ground_penetration(points: np.ndarray) -> float:
     return float(max(0.0, -np.min(z, initial=0.0)))
 
 
-def foot_points(rig: Rig, pose: Pose) -> np.ndarray:
-    """Sole points plus foot and ball bone heads and tails, (F, 2, 9, 3): everything that could dig in."""
-    soles = sole_positions(rig, pose)
+def foot_points(rig: Rig, pose: Pose, soles: np.ndarray | None = None) -> np.ndarray:
+    """Sole points plus foot and ball bone heads and tails, (F, 2, 9, 3): everything that could dig in.
+    ``soles``: :func:`sole_positions` of the same pose, where the caller has them already."""
+    soles = sole_positions(rig, pose) if soles is None else soles
     bones = []
     for side in SIDES:
         f, b = rig.index(f"foot_{side}"), rig.index(f"ball_{side}")
@@ -308,9 +309,10 @@ def support_distance(point: np.ndarray, support: np.ndarray, mask: np.ndarray | 
     return np.where(m.any(axis=-1), np.maximum(best, 0.0), np.inf)
 
 
-def com_outside_support(rig: Rig, pose: Pose, planted: np.ndarray) -> np.ndarray:
-    """Per frame, how far (m) the CoM's ground point lies outside the planted feet's touching sole points."""
-    soles = sole_positions(rig, pose)  # (F, 2, 5, 3)
+def com_outside_support(rig: Rig, pose: Pose, planted: np.ndarray, soles: np.ndarray | None = None) -> np.ndarray:
+    """Per frame, how far (m) the CoM's ground point lies outside the planted feet's touching sole points.
+    ``soles``: :func:`sole_positions` of the same pose, where the caller has them already."""
+    soles = sole_positions(rig, pose) if soles is None else soles  # (F, 2, 5, 3)
     touch = (soles[..., 2] <= CONTACT_HEIGHT) & np.asarray(planted, dtype=bool)[..., None]
     frames = soles.shape[:-3]
     flat = soles[..., :2].reshape(*frames, 10, 2)
@@ -354,11 +356,11 @@ def feet_report(rig: Rig, pose: Pose, planted: np.ndarray) -> FeetReport:
     soles = sole_positions(rig, pose)
     knee, knee_off = knee_flexion(rig, pose)
     ankle, ankle_off = ankle_angles(rig, pose)
-    com = com_outside_support(rig, pose, planted)
+    com = com_outside_support(rig, pose, planted, soles)
     feet_down = np.asarray(planted, dtype=bool).sum(axis=-1)
     return FeetReport(
         slide=foot_slide(soles, planted, turn_on_ball=True),
-        penetration=ground_penetration(foot_points(rig, pose)),
+        penetration=ground_penetration(foot_points(rig, pose, soles)),
         knee_min=float(knee.min()),
         knee_max=float(knee.max()),
         knee_off_axis=float(knee_off.max()),

@@ -531,8 +531,8 @@ def motion_series(sample: MotionSample) -> MotionSeries:
     planted = np.any(soles[..., 2] <= CONTACT_HEIGHT, axis=-1)
     out["planted"] = planted
     scalars["foot_slide"] = foot_slide(soles, planted, turn_on_ball=True)
-    out["ground_depth"] = np.maximum(-foot_points(rig, pose)[..., 2], 0.0).max(axis=(-2, -1))
-    out["com_outside"] = com_outside_support(rig, pose, planted)
+    out["ground_depth"] = np.maximum(-foot_points(rig, pose, soles)[..., 2], 0.0).max(axis=(-2, -1))
+    out["com_outside"] = com_outside_support(rig, pose, planted, soles)
 
     # paths
     hand = pose.heads[:, rig.index(f"hand_{sample.strike_side}")]
