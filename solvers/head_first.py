@@ -3,9 +3,10 @@
 1. The thesis's strike (``plan_strike``) gives the body: the decision, the footwork, the torso, the timing.
    Its hand path is not used; its striking shoulder, stance and recovery are.
 2. ``solvers.head_path`` spins the head from hanging at rest to the target point at the impact and
-   inverts the chain into the handle's tip path. The target point E is formula 3.2's height on the target's
-   side facing the shoulder; a side swing's is turned toward the side the head comes from
-   (``head_path.approach_point``), so its head strikes into the target rather than along it.
+   inverts the chain into the handle's tip path. The target point E is formula 3.2's height (held to the
+   capsule's straight side, :func:`on_target`) on the target's side facing the shoulder; a side swing's is
+   turned toward the side the head comes from (``head_path.approach_point``), so its head strikes into the
+   target rather than along it.
 3. ``plan_strike(tip_path=…)`` puts the tip there with the arm (the wrist held), so the keys are the
    thesis's body with an arm that carries the planned tip (``strike_planner``: the body solved once,
    the arm per candidate).
@@ -133,9 +134,19 @@ def dip_before(
     return min(least, float(gaps[-1])) - float(gaps[-1])
 
 
+def on_target(point: np.ndarray, target: Target) -> np.ndarray:
+    """``point`` (3,), at the target's radius from its axis, held to the capsule's straight side: no higher
+    than its top, no lower than its foot. Why: formula 3.2 puts E at any height, and at a head's height it
+    stood 3.1 cm off the cap; a head aimed at it touched the target a frame late or not at all."""
+    a, b, _ = target_segment(target)
+    point = np.asarray(point, float).copy()
+    point[2] = min(max(point[2], a[2]), b[2])
+    return point
+
+
 def head_centre_aim(aim_point: np.ndarray, target: Target, head_radius: float) -> np.ndarray:
     """Where the head's centre goes so that its surface touches E: one head radius out of the target,
-    level (E is on the capsule's side, at formula 3.2's height)."""
+    level (E is on the capsule's straight side: :func:`on_target`)."""
     out = np.asarray(aim_point, float) - np.asarray(target.position, float)
     out[2] = 0.0
     return np.asarray(aim_point, float) + head_radius * out / max(float(np.linalg.norm(out)), 1e-9)
@@ -241,9 +252,10 @@ def plan_head_first_strike(
     spin = _Spin(seed, params, spec, target)
     # E on the side the head comes from (head_path.APPROACH_TURN): the travel is the plan's at E facing the
     # shoulder, known before any chain run, so every candidate aims at the same point
-    facing = head_centre_aim(seed.aim_point, target, spec.head_radius)
+    e_facing = on_target(seed.aim_point, target)
+    facing = head_centre_aim(e_facing, target, spec.head_radius)
     travel = spin.basis(facing)[:, 1]
-    e_point = approach_point(seed.aim_point, spin.target_axis, travel, APPROACH_TURN[params.strike_type])
+    e_point = approach_point(e_facing, spin.target_axis, travel, APPROACH_TURN[params.strike_type])
     aim = head_centre_aim(e_point, target, spec.head_radius - STRIKE_DEPTH)
     normal = normalized(head_centre_aim(e_point, target, 1.0) - e_point)  # the target's, level at E
     segment = target_segment(target)

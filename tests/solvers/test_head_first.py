@@ -21,6 +21,7 @@ from solvers.head_first import (
     dip_before,
     elbow_sides,
     head_centre_aim,
+    on_target,
     plan_head_first_strike,
 )
 from solvers.head_path import (
@@ -444,6 +445,24 @@ def test_a_wind_up_that_brushes_the_target_still_lands_on_e(blow: str) -> None:
     s = solve(FIGHTER, WEAPON, case.target, case.params)
     assert s.chain.contact[: s.impact_frame - 5].any()  # the brush, well before the blow
     assert s.miss_m <= 0.02, f"miss {s.miss_m * 100:.2f} cm"
+
+
+@pytest.mark.parametrize("blow", ["in_place/front+0/head/side_swing/1.01", "in_place/front+0/head/overhead/1.01"])
+def test_a_head_height_blow_lands_on_the_capsule_at_the_impact(blow: str) -> None:
+    """Formula 3.2's E at a head's height is above the capsule's straight side, 3.1 cm off its cap: aimed
+    there, the head landed on E and touched nothing until a frame later. E is held to the straight side."""
+    case = next(c for c in grid() if c.name.startswith(blow))
+    s = solve(FIGHTER, WEAPON, case.target, case.params)
+    segment = target_segment(case.target)
+    assert abs(float(capsule_gap(s.aim_point, segment, 0.0))) < 1e-9  # E on the capsule
+    assert s.contact_frame == s.impact_frame
+    assert float(capsule_gap(s.chain.positions[s.impact_frame, -1], segment, WEAPON.head_radius)) < 0.01
+
+
+def test_e_is_held_to_the_capsules_straight_side() -> None:
+    target = Target(position=(0.0, -1.5, 0.0))  # its straight side from 0.3 to 1.5 m
+    for z, held in ((1.65, 1.5), (1.2, 1.2), (0.1, 0.3)):
+        np.testing.assert_allclose(on_target(np.array([0.0, -1.2, z]), target), [0.0, -1.2, held])
 
 
 def test_the_head_is_aimed_a_head_radius_out_of_the_target() -> None:
