@@ -135,13 +135,15 @@ def dip_before(
 
 
 def on_target(point: np.ndarray, target: Target) -> np.ndarray:
-    """``point`` (3,), at the target's radius from its axis, held to the capsule's straight side: no higher
-    than its top, no lower than its foot. Why: formula 3.2 puts E at any height, and at a head's height it
-    stood 3.1 cm off the cap; a head aimed at it touched the target a frame late or not at all."""
-    a, b, _ = target_segment(target)
-    point = np.asarray(point, float).copy()
-    point[2] = min(max(point[2], a[2]), b[2])
-    return point
+    """``point`` (3,) put on the capsule's straight side: its height held between the side's foot and top, at
+    the capsule's radius from the axis, the way it lies from it. Why: formula 3.2 puts E at any height, and
+    at a head's height it stood 3.5 cm off the cap (the head aimed at it 3.1 cm from the target), touching it
+    a frame late or not at all; and a radius over the half height is cut to it (body.target_segment)."""
+    a, b, r = target_segment(target)
+    point = np.asarray(point, float)
+    out = point - a
+    out[2] = 0.0
+    return np.array([a[0], a[1], min(max(point[2], a[2]), b[2])]) + r * out / max(float(np.linalg.norm(out)), 1e-9)
 
 
 def head_centre_aim(aim_point: np.ndarray, target: Target, head_radius: float) -> np.ndarray:

@@ -341,10 +341,10 @@ def _flung_reach(angle: np.ndarray, t: np.ndarray, dt: float, t_out: float, r0: 
     spin's pull grows, by the share ``x = (ω/ω_out)^REACH_POWER`` of the turn rate ω at ``t`` (s) to its rate
     at ``t_out`` (LIFT_SHARE of the spin), eased as ``1 − (1 − x)³`` so the radius arrives there with no rate
     or curvature, then held. Why: the hanging head sits closer to the shoulder than the blow's radius, below
-    it, so going out means going down; eased out on the clock, the slow head was made to fall outward
-    as the spin began, adding to the rod reading's early swing (grid: 237 → 238 of 240, the behind+135 chest
-    overhead's start peak no longer above its blow's; the right-50 chest/head overheads still peak at frame 5:
-    their swing comes from the loop's descent to its bottom, not the reach)."""
+    it, so going out means going down; sent out from the spin's start, the slow head was made to fall
+    outward before the spin could pull it, adding to the rod reading's early swing. (The turn rate's profile
+    is the same for every spin, so this is a fixed ease of the spin's own clock, later and steeper than the
+    old one; docs/design.md has the grid's numbers.)"""
     omega = np.gradient(angle, dt)
     omega_out = max(float(np.interp(t_out, t, omega)), 1e-9)
     x = np.where(t < t_out, np.clip(omega / omega_out, 0.0, 1.0), 1.0) ** REACH_POWER

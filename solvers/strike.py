@@ -144,8 +144,9 @@ class Strike:
     ``contact_point``, ``contact_frame`` and ``chain_stretch_max`` with ``dataclasses.replace``
     (:func:`solvers.strike_chain.attach_chain`).
     ``aim_point`` is always set: the point E the blow is meant to land on (formula 3.2's height on the target
-    capsule's side facing the shoulder, world; the head-first planner turns a side swing's toward the side
-    its head comes from, ``solvers.head_path.approach_point``).
+    capsule's side facing the shoulder, world; the head-first planner holds its height to the capsule's
+    straight side, ``solvers.head_first.on_target``, and turns a side swing's toward the side its head comes
+    from, ``solvers.head_path.approach_point``).
     """
 
     bone_names: tuple[str, ...]

@@ -10,8 +10,9 @@ Time step, joint friction and the miss: :mod:`solvers.flail`.
 Definitions
 -----------
 - **Target point** E (``Strike.aim_point``): formula 3.2's height (``h·k/2`` above the capsule's centre)
-  on the target capsule's side facing the striking shoulder at the impact, or for a head-first side swing
-  turned from there toward the side the head comes from (``solvers.head_path.approach_point``).
+  on the target capsule's side facing the striking shoulder at the impact; the head-first planner holds
+  its height to the capsule's straight side (``solvers.head_first.on_target``) and turns a side swing's
+  toward the side the head comes from (``solvers.head_path.approach_point``).
 - **Miss** (``Strike.miss_m``): the distance from the head's *surface* to E at the impact frame,
   ``max(0, |head centre − E| − head_radius)``; 0 when the head touches E.
 - **Impact frame** (``Strike.impact_frame``): the frame :func:`attach_chain` is given, by default the

@@ -28,8 +28,10 @@ from solvers.head_path import (
     APPROACH_TURN,
     FIRST_TOUCH_DEPTH,
     LIFT_SHARE,
+    REACH_POWER,
     Obstacle,
     TipPath,
+    _flung_reach,
     approach_point,
     plan_head_path,
     rod_tip,
@@ -312,24 +314,20 @@ def test_an_earlier_round_through_the_target_is_lifted_clear_of_it() -> None:
     assert earlier["lifted"] > 0.0
 
 
-def test_the_head_goes_out_as_the_spin_pulls_it() -> None:
-    """The hanging head is nearer the shoulder than the blow's radius, and goes out with the turn rate, as
-    the chain's pull flings it: from the hanging radius, while the spin turns at under a quarter of its rate
-    at LIFT_SHARE less than half way out, never back in, and at the blow's radius from there on."""
-    impact = 30
-    shoulder = np.tile([0.0, 0.0, 1.45], (impact + 12, 1))
-    aim = shoulder[0] + np.array([0.9, 0.0, 0.0])
-    hanging = shoulder[0] + 0.6 * np.array([math.cos(-2.0), math.sin(-2.0), 0.0])
-    plan = plan_head_path(shoulder, hanging, aim, np.eye(3), 30.0, impact, impact + 8, 0.4, G)
-    head = plan.head[: impact + 1] - shoulder[0]
-    radius = np.linalg.norm(head, axis=1)
-    rate = np.abs(np.gradient(np.unwrap(np.arctan2(head[:, 1], head[:, 0]))))
-    out = round(LIFT_SHARE * impact)
-    assert radius[0] == pytest.approx(0.6, abs=1e-9)
-    assert np.all(np.diff(radius) >= -1e-9)
-    np.testing.assert_allclose(radius[out + 1 :], 0.9, atol=1e-6)
-    slow = rate[:out] < 0.25 * rate[out]
-    assert slow.sum() >= 5 and np.all(radius[:out][slow] < 0.6 + 0.5 * 0.3)
+@settings(max_examples=40, deadline=None)
+@given(power=st.floats(2.0, 6.0), rate=st.floats(1.0, 40.0), r0=st.floats(0.3, 0.8), grow=st.floats(0.0, 0.5))
+def test_the_head_goes_out_as_the_spin_pulls_it(power: float, rate: float, r0: float, grow: float) -> None:
+    """The head's radius is a function of the turn rate's share of its rate at LIFT_SHARE alone, not of
+    time: from the hanging radius while the head is still, never back in, the blow's from there on."""
+    t = np.linspace(-0.25, 1.0, 1001)
+    dt, t_out, r_e = float(t[1] - t[0]), LIFT_SHARE, r0 + grow
+    angle = rate * np.maximum(t, 0.0) ** power  # at rest, then any spin that speeds up
+    radius = _flung_reach(angle, t, dt, t_out, r0, r_e)
+    omega = np.gradient(angle, dt)
+    share = np.clip(omega / np.interp(t_out, t, omega), 0.0, 1.0) ** REACH_POWER
+    expected = np.where(t < t_out, r0 + grow * (1.0 - (1.0 - share) ** 3), r_e)
+    np.testing.assert_allclose(radius, expected, atol=1e-12)
+    assert np.all(radius[t < 0.0] == r0) and np.all(np.diff(radius) >= -1e-12)
 
 
 def test_an_overhead_behind_peaks_the_hand_at_the_blow() -> None:
@@ -449,7 +447,7 @@ def test_a_wind_up_that_brushes_the_target_still_lands_on_e(blow: str) -> None:
 
 @pytest.mark.parametrize("blow", ["in_place/front+0/head/side_swing/1.01", "in_place/front+0/head/overhead/1.01"])
 def test_a_head_height_blow_lands_on_the_capsule_at_the_impact(blow: str) -> None:
-    """Formula 3.2's E at a head's height is above the capsule's straight side, 3.1 cm off its cap: aimed
+    """Formula 3.2's E at a head's height is above the capsule's straight side, 3.5 cm off its cap: aimed
     there, the head landed on E and touched nothing until a frame later. E is held to the straight side."""
     case = next(c for c in grid() if c.name.startswith(blow))
     s = solve(FIGHTER, WEAPON, case.target, case.params)
@@ -462,7 +460,9 @@ def test_a_head_height_blow_lands_on_the_capsule_at_the_impact(blow: str) -> Non
 def test_e_is_held_to_the_capsules_straight_side() -> None:
     target = Target(position=(0.0, -1.5, 0.0))  # its straight side from 0.3 to 1.5 m
     for z, held in ((1.65, 1.5), (1.2, 1.2), (0.1, 0.3)):
-        np.testing.assert_allclose(on_target(np.array([0.0, -1.2, z]), target), [0.0, -1.2, held])
+        np.testing.assert_allclose(on_target(np.array([0.0, -1.2, z]), target), [0.0, -1.2, held], atol=1e-15)
+    wide = Target(position=(0.0, -1.5, 0.0), half_height=0.5, radius=1.0)  # a sphere of radius 0.5
+    np.testing.assert_allclose(on_target(np.array([0.0, -0.5, 0.8]), wide), [0.0, -1.0, 0.5], atol=1e-15)
 
 
 def test_the_head_is_aimed_a_head_radius_out_of_the_target() -> None:
