@@ -3,8 +3,9 @@
 Measured in one run on this machine (medians over repeats, with min and max):
 1. the procedural solve (decision, trajectory, torso, IK, footwork, chain) for 1, 36 and 1000
    characters: the pose solve per character, the chain batched over all of them; and the aimed solve the
-   Bake operator runs (``plan_head_first_strike``: the head planned first, 6 candidates, the chain of
-   each simulated), character after character (1000 of them solved once, without repeats);
+   Bake operator runs (``plan_head_first_strikes``: the head planned first, up to 6 candidates, the
+   chain of each simulated), all characters in one call whose candidates share batched chain runs (1000 of
+   them solved once, without repeats), and beside it the same characters one call each;
 2. the native Blender path on the same rig and frame range: an IK constraint with a pole on the arm
    driven along the same hand path, evaluated frame by frame, baked with Bake Action
    (``nla.bake``), and the flail as a rigid-body chain at Blender's default quality and at 100 × 100,
@@ -34,7 +35,7 @@ from flail_strike.solvers.chain.simulate import simulate_chain, warm_up  # noqa:
 from flail_strike.solvers.chain.spec import ChainSpec  # noqa: E402
 from flail_strike.solvers.footwork import strike_footwork  # noqa: E402
 from flail_strike.solvers.geometry import rot_z  # noqa: E402
-from flail_strike.solvers.head_first import plan_head_first_strike  # noqa: E402
+from flail_strike.solvers.head_first import plan_head_first_strike, plan_head_first_strikes  # noqa: E402
 from flail_strike.solvers.params import StrikeParams, Target, Weapon  # noqa: E402
 from flail_strike.solvers.quality.chain import chain_length_error  # noqa: E402
 from flail_strike.solvers.request import StrikeRequest  # noqa: E402
@@ -116,13 +117,19 @@ def solver_figures(counts: list[int], repeats: int) -> dict:
         def simulate(anchors=anchors, spec=spec, fps=fps):
             return simulate_chain(anchors, spec, fps)
 
-        def solve_aimed(cases=cases):
-            return [plan_head_first_strike(StrikeRequest(*c, footwork=strike_footwork)) for c in cases]
+        requests = [StrikeRequest(*c, footwork=strike_footwork) for c in cases]
+
+        def solve_aimed(requests=requests):
+            return plan_head_first_strikes(requests)
+
+        def solve_aimed_alone(requests=requests):
+            return [plan_head_first_strike(r) for r in requests]
 
         pose_t = timed(solve_poses, reps)
         chain_t = timed(simulate, reps)
         # the aimed solve costs some 0.1 s a character: a thousand are solved once, after the smaller counts
         aimed_t = timed(solve_aimed, reps) if count < 100 else timed(solve_aimed, 1, warm_up=False)
+        alone_t = timed(solve_aimed_alone, reps) if count < 100 else None
         aimed_frames = plan_head_first_strike(StrikeRequest(*cases[0], footwork=strike_footwork)).frame_count
         motion = simulate()
         stretch = chain_length_error(motion.positions, spec)["max_per_link"]
@@ -136,6 +143,7 @@ def solver_figures(counts: list[int], repeats: int) -> dict:
             "chain_stretch_max": float(np.max(stretch)),
             "aimed_ms_per_frame": per_frame_ms(aimed_t, aimed_frames),
             "aimed_ms_per_character": {k: (v * 1000.0 / count if k != "repeats" else v) for k, v in aimed_t.items()},
+            "aimed_alone_ms_per_frame": None if alone_t is None else per_frame_ms(alone_t, aimed_frames),
         }
         print(f"timing: solver, {count} characters done", file=sys.stderr)
     return results
@@ -238,9 +246,15 @@ def table(figures: dict) -> str:
         )
         a = s["aimed_ms_per_frame"]
         rows.append(
-            f"| aimed solve (head first), {count} characters, ms/frame of all of them | {a['median']:.3f} | "
-            f"{a['min']:.3f} | {a['max']:.3f} |"
+            f"| aimed solve (head first), {count} characters in one call, ms/frame of all of them | "
+            f"{a['median']:.3f} | {a['min']:.3f} | {a['max']:.3f} |"
         )
+        alone = s.get("aimed_alone_ms_per_frame")
+        if alone is not None and s["characters"] > 1:
+            rows.append(
+                f"| the same, one call per character, ms/frame of all of them | {alone['median']:.3f} | "
+                f"{alone['min']:.3f} | {alone['max']:.3f} |"
+            )
     b = figures.get("blender")
     if b:
         n = b["native_ik_bake"]
@@ -287,14 +301,14 @@ def main(argv: list[str]) -> int:
         reference = plan_strike(*solver_cases(1)[0], footwork=strike_footwork)
         figures["blender"] = blender_figures(args.repeats, reference)
     figures["ratios"] = ratios(figures)
-    print(table(figures))
-    for name, value in figures["ratios"].items():
-        print(f"{name}: {value:.2f}")
-    if args.json:
+    if args.json:  # first: minutes of measuring are kept even if the table below fails
         args.json.parent.mkdir(parents=True, exist_ok=True)
         tmp = args.json.with_suffix(".tmp")
         tmp.write_text(json.dumps(figures, indent=2))
         os.replace(tmp, args.json)
+    print(table(figures))
+    for name, value in figures["ratios"].items():
+        print(f"{name}: {value:.2f}")
     sys.stdout.flush()
     # Blender can crash at exit after a rigid-body bake; the figures are out, so leave at once.
     os._exit(0)

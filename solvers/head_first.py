@@ -32,7 +32,7 @@ another blow on another CPU, and about 30 tuned constants); docs/design.md has t
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import replace
 
 import numpy as np
@@ -60,11 +60,11 @@ from .phases import phase_frames
 from .request import StrikeRequest, check_request
 from .rig import normalized
 from .strike import Strike, strike_planner
-from .strike_chain import attach_chain, simulate_strikes
+from .strike_chain import attach_chains, run_key, simulate_strikes
 from .trajectory import SHAPES
 from .validation import GROUND_Z, Range, check_number
 
-__all__ = ["HEAD_FIRST_CANDIDATES", "NEWTON_STEPS", "plan_head_first_strike"]
+__all__ = ["HEAD_FIRST_CANDIDATES", "NEWTON_STEPS", "plan_head_first_strike", "plan_head_first_strikes"]
 
 NEWTON_STEPS = 5  # Newton steps on the aim point, each one chain run (bench grid: 12 of 72 heads over 2 cm off
 #   after 5 steps, 12 after 4 and 14 after 6: the far-off ones are close targets whose free flight is chaotic)
@@ -241,94 +241,177 @@ def plan_head_first_strike(
     after each chain run. The impact frame is the thesis's (``phases['impact']``). An out-of-reach target gives
     ``plan_strike``'s empty Strike.
     """
-    request = check_request(request)
+    (strike,) = plan_head_first_strikes([request], tolerance, radii=radii, ground_z=ground_z, progress=progress)
+    return strike
+
+
+def plan_head_first_strikes(
+    requests: Sequence[StrikeRequest],
+    tolerance: float = 0.05,
+    *,
+    radii: Mapping[str, float] | None = None,
+    ground_z: float = 0.0,
+    progress: Callable[[int, int], None] | None = None,
+) -> list[Strike]:
+    """:func:`plan_head_first_strike` for many requests (a crowd, or variants of one fighter's blow), each
+    strike bit for bit the one it would be alone. Their Newton steps run side by side, and each round's
+    candidates share one batched chain run per group that can share it (``strike_chain.run_key``: the same
+    frame rate, impact frame, weapon and capsule sizes), so the chain's per-run cost is paid per group, not
+    per fighter. ``progress`` hears (candidates simulated, HEAD_FIRST_CANDIDATES × len(requests)).
+    """
+    requests = [check_request(r) for r in requests]
     tolerance = check_number("tolerance", tolerance, TOLERANCE)
     ground_z = check_number("ground_z", ground_z, GROUND_Z)
-    weapon, target, params = request.weapon, request.target, request.params
-    strike_for = strike_planner(request)
-    seed = strike_for(None)  # the body is solved once, for the seed and every candidate
-    if seed.frame_count == 0:
-        return seed
-    spec = chain_spec(weapon)
-    impact = seed.phases["impact"]
-    spin = _Spin(seed, params, spec, target)
-    # E on the side the head comes from (head_path.APPROACH_TURN): the travel is the plan's at E facing the
-    # shoulder, known before any chain run, so every candidate aims at the same point
-    e_facing = on_target(seed.aim_point, target)
-    facing = head_centre_aim(e_facing, target, spec.head_radius)
-    travel = spin.basis(facing)[:, 1]
-    e_point = approach_point(e_facing, spin.target_axis, travel, APPROACH_TURN[params.strike_type])
-    aim = head_centre_aim(e_point, target, spec.head_radius - STRIKE_DEPTH)
-    normal = normalized(head_centre_aim(e_point, target, 1.0) - e_point)  # the target's, level at E
-    segment = target_segment(target)
+    total = HEAD_FIRST_CANDIDATES * len(requests)
     done = 0
-
-    def planned(offset: np.ndarray) -> Strike:
-        """The strike whose planned head goes to aim + offset."""
-        return strike_for(spin.tip_path(aim + offset))
 
     def simulated(count: int) -> None:
         nonlocal done
         done += count
         if progress is not None:
-            progress(done, HEAD_FIRST_CANDIDATES)
+            progress(done, total)
 
-    def errors_of(strikes: list[Strike]) -> np.ndarray:
-        """The simulated heads' errors at the impact, one chain run for all of ``strikes``."""
-        # the target meets the chain until TARGET_LEAVES frames before the impact, then leaves: a brush with
-        # it on an earlier round is the chain's own motion, which the aim must know (it threw knee-height
-        # heads 2-4 cm off E), while Newton aims the blow's free flight (the target would pin the head, and
-        # the Jacobian with it); the final run meets the target throughout. The impact frame's motion needs
-        # the anchor one frame on, not that frame's simulation.
-        motion = simulate_strikes(
-            strikes,
-            target,
-            spec,
-            impact + 2,
-            ground_z,
+    aims = [_Aim(request, radii) for request in requests]
+    active = [a for a in aims if a.candidate is not None]
+    while active:
+        for group in _groups(active, lambda a: a.run_key).values():
+            errors = _newton_errors(group, ground_z, radii)
+            simulated(len(group))
+            for aim, error in zip(group, errors, strict=True):
+                aim.take(error)
+        active = [a for a in active if a.candidate is not None]
+    out: list[Strike] = [a.seed for a in aims]  # an out-of-reach target's empty strike stays as it is
+    struck = [k for k, a in enumerate(aims) if a.best is not None]
+    for group in _groups(struck, lambda k: aims[k].spec).values():
+        finals = attach_chains(
+            [replace(aims[k].best, aim_point=aims[k].e_point) for k in group],  # the miss is from the aimed-at E
+            aims[group[0]].spec,
+            [aims[k].request.target for k in group],
+            [aims[k].impact for k in group],
             radii,
-            output_frames=impact + 1,
-            target_until=max(impact - TARGET_LEAVES, 0),
+            ground_z,
         )
-        simulated(len(strikes))
-        head = motion.head_index
-        errors = motion.positions[:, impact, head] - aim
-        # along the target's normal the error counts the head's dip toward the target before the frame
-        # (dip_before says why): the free flight's nearest point in the frame goes to the aim's depth
-        states = np.stack([motion.positions[:, :, head], motion.velocities[:, :, head]], axis=2)  # (C, F, 2, 3)
-        for error, state in zip(errors, states, strict=True):
-            error += dip_before(state[impact - 1], state[impact], 1.0 / seed.fps, segment, spec.head_radius) * normal
-        return errors
+        for k, aimed in zip(group, finals, strict=True):
+            aim = aims[k]
+            if aim.runs < HEAD_FIRST_CANDIDATES:
+                aim.runs += 1  # the final run, with the target (the last step's candidate, or the one on the aim)
+                simulated(1)
+            out[k] = aim.finished(aimed, tolerance)
+    return out
 
-    offset = np.zeros(3)
-    best = planned(offset)
-    (error,) = errors_of([best])
-    # the identity, not finite differences: probes 1 cm apart measured the chaos of a close target's free
-    # flight as much as its slope (bench grid: 13 heads over 2 cm off, 15 moving over 3 mm per mm of target,
-    # against 12 and 9 from the identity), and cost three more candidates
-    jacobian = np.eye(3)
-    for n in range(NEWTON_STEPS):
-        if float(np.linalg.norm(error)) <= NEWTON_TOLERANCE:  # the last candidate's free flight is on the aim
-            break
-        step = -np.linalg.lstsq(jacobian, error, rcond=JACOBIAN_RCOND)[0]
-        step = step * min(1.0, MAX_STEP / max(float(np.linalg.norm(step)), 1e-12))
-        offset, previous = offset + step, error
-        best = planned(offset)
-        if n == NEWTON_STEPS - 1:  # its run is the final one, with the target: its free flight's error would
-            break  # only correct a Jacobian that no later step uses
-        (error,) = errors_of([best])
-        # Broyden's update: the Jacobian corrected along the step just taken (a secant), the rest kept, so
-        # the chain's own response is learnt where the steps go, without probing it
-        if float(np.linalg.norm(step)) >= SECANT_MIN_STEP:
-            jacobian = jacobian + np.outer(error - previous - jacobian @ step, step) / float(step @ step)
-    best = replace(best, aim_point=e_point)  # the miss is measured from the E the head was aimed at
-    aimed = attach_chain(best, weapon, target, impact_frame=impact, radii=radii, ground_z=ground_z)
-    if done < HEAD_FIRST_CANDIDATES:
-        simulated(1)  # the final run, with the target (the last Newton step's candidate, or the one on the aim)
-    warnings = list(aimed.warnings)
-    if aimed.miss_m > tolerance:
-        warnings.append(
-            f"the head-first strike misses the target point by {aimed.miss_m * 100:.1f} cm at frame {impact} "
-            f"(tolerance {tolerance * 100:.1f} cm): the chain does not follow the planned head closely enough here"
-        )
-    return replace(aimed, warnings=warnings, aim_evaluations=done)
+
+def _groups(items: list, key: Callable) -> dict:
+    """``items`` by ``key``, each group in the items' order (so a batch's order never depends on hashing)."""
+    groups: dict = {}
+    for item in items:
+        groups.setdefault(key(item), []).append(item)
+    return groups
+
+
+def _newton_errors(aims: list[_Aim], ground_z: float, radii: Mapping[str, float] | None) -> list[np.ndarray]:
+    """The simulated heads' errors at the impact for each aim's candidate, in one chain run."""
+    first = aims[0]
+    impact = first.impact
+    # the target meets the chain until TARGET_LEAVES frames before the impact, then leaves: a brush with
+    # it on an earlier round is the chain's own motion, which the aim must know (it threw knee-height
+    # heads 2-4 cm off E), while Newton aims the blow's free flight (the target would pin the head, and
+    # the Jacobian with it); the final run meets the target throughout. The impact frame's motion needs
+    # the anchor one frame on, not that frame's simulation.
+    motion = simulate_strikes(
+        [a.candidate for a in aims],
+        [a.request.target for a in aims],
+        first.spec,
+        impact + 2,
+        ground_z,
+        radii,
+        output_frames=impact + 1,
+        target_until=max(impact - TARGET_LEAVES, 0),
+    )
+    head = motion.head_index
+    states = np.stack([motion.positions[:, :, head], motion.velocities[:, :, head]], axis=2)  # (C, F, 2, 3)
+    return [aim.error_of(state) for aim, state in zip(aims, states, strict=True)]
+
+
+class _Aim:
+    """One strike's Newton loop on its aim point, stepped from outside so that many strikes' candidates
+    share each chain run: ``candidate`` is the strike whose simulated head it needs next (None: done),
+    ``take`` hears that head's error, ``best`` is the final candidate."""
+
+    def __init__(self, request: StrikeRequest, radii: Mapping[str, float] | None) -> None:
+        self.request = request
+        weapon, target, params = request.weapon, request.target, request.params
+        self.strike_for = strike_planner(request)
+        self.seed = self.strike_for(None)  # the body is solved once, for the seed and every candidate
+        self.best: Strike | None = None
+        self.candidate: Strike | None = None
+        self.runs = 0
+        if self.seed.frame_count == 0:
+            return
+        self.spec = spec = chain_spec(weapon)
+        self.impact = self.seed.phases["impact"]
+        self.spin = spin = _Spin(self.seed, params, spec, target)
+        # E on the side the head comes from (head_path.APPROACH_TURN): the travel is the plan's at E facing
+        # the shoulder, known before any chain run, so every candidate aims at the same point
+        e_facing = on_target(self.seed.aim_point, target)
+        facing = head_centre_aim(e_facing, target, spec.head_radius)
+        travel = spin.basis(facing)[:, 1]
+        self.e_point = approach_point(e_facing, spin.target_axis, travel, APPROACH_TURN[params.strike_type])
+        self.aim = head_centre_aim(self.e_point, target, spec.head_radius - STRIKE_DEPTH)
+        self.normal = normalized(head_centre_aim(self.e_point, target, 1.0) - self.e_point)  # level at E
+        self.segment = target_segment(target)
+        self.run_key = (self.impact, self.spec, *run_key(self.seed, target, radii))
+        self.offset = np.zeros(3)
+        # the identity, not finite differences: probes 1 cm apart measured the chaos of a close target's free
+        # flight as much as its slope (bench grid: 13 heads over 2 cm off, 15 moving over 3 mm per mm of
+        # target, against 12 and 9 from the identity), and cost three more candidates
+        self.jacobian = np.eye(3)
+        self.steps = 0
+        self.step = self.previous = None
+        self.best = self.candidate = self._planned(self.offset)
+
+    def _planned(self, offset: np.ndarray) -> Strike:
+        """The strike whose planned head goes to aim + offset."""
+        return self.strike_for(self.spin.tip_path(self.aim + offset))
+
+    def error_of(self, state: np.ndarray) -> np.ndarray:
+        """The simulated head's error at the impact from its positions and velocities ``state`` (F, 2, 3):
+        along the target's normal it counts the head's dip toward the target before the frame (dip_before
+        says why), so the free flight's nearest point in the frame goes to the aim's depth."""
+        impact = self.impact
+        dip = dip_before(state[impact - 1], state[impact], 1.0 / self.seed.fps, self.segment, self.spec.head_radius)
+        return state[impact, 0] - self.aim + dip * self.normal
+
+    def take(self, error: np.ndarray) -> None:
+        """Newton's next step from the candidate's ``error``; sets the next candidate (None: done)."""
+        self.runs += 1
+        if self.step is not None and float(np.linalg.norm(self.step)) >= SECANT_MIN_STEP:
+            # Broyden's update: the Jacobian corrected along the step just taken (a secant), the rest kept,
+            # so the chain's own response is learnt where the steps go, without probing it
+            step = self.step
+            self.jacobian = self.jacobian + np.outer(error - self.previous - self.jacobian @ step, step) / float(
+                step @ step
+            )
+        self.candidate = None
+        if float(np.linalg.norm(error)) <= NEWTON_TOLERANCE:  # the candidate's free flight is on the aim
+            return
+        step = -np.linalg.lstsq(self.jacobian, error, rcond=JACOBIAN_RCOND)[0]
+        self.step = step * min(1.0, MAX_STEP / max(float(np.linalg.norm(step)), 1e-12))
+        self.offset, self.previous = self.offset + self.step, error
+        self.best = self._planned(self.offset)
+        self.steps += 1
+        # the last step's candidate is the final one, simulated with the target: its free flight's error
+        # would only correct a Jacobian that no later step uses
+        if self.steps < NEWTON_STEPS:
+            self.candidate = self.best
+
+    def finished(self, aimed: Strike, tolerance: float) -> Strike:
+        """The final strike ``aimed`` (``best`` with its chain, its miss measured from the E the head was
+        aimed at) with a warning past ``tolerance``."""
+        warnings = list(aimed.warnings)
+        if aimed.miss_m > tolerance:
+            warnings.append(
+                f"the head-first strike misses the target point by {aimed.miss_m * 100:.1f} cm at frame "
+                f"{self.impact} (tolerance {tolerance * 100:.1f} cm): the chain does not follow the planned "
+                "head closely enough here"
+            )
+        return replace(aimed, warnings=warnings, aim_evaluations=self.runs)

@@ -23,12 +23,12 @@ Definitions
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import replace
 
 import numpy as np
 
-from .body import body_capsules, join_capsules, target_capsule
+from .body import body_capsules, body_parts, join_capsules, target_capsule, target_segment
 from .chain.simulate import simulate_chain
 from .chain.spec import Capsules, ChainMotion, ChainSpec
 from .flail import SETTLE_FRAMES, chain_spec, chain_substeps, head_miss
@@ -37,7 +37,7 @@ from .quality.chain import chain_length_error
 from .strike import Strike, impact_index
 from .validation import GROUND_Z, check_number
 
-__all__ = ["attach_chain", "simulate_strikes", "strike_capsules"]
+__all__ = ["attach_chain", "attach_chains", "run_key", "simulate_strikes", "strike_capsules"]
 
 
 def strike_capsules(
@@ -55,7 +55,7 @@ def strike_capsules(
 
 def simulate_strikes(
     strikes: list[Strike],
-    target: Target | None,
+    target: Target | Sequence[Target | None] | None,
     spec: ChainSpec,
     frames: int,
     ground_z: float,
@@ -63,18 +63,27 @@ def simulate_strikes(
     output_frames: int | None = None,
     target_until: int | None = None,
 ) -> ChainMotion:
-    """One batched chain run over the first ``frames`` frames of ``strikes`` (all with the same timing);
-    ``target`` None leaves the target's capsule out, and ``target_until`` (None: never) takes it out from
-    that frame on (``body.target_capsule``'s until). ``output_frames`` (None: ``frames``) simulates only
-    that many: the later frames only shape the handle's motion up to them (``simulate_chain``'s frames)."""
+    """One batched chain run over the first ``frames`` frames of ``strikes`` (all with the same timing and
+    capsule radii: :func:`run_key`); ``target`` is one for all or one per strike, None leaves the target's
+    capsule out, and ``target_until`` (None: never) takes it out from that frame on
+    (``body.target_capsule``'s until). ``output_frames`` (None: ``frames``) simulates only that many: the
+    later frames only shape the handle's motion up to them (``simulate_chain``'s frames)."""
     bodies = [strike_capsules(s, None, frames, radii) for s in strikes]
     return _simulate(strikes, bodies, target, spec, frames, ground_z, output_frames, target_until)
+
+
+def run_key(strike: Strike, target: Target | None, radii: Mapping[str, float] | None) -> tuple:
+    """What strikes must share to be simulated in one batched run (the chain batches characters, not
+    clocks or capsule sizes): the frame rate and the capsules' radii and target flags."""
+    body = body_parts(strike.frame.rig, radii)
+    sizes = tuple(part.radius for part in body)
+    return float(strike.fps), sizes, None if target is None else target_segment(target)[2]
 
 
 def _simulate(
     strikes: list[Strike],
     bodies: list[Capsules],
-    target: Target | None,
+    target: Target | Sequence[Target | None] | None,
     spec: ChainSpec,
     frames: int,
     ground_z: float,
@@ -83,8 +92,18 @@ def _simulate(
 ) -> ChainMotion:
     """:func:`simulate_strikes` on the wielders' capsules ``bodies`` (world, one per strike, ``frames`` long)."""
     anchor = np.stack([s.handle_tip[:frames] for s in strikes])
-    if target is not None:
-        bodies = [join_capsules(b, target_capsule(target, frames, target_until)) for b in bodies]
+    targets = [target] * len(strikes) if target is None or isinstance(target, Target) else list(target)
+    if len(targets) != len(strikes):
+        raise ValueError(f"target: one for all strikes or one per strike ({len(strikes)}); got {len(targets)}")
+    bodies = [
+        b if t is None else join_capsules(b, target_capsule(t, frames, target_until))
+        for b, t in zip(bodies, targets, strict=True)
+    ]
+    if any(
+        not np.array_equal(c.radius, bodies[0].radius) or not np.array_equal(c.is_target, bodies[0].is_target)
+        for c in bodies
+    ):
+        raise ValueError("strikes simulated in one run need the same capsule radii (run_key): run them apart")
     capsules = Capsules(
         a=np.stack([c.a for c in bodies]),
         b=np.stack([c.b for c in bodies]),
@@ -138,9 +157,32 @@ def attach_chain(
     impact = impact_index(strike) if impact_frame is None else impact_frame
     if isinstance(impact, bool) or not isinstance(impact, int | np.integer) or not 0 <= impact < frames:
         raise ValueError(f"impact_frame must be a whole number in 0 to {frames - 1}; got {impact_frame!r}")
-    body = strike_capsules(strike, None, frames, radii)
-    motion = _simulate([strike], [body], target, spec, frames, ground_z)
-    return _measured(strike, _unbatch(motion), body, spec, int(impact))
+    (aimed,) = attach_chains([strike], spec, [target], [int(impact)], radii, ground_z)
+    return aimed
+
+
+def attach_chains(
+    strikes: Sequence[Strike],
+    spec: ChainSpec,
+    targets: Sequence[Target],
+    impact_frames: Sequence[int],
+    radii: Mapping[str, float] | None,
+    ground_z: float,
+) -> list[Strike]:
+    """:func:`attach_chain` for many strikes (checked, with frames), all their chains in one batched run
+    per group of the same length and :func:`run_key`: each comes out as it would alone, bit for bit."""
+    groups: dict[tuple, list[int]] = {}
+    for k, (strike, target) in enumerate(zip(strikes, targets, strict=True)):
+        groups.setdefault((strike.frame_count, *run_key(strike, target, radii)), []).append(k)
+    out: list[Strike | None] = [None] * len(strikes)
+    for members in groups.values():
+        batch = [strikes[k] for k in members]
+        frames = batch[0].frame_count
+        bodies = [strike_capsules(s, None, frames, radii) for s in batch]
+        motion = _simulate(batch, bodies, [targets[k] for k in members], spec, frames, ground_z)
+        for c, k in enumerate(members):
+            out[k] = _measured(strikes[k], _unbatch(motion, c), bodies[c], spec, int(impact_frames[k]))
+    return out
 
 
 def _unbatch(motion: ChainMotion, c: int = 0) -> ChainMotion:

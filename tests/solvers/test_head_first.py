@@ -13,8 +13,10 @@ from hypothesis import strategies as st
 from solvers.bench.quality_grid import grid, solve
 from solvers.body import target_segment
 from solvers.decision import FORWARD
+from solvers.flail import chain_spec
 from solvers.footwork import strike_footwork
 from solvers.frame import SolveFrame
+from solvers.geometry import rot_z
 from solvers.head_first import (
     HEAD_FIRST_CANDIDATES,
     capsule_gap,
@@ -23,6 +25,7 @@ from solvers.head_first import (
     head_centre_aim,
     on_target,
     plan_head_first_strike,
+    plan_head_first_strikes,
 )
 from solvers.head_path import (
     APPROACH_TURN,
@@ -44,6 +47,7 @@ from solvers.request import StrikeRequest
 from solvers.rig import forward_kinematics, local_quats_from_world, normalized
 from solvers.scene.fighter_rig import fighter_rig
 from solvers.strike import plan_strike
+from solvers.strike_chain import simulate_strikes
 
 FIGHTER = fighter_rig()
 WEAPON = Weapon()
@@ -386,6 +390,58 @@ def test_the_same_inputs_give_the_same_strike_and_progress_hears_every_batch(str
     assert np.array_equal(again.local_quats, base.local_quats)
     assert np.array_equal(again.chain.positions, base.chain.positions)
     assert heard == [(1 + n, HEAD_FIRST_CANDIDATES) for n in range(again.aim_evaluations)]
+
+
+def _crowd() -> list[StrikeRequest]:
+    """Fighters that cannot all share a chain run: placed and turned apart, a lunge, a step back, an overhead,
+    a wider target, a heavier flail, and one out of reach."""
+    turned = np.eye(4)
+    turned[:3, :3] = rot_z(math.radians(37.0))
+    turned[:3, 3] = [4.0, -2.0, 0.0]
+    heavy = Weapon(head_mass=2.5, link_count=9)
+    rows = [
+        (WEAPON, Target(position=CASES["front"]), np.eye(4), StrikeParams()),
+        (WEAPON, Target(position=tuple(turned[:3, :3] @ CASES["right"] + turned[:3, 3])), turned, StrikeParams()),
+        (WEAPON, Target(position=(0.4, -2.0, 0.0)), np.eye(4), StrikeParams()),
+        (WEAPON, Target(position=(0.0, -0.55, 0.0)), np.eye(4), StrikeParams(strike_type="overhead")),
+        (WEAPON, Target(position=(0.3, -1.5, 0.0), radius=0.45), np.eye(4), StrikeParams()),
+        (heavy, Target(position=CASES["front"]), np.eye(4), StrikeParams()),
+        (WEAPON, Target(position=(0.0, -6.0, 0.0)), np.eye(4), StrikeParams()),
+        (WEAPON, Target(position=(0.2, -1.45, 0.0)), np.eye(4), StrikeParams()),
+    ]
+    return [StrikeRequest(FIGHTER, w, target, world, params, strike_footwork) for w, target, world, params in rows]
+
+
+def test_a_crowd_solved_together_gives_each_fighter_its_own_strike_bit_for_bit() -> None:
+    requests = _crowd()
+    heard: list[tuple[int, int]] = []
+    together = plan_head_first_strikes(requests, progress=lambda done, most: heard.append((done, most)))
+    alone = [plan_head_first_strike(r) for r in requests]
+    assert {s.plan.decision for s in alone} >= {"in_place", "lunge", "step_back", "out_of_reach"}
+    assert len({(s.frame_count, s.phases.get("impact")) for s in alone}) >= 3  # several chain-run groups
+    for one, other in zip(together, alone, strict=True):
+        assert one.frame_count == other.frame_count and one.warnings == other.warnings
+        if not one.frame_count:
+            continue
+        assert np.array_equal(one.local_quats, other.local_quats)
+        assert np.array_equal(one.chain.positions, other.chain.positions)
+        assert np.array_equal(one.chain.contact, other.chain.contact)
+        assert (one.miss_m, one.aim_evaluations, one.contact_frame) == (
+            other.miss_m,
+            other.aim_evaluations,
+            other.contact_frame,
+        )
+    runs = sum(s.aim_evaluations for s in alone)
+    assert heard[-1] == (runs, HEAD_FIRST_CANDIDATES * len(requests))
+    assert [d for d, _ in heard] == sorted(d for d, _ in heard)
+
+
+def test_strikes_of_other_capsule_sizes_are_refused_one_chain_run() -> None:
+    requests = _crowd()
+    strikes = [plan_head_first_strike(requests[k]) for k in (0, 4)]  # target radius 0.3 and 0.45
+    spec = chain_spec(WEAPON)
+    with pytest.raises(ValueError, match="same capsule radii"):
+        simulate_strikes(strikes, [requests[0].target, requests[4].target], spec, 10, 0.0, None)
 
 
 @settings(max_examples=80, deadline=None)
