@@ -11,7 +11,8 @@ Measured in one run on this machine (medians over repeats, with min and max):
    (``nla.bake``), and the flail as a rigid-body chain at Blender's default quality and at 100 × 100,
    with its stretch next to its cost;
 3. our whole bake inside Blender (``flail.bake_strike``: solve + keys for the bones and the chain),
-   and the bare keyframe write of as many keys (``foreach_set``).
+   and the bare keyframe write of as many keys (``foreach_set``), the floor any bake stands on; the
+   ratios printed last say how far above Bake Action and that floor our bake is.
 
     python scripts/timing.py [--characters 1,36,1000] [--repeats 5] [--json out/timing.json] [--no-blender]
     blender -b -P scripts/timing.py -- [same arguments]
@@ -285,6 +286,7 @@ def ratios(figures: dict) -> dict:
         bake_action = b["native_ik_bake"]["bake_action_ms"]["median"]
         ours = b["our_bake"]["ms"]["median"]
         out["our_bake_over_bake_action"] = ours / bake_action
+        out["our_bake_over_bare_key_write"] = ours / b["bare_key_write"]["ms"]["median"]  # issue 18's floor
         best = max(b["rigid_chain"], key=lambda r: r["substeps_x_iterations"][0])
         native_total = bake_action + best["ms_per_frame"] * b["our_bake"]["frames"]
         out["native_with_best_chain_over_our_bake"] = native_total / ours
