@@ -79,6 +79,8 @@ SECANT_MIN_STEP = 0.002  # m: Broyden's update is skipped after a shorter step (
 #   the chain's rounding, not its slope: from 0.1 mm off, such updates threw the aim 5 mm away)
 TOLERANCE = Range(0.001, 1.0, "m")  # the miss beyond which the strike warns
 HEAD_FIRST_CANDIDATES = 1 + NEWTON_STEPS  # candidate strikes one aimed strike simulates
+CROWD_CHUNK = 64  # fighters planned side by side at most: a chain run's fixed cost is shared well before
+#   that, while each fighter planned alongside holds its body, seed and candidate (about 0.8 MB) meanwhile
 TARGET_LEAVES = 2  # frames before the impact that Newton's runs take the target out: the last frame's approach is
 #   the dip's (dip_before), and the one before it keeps the sinking target away from the arriving head
 DIP_SAMPLES = 33  # points along the impact frame's head path searched for its nearest approach to the target
@@ -271,6 +273,20 @@ def plan_head_first_strikes(
         if progress is not None:
             progress(done, total)
 
+    out: list[Strike] = []
+    for first in range(0, len(requests), CROWD_CHUNK):
+        out += _plan_together(requests[first : first + CROWD_CHUNK], tolerance, radii, ground_z, simulated)
+    return out
+
+
+def _plan_together(
+    requests: list[StrikeRequest],
+    tolerance: float,
+    radii: Mapping[str, float] | None,
+    ground_z: float,
+    simulated: Callable[[int], None],
+) -> list[Strike]:
+    """:func:`plan_head_first_strikes` on one chunk of its requests; ``simulated`` hears each run's count."""
     aims = [_Aim(request, radii) for request in requests]
     active = [a for a in aims if a.candidate is not None]
     while active:
@@ -280,7 +296,7 @@ def plan_head_first_strikes(
             for aim, error in zip(group, errors, strict=True):
                 aim.take(error)
         active = [a for a in active if a.candidate is not None]
-    out: list[Strike] = [a.seed for a in aims]  # an out-of-reach target's empty strike stays as it is
+    out: list[Strike | None] = [a.seed for a in aims]  # an out-of-reach target's empty strike stays as it is
     struck = [k for k, a in enumerate(aims) if a.best is not None]
     for group in _groups(struck, lambda k: aims[k].spec).values():
         finals = attach_chains(
@@ -348,7 +364,7 @@ class _Aim:
         if self.seed.frame_count == 0:
             return
         self.spec = spec = chain_spec(weapon)
-        self.impact = self.seed.phases["impact"]
+        self.impact, self.fps = self.seed.phases["impact"], self.seed.fps
         self.spin = spin = _Spin(self.seed, params, spec, target)
         # E on the side the head comes from (head_path.APPROACH_TURN): the travel is the plan's at E facing
         # the shoulder, known before any chain run, so every candidate aims at the same point
@@ -378,7 +394,7 @@ class _Aim:
         along the target's normal it counts the head's dip toward the target before the frame (dip_before
         says why), so the free flight's nearest point in the frame goes to the aim's depth."""
         impact = self.impact
-        dip = dip_before(state[impact - 1], state[impact], 1.0 / self.seed.fps, self.segment, self.spec.head_radius)
+        dip = dip_before(state[impact - 1], state[impact], 1.0 / self.fps, self.segment, self.spec.head_radius)
         return state[impact, 0] - self.aim + dip * self.normal
 
     def take(self, error: np.ndarray) -> None:
@@ -393,6 +409,7 @@ class _Aim:
             )
         self.candidate = None
         if float(np.linalg.norm(error)) <= NEWTON_TOLERANCE:  # the candidate's free flight is on the aim
+            self._let_go()
             return
         step = -np.linalg.lstsq(self.jacobian, error, rcond=JACOBIAN_RCOND)[0]
         self.step = step * min(1.0, MAX_STEP / max(float(np.linalg.norm(step)), 1e-12))
@@ -403,6 +420,13 @@ class _Aim:
         # would only correct a Jacobian that no later step uses
         if self.steps < NEWTON_STEPS:
             self.candidate = self.best
+        else:
+            self._let_go()
+
+    def _let_go(self) -> None:
+        """Drop what only the Newton steps need (the body's solver, the spin, the seed): a crowd of a thousand
+        holds only its final candidates while their chains run."""
+        self.strike_for = self.spin = self.seed = None
 
     def finished(self, aimed: Strike, tolerance: float) -> Strike:
         """The final strike ``aimed`` (``best`` with its chain, its miss measured from the E the head was

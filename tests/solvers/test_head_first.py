@@ -10,6 +10,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from solvers import head_first
 from solvers.bench.quality_grid import grid, solve
 from solvers.body import target_segment
 from solvers.decision import FORWARD
@@ -412,7 +413,9 @@ def _crowd() -> list[StrikeRequest]:
     return [StrikeRequest(FIGHTER, w, target, world, params, strike_footwork) for w, target, world, params in rows]
 
 
-def test_a_crowd_solved_together_gives_each_fighter_its_own_strike_bit_for_bit() -> None:
+@pytest.mark.parametrize("chunk", [64, 3])
+def test_a_crowd_solved_together_gives_each_fighter_its_own_strike_bit_for_bit(monkeypatch, chunk: int) -> None:
+    monkeypatch.setattr(head_first, "CROWD_CHUNK", chunk)  # 3: the crowd is planned in chunks, the last short
     requests = _crowd()
     heard: list[tuple[int, int]] = []
     together = plan_head_first_strikes(requests, progress=lambda done, most: heard.append((done, most)))
