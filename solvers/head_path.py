@@ -30,7 +30,7 @@ whole wind-up and strike, the head needs at most 15–35 g, and the tip turns at
 - The turn rate at the impact is ``END_RATE`` times the mean rate: the speed rises to the blow and peaks
   there.
 - After the impact the spin slows to rest by the follow-through's end, where the caller blends back to
-  the stance.
+  the stance; the tip's turn is not driven on past the blow (``_slowing``), so the head peaks there.
 
 **The tip from the head, by inverting the chain** (issue 14, step 2). While the chain is taut, the head's
 acceleration says where the chain pulls from: for a rod with a heavy head, ``tip = head + L·(a − g)/|a − g|``.
@@ -582,15 +582,21 @@ def _slowing(
     follow_turn: float,
 ) -> np.ndarray:
     """The tip after the blow: its turn, lift and reach about ``centre`` carried on from the five samples
-    ``tip`` (5, 3) centred on the impact (value, rate and acceleration, so the arm's path stays C²) and
-    brought to rest within ``span`` seconds, then held. The head meets the target and slows by itself; the
-    arm follows through, round by about ``follow_turn`` rad (the thesis's follow-through sweep): slowed
-    over the whole span from the impact's rate it swept on half a turn, which the recovery then had to
-    whip back (the head and the wrist were fastest there, not at the blow)."""
+    ``tip`` (5, 3) centred on the impact (value and rate; the lift's and reach's acceleration too, so they
+    stay C²) and brought to rest within ``span`` seconds, then held. The head meets the target and slows by
+    itself; the arm follows through, round by about ``follow_turn`` rad (the thesis's follow-through sweep):
+    slowed over the whole span from the impact's rate it swept on half a turn, which the recovery then had
+    to whip back (the head and the wrist were fastest there, not at the blow).
+
+    The turn's acceleration is not carried past the blow: the arm stops driving the spin at the impact. At
+    the blow the tip's turn still gains 4-31% of its rate a frame (it catches up with the head as the head's
+    lean ends), and carried on, the tip kept pulling the head forward after the impact: on six grid cases,
+    lunges behind and a turn behind, the head was fastest 2-3 frames after the blow (docs/design.md)."""
     coords = np.stack([_spin_coords(rel, basis) for rel in tip[1:4] - centre], axis=1)  # (coordinate, sample)
     coords[0] = np.unwrap(coords[0])
     value, rate = coords[:, 1], (coords[:, 2] - coords[:, 0]) / (2.0 * dt)
     accel = (coords[:, 2] - 2.0 * coords[:, 1] + coords[:, 0]) / dt**2
+    accel[0] = 0.0  # the turn's: from the blow on the arm no longer drives the spin (above)
     span = min(span, 2.0 * follow_turn / max(abs(float(rate[0])), 1e-9))  # a C² stop turns about rate·span/2
     rest = value + 0.5 * rate * span + accel * span**2 / 10.0
     # each coordinate the quintic from (value, rate, accel) to (rest, 0, 0) over the span: a sum of the unit

@@ -344,6 +344,15 @@ def test_an_overhead_behind_peaks_the_hand_at_the_blow() -> None:
     assert timing.passed, f"hand fastest {timing.value:.2f} s from the blow"
 
 
+def test_a_lunge_behind_is_fastest_at_the_blow_not_after_it() -> None:
+    """With the tip's turn driven on past the blow at its impact acceleration, this lunge's head kept
+    gaining speed and was fastest 3 frames after the impact (issue 14 asks within one)."""
+    case = next(c for c in grid() if c.name.startswith("lunge/behind+180/chest/overhead/1.61"))
+    strike = solve(FIGHTER, WEAPON, case.target, case.params)
+    speed = np.linalg.norm(np.gradient(strike.chain.positions[:, -1], 1.0 / strike.fps, axis=0), axis=1)
+    assert abs(int(np.argmax(speed)) - strike.phases["impact"]) <= 1
+
+
 def test_a_turn_behind_in_place_strikes_at_a_blows_usual_pace() -> None:
     """After a 135° pivot the head hangs a short way round from the aim; once more round it came 1.5x as
     fast as the same blow in front and the wrist jerked past its limit (the grid's four hand_jerk failures).
