@@ -31,7 +31,7 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parent))  # Blender's -P does not put scripts/ there
 import _bootstrap  # noqa: E402
 import numpy as np  # noqa: E402
-from flail_strike.solvers.bench.clock import per_frame_ms, timed  # noqa: E402
+from flail_strike.solvers.bench.clock import per_frame_ms, timed, timed_side_by_side  # noqa: E402
 from flail_strike.solvers.chain.simulate import simulate_chain, warm_up  # noqa: E402
 from flail_strike.solvers.chain.spec import ChainSpec  # noqa: E402
 from flail_strike.solvers.footwork import strike_footwork  # noqa: E402
@@ -128,9 +128,12 @@ def solver_figures(counts: list[int], repeats: int) -> dict:
 
         pose_t = timed(solve_poses, reps)
         chain_t = timed(simulate, reps)
-        # the aimed solve costs some 0.1 s a character: a thousand are solved once, after the smaller counts
-        aimed_t = timed(solve_aimed, reps) if count < 100 else timed(solve_aimed, 1, warm_up=False)
-        alone_t = timed(solve_aimed_alone, reps) if count < 100 else None
+        # in one call and one call each, in turn in every repeat, so their ratio survives a slow spell; a
+        # thousand cost some 40 s a pass: solved once in one call, after the smaller counts
+        if count < 100:
+            aimed_t, alone_t = timed_side_by_side([solve_aimed, solve_aimed_alone], reps)
+        else:
+            aimed_t, alone_t = timed(solve_aimed, 1, warm_up=False), None
         aimed_frames = plan_head_first_strike(StrikeRequest(*cases[0], footwork=strike_footwork)).frame_count
         motion = simulate()
         stretch = chain_length_error(motion.positions, spec)["max_per_link"]

@@ -7,7 +7,7 @@ import statistics
 import time
 from collections.abc import Callable
 
-__all__ = ["per_frame_ms", "timed"]
+__all__ = ["per_frame_ms", "timed", "timed_side_by_side"]
 
 
 def timed(fn: Callable[[], object], repeats: int, warm_up: bool = True) -> dict:
@@ -21,6 +21,20 @@ def timed(fn: Callable[[], object], repeats: int, warm_up: bool = True) -> dict:
         fn()
         times.append(time.perf_counter() - start)
     return {"median": statistics.median(times), "min": min(times), "max": max(times), "repeats": repeats}
+
+
+def timed_side_by_side(fns: list[Callable[[], object]], repeats: int) -> list[dict]:
+    """:func:`timed` for several ways of doing one thing, called in turn in every repeat (each warmed up
+    once first): a slow spell of the machine then falls on all of them alike, so their ratio holds."""
+    for fn in fns:
+        fn()
+    times: list[list[float]] = [[] for _ in fns]
+    for _ in range(repeats):
+        for fn, spent in zip(fns, times, strict=True):
+            start = time.perf_counter()
+            fn()
+            spent.append(time.perf_counter() - start)
+    return [{"median": statistics.median(t), "min": min(t), "max": max(t), "repeats": repeats} for t in times]
 
 
 def per_frame_ms(t: dict, frames: int) -> dict:
