@@ -5,7 +5,8 @@ Measured in one run on this machine (medians over repeats, with min and max):
    characters: the pose solve per character, the chain batched over all of them; and the aimed solve the
    Bake operator runs (``plan_head_first_strikes``: the head planned first, up to 6 candidates, the
    chain of each simulated), all characters in one call whose candidates share batched chain runs (1000 of
-   them solved once, without repeats), and beside it the same characters one call each;
+   them solved once, without repeats), and below 100 characters the same ones one call each, timed in
+   turn with it;
 2. the native Blender path on the same rig and frame range: an IK constraint with a pole on the arm
    driven along the same hand path, evaluated frame by frame, baked with Bake Action
    (``nla.bake``), and the flail as a rigid-body chain at Blender's default quality and at 100 × 100,

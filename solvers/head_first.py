@@ -32,8 +32,9 @@ another blow on another CPU, and about 30 tuned constants); docs/design.md has t
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Callable, Hashable, Mapping, Sequence
 from dataclasses import replace
+from typing import TypeVar
 
 import numpy as np
 from scipy.interpolate import CubicHermiteSpline
@@ -64,7 +65,7 @@ from .strike_chain import attach_chains, run_key, simulate_strikes
 from .trajectory import SHAPES
 from .validation import GROUND_Z, Range, check_number
 
-__all__ = ["HEAD_FIRST_CANDIDATES", "NEWTON_STEPS", "plan_head_first_strike", "plan_head_first_strikes"]
+__all__ = ["HEAD_FIRST_CANDIDATES", "NEWTON_STEPS", "AimNewton", "plan_head_first_strike", "plan_head_first_strikes"]
 
 NEWTON_STEPS = 5  # Newton steps on the aim point, each one chain run (bench grid: 12 of 72 heads over 2 cm off
 #   after 5 steps, 12 after 4 and 14 after 6: the far-off ones are close targets whose free flight is chaotic)
@@ -259,7 +260,8 @@ def plan_head_first_strikes(
     strike bit for bit the one it would be alone. Their Newton steps run side by side, and each round's
     candidates share one batched chain run per group that can share it (``strike_chain.run_key``: the same
     frame rate, impact frame, weapon and capsule sizes), so the chain's per-run cost is paid per group, not
-    per fighter. ``progress`` hears (candidates simulated, HEAD_FIRST_CANDIDATES × len(requests)).
+    per fighter. ``progress`` hears (candidates simulated, HEAD_FIRST_CANDIDATES × len(requests)), the
+    latter the most there can be: a head on the aim early, or a target out of reach, simulates fewer.
     """
     requests = [check_request(r) for r in requests]
     tolerance = check_number("tolerance", tolerance, TOLERANCE)
@@ -290,14 +292,14 @@ def _plan_together(
     aims = [_Aim(request, radii) for request in requests]
     active = [a for a in aims if a.candidate is not None]
     while active:
-        for group in _groups(active, lambda a: a.run_key).values():
-            errors = _newton_errors(group, ground_z, radii)
+        for group in _groups(active, lambda a: a.batch_key).values():
+            errors = _newton_errors(group, radii, ground_z)
             simulated(len(group))
             for aim, error in zip(group, errors, strict=True):
                 aim.take(error)
         active = [a for a in active if a.candidate is not None]
-    out: list[Strike | None] = [a.seed for a in aims]  # an out-of-reach target's empty strike stays as it is
-    struck = [k for k, a in enumerate(aims) if a.best is not None]
+    out: list[Strike | None] = [a.empty for a in aims]  # an out-of-reach target's empty strike as it is
+    struck = [k for k, a in enumerate(aims) if a.empty is None]
     for group in _groups(struck, lambda k: aims[k].spec).values():
         finals = attach_chains(
             [replace(aims[k].best, aim_point=aims[k].e_point) for k in group],  # the miss is from the aimed-at E
@@ -307,24 +309,24 @@ def _plan_together(
             radii,
             ground_z,
         )
+        simulated(len(group))  # the final runs, with the target (the last step's candidate, or the one on the aim)
         for k, aimed in zip(group, finals, strict=True):
-            aim = aims[k]
-            if aim.runs < HEAD_FIRST_CANDIDATES:
-                aim.runs += 1  # the final run, with the target (the last step's candidate, or the one on the aim)
-                simulated(1)
-            out[k] = aim.finished(aimed, tolerance)
+            out[k] = aims[k].finished(aimed, tolerance)
     return out
 
 
-def _groups(items: list, key: Callable) -> dict:
+T = TypeVar("T")
+
+
+def _groups(items: list[T], key: Callable[[T], Hashable]) -> dict[Hashable, list[T]]:
     """``items`` by ``key``, each group in the items' order (so a batch's order never depends on hashing)."""
-    groups: dict = {}
+    groups: dict[Hashable, list[T]] = {}
     for item in items:
         groups.setdefault(key(item), []).append(item)
     return groups
 
 
-def _newton_errors(aims: list[_Aim], ground_z: float, radii: Mapping[str, float] | None) -> list[np.ndarray]:
+def _newton_errors(aims: list[_Aim], radii: Mapping[str, float] | None, ground_z: float) -> list[np.ndarray]:
     """The simulated heads' errors at the impact for each aim's candidate, in one chain run."""
     first = aims[0]
     impact = first.impact
@@ -348,42 +350,73 @@ def _newton_errors(aims: list[_Aim], ground_z: float, radii: Mapping[str, float]
     return [aim.error_of(state) for aim, state in zip(aims, states, strict=True)]
 
 
+class AimNewton:
+    """Newton's method on a 3-D aim offset, stepped by the errors its offsets give (module docstring, 4).
+
+    ``offset`` is the one to try; :meth:`take` hears its error and moves it on. The Jacobian starts as the
+    identity, the plan's own answer, not finite differences: probes 1 cm apart measured the chaos of a close
+    target's free flight as much as its slope (bench grid: 13 heads over 2 cm off, 15 moving over 3 mm per
+    mm of target, against 12 and 9 from the identity), and cost three more candidates.
+    """
+
+    def __init__(self) -> None:
+        self.offset = np.zeros(3)
+        self.jacobian = np.eye(3)
+        self.steps = 0  # offsets moved on so far (at most NEWTON_STEPS)
+        self._step: np.ndarray | None = None
+        self._previous: np.ndarray | None = None
+
+    def take(self, error: np.ndarray) -> bool:
+        """Move ``offset`` on from its ``error`` (3,). Returns whether the new offset needs its own error
+        too; False: on the aim (``offset`` unchanged) or the last step's offset, which is final."""
+        if self._step is not None and float(np.linalg.norm(self._step)) >= SECANT_MIN_STEP:
+            # Broyden's update: the Jacobian corrected along the step just taken (a secant), the rest kept,
+            # so the chain's own response is learnt where the steps go, without probing it
+            step = self._step
+            self.jacobian = self.jacobian + np.outer(error - self._previous - self.jacobian @ step, step) / float(
+                step @ step
+            )
+        if float(np.linalg.norm(error)) <= NEWTON_TOLERANCE:  # this offset's free flight is on the aim
+            return False
+        step = -np.linalg.lstsq(self.jacobian, error, rcond=JACOBIAN_RCOND)[0]
+        self._step = step * min(1.0, MAX_STEP / max(float(np.linalg.norm(step)), 1e-12))
+        self.offset, self._previous = self.offset + self._step, error
+        self.steps += 1
+        # the last step's offset is final, simulated with the target: its free flight's error would only
+        # correct a Jacobian that no later step uses
+        return self.steps < NEWTON_STEPS
+
+
 class _Aim:
-    """One strike's Newton loop on its aim point, stepped from outside so that many strikes' candidates
-    share each chain run: ``candidate`` is the strike whose simulated head it needs next (None: done),
-    ``take`` hears that head's error, ``best`` is the final candidate."""
+    """One strike's aim, stepped from outside so that many strikes' candidates share each chain run:
+    ``candidate`` is the strike whose simulated head it needs next (None: done), ``take`` hears that
+    head's error, ``best`` is the final candidate; ``empty`` is the empty strike of a target out of reach."""
 
     def __init__(self, request: StrikeRequest, radii: Mapping[str, float] | None) -> None:
         self.request = request
         weapon, target, params = request.weapon, request.target, request.params
         self.strike_for = strike_planner(request)
-        self.seed = self.strike_for(None)  # the body is solved once, for the seed and every candidate
-        self.best: Strike | None = None
+        seed = self.strike_for(None)  # the body is solved once, for the seed and every candidate
         self.candidate: Strike | None = None
         self.runs = 0
-        if self.seed.frame_count == 0:
+        self.empty = seed if seed.frame_count == 0 else None
+        if self.empty is not None:
             return
         self.spec = spec = chain_spec(weapon)
-        self.impact, self.fps = self.seed.phases["impact"], self.seed.fps
-        self.spin = spin = _Spin(self.seed, params, spec, target)
+        self.impact, self.fps = seed.phases["impact"], seed.fps
+        self.spin = spin = _Spin(seed, params, spec, target)
         # E on the side the head comes from (head_path.APPROACH_TURN): the travel is the plan's at E facing
         # the shoulder, known before any chain run, so every candidate aims at the same point
-        e_facing = on_target(self.seed.aim_point, target)
+        e_facing = on_target(seed.aim_point, target)
         facing = head_centre_aim(e_facing, target, spec.head_radius)
         travel = spin.basis(facing)[:, 1]
         self.e_point = approach_point(e_facing, spin.target_axis, travel, APPROACH_TURN[params.strike_type])
         self.aim = head_centre_aim(self.e_point, target, spec.head_radius - STRIKE_DEPTH)
         self.normal = normalized(head_centre_aim(self.e_point, target, 1.0) - self.e_point)  # level at E
         self.segment = target_segment(target)
-        self.run_key = (self.impact, self.spec, *run_key(self.seed, target, radii))
-        self.offset = np.zeros(3)
-        # the identity, not finite differences: probes 1 cm apart measured the chaos of a close target's free
-        # flight as much as its slope (bench grid: 13 heads over 2 cm off, 15 moving over 3 mm per mm of
-        # target, against 12 and 9 from the identity), and cost three more candidates
-        self.jacobian = np.eye(3)
-        self.steps = 0
-        self.step = self.previous = None
-        self.best = self.candidate = self._planned(self.offset)
+        self.batch_key = (self.impact, self.spec, *run_key(seed, target, radii))
+        self.newton = AimNewton()
+        self.best = self.candidate = self._planned(self.newton.offset)
 
     def _planned(self, offset: np.ndarray) -> Strike:
         """The strike whose planned head goes to aim + offset."""
@@ -398,39 +431,19 @@ class _Aim:
         return state[impact, 0] - self.aim + dip * self.normal
 
     def take(self, error: np.ndarray) -> None:
-        """Newton's next step from the candidate's ``error``; sets the next candidate (None: done)."""
+        """The candidate's ``error``: plan the next candidate, or stop (``candidate`` None)."""
         self.runs += 1
-        if self.step is not None and float(np.linalg.norm(self.step)) >= SECANT_MIN_STEP:
-            # Broyden's update: the Jacobian corrected along the step just taken (a secant), the rest kept,
-            # so the chain's own response is learnt where the steps go, without probing it
-            step = self.step
-            self.jacobian = self.jacobian + np.outer(error - self.previous - self.jacobian @ step, step) / float(
-                step @ step
-            )
-        self.candidate = None
-        if float(np.linalg.norm(error)) <= NEWTON_TOLERANCE:  # the candidate's free flight is on the aim
-            self._let_go()
-            return
-        step = -np.linalg.lstsq(self.jacobian, error, rcond=JACOBIAN_RCOND)[0]
-        self.step = step * min(1.0, MAX_STEP / max(float(np.linalg.norm(step)), 1e-12))
-        self.offset, self.previous = self.offset + self.step, error
-        self.best = self._planned(self.offset)
-        self.steps += 1
-        # the last step's candidate is the final one, simulated with the target: its free flight's error
-        # would only correct a Jacobian that no later step uses
-        if self.steps < NEWTON_STEPS:
-            self.candidate = self.best
-        else:
-            self._let_go()
-
-    def _let_go(self) -> None:
-        """Drop what only the Newton steps need (the body's solver, the spin, the seed): a crowd of a thousand
-        holds only its final candidates while their chains run."""
-        self.strike_for = self.spin = self.seed = None
+        steps = self.newton.steps
+        more = self.newton.take(error)
+        if self.newton.steps > steps:  # the offset moved on: its strike is the best so far
+            self.best = self._planned(self.newton.offset)
+        self.candidate = self.best if more else None
+        if not more:  # what only the steps needed (the body's solver, the spin): a crowd of a thousand
+            self.strike_for = self.spin = None  # holds only its final candidates while their chains run
 
     def finished(self, aimed: Strike, tolerance: float) -> Strike:
         """The final strike ``aimed`` (``best`` with its chain, its miss measured from the E the head was
-        aimed at) with a warning past ``tolerance``."""
+        aimed at) with a warning past ``tolerance``, and its chain runs counted (the final one too)."""
         warnings = list(aimed.warnings)
         if aimed.miss_m > tolerance:
             warnings.append(
@@ -438,4 +451,4 @@ class _Aim:
                 f"{self.impact} (tolerance {tolerance * 100:.1f} cm): the chain does not follow the planned "
                 "head closely enough here"
             )
-        return replace(aimed, warnings=warnings, aim_evaluations=self.runs)
+        return replace(aimed, warnings=warnings, aim_evaluations=self.runs + 1)

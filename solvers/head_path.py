@@ -588,7 +588,8 @@ def _slowing(
     slowed over the whole span from the impact's rate it swept on half a turn, which the recovery then had
     to whip back (the head and the wrist were fastest there, not at the blow).
 
-    The turn's acceleration is not carried past the blow: the arm stops driving the spin at the impact. At
+    The turn's acceleration is not carried past the blow, so the tip's turn is C¹ there, not C² (its lift
+    and reach stay C²): the arm stops driving the spin at the impact. At
     the blow the tip's turn still gains 4-31% of its rate a frame (it catches up with the head as the head's
     lean ends), and carried on, the tip kept pulling the head forward after the impact: on six grid cases,
     lunges behind and a turn behind, the head was fastest 2-3 frames after the blow (docs/design.md)."""

@@ -104,6 +104,8 @@ def _simulate(
         for c in bodies
     ):
         raise ValueError("strikes simulated in one run need the same capsule radii (run_key): run them apart")
+    if any(s.fps != strikes[0].fps for s in strikes):
+        raise ValueError("strikes simulated in one run need the same frame rate (run_key): run them apart")
     capsules = Capsules(
         a=np.stack([c.a for c in bodies]),
         b=np.stack([c.b for c in bodies]),
@@ -169,8 +171,13 @@ def attach_chains(
     radii: Mapping[str, float] | None,
     ground_z: float,
 ) -> list[Strike]:
-    """:func:`attach_chain` for many strikes (checked, with frames), all their chains in one batched run
-    per group of the same length and :func:`run_key`: each comes out as it would alone, bit for bit."""
+    """:func:`attach_chain` for many strikes, each with frames and an impact frame in them, all their chains
+    in one batched run per group of the same length and :func:`run_key`: each comes out as it would alone,
+    bit for bit."""
+    for strike, impact in zip(strikes, impact_frames, strict=True):
+        strike = _check_strike(strike)
+        if strike.frame_count == 0 or not 0 <= int(impact) < strike.frame_count:
+            raise ValueError(f"attach_chains needs strikes with frames and impact frames in them; got {impact!r}")
     groups: dict[tuple, list[int]] = {}
     for k, (strike, target) in enumerate(zip(strikes, targets, strict=True)):
         groups.setdefault((strike.frame_count, *run_key(strike, target, radii)), []).append(k)

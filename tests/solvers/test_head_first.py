@@ -20,6 +20,10 @@ from solvers.frame import SolveFrame
 from solvers.geometry import rot_z
 from solvers.head_first import (
     HEAD_FIRST_CANDIDATES,
+    MAX_STEP,
+    NEWTON_STEPS,
+    NEWTON_TOLERANCE,
+    AimNewton,
     capsule_gap,
     dip_before,
     elbow_sides,
@@ -418,8 +422,12 @@ def _crowd() -> list[StrikeRequest]:
         (heavy, Target(position=CASES["front"]), np.eye(4), StrikeParams()),
         (WEAPON, Target(position=(0.0, -6.0, 0.0)), np.eye(4), StrikeParams()),
         (WEAPON, Target(position=(0.2, -1.45, 0.0)), np.eye(4), StrikeParams()),
+        (WEAPON, Target(position=(-0.2, -1.45, 0.0)), np.eye(4), StrikeParams(fps=24.0)),
     ]
-    return [StrikeRequest(FIGHTER, w, target, world, params, strike_footwork) for w, target, world, params in rows]
+    requests = [StrikeRequest(FIGHTER, w, target, world, params, strike_footwork) for w, target, world, params in rows]
+    # a shorter fighter: other capsule sizes, so another chain run, beside a like blow of the built-in one
+    short = fighter_rig(height=1.55)
+    return [*requests, StrikeRequest(short, WEAPON, Target(position=(0.1, -1.3, 0.0)), np.eye(4), StrikeParams())]
 
 
 @pytest.mark.parametrize("chunk", [64, 3])
@@ -431,6 +439,7 @@ def test_a_crowd_solved_together_gives_each_fighter_its_own_strike_bit_for_bit(m
     alone = [plan_head_first_strike(r) for r in requests]
     assert {s.plan.decision for s in alone} >= {"in_place", "lunge", "step_back", "out_of_reach"}
     assert len({(s.frame_count, s.phases.get("impact")) for s in alone}) >= 3  # several chain-run groups
+    assert {s.fps for s in alone} == {24.0, 30.0}
     for one, other in zip(together, alone, strict=True):
         assert one.frame_count == other.frame_count and one.warnings == other.warnings
         if not one.frame_count:
@@ -448,12 +457,49 @@ def test_a_crowd_solved_together_gives_each_fighter_its_own_strike_bit_for_bit(m
     assert [d for d, _ in heard] == sorted(d for d, _ in heard)
 
 
-def test_strikes_of_other_capsule_sizes_are_refused_one_chain_run() -> None:
+def test_strikes_of_other_capsule_sizes_or_clocks_are_refused_one_chain_run() -> None:
     requests = _crowd()
-    strikes = [plan_head_first_strike(requests[k]) for k in (0, 4)]  # target radius 0.3 and 0.45
+    strikes = [plan_head_first_strike(requests[k]) for k in (0, 4, 8, 9)]  # target radius 0.45; 24 fps; shorter
     spec = chain_spec(WEAPON)
-    with pytest.raises(ValueError, match="same capsule radii"):
-        simulate_strikes(strikes, [requests[0].target, requests[4].target], spec, 10, 0.0, None)
+    targets = [requests[k].target for k in (0, 4, 8, 9)]
+    for other, why in ((1, "same capsule radii"), (2, "same frame rate"), (3, "same capsule radii")):
+        with pytest.raises(ValueError, match=why):
+            simulate_strikes([strikes[0], strikes[other]], [targets[0], targets[other]], spec, 10, 0.0, None)
+
+
+@settings(max_examples=60, deadline=None)
+@given(
+    gain=st.one_of(st.floats(0.5, 0.85), st.floats(1.15, 1.5)),
+    miss=st.tuples(*[st.floats(-1.0, 1.0)] * 3).filter(lambda v: 0.1 < np.linalg.norm(v)),
+    size=st.floats(0.005, 0.05),
+)
+def test_newton_learns_a_chain_that_answers_more_or_less_than_the_plan(gain, miss, size) -> None:
+    """A head that moves ``gain`` times as far as its aim (the identity Jacobian's guess is off): Broyden's
+    update learns the gain from the first step, and the second step lands on the aim. Without the update
+    (the plan's answer kept), the error only shrinks by |1 − gain| a step and is still far off."""
+    bias = size * np.asarray(miss) / np.linalg.norm(miss)
+    newton, runs = AimNewton(), 0
+    while True:
+        runs += 1
+        if not newton.take(gain * newton.offset + bias):
+            break
+    assert runs <= 3 and newton.steps == 2
+    assert np.linalg.norm(gain * newton.offset + bias) <= NEWTON_TOLERANCE
+
+
+def test_newton_stops_on_the_aim_at_once_and_after_its_steps_otherwise() -> None:
+    on_aim = AimNewton()
+    assert not on_aim.take(np.full(3, NEWTON_TOLERANCE / 10)) and on_aim.steps == 0
+    assert np.array_equal(on_aim.offset, np.zeros(3))
+    stuck, errors = AimNewton(), 0  # a head the aim cannot move: the steps run out, each at most MAX_STEP
+    while True:
+        errors += 1
+        before = stuck.offset.copy()
+        more = stuck.take(np.array([0.3, 0.0, 0.0]))
+        assert np.linalg.norm(stuck.offset - before) <= MAX_STEP + 1e-15
+        if not more:
+            break
+    assert errors == NEWTON_STEPS and stuck.steps == NEWTON_STEPS
 
 
 @settings(max_examples=80, deadline=None)
