@@ -89,8 +89,8 @@ END_RATE = 2.5  # the turn rate at the impact, as a multiple of the mean, so the
 LIFT_SHARE = 0.75  # share of the time to the impact by which the head has risen into the spin's plane and
 #   gone out to the blow's radius (at 0.55 the rise ended while the head was slow, and its stop threw the wrist
 #   to its peak speed 0.3-0.7 s before the blow: 27 grid cases failed hand_peak_timing, 8 at 0.75)
-REACH_POWER = 1.5  # the head goes out to the blow's radius by this power of its turn rate's share (head_path's
-#   _flung_reach): at 2 the reach came so late that two behind+180 overheads failed (shoulder_cone, hand_peak_timing);
+REACH_POWER = 1.5  # the head goes out to the blow's radius by this power of its turn rate's share
+#   (_flung_reach): at 2 the reach came so late that two behind+180 overheads failed (shoulder_cone, hand_peak_timing);
 #   at 1 the radius starts with only three held derivatives, and the hand set off at 0.6 m/s
 LOOP_TILT = {"side_swing": 0.0, "overhead": math.radians(35.0)}  # the loop's plane turned about shoulder→E
 APPROACH_TURN = {"side_swing": math.radians(20.0), "overhead": 0.0}  # how far E turns about the target's axis
@@ -589,10 +589,10 @@ def _slowing(
     to whip back (the head and the wrist were fastest there, not at the blow).
 
     The turn's acceleration is not carried past the blow, so the tip's turn is C¹ there, not C² (its lift
-    and reach stay C²): the arm stops driving the spin at the impact. At
-    the blow the tip's turn still gains 4-31% of its rate a frame (it catches up with the head as the head's
-    lean ends), and carried on, the tip kept pulling the head forward after the impact: on six grid cases,
-    lunges behind and a turn behind, the head was fastest 2-3 frames after the blow (docs/design.md)."""
+    and reach stay C²): the arm stops driving the spin at the impact. At the blow the tip's turn still gains
+    4-31% of its rate a frame (it catches up with the head as the head's lean ends), and carried on, the tip
+    kept pulling the head forward after the impact: on six grid cases, lunges behind and a turn behind, the
+    head was fastest 2-3 frames after the blow (docs/design.md)."""
     coords = np.stack([_spin_coords(rel, basis) for rel in tip[1:4] - centre], axis=1)  # (coordinate, sample)
     coords[0] = np.unwrap(coords[0])
     value, rate = coords[:, 1], (coords[:, 2] - coords[:, 0]) / (2.0 * dt)

@@ -280,9 +280,9 @@ def end_point(
 ) -> tuple[np.ndarray, np.ndarray, float]:
     """Step 2: B, where the hand is at the impact, and E, the aimed point on the target's surface.
 
-    E sits at formula 3.2's height on the capsule's side facing the shoulder (above the straight side that
-    is off the capsule: the head-first planner holds it there, ``solvers.head_first.on_target``); B lies on the line
-    shoulder→E, ``weapon_reach`` (grip + handle + chain + head) short of it, within the arm's reach.
+    E sits at formula 3.2's height on the capsule's side facing the shoulder (a height above the straight
+    side puts it off the capsule; the head-first planner holds it to the side, ``solvers.head_first.on_target``);
+    B lies on the line shoulder→E, ``weapon_reach`` (grip + handle + chain + head) short of it, within the arm's reach.
     Returns (B, E, shortfall) with shortfall > 0 when even the full reach stops short of E.
     """
     s = np.asarray(shoulder, float)
