@@ -398,6 +398,7 @@ class _Aim:
         self.strike_for = strike_planner(request)
         seed = self.strike_for(None)  # the body is solved once, for the seed and every candidate
         self.candidate: Strike | None = None
+        self.best: Strike | None = None
         self.runs = 0
         self.empty = seed if seed.frame_count == 0 else None
         if self.empty is not None:
